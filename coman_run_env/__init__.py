@@ -1,10 +1,22 @@
-"""coman-run: the Harding et al. neuromuscular running controller for COMAN, in MuJoCo."""
+"""coman-run: the Harding et al. neuromuscular running controller for COMAN, in MuJoCo, as ``ComanRun-v0``.
+
+Importing the package registers the Gymnasium environment ``ComanRun-v0`` (70 s paper horizon at the default
+``control_dt`` of 0.05 s, i.e. ``max_episode_steps=1400``). The simulation layer is usable without Gymnasium::
+
+    from coman_run_env import ControllerParams, simulate, evaluate, constant
+    result = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0)
+"""
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
+from typing import Any
 
 __version__ = "0.1.0"
+
+MAX_EPISODE_STEPS = 1400
+"""Default ``max_episode_steps`` of ``ComanRun-v0``: 70 s / 0.05 s (the paper's horizon at the default control_dt)."""
 
 
 def assets_dir() -> Path:
@@ -14,3 +26,37 @@ def assets_dir() -> Path:
     if installed.is_dir():
         return installed
     return here.parent / "assets"
+
+
+def _register() -> None:
+    from gymnasium.envs.registration import register, registry
+
+    if "ComanRun-v0" not in registry:
+        register(id="ComanRun-v0", entry_point="coman_run_env.env:ComanRunEnv", max_episode_steps=MAX_EPISODE_STEPS)
+
+
+_register()
+
+_LAZY = {
+    "ControllerParams": ("coman_run_env.params", "ControllerParams"),
+    "Simulation": ("coman_run_env.simulation", "Simulation"),
+    "SimResult": ("coman_run_env.simulation", "SimResult"),
+    "EvalReport": ("coman_run_env.simulation", "EvalReport"),
+    "simulate": ("coman_run_env.simulation", "simulate"),
+    "evaluate": ("coman_run_env.simulation", "evaluate"),
+    "ComanRunEnv": ("coman_run_env.env", "ComanRunEnv"),
+    "constant": ("coman_run_env.task.speed_profiles", "constant"),
+    "steps": ("coman_run_env.task.speed_profiles", "steps"),
+    "ramp": ("coman_run_env.task.speed_profiles", "ramp"),
+    "piecewise_random": ("coman_run_env.task.speed_profiles", "piecewise_random"),
+    "fig3_like": ("coman_run_env.task.speed_profiles", "fig3_like"),
+}
+
+__all__ = ["assets_dir", "MAX_EPISODE_STEPS", *_LAZY]
+
+
+def __getattr__(name: str) -> Any:  # lazy exports keep `import coman_run_env` cheap (no numba compilation)
+    if name in _LAZY:
+        module, attr = _LAZY[name]
+        return getattr(importlib.import_module(module), attr)
+    raise AttributeError(f"module 'coman_run_env' has no attribute {name!r}")

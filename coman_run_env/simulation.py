@@ -1,0 +1,410 @@
+"""One run of body + neuromuscular controller + task: ``Simulation``, ``simulate()`` and ``evaluate()``.
+
+The whole 1 ms tick — physics (contact, series-elastic actuators, MuJoCo integration), the controller and the fitness
+accumulators — runs inside one numba-compiled loop per :meth:`Simulation.advance` call (DESIGN.md, Principles).
+Python only prepares the per-tick command arrays and reads results.
+
+Tick order (COMAN_MODEL.md §9, CONTROLLER.md §0): the run starts at t = 0 with zero torque references; each tick
+first advances the physics by 1 ms (the low-level PI loop runs at the start of every tick except the first, so that
+the controller and PI loop are first called at t = 1 ms as in the original), then calls the controller with the
+sensors at the new time, then updates the metrics. A stop condition (FITNESS.md §4) ends the run at the tick where it
+occurs.
+
+Randomness: one seed is split with ``numpy.random.SeedSequence(seed).spawn(4)`` into independent streams for
+torque-sensor noise, stimulation noise, the speed command and reset noise, so changing the use of one stream never
+shifts another.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from . import layout as L
+from .body.actuators import noise_at, torque_noise_nodes
+from .body.physics import Physics, physics_tick
+from .control.controller import NeuromuscularController, controller_tick, stim_noise_at, stim_noise_nodes
+from .params import ControllerParams
+from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
+from .task.speed_profiles import constant
+
+__all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "TRACE_KEYS", "TRACE_DT"]
+
+TICK = 1e-3
+"""Controller period [s] (COMAN_MODEL.md §9)."""
+TRACE_DT = 0.01
+"""Trace sampling period [s] (DESIGN.md, Interfaces)."""
+_TRACE_EVERY = 10
+# Raw trace columns written by the kernel; ``v_mean_1s`` is derived from ``x`` afterwards.
+_TR_T, _TR_X, _TR_V, _TR_VREF, _TR_STRIKE_R, _TR_STRIKE_L, _TR_FLIGHT, _TR_VCMD = range(8)
+_N_TR = 8
+TRACE_KEYS = ("t", "x", "v", "v_mean_1s", "v_ref", "v_cmd", "strike_r", "strike_l", "flight")
+
+N_NOISY_ACTUATORS = 11
+"""Torque-sensor noise channels: the 10 torque-controlled joints (layout.JOINT_NAMES order) and WaistSag."""
+
+FIDELITIES = ("paper", "fast")
+
+
+@njit(cache=True)
+def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp, cs, cout, sensors, mc, ms,
+                    v_ref, v_cmd, tnodes, snodes, tnoise, snoise, use_stim_noise, trace, trace_row):
+    """Run up to ``n_ticks`` ticks; return (ticks run, status). ``trace_row`` is a 1-element int64 cursor."""
+    status = L.ST_OK
+    k = 0
+    tau = np.zeros(L.N_JOINTS)
+    for k in range(n_ticks):
+        tick = start_tick + k
+        t = sensors[L.S_T]
+        noise_at(tnodes, t, tnoise)
+        for j in range(L.N_JOINTS):
+            tau[j] = cout[L.C_TAU_REF + j]
+        status = physics_tick(pc, ps, pi, qpos, qvel, qacc, qfrc, tau, tnoise, tick > 0, sensors)
+        if status == L.ST_OK:
+            if use_stim_noise:
+                stim_noise_at(snodes, sensors[L.S_T], snoise)
+            controller_tick(cp, cs, sensors, v_ref[k], snoise, cout)
+        metrics_update(mc, ms, sensors, cout, v_cmd[k], status)
+        r = trace_row[0]
+        if r < trace.shape[0]:
+            # strikes and flight are "any within the 10 ms window", the rest is sampled at the window's end
+            if cout[L.C_STRIKE_R] > 0.5:
+                trace[r, _TR_STRIKE_R] = 1.0
+            if cout[L.C_STRIKE_L] > 0.5:
+                trace[r, _TR_STRIKE_L] = 1.0
+            if cout[L.C_FLIGHT] > 0.5:
+                trace[r, _TR_FLIGHT] = 1.0
+            if (tick + 1) % _TRACE_EVERY == 0 or status != L.ST_OK:
+                trace[r, _TR_T] = sensors[L.S_T]
+                trace[r, _TR_X] = sensors[L.S_WAIST_X]
+                trace[r, _TR_V] = sensors[L.S_WAIST_VX]
+                trace[r, _TR_VREF] = v_ref[k]
+                trace[r, _TR_VCMD] = v_cmd[k]
+                trace_row[0] = r + 1
+        if status != L.ST_OK:
+            return k + 1, status
+    return n_ticks, status
+
+
+@dataclass
+class SimResult:
+    """Outcome of one run.
+
+    Attributes:
+        fell: the run ended on a stop condition (fall, joint stop limit or numerical instability) before ``duration``.
+        t_fall: time of the stop [s], ``None`` if it did not fall.
+        t_end: time the run ended [s].
+        status: ``layout.ST_*`` code of the end (0 = reached the horizon).
+        unstable: the end was a numerical instability (NaN/inf), not a physical fall.
+        fitness: the paper's fitness (FITNESS.md) with its 7 components.
+        features: gait features of FITNESS.md §5 (stride frequency [Hz], stride length [m], flight ratio [-],
+            energy [J/(kg·m)], speed [m/s]).
+        trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
+            forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller,
+            "v_cmd" the scored command [m/s], "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
+        sim_seconds: simulated time [s].
+    """
+
+    fell: bool
+    t_fall: float | None
+    t_end: float
+    status: int
+    unstable: bool
+    fitness: FitnessResult
+    features: dict[str, float]
+    trace: dict[str, np.ndarray]
+    sim_seconds: float
+    seed: int | None = None
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class SimState:
+    """What :meth:`Simulation.advance` returns: where the run stands after the call."""
+
+    t: float
+    ticks: int
+    status: int
+    done: bool
+    fell: bool
+    unstable: bool
+
+
+def _sample_profile(profile: Callable, t: np.ndarray) -> np.ndarray:
+    try:
+        v = np.asarray(profile(t), dtype=np.float64)
+        if v.shape != t.shape:
+            v = np.broadcast_to(v, t.shape).astype(np.float64)
+    except (TypeError, ValueError):
+        v = np.array([float(profile(float(ti))) for ti in t], dtype=np.float64)
+    if not np.all(np.isfinite(v)):
+        raise ValueError("speed profile returned a non-finite target speed")
+    return v
+
+
+class Simulation:
+    """Body + neuromuscular controller + fitness accumulators for one run.
+
+    Args:
+        params: controller parameter set (default ``ControllerParams.paper()``).
+        fidelity: ``"paper"`` (SEA motors with the 1 kHz PI loop, the paper's penalty contact, reference-grade
+            integration) or ``"fast"`` (cheaper physics for large budgets); see DESIGN.md "Fidelity profiles".
+        seed: master seed; split into torque-noise, stimulation-noise, command and reset-noise streams.
+        duration: horizon t_final [s]; the fitness time and distance terms are normalised by it (FITNESS.md §2.4–2.5).
+        torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (COMAN_MODEL.md §8); on in evaluation runs.
+        stim_noise: ±5 % multiplicative stimulation noise (CONTROLLER.md §10); optimisation-only disturbance.
+        training_ground: the growing ground bumps after 10 s (COMAN_MODEL.md §7.5); optimisation-only disturbance.
+        fitness_variant: ``"code"`` (as the original computed it, default) or ``"paper"`` (FITNESS.md §6).
+        constant_command: whether the scored command is constant (exact original speed term) or time-varying
+            (speed term on the 1 s running mean, DESIGN.md Principles).
+        physics_kwargs: extra keyword arguments for :class:`~coman_run_env.body.physics.Physics`.
+    """
+
+    def __init__(self, params: ControllerParams | None = None, *, fidelity: str = "paper", seed: int | None = 0,
+                 duration: float = 70.0, torque_noise: bool = True, stim_noise: bool = False,
+                 training_ground: bool = False, fitness_variant: str = "code", constant_command: bool = True,
+                 physics_kwargs: dict | None = None) -> None:
+        if fidelity not in FIDELITIES:
+            raise ValueError(f"unknown fidelity {fidelity!r}; expected one of {FIDELITIES}")
+        if not (duration > 0 and math.isfinite(duration)):
+            raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+        self.fidelity = fidelity
+        self.params = params if params is not None else ControllerParams.paper()
+        self.duration = float(duration)
+        self.torque_noise = bool(torque_noise)
+        self.stim_noise = bool(stim_noise)
+        self.training_ground = bool(training_ground)
+        pk = dict(physics_kwargs or {})
+        if training_ground:
+            pk["training_ground"] = True
+        self.physics = Physics(fidelity, **pk)
+        self.controller = NeuromuscularController(self.params)
+        self.metrics = EpisodeMetrics(t_final=self.duration, variant=fitness_variant,
+                                      constant_command=constant_command)
+        self._tnoise = np.zeros(N_NOISY_ACTUATORS)
+        self._snoise = np.zeros(L.N_MUSCLES)
+        self.reset(seed)
+
+    # ------------------------------------------------------------------------------------------------ set-up
+    def reset(self, seed: int | None = None, params: ControllerParams | None = None,
+              init: dict[str, float] | None = None) -> None:
+        """Restart the run at t = 0 from the Table I initial state (or ``init`` overrides) with fresh noise streams."""
+        if params is not None:
+            self.params = params
+            self.controller = NeuromuscularController(params)
+        self.seed = seed
+        ss = np.random.SeedSequence(seed)
+        s_torque, s_stim, s_cmd, s_reset = ss.spawn(4)
+        self.rng_torque = np.random.default_rng(s_torque)
+        self.rng_stim = np.random.default_rng(s_stim)
+        self.rng_command = np.random.default_rng(s_cmd)
+        self.rng_reset = np.random.default_rng(s_reset)
+        state = self.params.init_state()
+        if init:
+            unknown = set(init) - set(L.INIT_FIELDS)
+            if unknown:
+                raise ValueError(f"unknown initial-state fields {sorted(unknown)}; expected {L.INIT_FIELDS}")
+            state.update({k: float(v) for k, v in init.items()})
+        self.physics.reset(state)
+        self.controller.reset()
+        self.metrics.reset()
+        self._noise_horizon = 0.0
+        self._tnodes = np.zeros((2, N_NOISY_ACTUATORS))
+        self._snodes = np.zeros((2, L.N_MUSCLES))
+        self._extend_noise(self.duration + 1.0)
+        self.ticks = 0
+        self.status = L.ST_OK
+        n_rows = int(round(self.duration / TRACE_DT)) + 2
+        self._trace = np.zeros((n_rows, _N_TR))
+        self._trace_row = np.zeros(1, dtype=np.int64)
+
+    def _extend_noise(self, horizon: float) -> None:
+        """Draw noise nodes up to ``horizon`` seconds (more of the same streams, so extension is deterministic)."""
+        if horizon <= self._noise_horizon:
+            return
+        if self.torque_noise:
+            new = torque_noise_nodes(self.rng_torque, horizon - self._noise_horizon, N_NOISY_ACTUATORS)
+            self._tnodes = new if self._noise_horizon == 0.0 else np.vstack([self._tnodes, new[1:]])
+        elif self._noise_horizon == 0.0:
+            self._tnodes = np.zeros((int(horizon / 0.01) + 2, N_NOISY_ACTUATORS))
+        if self.stim_noise:
+            new = stim_noise_nodes(self.rng_stim, horizon - self._noise_horizon, L.N_MUSCLES)
+            self._snodes = new if self._noise_horizon == 0.0 else np.vstack([self._snodes, new[1:]])
+        self._noise_horizon = horizon
+
+    # ------------------------------------------------------------------------------------------------ running
+    @property
+    def t(self) -> float:
+        """Simulated time [s]."""
+        return float(self.physics.sensors[L.S_T])
+
+    @property
+    def sensors(self) -> np.ndarray:
+        """Current sensor vector (layout.S_*)."""
+        return self.physics.sensors
+
+    @property
+    def cout(self) -> np.ndarray:
+        """Latest controller outputs (layout.C_*)."""
+        return self.controller.cout
+
+    @property
+    def done(self) -> bool:
+        return self.status != L.ST_OK
+
+    def advance(self, command: float | np.ndarray, n_ticks: int, v_cmd: float | np.ndarray | None = None) -> SimState:
+        """Advance ``n_ticks`` controller ticks of 1 ms.
+
+        Args:
+            command: target speed v_ref [m/s] fed to the speed laws, a scalar held for the call or one value per tick.
+            n_ticks: number of 1 ms ticks.
+            v_cmd: the task's commanded speed that the fitness scores (default: ``command``) [m/s].
+        """
+        if self.done:
+            return self._state()
+        n_ticks = int(n_ticks)
+        if n_ticks <= 0:
+            return self._state()
+        v_ref = np.broadcast_to(np.asarray(command, dtype=np.float64), (n_ticks,)).copy()
+        if not np.all(np.isfinite(v_ref)):
+            raise ValueError("target speed must be finite")
+        vc = v_ref if v_cmd is None else np.broadcast_to(np.asarray(v_cmd, dtype=np.float64), (n_ticks,)).copy()
+        self._extend_noise(self.t + n_ticks * TICK + 1.0)
+        if self._trace_row[0] + n_ticks // _TRACE_EVERY + 2 > self._trace.shape[0]:
+            extra = np.zeros((n_ticks // _TRACE_EVERY + 2 + self._trace.shape[0], _N_TR))
+            self._trace = np.vstack([self._trace, extra])
+        pc, ps, pi, qpos, qvel, qacc, qfrc = self.physics.kernel_args()
+        ran, status = _advance_kernel(
+            n_ticks, self.ticks, pc, ps, pi, qpos, qvel, qacc, qfrc,
+            self.controller.cp, self.controller.cs, self.controller.cout, self.physics.sensors,
+            self.metrics.mc, self.metrics.ms, v_ref, vc, self._tnodes, self._snodes, self._tnoise, self._snoise,
+            self.stim_noise, self._trace, self._trace_row)
+        self.ticks += int(ran)
+        self.status = int(status)
+        return self._state()
+
+    def _state(self) -> SimState:
+        return SimState(t=self.t, ticks=self.ticks, status=self.status, done=self.done,
+                        fell=self.status != L.ST_OK, unstable=self.status == L.ST_UNSTABLE)
+
+    # ------------------------------------------------------------------------------------------------ results
+    def trace(self) -> dict[str, np.ndarray]:
+        """The 10 ms trace so far (see :class:`SimResult`)."""
+        raw = self._trace[: int(self._trace_row[0])]
+        t, x = raw[:, _TR_T], raw[:, _TR_X]
+        v_mean = np.full_like(x, np.nan)
+        lag = int(round(1.0 / TRACE_DT))
+        if len(x) > lag:
+            v_mean[lag:] = (x[lag:] - x[:-lag]) / (t[lag:] - t[:-lag])
+        return {"t": t.copy(), "x": x.copy(), "v": raw[:, _TR_V].copy(), "v_mean_1s": v_mean,
+                "v_ref": raw[:, _TR_VREF].copy(), "v_cmd": raw[:, _TR_VCMD].copy(),
+                "strike_r": raw[:, _TR_STRIKE_R].copy(), "strike_l": raw[:, _TR_STRIKE_L].copy(),
+                "flight": raw[:, _TR_FLIGHT].copy()}
+
+    def result(self) -> SimResult:
+        fell = self.status != L.ST_OK
+        return SimResult(fell=fell, t_fall=self.t if fell else None, t_end=self.t, status=self.status,
+                         unstable=self.status == L.ST_UNSTABLE, fitness=self.metrics.fitness(),
+                         features=self.metrics.features(), trace=self.trace(), sim_seconds=self.t, seed=self.seed,
+                         meta={"fidelity": self.fidelity, "physics": dict(self.physics.settings)})
+
+
+def simulate(params: ControllerParams | None = None, speed_profile: Callable | float = 1.5, duration: float = 70.0,
+             seed: int | None = 0, fidelity: str = "paper", torque_noise: bool = True, stim_noise: bool = False,
+             training_ground: bool = False, fitness_variant: str = "code", chunk_s: float = 10.0,
+             progress: Callable[[float], None] | None = None, **physics_kwargs) -> SimResult:
+    """Run one episode and return its :class:`SimResult`.
+
+    Args:
+        params: controller parameters (default: the paper set).
+        speed_profile: a number (constant target speed [m/s]) or any callable t [s] -> v_ref [m/s], sampled at every
+            1 ms controller tick. The same profile is the scored command.
+        duration: horizon [s] (70 s in the paper).
+        seed: master seed (torque noise, stimulation noise, command and reset streams).
+        fidelity, torque_noise, stim_noise, training_ground, fitness_variant: see :class:`Simulation`.
+        chunk_s: simulated seconds per compiled call (affects only how often ``progress`` is called).
+        progress: optional callback receiving the simulated time after every chunk.
+        **physics_kwargs: forwarded to :class:`~coman_run_env.body.physics.Physics` (e.g. ``contact="mujoco"``).
+    """
+    profile = constant(float(speed_profile)) if isinstance(speed_profile, (int, float)) else speed_profile
+    is_const = bool(getattr(profile, "is_constant", False))
+    sim = Simulation(params, fidelity=fidelity, seed=seed, duration=duration, torque_noise=torque_noise,
+                     stim_noise=stim_noise, training_ground=training_ground, fitness_variant=fitness_variant,
+                     constant_command=is_const, physics_kwargs=physics_kwargs or None)
+    n_total = int(round(duration / TICK))
+    chunk = max(1, int(round(chunk_s / TICK)))
+    done = 0
+    while done < n_total and not sim.done:
+        n = min(chunk, n_total - done)
+        # the controller tick of step k happens at t = (ticks + k + 1) ms
+        t = (sim.ticks + 1 + np.arange(n)) * TICK
+        v = _sample_profile(profile, t)
+        sim.advance(v, n)
+        done += n
+        if progress is not None:
+            progress(sim.t)
+    return sim.result()
+
+
+@dataclass
+class EvalReport:
+    """Multi-run fitness as the original's ``speed_range_fitness`` computed it (FITNESS.md §1: mean over runs).
+
+    Attributes:
+        fitness: mean total fitness over all (speed, seed) runs.
+        components: mean of each component.
+        runs: the individual :class:`SimResult` (traces dropped to keep reports small).
+        sim_seconds: total simulated time [s] (the optimisation budget unit).
+        speeds, seeds: what was run.
+    """
+
+    fitness: float
+    components: dict[str, float]
+    runs: list[SimResult]
+    sim_seconds: float
+    speeds: tuple[float, ...]
+    seeds: tuple[int, ...]
+
+    @property
+    def survival(self) -> float:
+        """Fraction of runs that reached the horizon."""
+        return float(np.mean([not r.fell for r in self.runs])) if self.runs else float("nan")
+
+
+def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.40, 1.45, 1.50, 1.55, 1.60, 1.65, 1.70),
+             seeds: Sequence[int] = (0,), duration: float = 70.0, fidelity: str = "paper", torque_noise: bool = True,
+             stim_noise: bool = False, training_ground: bool = False, fitness_variant: str = "code",
+             keep_traces: bool = False, **physics_kwargs) -> EvalReport:
+    """The paper's multi-speed fitness: one run per (constant speed, seed), fitness averaged over all runs.
+
+    The default speed sweep is the paper-era code's 1.30 … 1.70 m/s in 0.05 steps (FITNESS.md §1, OPTIMIZED_PARAMS.md
+    §7). Each run's seed is combined with its speed index so that runs at different speeds see independent noise.
+    """
+    speeds = tuple(float(v) for v in speeds)
+    seeds = tuple(int(s) for s in seeds)
+    if not speeds:
+        raise ValueError("evaluate() needs at least one speed")
+    if not seeds:
+        raise ValueError("evaluate() needs at least one seed")
+    runs = []
+    for i, v in enumerate(speeds):
+        for s in seeds:
+            r = simulate(params, constant(v), duration=duration, seed=_run_seed(s, i), fidelity=fidelity,
+                         torque_noise=torque_noise, stim_noise=stim_noise, training_ground=training_ground,
+                         fitness_variant=fitness_variant, **physics_kwargs)
+            if not keep_traces:
+                r.trace = {}
+            r.meta["v_ref"] = v
+            runs.append(r)
+    agg = aggregate([r.fitness for r in runs])
+    return EvalReport(fitness=agg.total, components=dict(agg.components), runs=runs,
+                      sim_seconds=float(sum(r.sim_seconds for r in runs)), speeds=speeds, seeds=seeds)
+
+
+def _run_seed(seed: int, speed_index: int) -> int:
+    """Independent per-(seed, speed) seed, stable across versions."""
+    return int(np.random.SeedSequence([seed, speed_index]).generate_state(1)[0])
