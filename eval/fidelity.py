@@ -1,0 +1,196 @@
+"""How faithfully does our simulator reproduce the original with the paper's own parameters?
+
+Writes ``eval/results/fidelity.json`` and ``eval/results/fidelity.png`` (speed trace with its 1 s mean, and strikes)
+and prints a table. It covers (issue "Fitness, simulate()/evaluate()", item 4):
+
+* noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
+* 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, median time of fall, mean speed while running;
+* gait features at 1.45–1.5 m/s against REFERENCE_RESULTS.md §2.1;
+* the first controller ticks and the first strikes against REFERENCE_RESULTS.md §4 (noise off).
+
+Usage: ``python -m eval.fidelity [--workers 2] [--seeds 20] [--duration 70] [--fidelity paper]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from coman_run_env import layout as L
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+# REFERENCE_RESULTS.md §2.1 (10 accepted 30 s runs per v_ref; mean values)
+PAPER_FEATURES = {
+    1.45: {"speed": 1.4341, "stride_frequency": 2.0187, "stride_length": 0.7107, "flight_ratio": 0.2990,
+           "energy_per_kg_m": 8.4311},
+    1.50: {"speed": 1.4655, "stride_frequency": 2.0340, "stride_length": 0.7186, "flight_ratio": 0.3114,
+           "energy_per_kg_m": 8.3459},
+}
+# REFERENCE_RESULTS.md §4: torque references [N·m] at t = 1, 2, 3, 5, 10, 20, 50, 100, 200 ms (noise off, v_ref 1.5)
+REF_TICKS_MS = (1, 2, 3, 5, 10, 20, 50, 100, 200)
+REF_TAU = {
+    1: (120.418, 11.574, 0.000, -3.854, -16.029, 0.000, -4.230, 0.000, -40.041, -40.041),
+    2: (84.453, 8.103, 0.000, -1.712, -10.077, -0.011, -0.888, 0.000, -32.958, -32.958),
+    3: (54.678, 5.274, 0.000, -2.072, -5.507, -0.022, -0.097, 0.000, -26.505, -26.504),
+    5: (17.218, 3.500, 0.000, -4.094, -1.066, -0.042, -0.193, -0.027, -15.348, -15.339),
+    10: (19.590, 5.964, 0.163, -13.495, -1.028, -0.132, -0.488, -0.043, 0.200, 0.217),
+    20: (36.220, 13.459, 0.618, -23.119, -1.061, -1.183, -1.208, 0.348, 1.384, 1.416),
+    50: (47.100, 23.838, 1.149, -18.418, -1.436, -2.268, -2.759, 0.782, 1.187, 1.255),
+    100: (44.680, 12.766, 1.028, -26.928, -1.672, -2.487, -1.687, 0.617, -0.224, -0.161),
+    200: (34.166, 27.621, 12.641, -7.454, -1.311, -1.493, 0.234, 0.083, 0.028, -0.003),
+}
+# column order of the table above: R hip, R knee, R ankle, L hip, L knee, L ankle, R sh, L sh, R elb, L elb
+_REF_COLS = (L.J_HIP_R, L.J_KNEE_R, L.J_ANKLE_R, L.J_HIP_L, L.J_KNEE_L, L.J_ANKLE_L, L.J_SH_R, L.J_SH_L, L.J_ELB_R,
+             L.J_ELB_L)
+REF_EVENTS = [("R strike", 0.078), ("L strike", 0.368), ("R take-off", 0.377), ("L take-off", 0.568),
+              ("R strike", 0.578), ("R take-off", 0.778), ("L strike", 0.814), ("L take-off", 1.029),
+              ("R strike", 1.063), ("R take-off", 1.287), ("L strike", 1.313), ("L take-off", 1.514),
+              ("R strike", 1.550), ("R take-off", 1.773), ("L strike", 1.803), ("L take-off", 2.022),
+              ("R strike", 2.044)]
+
+
+def _run(job: dict) -> dict:
+    from coman_run_env import ControllerParams, simulate
+
+    p = ControllerParams.paper()
+    r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
+                 torque_noise=job["noise"])
+    tr = r.trace
+    running = tr["t"] > 5.0
+    v_run = float(np.mean(tr["v"][running])) if running.any() else float("nan")
+    out = {**job, "fell": r.fell, "t_fall": r.t_fall, "t_end": r.t_end, "status": r.status, "mean_speed": v_run,
+           "fitness": r.fitness.total, "components": r.fitness.components, "features": r.features,
+           "n_strikes_r": int(tr["strike_r"].sum()), "n_strikes_l": int(tr["strike_l"].sum())}
+    if job.get("keep_trace"):
+        out["trace"] = {k: v.tolist() for k, v in tr.items() if k in ("t", "v", "v_mean_1s", "strike_r", "strike_l")}
+    return out
+
+
+def first_ticks(fidelity: str) -> dict:
+    """Torque references at the reference ticks and the first controller events (noise off, v_ref 1.5)."""
+    from coman_run_env.simulation import Simulation
+
+    sim = Simulation(fidelity=fidelity, seed=0, torque_noise=False, duration=3.0)
+    taus, events = {}, []
+    for tick in range(1, 2101):
+        sim.advance(1.5, 1)
+        if sim.done:
+            break
+        c = sim.cout
+        if tick in REF_TICKS_MS:
+            taus[tick] = [float(c[L.C_TAU_REF + j]) for j in _REF_COLS]
+        t = round(sim.t, 4)
+        for flag, name in ((L.C_STRIKE_R, "R strike"), (L.C_STRIKE_L, "L strike"), (L.C_TAKEOFF_R, "R take-off"),
+                           (L.C_TAKEOFF_L, "L take-off")):
+            if c[flag] > 0.5:
+                events.append((name, t))
+    return {"tau": taus, "events": events}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
+    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--seeds", type=int, default=20, help="noisy seeds per speed (default 20)")
+    ap.add_argument("--duration", type=float, default=70.0)
+    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    args = ap.parse_args(argv)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+
+    jobs = [{"speed": v, "seed": 0, "noise": False, "duration": args.duration, "fidelity": args.fidelity,
+             "keep_trace": v == 1.475} for v in (1.475, 1.5)]
+    jobs += [{"speed": v, "seed": 1000 + s, "noise": True, "duration": args.duration, "fidelity": args.fidelity}
+             for v in (1.475, 1.5) for s in range(args.seeds)]
+    jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, "fidelity": args.fidelity}
+             for v in (1.45, 1.5) for s in range(3)]
+    with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as ex:
+        results = list(ex.map(_run, jobs))
+        ticks = ex.submit(first_ticks, args.fidelity).result()
+
+    out: dict = {"fidelity": args.fidelity, "duration": args.duration, "noise_free": {}, "noisy": {},
+                 "features": {}, "first_ticks": {}}
+    print(f"\n== Paper parameters in coman-run (fidelity={args.fidelity}) ==")
+    print("noise-free runs:")
+    for r in results[:2]:
+        out["noise_free"][str(r["speed"])] = {k: r[k] for k in ("fell", "t_fall", "t_end", "mean_speed", "fitness",
+                                                                "components", "features", "n_strikes_r",
+                                                                "n_strikes_l")}
+        print(f"  v_ref {r['speed']:.3f}: {'FELL at %.2f s' % r['t_fall'] if r['fell'] else 'survived'}"
+              f", mean speed {r['mean_speed']:.3f} m/s, fitness {r['fitness']:.1f}, strikes "
+              f"{r['n_strikes_r']}/{r['n_strikes_l']}, flight {r['features'].get('flight_ratio', float('nan')):.3f}")
+    print(f"noisy runs ({args.seeds} seeds, torque noise on):")
+    for v in (1.475, 1.5):
+        rs = [r for r in results[2:2 + 2 * args.seeds] if r["speed"] == v]
+        surv = sum(not r["fell"] for r in rs)
+        tf = [r["t_fall"] for r in rs if r["fell"]]
+        vs = [r["mean_speed"] for r in rs if np.isfinite(r["mean_speed"])]
+        out["noisy"][str(v)] = {"survived": surv, "n": len(rs), "median_t_fall": float(np.median(tf)) if tf else None,
+                                "mean_speed_running": float(np.mean(vs)) if vs else None,
+                                "fitness_mean": float(np.mean([r["fitness"] for r in rs]))}
+        print(f"  v_ref {v:.3f}: survived {surv}/{len(rs)}, median fall time "
+              f"{np.median(tf) if tf else float('nan'):.1f} s, mean speed {np.mean(vs) if vs else float('nan'):.3f}")
+    print("gait features (30 s, 3 noisy seeds) vs the original (REFERENCE_RESULTS.md §2.1):")
+    for v in (1.45, 1.5):
+        rs = [r for r in results[2 + 2 * args.seeds:] if r["speed"] == v and not r["fell"]]
+        feats = {k: float(np.nanmean([r["features"].get(k, np.nan) for r in rs])) if rs else None
+                 for k in PAPER_FEATURES[v]}
+        out["features"][str(v)] = {"ours": feats, "original": PAPER_FEATURES[v], "n_survived": len(rs)}
+        for k, ref in PAPER_FEATURES[v].items():
+            ours = feats[k]
+            print(f"  v_ref {v:.2f} {k:18s} ours {ours if ours is not None else float('nan'):8.4f}   original {ref:8.4f}")
+    out["first_ticks"] = {"ours": ticks, "original": {"tau": REF_TAU, "events": REF_EVENTS}}
+    print("first ticks, torque refs [N·m] (R hip, R knee, R ankle, L hip, L knee, L ankle, R sh, L sh, R elb, L elb):")
+    for tick in REF_TICKS_MS:
+        ours = ticks["tau"].get(tick)
+        print(f"  {tick:4d} ms ours  " + (" ".join(f"{x:8.2f}" for x in ours) if ours else "n/a"))
+        print(f"          orig  " + " ".join(f"{x:8.2f}" for x in REF_TAU[tick]))
+    print("first controller events (ours vs original):")
+    for i, (name, t) in enumerate(REF_EVENTS):
+        ours = ticks["events"][i] if i < len(ticks["events"]) else None
+        print(f"  {name:11s} {t:6.3f} s   ours: {ours[0] + ' %.3f s' % ours[1] if ours else 'n/a'}")
+    wall = time.perf_counter() - t0
+    out["wall_seconds"] = wall
+    trace = results[0].get("trace")
+    (RESULTS / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
+    if trace:
+        _plot(trace, RESULTS / "fidelity.png", results[0])
+    print(f"wrote {RESULTS / 'fidelity.json'} in {wall:.0f} s")
+    return 0
+
+
+def _plot(trace: dict, path: Path, r: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(trace["t"])
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 5), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+    a1.plot(t, trace["v"], lw=0.5, color="0.6", label="waist forward speed")
+    a1.plot(t, trace["v_mean_1s"], lw=1.5, color="C0", label="1 s running mean")
+    a1.axhline(r["speed"], ls="--", color="k", lw=1, label=f"v_ref = {r['speed']} m/s")
+    a1.set_ylabel("speed [m/s]")
+    a1.set_title("Paper parameters in coman-run, torque noise off"
+                 + (f" (fell at {r['t_fall']:.1f} s)" if r["fell"] else ""))
+    a1.legend(loc="lower right", fontsize=8)
+    for key, y, c in (("strike_r", 1, "C3"), ("strike_l", 0, "C2")):
+        ts = t[np.asarray(trace[key]) > 0.5]
+        a2.vlines(ts, y, y + 0.8, color=c, lw=0.8)
+    a2.set_yticks([0.4, 1.4], ["L strike", "R strike"])
+    a2.set_xlabel("t [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
