@@ -1,0 +1,297 @@
+"""Named search spaces over :class:`~coman_run_env.params.ControllerParams`: which parameters an optimiser searches.
+
+Every space maps the unit cube [0, 1]^n to a full parameter set and back, with physical value
+``lower + x·(upper − lower)`` per coordinate (OPTIMIZED_PARAMS.md §2: the original optimisers manipulated exactly
+such normalised values). Parameters a space does not search keep the values of its *base* set (default: the paper's
+set, ``ControllerParams.paper()``; the command line's ``--init`` file replaces it).
+
+Spaces (:data:`SPACES`):
+
+* ``initial`` -- one target speed: every parameter the paper's optimisation searched (the CPG's γ_a..γ_c and
+  η_a..η_e, the 20 speed-law coefficients, θ_ref, φ_h,ref, k_φ,k, the 40 reflex parameters) plus the initial state of
+  Table I (all of OPTIMIZED_PARAMS.md §5's fields except ẋ_w, which Table I does not list and the paper fixed at
+  1.5 m/s). Not searched: β_a..β_c, η_f, η_g (fixed code defaults in the paper-era run, OPTIMIZED_PARAMS.md §3) and
+  the dead parameters (no effect, CONTROLLER.md §9.3). Bounds: ``ControllerParams.bounds`` (paper-era code bounds,
+  Table I ranges).
+* ``tracking`` -- a list of speeds: the 20 speed-law coefficients (K, L, M of the 8 laws) plus θ_ref, φ_h,ref and
+  k_φ,k (23 coordinates), bounds ``ControllerParams.bounds``.
+* ``reduced`` -- one target speed: the 11 key quantities of Fig. 2 / Table I (the 8 speed-law values, θ_ref,
+  φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`, OPTIMIZED_PARAMS.md §4). A searched
+  speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.
+  Where ``ControllerParams`` bounds do not admit 0 for an L or M term, the space instead sets the set's speed-law
+  centre v_c to the target speed (then v* = v_ref − v_c = 0 at that speed, so every law equals K there, before and
+  after the 6th strike: the same behaviour at the evaluated speed) and leaves L and M at the base values. Where a
+  §4 bound exceeds the ``ControllerParams`` bound of its parameter, the space uses the intersection and warns
+  (:func:`reduced_bound_conflicts` lists them).
+
+Sign conventions are those of ``ControllerParams``: φ_h,ref is the *effective* hip reference (negative = hip flexed),
+θ_ref + = forward lean.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from coman_run_env.params import SPEED_LAWS, ControllerParams
+
+SPACES: tuple[str, ...] = ("initial", "tracking", "reduced")
+SINGLE_SPEED_SPACES: frozenset[str] = frozenset({"initial", "reduced"})
+DEFAULT_SPEED = 1.5
+"""Target speed of the single-speed spaces when none is given [m/s] (the paper-era v_c and initial speed)."""
+
+UNIT_TOLERANCE = 1e-9
+"""How far outside [0, 1] a unit coordinate may be (rounding) before :meth:`SearchSpace.to_params` refuses it."""
+
+
+class ReducedBound(NamedTuple):
+    """Bound of one coordinate of the reduced 11-parameter optimisations (OPTIMIZED_PARAMS.md §4)."""
+
+    name: str           # coordinate name: a layout.SPEED_LAW_NAMES entry or a constant's parameter name
+    lower: float
+    upper: float
+    unit: str
+
+
+REDUCED_BOUNDS: tuple[ReducedBound, ...] = (   # OPTIMIZED_PARAMS.md §4, "The reduced optimisations ... bounds"
+    ReducedBound("tau", 0.01, 0.15, "s"),
+    ReducedBound("theta_ref", 0.0, 0.25, "rad"),
+    ReducedBound("phi_h_ref", -0.9, -0.005, "rad"),
+    ReducedBound("k_HFL1", 0.3, 8.1, "-"),
+    ReducedBound("k_HFL2", 1.0, 12.0, "-"),
+    ReducedBound("k_HAM", 0.3, 7.0, "-"),
+    ReducedBound("G_SOL", 0.6, 5.0, "-"),
+    ReducedBound("G_ST", 0.4, 7.0, "-"),
+    ReducedBound("G_GAS", 0.0, 20.0, "-"),
+    ReducedBound("G_VAS", 0.82, 5.0, "-"),
+    ReducedBound("k_phi_k", 1.0, 15.0, "1/rad"),
+)
+
+INITIAL_EXCLUDED: tuple[str, ...] = ("beta_a", "beta_b", "beta_c", "eta_f", "eta_g", "vx_w")
+"""Parameters of the cpg/init groups the ``initial`` space leaves at the base values (see module docstring)."""
+
+CONSTANTS: tuple[str, ...] = ("theta_ref", "phi_h_ref", "k_phi_k")
+_LAW_BY_NAME = {law.name: law for law in SPEED_LAWS}
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """One searched coordinate: its physical interval and the parameter it sets.
+
+    Attributes:
+        name: coordinate name (a parameter name, or a speed-law name in the reduced space).
+        lower, upper: physical interval mapped from [0, 1].
+        unit: physical unit.
+        param: the ControllerParams field that receives the value (the law's K term for a speed-law value).
+    """
+
+    name: str
+    lower: float
+    upper: float
+    unit: str
+    param: str
+
+
+class SearchSpace:
+    """A map between [0, 1]^n and full :class:`ControllerParams` sets.
+
+    Attributes:
+        name: one of :data:`SPACES`.
+        coords: the searched coordinates, in vector order.
+        base: the set that supplies every value not searched (with the run's fidelity).
+        speed: target speed of a single-speed space [m/s]; ``None`` for ``tracking``.
+        zero_terms: (reduced space) the L/M parameter names set to 0.
+        v_c_override: (reduced space) the speed-law centre set on every produced set, or ``None``.
+    """
+
+    def __init__(self, name: str, coords: Sequence[Coordinate], base: ControllerParams, speed: float | None,
+                 zero_terms: Sequence[str] = (), v_c_override: float | None = None) -> None:
+        self.name = name
+        self.coords = tuple(coords)
+        self.base = base
+        self.speed = speed
+        self.zero_terms = tuple(zero_terms)
+        self.v_c_override = v_c_override
+        self.lower = np.array([c.lower for c in self.coords])
+        self.upper = np.array([c.upper for c in self.coords])
+        if not np.all(self.upper > self.lower):
+            raise ValueError(f"search space {name!r} has an empty interval")
+        self._fixed = {n: 0.0 for n in self.zero_terms}
+        self._base_out = base if v_c_override is None else base.with_options(v_c=v_c_override)
+
+    @property
+    def dim(self) -> int:
+        """Number of searched coordinates."""
+        return len(self.coords)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Coordinate names, in vector order."""
+        return tuple(c.name for c in self.coords)
+
+    @property
+    def multi_speed(self) -> bool:
+        """Whether the space is meant to be evaluated over several speeds (``tracking``)."""
+        return self.name not in SINGLE_SPEED_SPACES
+
+    def to_physical(self, x: np.ndarray) -> np.ndarray:
+        """Physical coordinate values of a unit vector (ValueError if not finite or outside [0, 1])."""
+        x = np.asarray(x, dtype=np.float64).ravel()
+        if x.shape != (self.dim,):
+            raise ValueError(f"space {self.name!r} has {self.dim} coordinates, got a vector of shape {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"unit vector has non-finite entries: {x}")
+        bad = (x < -UNIT_TOLERANCE) | (x > 1.0 + UNIT_TOLERANCE)
+        if np.any(bad):
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"unit coordinate {self.coords[i].name!r} = {x[i]!r} is outside [0, 1]")
+        x = np.clip(x, 0.0, 1.0)
+        return np.clip(self.lower + x * (self.upper - self.lower), self.lower, self.upper)
+
+    def to_params(self, x: np.ndarray) -> ControllerParams:
+        """The full parameter set of unit vector ``x`` (base values for everything not searched)."""
+        values = dict(self._fixed)
+        for c, v in zip(self.coords, self.to_physical(x), strict=True):
+            values[c.param] = float(v)
+        return self._base_out.replace(**values)
+
+    def physical_of(self, params: ControllerParams) -> np.ndarray:
+        """Physical coordinate values that describe ``params`` in this space (not clipped).
+
+        For a speed-law coordinate of the reduced space this is the law's value at the space's target speed after
+        the 6th strike (``params.speed_laws(speed)``); for every other coordinate the parameter itself.
+        """
+        laws = None
+        out = np.empty(self.dim)
+        for i, c in enumerate(self.coords):
+            if c.name in _LAW_BY_NAME and c.param != c.name:
+                if laws is None:
+                    laws = dict(zip((law.name for law in SPEED_LAWS), params.speed_laws(self.speed), strict=True))
+                out[i] = laws[c.name]
+            else:
+                out[i] = params[c.param]
+        return out
+
+    def to_unit(self, params: ControllerParams, clip: bool = True) -> np.ndarray:
+        """Unit vector of ``params`` (e.g. a warm start); values outside the space are clipped unless ``clip=False``.
+
+        A warning names the coordinates that had to be clipped.
+        """
+        x = (self.physical_of(params) - self.lower) / (self.upper - self.lower)
+        outside = (x < 0.0) | (x > 1.0)
+        if clip and np.any(outside):
+            names = [self.coords[i].name for i in np.flatnonzero(outside)]
+            warnings.warn(f"space {self.name!r}: {names} lie outside the search bounds and were clipped",
+                          UserWarning, stacklevel=2)
+            x = np.clip(x, 0.0, 1.0)
+        return x
+
+    def describe(self) -> list[dict[str, object]]:
+        """One dict per coordinate (name, parameter, unit, lower, upper), for logs and provenance."""
+        return [{"name": c.name, "param": c.param, "unit": c.unit, "lower": c.lower, "upper": c.upper}
+                for c in self.coords]
+
+    def __repr__(self) -> str:
+        where = "" if self.speed is None else f", speed={self.speed}"
+        return f"SearchSpace({self.name!r}, dim={self.dim}{where})"
+
+
+def _param_coord(base: ControllerParams, name: str) -> Coordinate:
+    spec = base.spec(name)
+    return Coordinate(name, spec.lower, spec.upper, spec.unit, name)
+
+
+def initial_names(base: ControllerParams) -> list[str]:
+    """Parameters of the ``initial`` space, in ControllerParams declaration order."""
+    groups = ("cpg", "speed_law", "constant", "reflex", "init")
+    return [n for n in base.names() if base.spec(n).group in groups and n not in INITIAL_EXCLUDED]
+
+
+def tracking_names(base: ControllerParams) -> list[str]:
+    """Parameters of the ``tracking`` space: the speed-law coefficients, then θ_ref, φ_h,ref, k_φ,k."""
+    return base.names("speed_law") + list(CONSTANTS)
+
+
+class BoundConflict(NamedTuple):
+    """A reduced-space bound (OPTIMIZED_PARAMS.md §4) that ControllerParams does not admit."""
+
+    coordinate: str
+    param: str
+    reduced: tuple[float, float]
+    params_bounds: tuple[float, float]
+
+
+def reduced_bound_conflicts(base: ControllerParams | None = None) -> list[BoundConflict]:
+    """The §4 reduced bounds that exceed the ControllerParams bounds of the parameter they set."""
+    base = ControllerParams.paper() if base is None else base
+    out = []
+    for b in REDUCED_BOUNDS:
+        param = _LAW_BY_NAME[b.name].K if b.name in _LAW_BY_NAME else b.name
+        lo, hi = base.bounds(param)
+        if b.lower < lo or b.upper > hi:
+            out.append(BoundConflict(b.name, param, (b.lower, b.upper), (lo, hi)))
+    return out
+
+
+def reduced_zero_conflicts(base: ControllerParams | None = None) -> list[str]:
+    """L/M speed-law terms whose ControllerParams bounds exclude 0."""
+    base = ControllerParams.paper() if base is None else base
+    out = []
+    for law in SPEED_LAWS:
+        for term in (law.L, law.M):
+            if term is not None:
+                lo, hi = base.bounds(term)
+                if not lo <= 0.0 <= hi:
+                    out.append(term)
+    return out
+
+
+def _reduced_coords(base: ControllerParams) -> list[Coordinate]:
+    coords = []
+    for b in REDUCED_BOUNDS:
+        param = _LAW_BY_NAME[b.name].K if b.name in _LAW_BY_NAME else b.name
+        lo, hi = base.bounds(param)
+        coords.append(Coordinate(b.name, max(b.lower, lo), min(b.upper, hi), b.unit, param))
+    return coords
+
+
+def make_space(name: str, base: ControllerParams | None = None, speed: float | None = None,
+               fidelity: str | None = None) -> SearchSpace:
+    """Build a named search space.
+
+    Args:
+        name: one of :data:`SPACES`.
+        base: the set supplying the values not searched (default ``ControllerParams.paper()``).
+        speed: target speed [m/s] of a single-speed space (default :data:`DEFAULT_SPEED`); must be ``None`` for
+            ``tracking``.
+        fidelity: if given, the produced sets carry this fidelity (the one the optimisation runs under).
+    """
+    if name not in SPACES:
+        raise ValueError(f"unknown search space {name!r}; known: {', '.join(SPACES)}")
+    base = ControllerParams.paper() if base is None else base
+    if fidelity is not None and fidelity != base.fidelity:
+        base = base.with_options(fidelity=fidelity)
+    if name == "tracking":
+        if speed is not None:
+            raise ValueError("the tracking space is evaluated over a list of speeds; it takes no single speed")
+        return SearchSpace(name, [_param_coord(base, n) for n in tracking_names(base)], base, None)
+    speed = DEFAULT_SPEED if speed is None else float(speed)
+    if not (math.isfinite(speed) and speed > 0):
+        raise ValueError(f"target speed must be a positive finite number [m/s], got {speed!r}")
+    if name == "initial":
+        return SearchSpace(name, [_param_coord(base, n) for n in initial_names(base)], base, speed)
+    conflicts = reduced_bound_conflicts(base)
+    if conflicts:
+        warnings.warn("reduced space: OPTIMIZED_PARAMS.md §4 bounds exceed ControllerParams bounds, using the "
+                      "intersection for " + ", ".join(f"{c.coordinate} {c.reduced} vs {c.param} {c.params_bounds}"
+                                                       for c in conflicts), UserWarning, stacklevel=2)
+    zero_terms = [t for law in SPEED_LAWS for t in (law.L, law.M) if t is not None]
+    if reduced_zero_conflicts(base):
+        return SearchSpace(name, _reduced_coords(base), base, speed, v_c_override=speed)
+    return SearchSpace(name, _reduced_coords(base), base, speed, zero_terms=zero_terms)
+
