@@ -1,0 +1,254 @@
+"""Metabolic energy rate of a Hill muscle: Bhargava, Pandy & Anderson (2004) as implemented in the original code.
+
+Reference: FITNESS.md §2.7 ("Metabolic rate per muscle ... [CODE]"), fitness_params.json ``metabolic_model``.
+
+For one muscle with mass ``m`` [kg], slow-twitch fibre fraction ``lam`` [-], stimulation ``S`` (after clamping to
+[0.01, 1]), activation ``A`` [-], normalised contractile length ``l~ = l_ce / l_opt`` [-], contractile velocity
+``v_ce`` [m/s] (< 0 = shortening), series-element force ``F_m`` [N] and contractile-element force ``F_ce`` [N]:
+
+* activation heat   Ȧ = m·[40 λ sin(πS/2) + 133 (1 − λ)(1 − cos(πS/2))]                         [W]
+* maintenance heat  Ṁ = m·g(l~)·[74 λ sin(πA/2) + 111 (1 − λ)(1 − cos(πA/2))]                   [W]
+  with g(l~) = 0.5 (l~ ≤ 0.5), l~ (0.5 < l~ ≤ 1), −2 l~ + 3 (1 < l~ ≤ 1.5), 0 (l~ > 1.5)
+* shortening heat   Ṡ = 0.25·F_m·(−v_ce) if v_ce < 0 else 0                                       [W]
+* basal rate        Ḃ = 0.0225·m                                                                   [W]
+* mechanical work   Ẇ = F_ce·(−v_ce) if v_ce < 0 else 0 (no credit for negative work)              [W]
+* total             Ė = Ȧ + Ṁ + Ṡ + Ḃ + Ẇ                                                         [W]
+
+The original integrates Ė with explicit Euler at the 1 ms controller tick; :mod:`coman_run_env.task.fitness` does the
+same. All rate functions are ``@njit(cache=True)`` pure functions of floats (callable from other compiled code, and
+plain Python under ``NUMBA_DISABLE_JIT=1``).
+
+Muscle table: the original simulates 50 muscles. The 24 sagittal ones (layout.MUSCLE_NAMES order; CONTROLLER.md §5.1,
+§5.2) have dynamics; the 26 muscles of the position-held joints (CONTROLLER.md §5.3: per leg HAB, HAD, HER, HIR, EVE,
+INV; torso BFL, BET, BTR, BTL, BRR, BRL; per arm SAB, SAD, SER, SIR) always have S = 0.01 and are taken here at
+A = 0.01, l_ce = l_opt, v_ce = 0, so their summed rate is a constant (:data:`HELD_MUSCLES_RATE_W`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from coman_run_env import layout
+
+
+class BhargavaConstants(NamedTuple):
+    """Coefficients of the Bhargava 2004 heat-rate model as coded (FITNESS.md §2.7; fitness_params.json)."""
+
+    activation_slow_w_per_kg: float = 40.0      # slow-twitch activation heat coefficient [W/kg]
+    activation_fast_w_per_kg: float = 133.0     # fast-twitch activation heat coefficient [W/kg]
+    maintenance_slow_w_per_kg: float = 74.0     # slow-twitch maintenance heat coefficient [W/kg]
+    maintenance_fast_w_per_kg: float = 111.0    # fast-twitch maintenance heat coefficient [W/kg]
+    shortening_coefficient: float = 0.25        # shortening heat per unit of F_m·(−v_ce) [-]
+    basal_w_per_kg: float = 0.0225              # basal rate per muscle mass [W/kg]
+    held_muscle_stimulation: float = 0.01       # S = A of the held-joint muscles (CONTROLLER.md §5.3, §10 S_MIN) [-]
+
+
+BHARGAVA = BhargavaConstants()
+
+# Scalar copies: numba freezes module-level floats as compile-time constants.
+_ACT_SLOW = BHARGAVA.activation_slow_w_per_kg
+_ACT_FAST = BHARGAVA.activation_fast_w_per_kg
+_MAINT_SLOW = BHARGAVA.maintenance_slow_w_per_kg
+_MAINT_FAST = BHARGAVA.maintenance_fast_w_per_kg
+_SHORTENING = BHARGAVA.shortening_coefficient
+_BASAL = BHARGAVA.basal_w_per_kg
+_HALF_PI = 0.5 * math.pi
+
+
+@dataclass(frozen=True)
+class MuscleEnergyConstants:
+    """Per-muscle constants of the energy model.
+
+    Attributes:
+        name: muscle name (sagittal: layout.MUSCLE_NAMES spelling; held: e.g. ``"HAB_r"``, ``"BFL"``).
+        m_mtu_kg: muscle-tendon unit mass m [kg].
+        slow_fraction: slow-twitch fibre fraction λ [-].
+        l_opt_m: optimal contractile length l_opt [m] (for l~ = l_ce / l_opt in g(l~)).
+    """
+
+    name: str
+    m_mtu_kg: float
+    slow_fraction: float
+    l_opt_m: float
+
+
+# (m_mtu [kg], λ [-], l_opt [m]) per muscle type.
+_LEG_SAGITTAL: dict[str, tuple[float, float, float]] = {   # CONTROLLER.md §5.1 (controller_params.json muscles_leg)
+    "SOL": (0.24, 0.81, 0.017),
+    "TA": (0.07, 0.70, 0.026),
+    "GAS": (0.11, 0.54, 0.021),
+    "VAS": (0.72, 0.50, 0.034),
+    "HAM": (0.45, 0.44, 0.043),
+    "GLU": (0.25, 0.50, 0.047),
+    "HFL": (0.33, 0.50, 0.047),
+    "RF": (0.14, 0.45, 0.034),
+}
+_ARM_SAGITTAL: dict[str, tuple[float, float, float]] = {   # CONTROLLER.md §5.2 (controller_params.json muscles_arm)
+    "SFL": (0.23, 0.57, 0.043),
+    "SET": (0.11, 0.42, 0.059),
+    "EFL": (0.19, 0.46, 0.050),
+    "EET": (0.24, 0.32, 0.053),
+}
+# CONTROLLER.md §5.3, controller_params.json muscles_other_for_energy_only.
+_HELD_PER_LEG: dict[str, tuple[float, float, float]] = {
+    "HAB": (0.404, 0.50, 0.038),
+    "HAD": (0.676, 0.57, 0.043),
+    "HER": (0.048, 0.50, 0.017),
+    "HIR": (0.144, 0.50, 0.034),
+    "EVE": (0.053, 0.57, 0.021),
+    "INV": (0.067, 0.55, 0.021),
+}
+_HELD_TORSO: dict[str, tuple[float, float, float]] = {
+    "BFL": (0.39, 0.50, 0.048),
+    "BET": (0.54, 0.57, 0.051),
+    "BTR": (0.11, 0.50, 0.043),
+    "BTL": (0.11, 0.50, 0.043),
+    "BRR": (0.26, 0.51, 0.047),
+    "BRL": (0.26, 0.51, 0.047),
+}
+_HELD_PER_ARM: dict[str, tuple[float, float, float]] = {
+    "SAB": (0.35, 0.57, 0.044),
+    "SAD": (0.08, 0.42, 0.059),
+    "SER": (0.14, 0.45, 0.032),
+    "SIR": (0.25, 0.58, 0.039),
+}
+
+
+def _sagittal_table() -> tuple[MuscleEnergyConstants, ...]:
+    rows = []
+    for name in layout.MUSCLE_NAMES:
+        base = name[:-2]
+        m, lam, l_opt = _LEG_SAGITTAL[base] if base in _LEG_SAGITTAL else _ARM_SAGITTAL[base]
+        rows.append(MuscleEnergyConstants(name, m, lam, l_opt))
+    return tuple(rows)
+
+
+def _held_table() -> tuple[MuscleEnergyConstants, ...]:
+    rows = []
+    for side in ("_r", "_l"):
+        rows += [MuscleEnergyConstants(k + side, *v) for k, v in _HELD_PER_LEG.items()]
+    rows += [MuscleEnergyConstants(k, *v) for k, v in _HELD_TORSO.items()]
+    for side in ("_r", "_l"):
+        rows += [MuscleEnergyConstants(k + side, *v) for k, v in _HELD_PER_ARM.items()]
+    return tuple(rows)
+
+
+SAGITTAL_ENERGY_TABLE: tuple[MuscleEnergyConstants, ...] = _sagittal_table()
+"""The 24 sagittal muscles, layout.MUSCLE_NAMES order (indices match cout's C_STIM.. blocks)."""
+
+HELD_ENERGY_TABLE: tuple[MuscleEnergyConstants, ...] = _held_table()
+"""The 26 muscles of the position-held joints (energy only): 2×6 leg, 6 torso, 2×4 arm."""
+
+N_HELD_MUSCLES = 26
+N_LEG_SAGITTAL = 16     # the first 16 entries of MUSCLE_NAMES are the two legs (FITNESS.md §5, Fig. 5d)
+
+SAGITTAL_M_MTU = np.array([r.m_mtu_kg for r in SAGITTAL_ENERGY_TABLE], dtype=np.float64)
+SAGITTAL_SLOW_FRACTION = np.array([r.slow_fraction for r in SAGITTAL_ENERGY_TABLE], dtype=np.float64)
+SAGITTAL_L_OPT = np.array([r.l_opt_m for r in SAGITTAL_ENERGY_TABLE], dtype=np.float64)
+
+
+# --- Pure rate functions ---------------------------------------------------------------------------------------------
+@njit(cache=True)
+def length_factor_g(l_tilde: float) -> float:
+    """Maintenance-heat length factor g(l~) [-], l~ = l_ce/l_opt (FITNESS.md §2.7)."""
+    if l_tilde <= 0.5:
+        return 0.5
+    if l_tilde <= 1.0:
+        return l_tilde
+    if l_tilde <= 1.5:
+        return -2.0 * l_tilde + 3.0
+    return 0.0
+
+
+@njit(cache=True)
+def activation_heat_rate(m: float, lam: float, stim: float) -> float:
+    """Activation heat rate Ȧ [W] for muscle mass m [kg], slow fraction lam [-], stimulation stim [-]."""
+    a = _HALF_PI * stim
+    return m * (_ACT_SLOW * lam * math.sin(a) + _ACT_FAST * (1.0 - lam) * (1.0 - math.cos(a)))
+
+
+@njit(cache=True)
+def maintenance_heat_rate(m: float, lam: float, act: float, l_tilde: float) -> float:
+    """Maintenance heat rate Ṁ [W] for activation act [-] at normalised length l_tilde [-]."""
+    a = _HALF_PI * act
+    return m * length_factor_g(l_tilde) * (
+        _MAINT_SLOW * lam * math.sin(a) + _MAINT_FAST * (1.0 - lam) * (1.0 - math.cos(a))
+    )
+
+
+@njit(cache=True)
+def shortening_heat_rate(f_m: float, v_ce: float) -> float:
+    """Shortening heat rate Ṡ [W] = 0.25·F_m·(−v_ce) while shortening (v_ce < 0 [m/s]), else 0. f_m in N."""
+    if v_ce < 0.0:
+        return _SHORTENING * f_m * (-v_ce)
+    return 0.0
+
+
+@njit(cache=True)
+def basal_rate(m: float) -> float:
+    """Basal metabolic rate Ḃ [W] = 0.0225 W/kg · m [kg]."""
+    return _BASAL * m
+
+
+@njit(cache=True)
+def mechanical_work_rate(f_ce: float, v_ce: float) -> float:
+    """Positive mechanical power Ẇ [W] = F_ce·(−v_ce) while shortening, else 0 (no negative-work credit)."""
+    if v_ce < 0.0:
+        return f_ce * (-v_ce)
+    return 0.0
+
+
+@njit(cache=True)
+def muscle_energy_rate(
+    m: float, lam: float, l_opt: float, stim: float, act: float, l_ce: float, v_ce: float, f_m: float, f_ce: float
+) -> float:
+    """Total metabolic rate Ė [W] of one muscle: activation + maintenance + shortening + basal + work.
+
+    Args: m [kg], lam [-], l_opt [m], stim [-] (clamped stimulation), act [-], l_ce [m], v_ce [m/s] (< 0 shortening),
+    f_m = F_se [N], f_ce [N].
+    """
+    return (
+        activation_heat_rate(m, lam, stim)
+        + maintenance_heat_rate(m, lam, act, l_ce / l_opt)
+        + shortening_heat_rate(f_m, v_ce)
+        + basal_rate(m)
+        + mechanical_work_rate(f_ce, v_ce)
+    )
+
+
+@njit(cache=True)
+def sagittal_energy_rates(
+    m: np.ndarray, lam: np.ndarray, l_opt: np.ndarray, cout: np.ndarray, out: np.ndarray
+) -> None:
+    """Write the metabolic rates [W] of the 24 sagittal muscles into ``out[0:24]`` (layout.MUSCLE_NAMES order).
+
+    ``m``, ``lam``, ``l_opt`` are the 24-entry constant arrays (e.g. :data:`SAGITTAL_M_MTU`); ``cout`` is the
+    controller output array (layout.C_STIM, C_ACT, C_LCE, C_VCE, C_FM, C_FCE blocks).
+    """
+    for i in range(layout.N_MUSCLES):
+        out[i] = muscle_energy_rate(
+            m[i], lam[i], l_opt[i],
+            cout[layout.C_STIM + i], cout[layout.C_ACT + i], cout[layout.C_LCE + i],
+            cout[layout.C_VCE + i], cout[layout.C_FM + i], cout[layout.C_FCE + i],
+        )
+
+
+@njit(cache=True)
+def resting_muscle_rate(m: float, lam: float, level: float) -> float:
+    """Rate [W] of a muscle held at S = A = level, l_ce = l_opt (g = 1), v_ce = 0 (no shortening heat, no work)."""
+    return activation_heat_rate(m, lam, level) + maintenance_heat_rate(m, lam, level, 1.0) + basal_rate(m)
+
+
+def held_muscles_rate(table: tuple[MuscleEnergyConstants, ...] = HELD_ENERGY_TABLE,
+                      level: float = BHARGAVA.held_muscle_stimulation) -> float:
+    """Summed constant rate [W] of the held-joint muscles at S = A = ``level`` (CONTROLLER.md §5.3)."""
+    return float(sum(resting_muscle_rate(r.m_mtu_kg, r.slow_fraction, level) for r in table))
+
+
+HELD_MUSCLES_RATE_W: float = held_muscles_rate()
+"""Constant metabolic rate [W] of the 26 held-joint muscles (added every tick to the fitness energy, code variant)."""
