@@ -1,0 +1,38 @@
+# SAC on ComanRun-v0 (RL Zoo hyperparameter format: one entry per env id and action mode, "<env id>-<mode>").
+# Read by baselines.sb3.load_hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
+# policy_kwargs go to stable_baselines3.SAC(...).
+# One agent step = control_dt = 0.05 s simulated, so 1e6 steps = 50 000 simulated seconds. The replay buffer of
+# 300 000 steps = 15 000 simulated seconds (~214 episodes of 70 s). Observations are normalised (their scales mix
+# rad, rad/s, N and activations); rewards are not (SAC is insensitive to their scale given ent_coef='auto').
+
+ComanRun-v0-speed:
+  n_envs: 1
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  learning_starts: 10000   # 500 simulated s of random actions (about 7 episodes)
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[256, 256])"
+
+ComanRun-v0-params:
+  n_envs: 1
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 3e-4
+  buffer_size: 300000
+  learning_starts: 10000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 1
+  ent_coef: 'auto'
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[256, 256])"
