@@ -1,0 +1,248 @@
+"""Ground contact: the paper's penalty law with per-point stick/slip states (COMAN_MODEL.md §7.2–7.4).
+
+Each foot has a 4×4 sole grid and a 3×4 toe grid of contact points. In the planar model (hip/ankle roll and yaw
+welded at 0) the four points of one x-row (y ∈ {±0.015, ±0.045}) have identical positions in x–z, identical
+velocities and hence identical states and forces, and their y-offsets cancel in the moments about x and z. So the law
+is evaluated once per x-row and multiplied by ``points_per_row`` (= 4); ``tests/test_contact.py`` checks this
+equivalence against a 16/12-point evaluation. Per point, with height z (ground z = 0) and velocity (ẋ, ż):
+
+* normal (z ≤ 0): F_z = k_n·(−z)·max(0, 1 − d_n·ż)
+* stiction: F_x = −k_t·Δx·max(0, 1 + d_t·sgn(Δx)·ẋ), Δx = x − x_anchor
+* sliding: F_x = −μ_sl·F_z·sgn(ẋ) (no force when ẋ = 0)
+
+States (per point, updated once per physics step at the step-start state; frozen within the step, e.g. over the RK4
+stages): swing (z > 0) → sliding on first contact; sliding → stiction when |filtered ẋ| < 0.01 m/s (anchor = current x
+unless within 1e-4 m of the previous anchor); stiction → sliding when |filtered tangential quantity| > μ_st·(filtered
+F_z). The filters are first-order, τ = 0.01 s, backward Euler at the physics step; the velocity filter always tracks ẋ,
+the force filters are driven to 0 in swing. The tangential quantity is the tangential force, except in stiction with
+``stiction_quirk`` (default, [CODE] paper-era behaviour): there it is Δx·max(0, 1 + d_t·sgn(Δx)·ẋ) in metres (k_t
+missing), so a stuck point practically releases only by lifting off. ``stiction_quirk=False`` uses k_t (physical).
+
+The resultant force and moment (about the plate's sensor point: sole = foot frame (0, 0, −0.1), toe = toe hinge) of
+each plate are clamped component-wise to ±5000 N / ±5000 N·m and applied as generalized forces through the analytic
+planar Jacobian: a plate wrench (F_x, F_z, M_y) at point s adds F_x, F_z to the root slides and
+(s_z − a_z)·F_x − (s_x − a_x)·F_z + M_y to every hinge of the chain (root pitch, hip, knee, ankle[, toe]) at a.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from coman_run_env.body import robot as R
+
+
+class ContactParams(NamedTuple):
+    """Penalty contact constants (COMAN_MODEL.md §7.3–7.4; coman_model.json ``contact_model``)."""
+
+    k_n: float = 8.15e4          # N/m, normal stiffness per point
+    d_n: float = 30.0            # s/m, normal damping (Hunt–Crossley style factor)
+    k_t: float = 8.2e3           # N/m, tangential stiction stiffness per point
+    d_t: float = 30.0            # s/m
+    mu_slide: float = 0.8        # sliding friction coefficient
+    mu_static: float = 0.9       # break-away coefficient of the stiction → sliding test
+    v_stick: float = 0.01        # m/s, sliding → stiction threshold on |filtered tangential velocity|
+    anchor_tol: float = 1e-4     # m, keep the previous anchor when the new one is closer than this
+    tau_filter: float = 0.01     # s, first-order low-pass time constant of the state filters
+    force_clamp: float = 5000.0  # N, per-plate resultant force clamp (component-wise)
+    moment_clamp: float = 5000.0  # N·m, per-plate resultant moment clamp (about the plate's sensor point)
+
+
+PAPER_CONTACT = ContactParams()
+
+# contact segment of pc (local offsets)
+CP_KN = 0
+CP_DN = 1
+CP_KT = 2
+CP_DT = 3
+CP_MU_SL = 4
+CP_MU_ST = 5
+CP_V_STICK = 6
+CP_ANCHOR_TOL = 7
+CP_TAU_F = 8
+CP_F_CLAMP = 9
+CP_M_CLAMP = 10
+CP_NPTS = 11        # points per row (4)
+CP_QUIRK = 12       # 1.0: stiction quirk (paper-era code), 0.0: physical k_t variant
+N_CP = 13
+
+# contact segment of ps (local offsets): 14 rows (right sole 0–3, right toe 4–6, left sole 7–10, left toe 11–13)
+MODE_SWING = 0.0
+MODE_SLIDE = 1.0
+MODE_STICK = 2.0
+CS_MODE = 0
+CS_ANCHOR = 1
+CS_FN_F = 2         # filtered normal force [N]
+CS_T_F = 3          # filtered tangential quantity [N, or m in stiction with the quirk]
+CS_V_F = 4          # filtered tangential velocity [m/s]
+CS_STRIDE = 5
+N_ROWS = 14
+CS_PLATES = N_ROWS * CS_STRIDE     # 4 plates × (Fx, Fz, My): sole R, toe R, sole L, toe L
+N_CS = CS_PLATES + 12
+
+
+def contact_pc(params: ContactParams = PAPER_CONTACT, *, stiction_quirk: bool = True) -> np.ndarray:
+    """The contact segment of ``pc`` (``CP_*`` offsets)."""
+    cp = np.zeros(N_CP)
+    cp[CP_KN], cp[CP_DN], cp[CP_KT], cp[CP_DT] = params.k_n, params.d_n, params.k_t, params.d_t
+    cp[CP_MU_SL], cp[CP_MU_ST], cp[CP_V_STICK] = params.mu_slide, params.mu_static, params.v_stick
+    cp[CP_ANCHOR_TOL], cp[CP_TAU_F] = params.anchor_tol, params.tau_filter
+    cp[CP_F_CLAMP], cp[CP_M_CLAMP] = params.force_clamp, params.moment_clamp
+    cp[CP_NPTS] = float(R.GEOMETRY.points_per_row)
+    cp[CP_QUIRK] = 1.0 if stiction_quirk else 0.0
+    return cp
+
+
+def reset_contact_state(cs: np.ndarray) -> None:
+    """All points sliding (COMAN_MODEL.md §7.4 initial state), anchors 0, filters 0, plate forces 0."""
+    cs[:] = 0.0
+    for r in range(N_ROWS):
+        cs[r * CS_STRIDE + CS_MODE] = MODE_SLIDE
+
+
+# ------------------------------------------------------------------------------------------------------------------
+# Single-point laws (pure functions)
+# ------------------------------------------------------------------------------------------------------------------
+@njit(cache=True)
+def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
+    """Normal force on one point [N], ≥ 0: k_n·(−z)·max(0, 1 − d_n·ż) for z ≤ 0, else 0."""
+    if z > 0.0:
+        return 0.0
+    return k_n * (-z) * max(0.0, 1.0 - d_n * zd)
+
+
+@njit(cache=True)
+def stiction_force(dx: float, xd: float, k_t: float, d_t: float) -> float:
+    """Stiction force along x on one point [N]: −k_t·Δx·max(0, 1 + d_t·sgn(Δx)·ẋ)."""
+    return -k_t * dx * max(0.0, 1.0 + d_t * np.sign(dx) * xd)
+
+
+@njit(cache=True)
+def sliding_force(fn: float, xd: float, mu: float) -> float:
+    """Sliding friction along x on one point [N]: −μ·F_n·sgn(ẋ) (0 when ẋ = 0)."""
+    return -mu * fn * np.sign(xd)
+
+
+@njit(cache=True)
+def lowpass(y: float, x: float, dt: float, tau: float) -> float:
+    """One backward-Euler step of the first-order low-pass τ·ẏ = x − y."""
+    return y + dt / (tau + dt) * (x - y)
+
+
+@njit(cache=True)
+def clamp(v: float, lim: float) -> float:
+    """v clipped to [−lim, lim]."""
+    return min(max(v, -lim), lim)
+
+
+@njit(cache=True)
+def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray,
+                     dt: float) -> None:
+    """One step of the per-point state machine and filters (module docstring) for row ``r``.
+
+    ``fn`` = the point's normal force at this state [N]; the tangential quantity is computed here from the row's
+    current (pre-transition) state.
+    """
+    o = r * CS_STRIDE
+    tau = cp[CP_TAU_F]
+    cs[o + CS_V_F] = lowpass(cs[o + CS_V_F], xd, dt, tau)
+    mode = cs[o + CS_MODE]
+    if z > 0.0:
+        cs[o + CS_FN_F] = lowpass(cs[o + CS_FN_F], 0.0, dt, tau)
+        cs[o + CS_T_F] = lowpass(cs[o + CS_T_F], 0.0, dt, tau)
+        cs[o + CS_MODE] = MODE_SWING
+        return
+    if mode == MODE_STICK:
+        dx = x - cs[o + CS_ANCHOR]
+        if cp[CP_QUIRK] != 0.0:
+            tq = -dx * max(0.0, 1.0 + cp[CP_DT] * np.sign(dx) * xd)
+        else:
+            tq = stiction_force(dx, xd, cp[CP_KT], cp[CP_DT])
+    elif mode == MODE_SLIDE:
+        tq = sliding_force(fn, xd, cp[CP_MU_SL])
+    else:
+        tq = 0.0
+    fn_f = lowpass(cs[o + CS_FN_F], fn, dt, tau)
+    t_f = lowpass(cs[o + CS_T_F], tq, dt, tau)
+    cs[o + CS_FN_F] = fn_f
+    cs[o + CS_T_F] = t_f
+    if mode == MODE_SWING:
+        cs[o + CS_MODE] = MODE_SLIDE
+    elif mode == MODE_SLIDE:
+        if abs(cs[o + CS_V_F]) < cp[CP_V_STICK]:
+            cs[o + CS_MODE] = MODE_STICK
+            if abs(x - cs[o + CS_ANCHOR]) >= cp[CP_ANCHOR_TOL]:
+                cs[o + CS_ANCHOR] = x
+    else:
+        if abs(t_f) > cp[CP_MU_ST] * fn_f:
+            cs[o + CS_MODE] = MODE_SLIDE
+
+
+@njit(cache=True)
+def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> float:
+    """Tangential force on one point of row ``r`` for its (frozen) state [N]; 0 in swing or above ground."""
+    if z > 0.0:
+        return 0.0
+    o = r * CS_STRIDE
+    mode = cs[o + CS_MODE]
+    if mode == MODE_STICK:
+        return stiction_force(x - cs[o + CS_ANCHOR], xd, cp[CP_KT], cp[CP_DT])
+    if mode == MODE_SLIDE:
+        return sliding_force(fn, xd, cp[CP_MU_SL])
+    return 0.0
+
+
+@njit(cache=True)
+def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray, cs: np.ndarray,
+                kin: np.ndarray, side: int, update: bool, dt: float) -> None:
+    """Contact of one leg: optional state update, row forces, plate clamp, generalized forces added to ``qfrc``.
+
+    ``kin`` must hold :func:`robot.leg_kinematics` of this leg for the current state. Writes the clamped plate
+    wrenches (Fx, Fz, My) into ``cs[CS_PLATES + 6·side : +6]`` (sole then toe).
+    """
+    npts = cp[CP_NPTS]
+    kn, dn = cp[CP_KN], cp[CP_DN]
+    fc, mc = cp[CP_F_CLAMP], cp[CP_M_CLAMP]
+    wx = kin[R.K_WAIST]
+    wz = kin[R.K_WAIST + 1]
+    for plate in range(2):
+        r0 = side * R.N_ROWS_LEG + (0 if plate == 0 else 4)
+        nrow = 4 if plate == 0 else 3
+        ks = R.K_SOLE if plate == 0 else R.K_TOE
+        sx, sz = kin[ks], kin[ks + 1]
+        fx_t = 0.0
+        fz_t = 0.0
+        my_t = 0.0
+        for i in range(nrow):
+            k = R.K_ROWS + 4 * ((0 if plate == 0 else 4) + i)
+            x, z, xd, zd = kin[k], kin[k + 1], kin[k + 2], kin[k + 3]
+            r = r0 + i
+            fn = normal_force(z, zd, kn, dn)
+            if update:
+                update_row_state(cs, r, z, x, xd, fn, cp, dt)
+            ft = row_tangential(cs, r, z, x, xd, fn, cp)
+            fx_t += npts * ft
+            fz_t += npts * fn
+            my_t += npts * ((z - sz) * ft - (x - sx) * fn)
+        fx_t = clamp(fx_t, fc)
+        fz_t = clamp(fz_t, fc)
+        my_t = clamp(my_t, mc)
+        po = CS_PLATES + 6 * side + 3 * plate
+        cs[po] = fx_t
+        cs[po + 1] = fz_t
+        cs[po + 2] = my_t
+        if fx_t == 0.0 and fz_t == 0.0 and my_t == 0.0:
+            continue
+        # generalized forces (analytic planar Jacobian transpose)
+        qfrc[pi[R.PI_X]] += fx_t
+        qfrc[pi[R.PI_Z]] += fz_t
+        t_w = (sz - wz) * fx_t - (sx - wx) * fz_t + my_t
+        qfrc[pi[R.PI_PITCH]] += t_w
+        j = R.PI_J0 + 3 * side
+        qfrc[pi[j]] += t_w
+        qfrc[pi[j + 1]] += (sz - kin[R.K_KNEE + 1]) * fx_t - (sx - kin[R.K_KNEE]) * fz_t + my_t
+        qfrc[pi[j + 2]] += (sz - kin[R.K_ANKLE + 1]) * fx_t - (sx - kin[R.K_ANKLE]) * fz_t + my_t
+        if plate == 1:
+            qfrc[pi[R.PI_TOE_R + side]] += my_t    # toe hinge = toe sensor point

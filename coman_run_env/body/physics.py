@@ -1,0 +1,431 @@
+"""The physics kernel: one compiled 1 ms controller period of COMAN (contact, actuators, integration, stop checks).
+
+``physics_tick`` is the contract with the simulation loop (which calls it from its own compiled loop)::
+
+    status = physics_tick(pc, ps, pi, qpos, qvel, qacc, qfrc_applied, tau_ref, noise, do_pi, sensors)
+
+* ``pc`` float64 constants, ``ps`` float64 mutable state, ``pi`` int64 configuration (C function and
+  mjModel/mjData addresses, indices, modes); ``qpos``..``qfrc_applied`` are the MjData arrays (views).
+* ``tau_ref`` float64[10] torque references [N·m] (layout.JOINT_NAMES order), ``noise`` float64[11] torque-sensor
+  noise now [N·m] (10 joints then WaistSag), ``do_pi`` runs the PI update at the start of the tick (False only for the
+  first tick of a run: the original's controller first runs at t = 1 ms, u = 0 before).
+* Per physics step: contact-state update at the step-start state, contact forces and actuator torques into
+  ``qfrc_applied``, one integration step, motor ODE, stop checks (FITNESS.md §4) on the new state.
+* Returns a ``layout.ST_*`` code; stops integrating at the first failure. On ``ST_UNSTABLE`` the last finite state is
+  restored, so ``sensors`` (refreshed at the end of the tick) never hold NaN.
+
+Integrators: ``"euler"`` = MuJoCo's semi-implicit Euler through ``mj_step`` (forces from the step-start state; joint
+damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``; ``"rk4"`` =
+classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
+one ``mj_forward`` per stage — the accuracy reference at 125 µs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from coman_run_env import layout as L
+from coman_run_env.body import actuators as A
+from coman_run_env.body import contact as C
+from coman_run_env.body import mjcapi
+from coman_run_env.body import robot as R
+
+# ---------------------------------------------------------------------------------------------- pi (int64) layout
+PI_FN_STEP = R.N_PI_ROBOT + 0
+PI_FN_FORWARD = R.N_PI_ROBOT + 1
+PI_MODEL = R.N_PI_ROBOT + 2
+PI_DATA = R.N_PI_ROBOT + 3
+PI_NSUB = R.N_PI_ROBOT + 4          # physics steps per 1 ms tick
+PI_INTEG = R.N_PI_ROBOT + 5         # 0: mj_step (MuJoCo integrator), 1: own RK4
+PI_CONTACT = R.N_PI_ROBOT + 6       # 0: none, 1: penalty law (paper / soft), 2: MuJoCo contacts
+PI_ACT = R.N_PI_ROBOT + 7           # 0: SEA, 1: ideal
+PI_SENSOR_ADDR = R.N_PI_ROBOT + 8   # address of mjData.sensordata (contact="mujoco": 4 touch sensors)
+PI_NSENSOR = R.N_PI_ROBOT + 9
+N_PI = R.N_PI_ROBOT + 10
+
+INTEG_MJSTEP = 0
+INTEG_RK4 = 1
+CONTACT_NONE = 0
+CONTACT_PENALTY = 1
+CONTACT_MUJOCO = 2
+ACT_SEA = 0
+ACT_IDEAL = 1
+
+# ---------------------------------------------------------------------------------------------- pc (float64) layout
+PC_CONTACT = R.N_PC_ROBOT
+PC_ACT = PC_CONTACT + C.N_CP
+PC_DT = PC_ACT + A.N_AP
+N_PC = PC_DT + 1
+
+# ---------------------------------------------------------------------------------------------- ps (float64) layout
+NQ_MAX = 20
+PS_TIME = 0
+PS_NSTEP = 1
+PS_CONTACT = 2
+PS_ACT = PS_CONTACT + C.N_CS
+PS_KIN = PS_ACT + A.N_AS            # 2 legs × K_N
+PS_BAK_Q = PS_KIN + 2 * R.K_N
+PS_BAK_V = PS_BAK_Q + NQ_MAX
+PS_RK = PS_BAK_V + NQ_MAX           # RK4 scratch, offsets below (relative to PS_RK)
+RK_Q0 = 0
+RK_V0 = NQ_MAX
+RK_SQ = 2 * NQ_MAX
+RK_SV = 3 * NQ_MAX
+RK_KV = 4 * NQ_MAX
+RK_KA = 5 * NQ_MAX
+RK_QM0 = 6 * NQ_MAX
+RK_QDM0 = RK_QM0 + A.N_ACT
+RK_SQM = RK_QDM0 + A.N_ACT
+RK_SQDM = RK_SQM + A.N_ACT
+RK_QM = RK_SQDM + A.N_ACT           # stage motor states
+RK_QDM = RK_QM + A.N_ACT
+N_RK = RK_QDM + A.N_ACT
+N_PS = PS_RK + N_RK
+
+_RK_C = (0.0, 0.5, 0.5, 1.0)
+_RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+
+# ---------------------------------------------------------------------------------------------- options and profiles
+CONTACTS = ("paper", "soft", "mujoco", "none")
+ACTUATORS = ("sea", "ideal")
+INTEGRATORS = ("euler", "implicitfast", "rk4")
+FIDELITIES = ("paper", "fast")
+
+SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 4.0, d_n=C.PAPER_CONTACT.d_n / 3.0,
+                               k_t=C.PAPER_CONTACT.k_t / 4.0, d_t=C.PAPER_CONTACT.d_t / 3.0)
+"""[DERIVED] the penalty law with softer constants for ``contact="soft"`` (fast profile): k /4, d /3 keep the toe
+contact mode and the impact damping stable at a 1 ms explicit step (see eval/bench_physics.py)."""
+
+PROFILES: dict[str, dict[str, Any]] = {
+    "paper": {"contact": "paper", "actuators": "sea", "integrator": "euler", "timestep": 125e-6},
+    "fast": {"contact": "soft", "actuators": "ideal", "integrator": "euler", "timestep": 1e-3},
+}
+"""Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override. The paper default (semi-implicit
+Euler at 125 µs) passes the tolerance test against RK4 at 125 µs (tests/test_physics.py)."""
+
+CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
+
+
+# ---------------------------------------------------------------------------------------------- compiled kernel
+@njit(cache=True)
+def _eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                 qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool, dt: float) -> None:
+    """Generalized contact + actuator forces at the state in (qpos, qvel, qm, qdm) into ``qfrc`` (overwritten)."""
+    nq = pi[R.PI_NQ]
+    for i in range(nq):
+        qfrc[i] = 0.0
+    if pi[PI_CONTACT] == CONTACT_PENALTY:
+        cp = pc[PC_CONTACT:PC_CONTACT + C.N_CP]
+        cs = ps[PS_CONTACT:PS_CONTACT + C.N_CS]
+        for side in range(2):
+            kin = ps[PS_KIN + side * R.K_N:PS_KIN + (side + 1) * R.K_N]
+            R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
+            C.leg_contact(qfrc, pi, pc, cp, cs, kin, side, update, dt)
+    A.actuator_forces(qfrc, pc[PC_ACT:PC_ACT + A.N_AP], ps[PS_ACT:PS_ACT + A.N_AS], pi, qpos, qvel, qm, qdm,
+                      pi[PI_ACT] == ACT_IDEAL)
+
+
+@njit(cache=True)
+def _finite_forces(qfrc: np.ndarray, nq: int) -> bool:
+    for i in range(nq):
+        if not abs(qfrc[i]) < 1e9:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+             qfrc: np.ndarray) -> bool:
+    """One physics step through ``mj_step`` (MuJoCo's integrator); motors by semi-implicit Euler. False if the
+    forces were not finite (nothing integrated)."""
+    dt = pc[PC_DT]
+    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
+    qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
+    _eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True, dt)
+    if not _finite_forces(qfrc, pi[R.PI_NQ]):
+        return False
+    mjcapi.call_model_data(pi[PI_FN_STEP], pi[PI_MODEL], pi[PI_DATA])
+    for a in range(A.N_ACT):
+        qdm[a] += dt * as_[A.AS_MACC + a]
+        qm[a] += dt * qdm[a]
+    return True
+
+
+@njit(cache=True)
+def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+              qacc: np.ndarray, qfrc: np.ndarray) -> bool:
+    """One classical RK4 step over (q, q̇, q_m, q̇_m), contact states updated once at the start then frozen."""
+    dt = pc[PC_DT]
+    nq = pi[R.PI_NQ]
+    rk = ps[PS_RK:PS_RK + N_RK]
+    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
+    qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
+    sqm = rk[RK_QM:RK_QM + A.N_ACT]
+    sqdm = rk[RK_QDM:RK_QDM + A.N_ACT]
+    for i in range(nq):
+        rk[RK_Q0 + i] = qpos[i]
+        rk[RK_V0 + i] = qvel[i]
+        rk[RK_SQ + i] = 0.0
+        rk[RK_SV + i] = 0.0
+    for a in range(A.N_ACT):
+        rk[RK_QM0 + a] = qm[a]
+        rk[RK_QDM0 + a] = qdm[a]
+        rk[RK_SQM + a] = 0.0
+        rk[RK_SQDM + a] = 0.0
+        sqm[a] = qm[a]
+        sqdm[a] = qdm[a]
+    for s in range(4):
+        c = _RK_C[s] * dt
+        if s > 0:
+            for i in range(nq):
+                qpos[i] = rk[RK_Q0 + i] + c * rk[RK_KV + i]
+                qvel[i] = rk[RK_V0 + i] + c * rk[RK_KA + i]
+            for a in range(A.N_ACT):
+                kqm = sqdm[a]                       # previous stage motor rate
+                sqm[a] = rk[RK_QM0 + a] + c * kqm
+                sqdm[a] = rk[RK_QDM0 + a] + c * as_[A.AS_MACC + a]
+        _eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0, dt)
+        if not _finite_forces(qfrc, nq):
+            for i in range(nq):
+                qpos[i] = rk[RK_Q0 + i]
+                qvel[i] = rk[RK_V0 + i]
+            return False
+        mjcapi.call_model_data(pi[PI_FN_FORWARD], pi[PI_MODEL], pi[PI_DATA])
+        b = _RK_B[s] * dt
+        for i in range(nq):
+            rk[RK_KV + i] = qvel[i]
+            rk[RK_KA + i] = qacc[i]
+            rk[RK_SQ + i] += b * qvel[i]
+            rk[RK_SV + i] += b * qacc[i]
+        for a in range(A.N_ACT):
+            rk[RK_SQM + a] += b * sqdm[a]
+            rk[RK_SQDM + a] += b * as_[A.AS_MACC + a]
+    for i in range(nq):
+        qpos[i] = rk[RK_Q0 + i] + rk[RK_SQ + i]
+        qvel[i] = rk[RK_V0 + i] + rk[RK_SV + i]
+    for a in range(A.N_ACT):
+        qm[a] = rk[RK_QM0 + a] + rk[RK_SQM + a]
+        qdm[a] = rk[RK_QDM0 + a] + rk[RK_SQDM + a]
+    return True
+
+
+@njit(cache=True)
+def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
+    """contact="mujoco": plate normal forces from the 4 touch sensors (Fx, My not measured: 0)."""
+    n = pi[PI_NSENSOR]
+    if n < 4:
+        return
+    sd = mjcapi.f64_view(pi[PI_SENSOR_ADDR], n)
+    for p in range(4):
+        o = PS_CONTACT + C.CS_PLATES + 3 * p
+        ps[o] = 0.0
+        ps[o + 1] = sd[p]
+        ps[o + 2] = 0.0
+
+
+@njit(cache=True)
+def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                 qacc: np.ndarray, qfrc_applied: np.ndarray, tau_ref: np.ndarray, noise: np.ndarray, do_pi: bool,
+                 sensors: np.ndarray) -> int:
+    """Advance the world by one 1 ms controller period (module docstring); returns a layout.ST_* code."""
+    nq = pi[R.PI_NQ]
+    if do_pi:
+        A.pi_update_all(pc[PC_ACT:PC_ACT + A.N_AP], ps[PS_ACT:PS_ACT + A.N_AS], pi, qpos, qvel, tau_ref, noise,
+                        pi[PI_ACT] == ACT_IDEAL)
+    status = L.ST_OK
+    dt = pc[PC_DT]
+    for _ in range(pi[PI_NSUB]):
+        for i in range(nq):
+            ps[PS_BAK_Q + i] = qpos[i]
+            ps[PS_BAK_V + i] = qvel[i]
+        if pi[PI_INTEG] == INTEG_RK4:
+            ok = _step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
+        else:
+            ok = _step_mj(pc, ps, pi, qpos, qvel, qfrc_applied)
+            # MuJoCo resets mjData on a bad state (qpos = qpos0, qvel = 0): treat as unstable
+            if (qpos[pi[R.PI_Z]] == 0.0 and qvel[pi[R.PI_X]] == 0.0 and qvel[pi[R.PI_Z]] == 0.0
+                    and qvel[pi[R.PI_PITCH]] == 0.0):
+                ok = False
+        if pi[PI_CONTACT] == CONTACT_MUJOCO:
+            _mujoco_plates(ps, pi)
+        ps[PS_NSTEP] += 1.0
+        ps[PS_TIME] = ps[PS_NSTEP] * dt
+        status = R.check_stop(pi, pc, qpos, qvel) if ok else L.ST_UNSTABLE
+        if status == L.ST_UNSTABLE:
+            for i in range(nq):
+                qpos[i] = ps[PS_BAK_Q + i]
+                qvel[i] = ps[PS_BAK_V + i]
+            for k in range(12):
+                v = ps[PS_CONTACT + C.CS_PLATES + k]
+                if not math.isfinite(v):
+                    ps[PS_CONTACT + C.CS_PLATES + k] = 0.0
+        if status != L.ST_OK:
+            break
+    R.read_sensors(pi, pc, qpos, qvel, ps[PS_TIME], ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12],
+                   sensors)
+    return status
+
+
+# ---------------------------------------------------------------------------------------------- Python object
+class Physics:
+    """COMAN in MuJoCo with the paper's contact and actuators; owns the model, data and the kernel arrays.
+
+    Args:
+        fidelity: ``"paper"`` or ``"fast"``: default contact/actuators/integrator/timestep (``PROFILES``).
+        contact: ``"paper"`` (penalty law, COMAN_MODEL.md §7), ``"soft"`` (same law, ``SOFT_CONTACT``),
+            ``"mujoco"`` (MuJoCo's own contacts; plate sensors give only Fz), ``"none"`` (no ground, diagnostics).
+        actuators: ``"sea"`` (series-elastic motors + PI) or ``"ideal"`` (τ = τ_ref + noise).
+        integrator: ``"euler"``, ``"implicitfast"`` or ``"rk4"`` (module docstring).
+        timestep: physics step [s]; must divide the 1 ms controller period.
+        weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
+        stiction_quirk: contact stiction quirk as coded (default) or the physical k_t variant (False).
+        friction_sign: ``"code"`` (default, as coded) or ``"dissipative"`` joint Coulomb friction.
+        init_quirk: reproduce the left-knee motor-velocity init quirk (default) or not.
+        model_path: MJCF file (default: shipped ``assets/coman.xml``).
+
+    Raises:
+        ValueError: unknown option values, a bad timestep, or a missing/malformed model file.
+    """
+
+    def __init__(self, fidelity: str = "paper", *, contact: str | None = None, actuators: str | None = None,
+                 integrator: str | None = None, timestep: float | None = None, weld_waist: bool = False,
+                 stiction_quirk: bool = True, friction_sign: str = "code", init_quirk: bool = True,
+                 model_path: str | None = None) -> None:
+        if fidelity not in PROFILES:
+            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        prof = PROFILES[fidelity]
+        contact = prof["contact"] if contact is None else contact
+        actuators = prof["actuators"] if actuators is None else actuators
+        integrator = prof["integrator"] if integrator is None else integrator
+        timestep = prof["timestep"] if timestep is None else timestep
+        if contact not in CONTACTS:
+            raise ValueError(f"contact must be one of {CONTACTS}, got {contact!r}")
+        if actuators not in ACTUATORS:
+            raise ValueError(f"actuators must be one of {ACTUATORS}, got {actuators!r}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        if friction_sign not in A.FRICTION_SIGNS:
+            raise ValueError(f"friction_sign must be one of {tuple(A.FRICTION_SIGNS)}, got {friction_sign!r}")
+        timestep = float(timestep)
+        nsub = round(CONTROLLER_PERIOD / timestep) if timestep > 0 and math.isfinite(timestep) else 0
+        if nsub < 1 or abs(nsub * timestep - CONTROLLER_PERIOD) > 1e-12:
+            raise ValueError(f"timestep must divide the 1 ms controller period, got {timestep!r}")
+        self.settings: dict[str, Any] = {
+            "fidelity": fidelity, "contact": contact, "actuators": actuators, "integrator": integrator,
+            "timestep": timestep, "substeps": nsub, "weld_waist": bool(weld_waist),
+            "stiction_quirk": bool(stiction_quirk), "friction_sign": friction_sign, "init_quirk": bool(init_quirk),
+        }
+        self.model: mujoco.MjModel = R.load_model(model_path, weld_waist=weld_waist,
+                                                  mujoco_contact=(contact == "mujoco"))
+        self.model.opt.timestep = timestep
+        self.model.opt.integrator = (mujoco.mjtIntegrator.mjINT_IMPLICITFAST if integrator == "implicitfast"
+                                     else mujoco.mjtIntegrator.mjINT_EULER)
+        self.data: mujoco.MjData = mujoco.MjData(self.model)
+        self.index = R.RobotIndex.from_model(self.model)
+        if self.index.nq > NQ_MAX:
+            raise ValueError(f"model has {self.index.nq} dofs, kernel supports at most {NQ_MAX}")
+        self._init_quirk = bool(init_quirk)
+
+        pi = np.zeros(N_PI, dtype=np.int64)
+        pi[:R.N_PI_ROBOT] = R.robot_pi(self.index)
+        pi[PI_FN_STEP], pi[PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
+        pi[PI_MODEL], pi[PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
+        pi[PI_NSUB] = nsub
+        pi[PI_INTEG] = INTEG_RK4 if integrator == "rk4" else INTEG_MJSTEP
+        pi[PI_CONTACT] = {"none": CONTACT_NONE, "paper": CONTACT_PENALTY, "soft": CONTACT_PENALTY,
+                          "mujoco": CONTACT_MUJOCO}[contact]
+        pi[PI_ACT] = ACT_IDEAL if actuators == "ideal" else ACT_SEA
+        if contact == "mujoco":
+            pi[PI_SENSOR_ADDR] = mjcapi.array_address(self.data.sensordata)
+            pi[PI_NSENSOR] = int(self.model.nsensordata)
+        pc = np.zeros(N_PC)
+        pc[:R.N_PC_ROBOT] = R.robot_pc()
+        params = SOFT_CONTACT if contact == "soft" else C.PAPER_CONTACT
+        pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, stiction_quirk=stiction_quirk)
+        pc[PC_ACT:PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=friction_sign)
+        pc[PC_DT] = timestep
+        self.pi, self.pc = pi, pc
+        self.ps = np.zeros(N_PS)
+        self.sensors = np.zeros(L.N_SENSORS)
+        # MjData views, created once (they alias MuJoCo memory)
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._qacc, self._qfrc = self.data.qacc, self.data.qfrc_applied
+        self.reset()
+
+    # -- kernel interface ------------------------------------------------------------------------------------------
+    def kernel_args(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                   np.ndarray]:
+        """(pc, ps, pi, qpos, qvel, qacc, qfrc_applied), ready for :func:`physics_tick`."""
+        return self.pc, self.ps, self.pi, self._qpos, self._qvel, self._qacc, self._qfrc
+
+    def reset(self, init: Mapping[str, float] | None = None) -> None:
+        """Table I state (OPTIMIZED_PARAMS.md §5; ``init`` overrides layout.INIT_FIELDS entries), motors at the
+        joint state (with the left-knee quirk unless disabled), PI states and u zero, all contact points sliding,
+        time 0, sensors refreshed. ValueError on unknown or non-finite fields."""
+        q, dq = R.initial_qpos_qvel(self.index, init)
+        self.set_state(q, dq)
+
+    def set_state(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Start a run from an arbitrary joint state (motors at the joint state, contacts sliding, time 0)."""
+        qpos = np.asarray(qpos, dtype=np.float64)
+        qvel = np.asarray(qvel, dtype=np.float64)
+        if qpos.shape != (self.model.nq,) or qvel.shape != (self.model.nv,):
+            raise ValueError(f"state must have shapes ({self.model.nq},), got {qpos.shape}, {qvel.shape}")
+        mujoco.mj_resetData(self.model, self.data)
+        self._qpos[:] = qpos
+        self._qvel[:] = qvel
+        self.ps[:] = 0.0
+        C.reset_contact_state(self.ps[PS_CONTACT:PS_CONTACT + C.N_CS])
+        qa = np.zeros(A.N_ACT)
+        dqa = np.zeros(A.N_ACT)
+        for a in range(A.N_ACT):
+            j = self.index.joints[a] if a < L.N_JOINTS else self.index.waist
+            if j >= 0:
+                qa[a], dqa[a] = qpos[j], qvel[j]
+        A.reset_actuator_state(self.ps[PS_ACT:PS_ACT + A.N_AS], qa, dqa, init_quirk=self._init_quirk)
+        mujoco.mj_forward(self.model, self.data)
+        R.read_sensors(self.pi, self.pc, self._qpos, self._qvel, 0.0,
+                       self.ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12], self.sensors)
+
+    def tick(self, tau_ref: np.ndarray, noise: np.ndarray, do_pi: bool = True) -> int:
+        """One :func:`physics_tick` (1 ms); returns its layout.ST_* status."""
+        tau_ref = np.ascontiguousarray(tau_ref, dtype=np.float64)
+        noise = np.ascontiguousarray(noise, dtype=np.float64)
+        if tau_ref.shape != (L.N_JOINTS,) or noise.shape != (A.N_ACT,):
+            raise ValueError(f"tau_ref must be float64[{L.N_JOINTS}] and noise float64[{A.N_ACT}]")
+        return int(physics_tick(self.pc, self.ps, self.pi, self._qpos, self._qvel, self._qacc, self._qfrc, tau_ref,
+                                noise, bool(do_pi), self.sensors))
+
+    @property
+    def time(self) -> float:
+        """Simulated time since reset [s]."""
+        return float(self.ps[PS_TIME])
+
+    # -- diagnostics -------------------------------------------------------------------------------------------------
+    @property
+    def plate_forces(self) -> np.ndarray:
+        """(Fx, Fz, My) of the last step's ground wrench on sole R, toe R, sole L, toe L: float64[4, 3] (copy)."""
+        return self.ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12].reshape(4, 3).copy()
+
+    @property
+    def motor_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(q_m, q̇_m) of the 11 motors (actuator order: JOINT_NAMES then WaistSag), copies."""
+        as_ = self.ps[PS_ACT:PS_ACT + A.N_AS]
+        return as_[A.AS_QM:A.AS_QM + A.N_ACT].copy(), as_[A.AS_QDM:A.AS_QDM + A.N_ACT].copy()
+
+    @property
+    def joint_torques(self) -> np.ndarray:
+        """Last applied actuator torques [N·m] (11, actuator order), copy."""
+        return self.ps[PS_ACT + A.AS_TAU:PS_ACT + A.AS_TAU + A.N_ACT].copy()
+
+    def contact_rows(self) -> np.ndarray:
+        """Per-row contact state: float64[14, 5] (mode, anchor, filtered Fn, filtered T, filtered v), copy."""
+        return self.ps[PS_CONTACT:PS_CONTACT + C.CS_PLATES].reshape(C.N_ROWS, C.CS_STRIDE).copy()
