@@ -599,7 +599,7 @@ class EpisodeMetrics:
         nan = float("nan")
         elapsed = ms[MS_T_LAST] - ms[MS_SPD_T0]
         dx = ms[MS_X_LAST] - self.mc[MC_E_X_START]
-        return {
+        out = {
             "mean_speed": (ms[MS_X_LAST] - ms[MS_SPD_X0]) / elapsed if ms[MS_SPD_STARTED] and elapsed > 0 else nan,
             "tracking_rms": math.sqrt(ms[MS_SPD_SQ_SUM] / ms[MS_SPD_N]) if ms[MS_SPD_N] > 0 else nan,
             "v_mean_1s": float(running_mean_speed(self.mc, ms)),
@@ -610,8 +610,9 @@ class EpisodeMetrics:
             "energy_per_kg_m": (
                 (ms[MS_E_TOTAL] - ms[MS_E_START]) / dx / self.mc[MC_E_MASS] if ms[MS_E_STARTED] and dx > 0 else nan
             ),
-            "t_end": float(ms[MS_T_END]),
+            "t_end": ms[MS_T_END],
         }
+        return {k: float(v) for k, v in out.items()}
 
     @property
     def frozen(self) -> bool:
