@@ -666,8 +666,7 @@ def run_optimization(config: OptimizerConfig, spec: EvalSpec, pool: EvaluationPo
 
     writer = None
     if tensorboard:
-        from tensorboardX import SummaryWriter
-
+        SummaryWriter = _import_summary_writer()
         writer = SummaryWriter(logdir=str(out / TENSORBOARD_DIR), purge_step=state.generation,
                                flush_secs=10)
     from tqdm import tqdm
@@ -760,6 +759,26 @@ def _run_generation(state: RunState, spec: EvalSpec, pool: EvaluationPool, journ
              stats.sim_s_per_s)
     if improved:
         save_best(state.best, state, False)
+
+
+def _import_summary_writer() -> Any:
+    """tensorboardX's SummaryWriter, imported without pulling in torch when torch is not loaded yet.
+
+    tensorboardX imports torch at module level only to recognise tensors; the scalars logged here are plain floats,
+    and skipping that import saves seconds at every start. torch stays importable afterwards.
+    """
+    import sys
+
+    if "tensorboardX" in sys.modules or "torch" in sys.modules:
+        from tensorboardX import SummaryWriter
+
+        return SummaryWriter
+    sys.modules["torch"] = None  # type: ignore[assignment]  # makes "import torch" raise ImportError
+    try:
+        from tensorboardX import SummaryWriter
+    finally:
+        del sys.modules["torch"]
+    return SummaryWriter
 
 
 def _log_tensorboard(writer: Any, s: GenerationStats, state: RunState) -> None:

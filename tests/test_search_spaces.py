@@ -1,0 +1,164 @@
+"""Search spaces: [0, 1]^n <-> ControllerParams maps, their contents and bounds."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from baselines.search_spaces import (
+    INITIAL_EXCLUDED,
+    REDUCED_BOUNDS,
+    SPACES,
+    make_space,
+    reduced_bound_conflicts,
+    reduced_zero_conflicts,
+)
+from coman_run_env.layout import INIT_FIELDS, SPEED_LAW_NAMES
+from coman_run_env.params import SPEED_LAWS, ControllerParams
+
+
+@pytest.fixture(scope="module")
+def spaces():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return {name: make_space(name, speed=None if name == "tracking" else 1.35) for name in SPACES}
+
+
+def unit_vectors(dim: int):
+    return arrays(np.float64, dim, elements=st.floats(0.0, 1.0, allow_nan=False))
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_unit_vector_round_trips_through_params(spaces, name):
+    space = spaces[name]
+
+    @settings(max_examples=40, deadline=None)
+    @given(unit_vectors(space.dim))
+    def check(x):
+        back = space.to_unit(space.to_params(x), clip=False)
+        np.testing.assert_allclose(back, x, rtol=0, atol=1e-9)
+
+    check()
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_unit_corners_map_to_the_coordinate_bounds(spaces, name):
+    space = spaces[name]
+    np.testing.assert_allclose(space.physical_of(space.to_params(np.zeros(space.dim))), space.lower, atol=1e-12)
+    np.testing.assert_allclose(space.physical_of(space.to_params(np.ones(space.dim))), space.upper, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", ["initial", "tracking"])
+def test_parameter_spaces_use_controller_params_bounds(spaces, name):
+    space = spaces[name]
+    base = space.base
+    for c in space.coords:
+        assert (c.lower, c.upper) == base.bounds(c.param)
+        assert c.param == c.name
+
+
+def test_tracking_space_holds_the_20_speed_law_coefficients_and_3_constants(spaces):
+    space = spaces["tracking"]
+    laws = [n for law in SPEED_LAWS for n in (law.K, law.L, law.M) if n is not None]
+    assert space.dim == 23
+    assert set(space.names) == set(laws) | {"theta_ref", "phi_h_ref", "k_phi_k"}
+    assert space.multi_speed and space.speed is None
+
+
+def test_initial_space_holds_optimised_parameters_and_table_i_state_only(spaces):
+    space = spaces["initial"]
+    base = space.base
+    names = set(space.names)
+    assert not names & set(INITIAL_EXCLUDED)
+    assert not names & set(base.names("dead"))
+    assert names >= set(base.names("speed_law")) | set(base.names("reflex")) | {"theta_ref", "phi_h_ref", "k_phi_k"}
+    assert names >= set(INIT_FIELDS) - {"vx_w"}
+    assert {"gamma_a", "gamma_b", "gamma_c", "eta_a", "eta_b", "eta_c", "eta_d", "eta_e"} <= names
+    assert space.speed == 1.35 and not space.multi_speed
+
+
+@pytest.mark.parametrize("name", SPACES)
+def test_parameters_outside_the_space_keep_their_base_values(spaces, name):
+    space = spaces[name]
+    p = space.to_params(np.full(space.dim, 0.3))
+    set_by_space = {c.param for c in space.coords} | set(space.zero_terms)
+    for n in space.base.names():
+        if n not in set_by_space:
+            assert p[n] == space.base[n], n
+
+
+def test_reduced_space_makes_each_speed_law_constant_at_the_searched_value(spaces):
+    space = spaces["reduced"]
+    x = np.linspace(0.1, 0.9, space.dim)
+    p = space.to_params(x)
+    phys = dict(zip(space.names, space.to_physical(x), strict=True))
+    for n_strikes in (0, 6):  # before the 6th strike only K acts; after it the law is evaluated at v_ref
+        laws = dict(zip(SPEED_LAW_NAMES, p.speed_laws(space.speed, n_strikes=n_strikes), strict=True))
+        for name in SPEED_LAW_NAMES:
+            assert laws[name] == pytest.approx(phys[name], rel=0, abs=1e-12), (name, n_strikes)
+    for name in ("theta_ref", "phi_h_ref", "k_phi_k"):
+        assert p[name] == pytest.approx(phys[name], abs=1e-12)
+
+
+def test_reduced_space_bounds_are_the_pack_bounds_within_controller_params_bounds(spaces):
+    space = spaces["reduced"]
+    pack = {b.name: (b.lower, b.upper) for b in REDUCED_BOUNDS}
+    assert space.names == tuple(b.name for b in REDUCED_BOUNDS)
+    conflicts = {c.coordinate for c in reduced_bound_conflicts(space.base)}
+    for c in space.coords:
+        lo, hi = space.base.bounds(c.param)
+        assert c.lower == max(pack[c.name][0], lo) and c.upper == min(pack[c.name][1], hi)
+        assert (c.lower, c.upper) != pack[c.name] or c.name not in conflicts
+
+
+def test_reduced_space_warns_when_pack_bounds_exceed_controller_params_bounds():
+    if not reduced_bound_conflicts():
+        pytest.skip("ControllerParams bounds admit every OPTIMIZED_PARAMS.md §4 bound")
+    with pytest.warns(UserWarning, match="intersection"):
+        make_space("reduced")
+
+
+def test_reduced_space_zeroes_l_and_m_terms_or_recentres_the_laws(spaces):
+    space = spaces["reduced"]
+    p = space.to_params(np.full(space.dim, 0.5))
+    if reduced_zero_conflicts(space.base):
+        assert space.v_c_override == space.speed and p.v_c == space.speed and not space.zero_terms
+    else:
+        assert space.v_c_override is None and p.v_c == space.base.v_c
+        for term in space.zero_terms:
+            assert p[term] == 0.0
+
+
+@pytest.mark.parametrize("bad", [np.full(11, 1.1), np.full(11, -0.01), np.full(11, np.nan), np.full(10, 0.5)])
+def test_unit_vectors_outside_the_cube_or_of_wrong_length_are_refused(spaces, bad):
+    with pytest.raises(ValueError):
+        spaces["reduced"].to_params(bad)
+
+
+def test_warm_start_outside_the_space_is_clipped_with_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        space = make_space("reduced", speed=1.7)  # the paper set's k_HFL2(1.7) = 16.9 > 12
+    with pytest.warns(UserWarning, match="k_HFL2"):
+        x = space.to_unit(ControllerParams.paper())
+    assert x[space.names.index("k_HFL2")] == 1.0
+    assert np.all((x >= 0) & (x <= 1))
+
+
+def test_produced_sets_carry_the_run_fidelity():
+    space = make_space("tracking", fidelity="fast")
+    assert space.to_params(np.full(space.dim, 0.5)).fidelity == "fast"
+
+
+def test_unknown_space_and_misused_speed_are_errors():
+    with pytest.raises(ValueError, match="unknown search space"):
+        make_space("everything")
+    with pytest.raises(ValueError, match="list of speeds"):
+        make_space("tracking", speed=1.5)
+    with pytest.raises(ValueError, match="positive"):
+        make_space("initial", speed=-1.0)

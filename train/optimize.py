@@ -1,0 +1,352 @@
+"""Optimise the controller's parameters with PSO or CMA-ES: ``python -m train.optimize --help``.
+
+Examples::
+
+    # the paper's multi-speed tuning problem, PSO with the repository's constants, 4 local workers
+    python -m train.optimize --algo pso --space tracking --speeds 1.3:1.7:0.05 --workers 4 \\
+        --init assets/params/paper.json --budget-evals 5000 --out runs/pso_tracking
+    # same command with --resume continues after a crash or a kill
+    # a reduced 11-parameter run at 1.4 m/s with CMA-ES on a dask cluster
+    python -m train.optimize --algo cma --space reduced --speeds 1.4 --dask-address tcp://10.0.0.1:8786 \\
+        --budget-sim-seconds 2e6 --out runs/cma_reduced_1.4
+
+Outputs in ``--out``: ``checkpoint.pkl`` (after every generation), ``evaluations.csv`` (every evaluation),
+``tensorboard/`` (per-generation curves), ``best.json`` (best parameter set so far, with provenance),
+``summary.json`` (at the end), ``run.json`` (the command line), ``optimize.log``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import logging
+import math
+import os
+import signal
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+from baselines.executors import MP_CONTEXTS, AnalyticObjective, EvalSpec, EvaluationPool, default_workers
+from baselines.optimizers import (
+    ALGORITHMS,
+    CMA_DEFAULTS,
+    PAPER_RUN,
+    PSO_REPOSITORY,
+    Best,
+    Budget,
+    OptimizerConfig,
+    PSOConstants,
+    ResumeMismatch,
+    RunState,
+    atomic_write_text,
+    default_popsize,
+    run_optimization,
+)
+from baselines.search_spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
+
+log = logging.getLogger("train.optimize")
+
+TRACKING_SPEEDS = "1.3:1.7:0.05"
+"""Default speed sweep of the tracking space: the paper-era code's 1.30 … 1.70 m/s (OPTIMIZED_PARAMS.md §7)."""
+EVAL_TIMEOUT_BASE_S = 120.0
+EVAL_TIMEOUT_PER_SIM_S = 20.0
+"""``--eval-timeout auto`` = 120 s + 20 × the nominal simulated seconds of one evaluation (a hang detector that
+allows a simulator 20 × slower than real time)."""
+
+
+def parse_speeds(text: str) -> tuple[float, ...]:
+    """``"1.3:1.7:0.05"`` (inclusive range), ``"1.3,1.5"`` (list) or ``"1.5"`` → speeds [m/s].
+
+    Raises ValueError for malformed text, an empty result, or speeds that are not positive and finite.
+    """
+    text = text.strip()
+    if not text:
+        raise ValueError("empty speed list")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"speed range must be START:STOP:STEP, got {text!r}")
+        start, stop, step = (float(p) for p in parts)
+        if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)) or step <= 0:
+            raise ValueError(f"speed range needs finite values and STEP > 0, got {text!r}")
+        n = math.floor((stop - start) / step + 1e-9) + 1
+        speeds = tuple(round(start + i * step, 10) for i in range(max(n, 0)))
+    else:
+        speeds = tuple(float(p) for p in text.split(",") if p.strip())
+    if not speeds:
+        raise ValueError(f"speed list {text!r} is empty")
+    bad = [v for v in speeds if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise ValueError(f"speeds must be positive and finite, got {bad}")
+    return speeds
+
+
+def git_commit() -> dict[str, Any]:
+    """Commit of the code that ran (and whether the tree had uncommitted changes)."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=10, check=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+                                    capture_output=True, text=True, timeout=10).stdout.strip())
+        return {"commit": commit, "dirty": dirty}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": "unknown", "dirty": None}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m train.optimize",
+        description="Optimise the neuromuscular controller's parameters with PSO (nevergrad ConfPSO, the original "
+                    "repository's constants) or CMA-ES (pycma), on [0,1]-normalised parameters, maximising the "
+                    "paper's fitness. Resumable: a checkpoint is written after every generation.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    g = p.add_argument_group("optimiser")
+    g.add_argument("--algo", choices=ALGORITHMS, default="pso",
+                   help="pso: nevergrad ConfPSO with omega/phi_p/phi_g below; cma: pycma CMA-ES")
+    g.add_argument("--popsize", type=int, default=None,
+                   help=f"population per generation (default: {PSO_REPOSITORY.popsize} for pso, as the repository's "
+                        f"PSO; 4 + 3 ln(n) for cma; the paper's run used {PAPER_RUN.particles} particles)")
+    g.add_argument("--seed", type=int, default=0, help="run seed: optimiser RNG and every evaluation's seeds")
+    g.add_argument("--sigma0", type=float, default=CMA_DEFAULTS.sigma0, help="cma: initial step in [0,1] units")
+    g.add_argument("--omega", type=float, default=PSO_REPOSITORY.omega, help="pso: inertia")
+    g.add_argument("--phi-p", type=float, default=PSO_REPOSITORY.phi_p, help="pso: particle-best weight")
+    g.add_argument("--phi-g", type=float, default=PSO_REPOSITORY.phi_g, help="pso: swarm-best weight")
+    g.add_argument("--init", type=Path, default=None,
+                   help="parameter file (e.g. assets/params/paper.json): the base set for the parameters not "
+                        "searched, and the warm start (the CMA-ES mean / one PSO particle of the first "
+                        "generation). Default: base = the paper set, no warm start")
+    g = p.add_argument_group("budget (checked before each generation; the run may exceed it by < 1 generation)")
+    g.add_argument("--budget-evals", type=int, default=None,
+                   help=f"evaluations (default, if no budget is given: {PAPER_RUN.generations} generations)")
+    g.add_argument("--budget-sim-seconds", type=float, default=None, help="simulated seconds")
+    g = p.add_argument_group("problem")
+    g.add_argument("--space", choices=SPACES, default="tracking",
+                   help="initial: all optimised parameters + Table I initial state, one speed; tracking: the 20 "
+                        "speed-law coefficients + theta_ref, phi_h_ref, k_phi_k over a list of speeds; reduced: the 11 "
+                        "Fig. 2 quantities at one speed")
+    g.add_argument("--speeds", default=None,
+                   help=f"target speeds [m/s]: START:STOP:STEP (inclusive), a comma list, or one value. Default: "
+                        f"{TRACKING_SPEEDS} for tracking, {DEFAULT_SPEED} for the single-speed spaces")
+    g.add_argument("--duration", type=float, default=70.0, help="simulated seconds per run")
+    g.add_argument("--seeds-per-eval", type=int, default=1,
+                   help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
+    g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
+    g.add_argument("--torque-noise", action=argparse.BooleanOptionalAction, default=True,
+                   help="torque-sensor noise (on in the paper's runs)")
+    g.add_argument("--stim-noise", action=argparse.BooleanOptionalAction, default=False,
+                   help="the original optimisation's +-5%% muscle stimulation noise")
+    g.add_argument("--training-ground", action=argparse.BooleanOptionalAction, default=False,
+                   help="the original optimisation's growing ground bumps after 10 s")
+    g.add_argument("--objective", default="sim",
+                   help="sim (the simulator), or analytic:sphere / analytic:noisy_sphere (cheap test functions of "
+                        "the unit vector, for testing and benchmarking this machinery)")
+    g = p.add_argument_group("execution")
+    g.add_argument("--workers", default="auto",
+                   help="local process-pool size: auto (one per core), K, or 0 (serial, in this process)")
+    g.add_argument("--dask-address", default=None,
+                   help="dask.distributed scheduler (tcp://host:8786); start workers with --nthreads 1")
+    g.add_argument("--mp-context", choices=MP_CONTEXTS, default="spawn", help="process start method (never fork)")
+    g.add_argument("--eval-timeout", default="auto",
+                   help="wall-clock seconds per evaluation attempt before it is killed and retried; auto = "
+                        f"{EVAL_TIMEOUT_BASE_S:g} + {EVAL_TIMEOUT_PER_SIM_S:g} x simulated seconds per evaluation; "
+                        "0 = none")
+    g = p.add_argument_group("output")
+    g.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, CSV, TensorBoard, best.json)")
+    g.add_argument("--resume", action="store_true",
+                   help="continue from --out/checkpoint.pkl (same settings required; budgets may grow); starts "
+                        "afresh if there is no checkpoint yet")
+    g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="tqdm progress bar")
+    g.add_argument("--tensorboard", action=argparse.BooleanOptionalAction, default=True, help="TensorBoard logs")
+    g.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
+    return p
+
+
+def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, Any]:
+    """Check the arguments; return derived settings. Errors go through ``p.error`` (exit code 2)."""
+    try:
+        speeds = parse_speeds(a.speeds if a.speeds is not None
+                              else (TRACKING_SPEEDS if a.space == "tracking" else str(DEFAULT_SPEED)))
+    except ValueError as e:
+        p.error(f"--speeds: {e}")
+    if a.space in SINGLE_SPEED_SPACES and len(speeds) != 1:
+        p.error(f"--space {a.space} is evaluated at one target speed; got {len(speeds)} speeds")
+    if a.budget_evals is not None and a.budget_evals <= 0:
+        p.error(f"--budget-evals must be > 0, got {a.budget_evals}")
+    if a.budget_sim_seconds is not None and not a.budget_sim_seconds > 0:
+        p.error(f"--budget-sim-seconds must be > 0, got {a.budget_sim_seconds}")
+    if a.popsize is not None and a.popsize < 2:
+        p.error(f"--popsize must be >= 2, got {a.popsize}")
+    if not (math.isfinite(a.duration) and a.duration > 0):
+        p.error(f"--duration must be > 0, got {a.duration}")
+    if a.seeds_per_eval < 1:
+        p.error(f"--seeds-per-eval must be >= 1, got {a.seeds_per_eval}")
+    if a.seed < 0:
+        p.error(f"--seed must be >= 0, got {a.seed}")
+    if not a.sigma0 > 0:
+        p.error(f"--sigma0 must be > 0, got {a.sigma0}")
+    if a.workers == "auto":
+        workers = default_workers()
+    else:
+        try:
+            workers = int(a.workers)
+        except ValueError:
+            p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
+        if workers < 0:
+            p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
+    if a.objective != "sim":
+        try:
+            AnalyticObjective.parse(a.objective)
+        except ValueError as e:
+            p.error(f"--objective: {e}")
+    if a.eval_timeout == "auto":
+        timeout: float | None = None  # filled in once the spec is known
+    else:
+        try:
+            timeout = float(a.eval_timeout)
+        except ValueError:
+            p.error(f"--eval-timeout must be auto or a number of seconds, got {a.eval_timeout!r}")
+        if not timeout >= 0:
+            p.error(f"--eval-timeout must be >= 0, got {a.eval_timeout!r}")
+        timeout = timeout or None
+    from coman_run_env.params import ControllerParams
+
+    init = None
+    if a.init is not None:
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                init = ControllerParams.load(a.init, fidelity=a.fidelity)
+            for w in caught:
+                log.warning("--init: %s", w.message)
+        except (OSError, ValueError) as e:
+            p.error(f"--init: cannot read {a.init}: {e}")
+    return {"speeds": speeds, "workers": workers, "timeout": timeout, "init": init}
+
+
+def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, budget: Budget, best: Best,
+                state: RunState, final: bool, git: dict[str, Any]) -> dict[str, Any]:
+    return {
+        "created_by": "train.optimize",
+        "algorithm": cfg.algo,
+        "pso_constants": cfg.pso._asdict() if cfg.algo == "pso" else None,
+        "cma_sigma0": cfg.sigma0 if cfg.algo == "cma" else None,
+        "popsize": cfg.population,
+        "seed": cfg.seed,
+        "budget": {"evals": budget.evals, "sim_seconds": budget.sim_seconds},
+        "fidelity": spec.fidelity,
+        "objective": spec.objective,
+        "space": spec.space,
+        "speeds": list(spec.speeds),
+        "duration_s": spec.duration,
+        "seeds_per_eval": cfg.seeds_per_eval,
+        "run_conditions": {"torque_noise": spec.torque_noise, "stim_noise": spec.stim_noise,
+                           "training_ground": spec.training_ground},
+        "init": None if a.init is None else str(a.init),
+        "git_commit": git["commit"],
+        "git_dirty": git["dirty"],
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "fitness": best.fitness,
+        "components": best.components,
+        "found_at": {"generation": best.generation, "index": best.index, "seeds": list(best.seeds)},
+        "unit_x": [float(v) for v in best.x],
+        "n_evals": state.n_evals,
+        "generations": state.generation,
+        "sim_seconds": state.sim_seconds,
+        "final": final,
+        "stop_reason": state.stop_reason if final else None,
+        "command": " ".join(sys.argv),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    a = parser.parse_args(argv)
+    logging.basicConfig(level=getattr(logging, a.log_level), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    d = _validate(parser, a)
+
+    space = make_space(a.space, base=d["init"], speed=d["speeds"][0] if a.space in SINGLE_SPEED_SPACES else None,
+                       fidelity=a.fidelity)
+    base = space.base.to_dict()
+    base["provenance"] = {}
+    spec = EvalSpec(objective=a.objective, space=a.space, base_params=base, space_speed=space.speed,
+                    speeds=d["speeds"], duration=float(a.duration), fidelity=a.fidelity,
+                    torque_noise=a.torque_noise, stim_noise=a.stim_noise, training_ground=a.training_ground)
+    x0 = None
+    if d["init"] is not None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            x0 = tuple(float(v) for v in space.to_unit(d["init"]))
+        for w in caught:
+            log.warning("warm start: %s", w.message)
+    try:
+        cfg = OptimizerConfig(algo=a.algo, dim=space.dim, seed=a.seed, popsize=a.popsize,
+                              seeds_per_eval=a.seeds_per_eval, sigma0=a.sigma0,
+                              pso=PSOConstants(a.omega, a.phi_p, a.phi_g, PSO_REPOSITORY.popsize), x0=x0,
+                              names=space.names)
+    except ValueError as e:
+        parser.error(str(e))
+    budget_evals = a.budget_evals
+    if budget_evals is None and a.budget_sim_seconds is None:
+        budget_evals = PAPER_RUN.generations * (a.popsize or default_popsize(a.algo, space.dim))
+    budget = Budget(evals=budget_evals, sim_seconds=a.budget_sim_seconds)
+    timeout = d["timeout"]
+    if a.eval_timeout == "auto":
+        timeout = EVAL_TIMEOUT_BASE_S + EVAL_TIMEOUT_PER_SIM_S * spec.nominal_sim_seconds(a.seeds_per_eval)
+
+    out: Path = a.out
+    if (out / "checkpoint.pkl").exists() and not a.resume:
+        parser.error(f"{out}/checkpoint.pkl exists: add --resume to continue that run, or choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    fh = logging.FileHandler(out / "optimize.log")
+    fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    logging.getLogger().addHandler(fh)
+    git = git_commit()
+    atomic_write_text(out / "run.json", json.dumps({"argv": sys.argv if argv is None else argv,
+                                                    "args": {k: (str(v) if isinstance(v, Path) else v)
+                                                             for k, v in vars(a).items()},
+                                                    "git": git}, indent=2) + "\n")
+
+    def save_best(best: Best, state: RunState, final: bool) -> None:
+        params = space.to_params(best.x)
+        tmp = out / ".best.json.tmp"
+        params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git))
+        os.replace(tmp, out / "best.json")
+
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind: close the pool, keep the last checkpoint
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    if a.dask_address:
+        backend, workers = "dask", None
+    elif d["workers"] == 0:
+        backend, workers = "serial", None
+    else:
+        backend, workers = "process", d["workers"]
+    log.info("%s on %s space (%d coordinates), popsize %d, speeds %s, budget %s", a.algo, a.space, space.dim,
+             cfg.population, list(spec.speeds), budget)
+    try:
+        with EvaluationPool(backend, workers=workers, spec=spec, timeout_s=timeout, dask_address=a.dask_address,
+                            mp_context=a.mp_context) as pool:
+            log.info("evaluating on %s", pool.description)
+            state = run_optimization(cfg, spec, pool, out, budget, resume=a.resume, save_best=save_best,
+                                     physical=space.to_physical, progress=a.progress, tensorboard=a.tensorboard)
+    except ResumeMismatch as e:
+        parser.error(str(e))
+    if state.best is not None:
+        log.info("best fitness %.6g (generation %d, index %d) -> %s", state.best.fitness, state.best.generation,
+                 state.best.index, out / "best.json")
+        comps = ", ".join(f"{k}={v:.4g}" for k, v in state.best.components.items())
+        log.info("components: %s", comps)
+    print(json.dumps({"best_fitness": None if state.best is None else state.best.fitness,
+                      "n_evals": state.n_evals, "generations": state.generation,
+                      "sim_seconds": state.sim_seconds, "stop_reason": state.stop_reason,
+                      "best": str(out / "best.json")}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
