@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.task import fitness as F
@@ -459,3 +460,27 @@ def test_pure_python_path_matches_compiled(tmp_path):
     drive(m, 1.45 * np.arange(1, 6001) * DT, hook=hook)
     for key, value in m.fitness().components.items():
         assert py[key] == pytest.approx(value, rel=1e-12)
+
+
+@njit(cache=False)
+def _compiled_loop(mc, ms, s, c, n):
+    for k in range(1, n + 1):
+        s[L.S_T] = k * 1e-3
+        s[L.S_WAIST_X] = 1.45 * k * 1e-3
+        c[L.C_FLIGHT] = 1.0 if k % 4 == 0 else 0.0
+        F.metrics_update(mc, ms, s, c, 1.5, 0)
+    return F.fitness_total(mc, ms)
+
+
+def test_kernel_is_callable_from_compiled_code():
+    def hook(k, s, c):
+        c[L.C_FLIGHT] = 1.0 if k % 4 == 0 else 0.0
+        s[L.S_SOLE_X_R] = s[L.S_SOLE_X_L] = 0.0
+
+    compiled = F.EpisodeMetrics(t_final=6.0)
+    s, c = arrays()
+    total = _compiled_loop(compiled.mc, compiled.ms, s, c, 6000)
+    python = F.EpisodeMetrics(t_final=6.0)
+    drive(python, 1.45 * np.arange(1, 6001) * DT, hook=hook)
+    assert total == pytest.approx(python.fitness().total, rel=1e-12)
+    assert np.array_equal(compiled.ms, python.ms)

@@ -9,7 +9,9 @@ Components (keys of :attr:`FitnessResult.components`, maximum 2600 in total):
 key        max     rule (``variant="code"``, the default = the behaviour that produced the paper's controller)
 =========  ======  ===================================================================================================
 speed      700     from the first tick with waist x > 3 m, x̄ = (x(t) − x₀)/(t − t₀); 700 if |x̄ − v_ref| ≤ 0.025 m/s,
-                   else 700·exp(−85 (x̄ − v_ref)²); 0 before the start (and on the start tick itself, t = t₀)
+                   else 700·exp(−85 (x̄ − v_ref)²); 0 before the start (and on the start tick itself, t = t₀);
+                   v_ref = the command at the first tick (the original's extra "CPG override active" condition is
+                   always true after t > 0 and is omitted)
 cpg        500     500·exp(−1100 ē²), ē = controller's running mean strike-prediction error [s]
                    (layout.C_PRED_ERR_MEAN), counted once the waist x > 0.5 m (0 before)
 posture    350     θ̄ = incremental mean of the controller's non-delayed torso pitch estimate [rad]
@@ -46,6 +48,13 @@ the tick itself (lags a ramp by 0.5 s).
 Which formula is used: the time-varying one if ``constant_command=False`` was given, or if the command passed to
 :func:`metrics_update` ever differed from its value at the first tick (so a run declared constant but fed a changing
 command is still scored sensibly; ``EpisodeMetrics.command_changed`` reports it); otherwise the original's.
+
+Flat arrays: ``mc`` (N_MC float64, built by :func:`make_constants`) holds t_final, Δt, the command flags, the shape
+constants of each term (β, α, flat top, start x) resolved for the variant, the energy set (24 or 16 sagittal muscles,
+the held-muscle rate), the 24-muscle table m_mtu / λ / l_opt (MC_M, MC_LAM, MC_LOPT) and the gait-analysis constants
+(block at MC_GF). ``ms`` (N_MS float64, cleared by :func:`metrics_reset`) holds the accumulators of each term, the two
+1001-sample ring buffers (waist x, command integral) and the gait-analysis block (MS_GF). Index names are the MC_* /
+MS_* module constants.
 
 Stop: a non-zero ``status`` passed to :func:`metrics_update` marks the tick at which the run ended: t_end is set to that
 tick's time and every accumulator freezes; that tick's sensors are not accumulated (they may be non-finite).
@@ -484,14 +493,18 @@ def make_constants(
     tracking_reference: str = "matched",
 ) -> np.ndarray:
     """Build the constants array ``mc`` (length N_MC) for :func:`metrics_update`. See :class:`EpisodeMetrics`."""
-    if not (isinstance(t_final, (int, float)) and math.isfinite(t_final) and t_final > 0):
+    try:
+        t_final_s = float(t_final)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"t_final must be a positive finite number of seconds, got {t_final!r}") from exc
+    if not (math.isfinite(t_final_s) and t_final_s > 0):
         raise ValueError(f"t_final must be a positive finite number of seconds, got {t_final!r}")
     if tracking_reference not in TRACKING_REFERENCES:
         raise ValueError(f"tracking_reference must be one of {TRACKING_REFERENCES}, got {tracking_reference!r}")
     fc = _constants_for(variant)
     windows = _resolve_windows(feature_window)
     mc = np.zeros(N_MC)
-    mc[MC_T_FINAL] = float(t_final)
+    mc[MC_T_FINAL] = t_final_s
     mc[MC_DT] = CONTROL_DT
     mc[MC_CONSTANT_CMD] = 1.0 if constant_command else 0.0
     mc[MC_TRACK_RAW] = 1.0 if tracking_reference == "raw" else 0.0
@@ -512,7 +525,7 @@ def make_constants(
     if fc.distance_slope_fixed > 0:
         mc[MC_DIST_SLOPE] = fc.distance_slope_fixed
     else:
-        mc[MC_DIST_SLOPE] = fc.distance_gamma / (fc.distance_horizon_fraction * float(t_final))
+        mc[MC_DIST_SLOPE] = fc.distance_gamma / (fc.distance_horizon_fraction * t_final_s)
     mc[MC_DIST_MIN_HEIGHT] = fc.distance_min_height
     mc[MC_FL_BETA] = fc.flight_beta
     mc[MC_FL_ALPHA] = fc.flight_alpha
