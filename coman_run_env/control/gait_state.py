@@ -1,0 +1,328 @@
+"""Contact-based stance/swing state machine, strike counter, support flag and the COM–foot distance d̃.
+
+State machine (CONTROLLER.md §2), per leg, evaluated at the start of each tick on the *previous* tick's filtered foot
+forces and foot pitch (a one-tick lag):
+
+* "no contact" ⇔ mean and instantaneous sole force and mean and instantaneous toe force are all < F_th, with
+  F_th = 50 N until the first strike and 20 N afterwards; forces are |F_z| clamped to 700 N and the mean is over the
+  last 50 samples (50 ms, buffer starts at zero);
+* take-off (stance → swing): no contact, ≥ 0.2 s since this leg's last strike and > 5 ms since the last tick with
+  contact; the take-off time is recorded only once the first strike has happened;
+* strike (swing → stance): contact, SIGNED world foot pitch < 0.6 rad (toes-up landings always pass; ERRATA.md) and
+  ≥ 0.15 s since this leg's last take-off; each strike increments n_s;
+* support flag s_R: 1 at a right strike or a left take-off, 0 at a left strike or a right take-off (right-leg events
+  are processed before left-leg events within a tick); flight = both legs in swing; double support = both in stance.
+* initial state: both legs in swing, s_R = 0, n_s = 0.
+
+Internal kinematic model (CONTROLLER.md §3, COMAN_MODEL.md §2–3): the controller's own "short feet" model, i.e.
+the 2-D sagittal projection of the Robotran bodies with the foot replaced by the older short foot (0.489756 kg,
+COM (0.01, −0.095) in the foot frame) and no toe bodies, total 28.004 kg. Lateral and yaw joints are taken at 0
+(the held shoulder roll/yaw references ±0.09/±0.14 rad move the COM by < 0.1 mm).
+d̃_i = (x_COM − x_sole,i)/0.427 m, where x_sole,i is the point 0.1 m below the ankle axis in the foot frame;
+d̃ > 0 = COM ahead of the foot. Foot pitch = waist pitch + hip + knee + ankle (> 0 = toes down).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .. import layout as L
+
+__all__ = [
+    "GaitConstants", "GAIT", "KinSegment", "KinBody", "KIN_SEGMENTS", "KIN_BODIES", "SHORT_FOOT_MASS",
+    "build_kinematic_table", "segment_mass_properties", "internal_model_mass", "kinematics", "force_filter",
+    "gait_transitions", "init_gait_state", "GS_SIZE",
+    "G_STANCE", "G_T_STRIKE", "G_T_TAKEOFF", "G_T_CONTACT", "G_N_STRIKES", "G_SUPPORT_R", "G_EV_STRIKE",
+    "G_EV_TAKEOFF", "G_F_INST", "G_F_MEAN", "G_F_SUM", "G_PITCH", "G_BUF_HEAD", "G_BUF",
+]
+
+
+class GaitConstants(NamedTuple):
+    """State-machine constants (CONTROLLER.md §2–3; controller_params.json ``gait_state_machine``)."""
+
+    force_th_initial: float = 50.0      # contact threshold until the first strike [N]
+    force_th_after: float = 20.0        # after the first strike [N]
+    fz_clamp: float = 700.0             # |F_z| clamp [N]
+    mean_samples: int = 50              # running-mean length [samples] (50 ms at 1 ms)
+    min_stance: float = 0.2             # minimum time since own strike before a take-off [s]
+    min_swing: float = 0.15             # minimum time since own take-off before a strike [s]
+    wait_no_contact: float = 0.005      # a take-off needs > 5 ms since the last tick with contact [s]
+    strike_max_pitch: float = 0.6       # strike needs signed foot pitch < 0.6 rad [rad]
+    leg_length: float = 0.427           # d̃ normalisation [m]
+    sole_depth: float = 0.1             # sole point below the ankle axis, foot frame [m]
+
+
+GAIT = GaitConstants()
+_TIME_EPS = 1e-9        # tolerance on time comparisons [s]: tick times are multiples of 1 ms up to rounding
+_NEVER = -1.0e9         # "no event yet" time stamp [s]
+
+
+# ------------------------------------------------------------------------------------------------- internal model
+class KinSegment(NamedTuple):
+    """A rigid planar segment of the internal model: its origin in the parent segment frame and its joint."""
+
+    name: str
+    parent: str | None
+    joint: str                 # "waist_pitch" (root), "waistsag", or a layout.JOINT_NAMES entry
+    origin_x: float            # [m] in the parent frame (sum of the Robotran anchors, COMAN_MODEL.md §2)
+    origin_z: float
+
+
+class KinBody(NamedTuple):
+    """A Robotran body in its segment: body-origin offset in the segment frame, mass, COM in the body frame (x, z)."""
+
+    name: str
+    segment: str
+    x0: float
+    z0: float
+    mass: float
+    com_x: float
+    com_z: float
+
+
+SHORT_FOOT_MASS = 0.489756
+"""Foot mass of the controller's internal short-feet model [kg] (CONTROLLER.md §3, COMAN_MODEL.md §3)."""
+
+# COMAN_MODEL.md §2 anchors; segments in topological order
+KIN_SEGMENTS: tuple[KinSegment, ...] = (
+    KinSegment("waist", None, "waist_pitch", 0.0, 0.0),
+    KinSegment("torso", "waist", "waistsag", 0.020281504, 0.11912053),          # Point_Waist_3 (DWL → DWS)
+    KinSegment("upperarm_r", "torso", "shoulder_r", -0.015, 0.0475 + 0.1554),  # Point_DWS + Point_DWYTorso_1
+    KinSegment("forearm_r", "upperarm_r", "elbow_r", 0.0, -0.0425 - 0.1375),   # Point_RShr + Point_RShy
+    KinSegment("upperarm_l", "torso", "shoulder_l", -0.015, 0.0475 + 0.1554),
+    KinSegment("forearm_l", "upperarm_l", "elbow_l", 0.0, -0.0425 - 0.1375),
+    KinSegment("thigh_r", "waist", "hip_r", 0.0, 0.0),                         # Point_Waist_1 (y only)
+    KinSegment("shank_r", "thigh_r", "knee_r", 0.0, -0.1024 - 0.1234),         # Point_RThighUpLeg + Point_RThighLowLeg
+    KinSegment("foot_r", "shank_r", "ankle_r", 0.0, -0.201),                   # Point_RLowLeg
+    KinSegment("thigh_l", "waist", "hip_l", 0.0, 0.0),
+    KinSegment("shank_l", "thigh_l", "knee_l", 0.0, -0.1024 - 0.1234),
+    KinSegment("foot_l", "shank_l", "ankle_l", 0.0, -0.201),
+)
+
+# COMAN_MODEL.md §2 masses and COMs (x, z; y offsets do not matter in the sagittal plane); feet: §3 / CONTROLLER.md §3
+KIN_BODIES: tuple[KinBody, ...] = (
+    KinBody("Waist", "waist", 0.0, 0.0, 1.8008695, -0.026391145, 0.052632312),
+    KinBody("DWL", "waist", 0.020281504, 0.11912053, 0.75398402, -0.0021273416, -0.0010076896),
+    KinBody("DWS", "torso", 0.0, 0.0, 0.54588774, 0.00042999707, 0.033011157),
+    KinBody("DWYTorso", "torso", 0.0, 0.0475, 6.3617175, -0.03585012, 0.117557148),
+    KinBody("RShp", "upperarm_r", 0.0, 0.0, 0.56782202, 0.0099500565, 0.00016446924),
+    KinBody("RShr", "upperarm_r", 0.0, 0.0, 0.77683752, -0.0038936743, -0.0048616005),
+    KinBody("RShy", "upperarm_r", 0.0, -0.0425, 1.0462304, 0.0022714213, -0.057455221),
+    KinBody("RElb", "forearm_r", 0.0, 0.0, 0.63306933, -0.00065553403, -0.00093101289),
+    KinBody("LShp", "upperarm_l", 0.0, 0.0, 0.56782202, 0.0099500565, 0.00016446924),
+    KinBody("LShr", "upperarm_l", 0.0, 0.0, 0.77683752, -0.0038936743, -0.0048616005),
+    KinBody("LShy", "upperarm_l", 0.0, -0.0425, 1.0462304, 0.0022714213, -0.057455221),
+    KinBody("LElb", "forearm_l", 0.0, 0.0, 0.63306933, -0.00065553403, -0.00093101289),
+    KinBody("RHipmot", "thigh_r", 0.0, 0.0, 0.89258227, -0.0003269678, -0.00026496509),
+    KinBody("RThighUpLeg", "thigh_r", 0.0, 0.0, 1.0246101, 0.0012591632, -0.058903336),
+    KinBody("RThighLowLeg", "thigh_r", 0.0, -0.1024, 1.7001134, 0.00098720058, -0.075716843),
+    KinBody("RLowLeg", "shank_r", 0.0, 0.0, 1.4098179, 0.0024612666, -0.085989484),
+    KinBody("RFootmot", "shank_r", 0.0, -0.201, 0.72992131, 0.00088067281, 0.00023038476),
+    KinBody("RFoot_short", "foot_r", 0.0, 0.0, SHORT_FOOT_MASS, 0.01, -0.095),
+    KinBody("LHipmot", "thigh_l", 0.0, 0.0, 0.89258227, -0.0003269678, -0.00026496509),
+    KinBody("LThighUpLeg", "thigh_l", 0.0, 0.0, 1.0246101, 0.0012591632, -0.058903336),
+    KinBody("LThighLowLeg", "thigh_l", 0.0, -0.1024, 1.7001134, 0.00098720058, -0.075716843),
+    KinBody("LLowLeg", "shank_l", 0.0, 0.0, 1.4098179, 0.0024612666, -0.085989484),
+    KinBody("LFootmot", "shank_l", 0.0, -0.201, 0.72992131, 0.00088067281, 0.00023038476),
+    KinBody("LFoot_short", "foot_l", 0.0, 0.0, SHORT_FOOT_MASS, 0.01, -0.095),
+)
+
+N_SEG = len(KIN_SEGMENTS)
+SEG_STRIDE = 7          # [parent index (−1 root), joint code, origin x, origin z, mass, COM x, COM z] per segment
+JOINT_WAIST_PITCH = -1  # joint codes besides the layout.JOINT_NAMES indices
+JOINT_WAISTSAG = -2
+KIN_TOTAL_MASS = N_SEG * SEG_STRIDE
+KIN_SIZE = KIN_TOTAL_MASS + 1
+SEG_FOOT_R = [s.name for s in KIN_SEGMENTS].index("foot_r")
+SEG_FOOT_L = [s.name for s in KIN_SEGMENTS].index("foot_l")
+
+
+def segment_mass_properties() -> dict[str, tuple[float, float, float]]:
+    """Lumped (mass [kg], COM x [m], COM z [m]) of each segment in its own frame."""
+    out = {}
+    for s in KIN_SEGMENTS:
+        bodies = [b for b in KIN_BODIES if b.segment == s.name]
+        m = sum(b.mass for b in bodies)
+        cx = sum(b.mass * (b.x0 + b.com_x) for b in bodies) / m
+        cz = sum(b.mass * (b.z0 + b.com_z) for b in bodies) / m
+        out[s.name] = (m, cx, cz)
+    return out
+
+
+def internal_model_mass() -> float:
+    """Total mass of the internal model [kg] (28.004 per CONTROLLER.md §3)."""
+    return sum(b.mass for b in KIN_BODIES)
+
+
+def build_kinematic_table() -> np.ndarray:
+    """Flat float64 table of the internal model for :func:`kinematics` (segments, then the total mass)."""
+    names = [s.name for s in KIN_SEGMENTS]
+    props = segment_mass_properties()
+    tab = np.zeros(KIN_SIZE)
+    for i, s in enumerate(KIN_SEGMENTS):
+        parent = -1 if s.parent is None else names.index(s.parent)
+        if s.joint == "waist_pitch":
+            joint = JOINT_WAIST_PITCH
+        elif s.joint == "waistsag":
+            joint = JOINT_WAISTSAG
+        else:
+            joint = L.JOINT_NAMES.index(s.joint)
+        tab[i * SEG_STRIDE: (i + 1) * SEG_STRIDE] = (parent, joint, s.origin_x, s.origin_z, *props[s.name])
+    tab[KIN_TOTAL_MASS] = internal_model_mass()
+    return tab
+
+
+@njit(cache=True)
+def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: float, scratch: np.ndarray):
+    """Forward kinematics of the internal model, relative to the waist origin (world-aligned axes).
+
+    Args:
+        kin: table from :func:`build_kinematic_table`.
+        q: 10 joint angles [rad] (layout.JOINT_NAMES order); waist_pitch, waistsag [rad] (+ = forward lean).
+        scratch: float64[≥ 3 * N_SEG] work space (segment pitch, origin x, origin z).
+
+    Returns:
+        (x_com, z_com, x_sole_r, x_sole_l, pitch_foot_r, pitch_foot_l) in m and rad; a point (x, z) of a frame with
+        pitch φ lies at (x cos φ + z sin φ, −x sin φ + z cos φ) from the frame origin.
+    """
+    mx = 0.0
+    mz = 0.0
+    for i in range(N_SEG):
+        o = i * SEG_STRIDE
+        parent = int(kin[o])
+        joint = int(kin[o + 1])
+        if joint == JOINT_WAIST_PITCH:
+            ang = waist_pitch
+        elif joint == JOINT_WAISTSAG:
+            ang = waistsag
+        else:
+            ang = q[joint]
+        if parent < 0:
+            pitch = ang
+            ox = kin[o + 2]
+            oz = kin[o + 3]
+        else:
+            pp = scratch[parent]
+            c = math.cos(pp)
+            s = math.sin(pp)
+            ox = scratch[N_SEG + parent] + kin[o + 2] * c + kin[o + 3] * s
+            oz = scratch[2 * N_SEG + parent] - kin[o + 2] * s + kin[o + 3] * c
+            pitch = pp + ang
+        scratch[i] = pitch
+        scratch[N_SEG + i] = ox
+        scratch[2 * N_SEG + i] = oz
+        c = math.cos(pitch)
+        s = math.sin(pitch)
+        m = kin[o + 4]
+        mx += m * (ox + kin[o + 5] * c + kin[o + 6] * s)
+        mz += m * (oz - kin[o + 5] * s + kin[o + 6] * c)
+    mtot = kin[KIN_TOTAL_MASS]
+    pr = scratch[SEG_FOOT_R]
+    pl = scratch[SEG_FOOT_L]
+    x_sole_r = scratch[N_SEG + SEG_FOOT_R] - GAIT.sole_depth * math.sin(pr)
+    x_sole_l = scratch[N_SEG + SEG_FOOT_L] - GAIT.sole_depth * math.sin(pl)
+    return mx / mtot, mz / mtot, x_sole_r, x_sole_l, pr, pl
+
+
+# ------------------------------------------------------------------------------------------------- state machine
+# Gait state block (offsets inside the controller state); per-leg pairs are (right, left);
+# force channels are (sole_r, toe_r, sole_l, toe_l).
+G_STANCE = 0            # 2: 1.0 = stance
+G_T_STRIKE = 2          # 2: time of the leg's last strike [s]
+G_T_TAKEOFF = 4         # 2: time of the leg's last recorded take-off [s]
+G_T_CONTACT = 6         # 2: time of the leg's last tick with contact [s]
+G_N_STRIKES = 8         # strike counter n_s
+G_SUPPORT_R = 9         # support flag s_R
+G_EV_STRIKE = 10        # 2: strike detected on this tick
+G_EV_TAKEOFF = 12       # 2: take-off detected on this tick
+G_F_INST = 14           # 4: clamped |F_z| of the last filtered tick [N]
+G_F_MEAN = 18           # 4: their 50-sample running means [N]
+G_F_SUM = 22            # 4: running sums [N]
+G_PITCH = 26            # 2: foot pitch of the last kinematics call [rad]
+G_BUF_HEAD = 28         # running-mean ring-buffer write slot
+G_BUF = 29              # 4 × 50 samples
+GS_SIZE = G_BUF + 4 * GAIT.mean_samples
+
+_F_TH0 = GAIT.force_th_initial
+_F_TH1 = GAIT.force_th_after
+_FZ_CLAMP = GAIT.fz_clamp
+_NMEAN = GAIT.mean_samples
+_MIN_STANCE = GAIT.min_stance - _TIME_EPS
+_MIN_SWING = GAIT.min_swing - _TIME_EPS
+_WAIT = GAIT.wait_no_contact + _TIME_EPS
+_MAX_PITCH = GAIT.strike_max_pitch
+
+
+def init_gait_state() -> np.ndarray:
+    """Initial gait block: both legs in swing, no events yet, s_R = 0, n_s = 0, zero force history."""
+    g = np.zeros(GS_SIZE)
+    g[G_T_STRIKE: G_T_STRIKE + 2] = _NEVER
+    g[G_T_TAKEOFF: G_T_TAKEOFF + 2] = _NEVER
+    g[G_T_CONTACT: G_T_CONTACT + 2] = _NEVER
+    return g
+
+
+@njit(cache=True)
+def force_filter(g: np.ndarray, f_sole_r: float, f_toe_r: float, f_sole_l: float, f_toe_l: float) -> None:
+    """Clamp |F_z| to 700 N and update the 50-sample running means (step 3 of the tick)."""
+    head = int(g[G_BUF_HEAD])
+    for ch in range(4):
+        if ch == 0:
+            f = f_sole_r
+        elif ch == 1:
+            f = f_toe_r
+        elif ch == 2:
+            f = f_sole_l
+        else:
+            f = f_toe_l
+        f = abs(f)
+        if f > _FZ_CLAMP:
+            f = _FZ_CLAMP
+        slot = G_BUF + ch * _NMEAN + head
+        s = g[G_F_SUM + ch] + f - g[slot]
+        g[slot] = f
+        g[G_F_SUM + ch] = s
+        g[G_F_INST + ch] = f
+        g[G_F_MEAN + ch] = s / _NMEAN
+    head += 1
+    if head == _NMEAN:
+        head = 0
+    g[G_BUF_HEAD] = head
+
+
+@njit(cache=True)
+def gait_transitions(g: np.ndarray, t: float) -> None:
+    """Step 1 of the tick: stance/swing transitions at time t [s] from the stored previous-tick forces and pitch.
+
+    Writes the per-tick event flags (G_EV_*), updates n_s and s_R.
+    """
+    th = _F_TH0 if g[G_N_STRIKES] < 0.5 else _F_TH1
+    g[G_EV_STRIKE] = 0.0
+    g[G_EV_STRIKE + 1] = 0.0
+    g[G_EV_TAKEOFF] = 0.0
+    g[G_EV_TAKEOFF + 1] = 0.0
+    for leg in range(2):
+        c = 2 * leg
+        contact = not (g[G_F_MEAN + c] < th and g[G_F_INST + c] < th
+                       and g[G_F_MEAN + c + 1] < th and g[G_F_INST + c + 1] < th)
+        if contact:
+            g[G_T_CONTACT + leg] = t
+        if g[G_STANCE + leg] > 0.5:
+            if (not contact and t - g[G_T_STRIKE + leg] >= _MIN_STANCE
+                    and t - g[G_T_CONTACT + leg] > _WAIT):
+                g[G_STANCE + leg] = 0.0
+                g[G_EV_TAKEOFF + leg] = 1.0
+                if g[G_N_STRIKES] > 0.5:
+                    g[G_T_TAKEOFF + leg] = t
+                g[G_SUPPORT_R] = 0.0 if leg == 0 else 1.0
+        else:
+            if contact and g[G_PITCH + leg] < _MAX_PITCH and t - g[G_T_TAKEOFF + leg] >= _MIN_SWING:
+                g[G_STANCE + leg] = 1.0
+                g[G_EV_STRIKE + leg] = 1.0
+                g[G_T_STRIKE + leg] = t
+                g[G_N_STRIKES] += 1.0
+                g[G_SUPPORT_R] = 1.0 if leg == 0 else 0.0

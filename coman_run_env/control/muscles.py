@@ -1,0 +1,488 @@
+"""Hill-type muscle–tendon units (MTU): constants, geometry, one compiled step for all 24 sagittal muscles.
+
+Model (CONTROLLER.md §4, Geyer & Herr 2010): contractile element (CE) with force–length f_l and force–velocity f_v,
+parallel element (PE), buffer element (BE, acts in compression below l_min) and series element (SE). Per 1 ms tick:
+
+1. the stimulation S (already clamped to [0.01, 1] by the caller, after optional noise) drives the activation
+   A_k = (f S_k + A_{k−1})/(1 + f), f = Δt/τ_A (backward Euler, τ_A = 10 ms);
+2. l_mtu and the moment arms are computed once from the current joint angles (§5);
+3. l_ce is integrated with 5 explicit Euler sub-steps of 0.2 ms (l_ce ≥ 0);
+4. the output force F_m = F_SE is the one evaluated in the 5th sub-step from l_ce *before* that sub-step's increment,
+   and the stored v_ce is that sub-step's velocity (ERRATA.md).
+
+Initial state: l_ce = l_opt, A = 0, F_m = 0 (this reproduces the original's large first-tick force transient).
+
+Sign conventions (COMAN_MODEL.md §1): joint angles in raw model coordinates (hip + = extension, knee + = flexion,
+ankle + = plantar-flexion, shoulder + = arm backward, elbow + = forearm backward); a muscle's torque sign s = +1 if its
+torque increases the joint angle. v_ce < 0 = shortening.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .. import layout as L
+
+__all__ = [
+    "HillConstants", "HILL", "JointArm", "MuscleSpec", "LEG_MUSCLE_TABLE", "ARM_MUSCLE_TABLE", "SoftLimit",
+    "SOFT_LIMITS", "SOFT_LIMIT_V_THRESH", "SOFT_LIMIT_TAU", "RF_KNEE_K_CODED", "RF_KNEE_K_INTENDED", "MUSCLES",
+    "build_muscle_table", "build_soft_limit_table", "muscle_constants", "TAB_STRIDE",
+    "force_length", "series_force", "buffer_force", "parallel_force", "ce_velocity", "activation_step",
+    "moment_arm", "length_change", "mtu_length", "hill_step", "muscles_step", "joint_torques", "soft_limit_raw",
+    "ST_A", "ST_LCE", "ST_VCE", "ST_FM", "ST_FCE", "STATE_SIZE", "init_muscle_state",
+]
+
+
+# ------------------------------------------------------------------------------------------------- constants tables
+class HillConstants(NamedTuple):
+    """Shared Hill-model constants (CONTROLLER.md §4; controller_params.json ``hill_model``, ``timing``)."""
+
+    eps_ref: float = 0.04                   # SE strain at F_max [-]
+    w: float = 0.56                         # width of the force–length curve [-]
+    c: float = math.log(0.05)               # force–length shape constant ln(0.05) [-]
+    K: float = 5.0                          # force–velocity curvature [-]
+    N: float = 1.5                          # eccentric force enhancement [-]
+    ecc_factor: float = 7.56                # eccentric branch factor [-]
+    eps_be: float = 0.28                    # BE reference strain = w/2 [-]
+    eps_pe: float = 0.56                    # PE reference strain = w [-]
+    l_min_factor: float = 0.44              # l_min = (1 − w) l_opt [-]
+    f_l_floor: float = 0.001                # lower bound of f_l [-]
+    f_v_max: float = 1.5                    # f_v clamped to [0, 1.5] [-]
+    tau_act: float = 0.01                   # activation time constant [s]
+    dt: float = 0.001                       # controller tick [s]
+    n_substeps: int = 5                     # explicit Euler sub-steps of l_ce per tick
+
+
+HILL = HillConstants()
+
+
+class JointArm(NamedTuple):
+    """A muscle's action on one joint (CONTROLLER.md §5).
+
+    law "cos": r = r0 cos(q − φ_max), Δl = −s ρ r0 [sin(q − φ_max) − sin(φ_ref − φ_max)];
+    law "const": r = r0, Δl = −s ρ r0 (q − φ_ref);
+    law "rf": the coded RF knee law r = r0 cos(k(q − φ_max)),
+    Δl = −s ρ r0 [sin(k(q − φ_max)) − sin(k(φ_ref − φ_max))]/k,
+    with k = arccos((r_min/r0)/(φ_min − φ_max)) (angles in rad; CONTROLLER.md §5.1, "[CODE, important]").
+    """
+
+    joint: str                  # "hip", "knee", "ankle", "shoulder", "elbow"
+    law: str                    # "cos", "const", "rf"
+    r0: float                   # moment arm (r_max for "rf") [m]
+    phi_max_deg: float          # angle of maximal arm [deg] (unused for "const")
+    phi_ref_deg: float          # angle where l_mtu = l_opt + l_slack [deg]
+    rho: float                  # length-change scale [-]
+    sign: int                   # torque sign s
+    r_min: float = 0.0          # "rf" only [m]
+    phi_min_deg: float = 0.0    # "rf" only [deg]
+
+
+class MuscleSpec(NamedTuple):
+    """Constants of one MTU (CONTROLLER.md §5.1–5.2)."""
+
+    name: str
+    F_max: float                # maximal isometric force [N]
+    v_max: float                # maximal shortening velocity [l_opt/s]
+    l_opt: float                # optimal CE length [m]
+    l_slack: float              # SE slack length [m]
+    m_mtu: float                # MTU mass [kg] (energy only)
+    lam: float                  # slow-twitch fibre fraction [-] (energy only)
+    arms: tuple[JointArm, ...]
+
+
+# CONTROLLER.md §5.1 (per leg), layout.LEG_MUSCLES order
+LEG_MUSCLE_TABLE: tuple[MuscleSpec, ...] = (
+    MuscleSpec("SOL", 1415.0, 9.0, 0.017, 0.110, 0.24, 0.81, (JointArm("ankle", "cos", 0.021, 20, -10, 0.5, 1),)),
+    MuscleSpec("TA", 285.0, 18.0, 0.026, 0.100, 0.07, 0.70, (JointArm("ankle", "cos", 0.017, -10, 20, 0.7, -1),)),
+    MuscleSpec("GAS", 530.0, 18.0, 0.021, 0.170, 0.11, 0.54, (JointArm("ankle", "cos", 0.021, 20, -10, 0.7, 1),
+                                                               JointArm("knee", "cos", 0.021, 40, 15, 0.7, 1))),
+    MuscleSpec("VAS", 2125.0, 18.0, 0.034, 0.098, 0.72, 0.50, (JointArm("knee", "cos", 0.026, 15, 55, 0.7, -1),)),
+    MuscleSpec("HAM", 1060.0, 18.0, 0.043, 0.132, 0.45, 0.44, (JointArm("knee", "cos", 0.021, 0, 0, 0.7, 1),
+                                                                JointArm("hip", "const", 0.034, 0, -25, 0.7, 1))),
+    MuscleSpec("GLU", 530.0, 18.0, 0.047, 0.056, 0.25, 0.50, (JointArm("hip", "const", 0.043, 0, -30, 0.5, 1),)),
+    MuscleSpec("HFL", 710.0, 18.0, 0.047, 0.043, 0.33, 0.50, (JointArm("hip", "const", 0.043, 0, 0, 0.5, -1),)),
+    MuscleSpec("RF", 425.0, 18.0, 0.034, 0.149, 0.14, 0.45, (JointArm("knee", "rf", 0.026, 135, 55, 0.5, -1,
+                                                                      r_min=0.017, phi_min_deg=15),
+                                                             JointArm("hip", "const", 0.034, 0, 10, 0.3, -1))),
+)
+# CONTROLLER.md §5.2 (per arm), layout.ARM_MUSCLES order
+ARM_MUSCLE_TABLE: tuple[MuscleSpec, ...] = (
+    MuscleSpec("SFL", 525.0, 18.0, 0.043, 0.042, 0.23, 0.57, (JointArm("shoulder", "cos", 0.014, -30, -15, 0.7, -1),)),
+    MuscleSpec("SET", 180.0, 18.0, 0.059, 0.038, 0.11, 0.42, (JointArm("shoulder", "cos", 0.018, -70, -120, 0.6, 1),)),
+    MuscleSpec("EFL", 390.0, 18.0, 0.050, 0.072, 0.19, 0.46, (JointArm("elbow", "cos", 0.016, -70, -60, 1.0, -1),)),
+    MuscleSpec("EET", 460.0, 18.0, 0.053, 0.051, 0.24, 0.32, (JointArm("elbow", "cos", 0.010, -25, -60, 0.8, 1),)),
+)
+assert tuple(m.name for m in LEG_MUSCLE_TABLE) == L.LEG_MUSCLES
+assert tuple(m.name for m in ARM_MUSCLE_TABLE) == L.ARM_MUSCLES
+
+MUSCLES: tuple[MuscleSpec, ...] = LEG_MUSCLE_TABLE * 2 + ARM_MUSCLE_TABLE * 2
+"""The 24 MTUs in layout.MUSCLE_NAMES order (right leg, left leg, right arm, left arm)."""
+
+
+def _rf_k(r_max: float, r_min: float, phi_min_deg: float, phi_max_deg: float) -> float:
+    """The RF knee-arm scale as coded: arccos((r_min/r_max)/(φ_min − φ_max)) (CONTROLLER.md §5.1)."""
+    return math.acos((r_min / r_max) / (math.radians(phi_min_deg) - math.radians(phi_max_deg)))
+
+
+RF_KNEE_K_CODED = _rf_k(0.026, 0.017, 15.0, 135.0)
+"""1.88829: the coded k (used; RF is a knee flexor below ≈ 87°)."""
+RF_KNEE_K_INTENDED = math.acos(0.017 / 0.026) / (math.radians(15.0) - math.radians(135.0))
+"""−0.40973: the evident intent (not used by the paper's results; kept for reference)."""
+
+
+class SoftLimit(NamedTuple):
+    """Controller soft limit of one torque-controlled joint (CONTROLLER.md §6; controller_params.json)."""
+
+    joint: str
+    q_min_deg: float
+    q_max_deg: float
+    k: float                  # gain [N·m·s/rad²]
+
+
+SOFT_LIMITS: tuple[SoftLimit, ...] = (     # layout.JOINT_NAMES order
+    SoftLimit("hip_r", -100, 30, 135.514), SoftLimit("knee_r", 5, 110, 135.514), SoftLimit("ankle_r", -20, 40, 135.514),
+    SoftLimit("hip_l", -100, 30, 135.514), SoftLimit("knee_l", 5, 110, 135.514), SoftLimit("ankle_l", -20, 40, 135.514),
+    SoftLimit("shoulder_r", -180, 20, 0.0), SoftLimit("elbow_r", -100, -5, 150.0),
+    SoftLimit("shoulder_l", -180, 20, 0.0), SoftLimit("elbow_l", -100, -5, 150.0),
+)
+assert tuple(s.joint for s in SOFT_LIMITS) == L.JOINT_NAMES
+SOFT_LIMIT_V_THRESH = 0.01745
+"""Velocity threshold of the soft-limit law [rad/s] (CONTROLLER.md §6)."""
+SOFT_LIMIT_TAU = 0.05
+"""Time constant of the soft-limit torque low-pass [s] (backward Euler at 1 ms)."""
+
+# --- compiled-kernel copies of the scalar constants (numba freezes module-level floats at compile time)
+_EPS_REF = HILL.eps_ref
+_W = HILL.w
+_C = HILL.c
+_K = HILL.K
+_N = HILL.N
+_ECC = HILL.ecc_factor
+_EPS_BE = HILL.eps_be
+_EPS_PE = HILL.eps_pe
+_LMIN = HILL.l_min_factor
+_FL_FLOOR = HILL.f_l_floor
+_FV_MAX = HILL.f_v_max
+
+# --- the flat muscle table in ``cp``: per muscle [F_max, v_max, l_opt, l_slack, n_arms, arm0(9), arm1(9),
+#     derived constants(7)], arm = [joint index (layout.JOINT_NAMES), law (0 const, 1 scaled cos), r0, φ_max, φ_ref,
+#     ρ, s, k, sin(k (φ_ref − φ_max))] (angles in rad); derived = [1/l_slack, F_max/ε_ref², l_min,
+#     F_max/(ε_BE l_opt)², F_max/(ε_PE l_opt)², 1/(w l_opt), v_max l_opt]
+T_FMAX, T_VMAX, T_LOPT, T_LSLACK, T_NARMS, T_ARM0 = range(6)
+ARM_STRIDE = 9
+T_DER = T_ARM0 + 2 * ARM_STRIDE
+T_INV_LS, T_K_SE, T_LMIN, T_K_BE, T_K_PE, T_INV_WL, T_VL = range(T_DER, T_DER + 7)
+TAB_STRIDE = T_DER + 7
+LAW_CONST = 0
+LAW_COS = 1
+
+# --- muscle state block (in the controller state ``cs``): 5 arrays of 24
+ST_A, ST_LCE, ST_VCE, ST_FM, ST_FCE = (i * L.N_MUSCLES for i in range(5))
+STATE_SIZE = 5 * L.N_MUSCLES
+
+
+def _joint_index(muscle_index: int, joint: str) -> int:
+    if muscle_index < L.M_ARM_R:
+        side = 0 if muscle_index < L.M_LEG_L else 1
+        return {"hip": L.J_HIP_R, "knee": L.J_KNEE_R, "ankle": L.J_ANKLE_R}[joint] + 3 * side
+    side = 0 if muscle_index < L.M_ARM_L else 1
+    return {"shoulder": L.J_SH_R, "elbow": L.J_ELB_R}[joint] + 2 * side
+
+
+def build_muscle_table() -> np.ndarray:
+    """Flat float64[24 * TAB_STRIDE] table of the 24 MTUs (layout.MUSCLE_NAMES order) for the compiled step."""
+    tab = np.zeros(L.N_MUSCLES * TAB_STRIDE)
+    for i, m in enumerate(MUSCLES):
+        row = i * TAB_STRIDE
+        tab[row + T_FMAX: row + T_NARMS + 1] = (m.F_max, m.v_max, m.l_opt, m.l_slack, len(m.arms))
+        tab[row + T_DER: row + T_DER + 7] = (1.0 / m.l_slack, m.F_max / HILL.eps_ref ** 2, HILL.l_min_factor * m.l_opt,
+                                             m.F_max / (HILL.eps_be * m.l_opt) ** 2,
+                                             m.F_max / (HILL.eps_pe * m.l_opt) ** 2, 1.0 / (HILL.w * m.l_opt),
+                                             m.v_max * m.l_opt)
+        for a_i, a in enumerate(m.arms):
+            o = row + T_ARM0 + a_i * ARM_STRIDE
+            if a.law == "const":
+                law, k = LAW_CONST, 1.0
+            elif a.law == "cos":
+                law, k = LAW_COS, 1.0
+            else:
+                law, k = LAW_COS, _rf_k(a.r0, a.r_min, a.phi_min_deg, a.phi_max_deg)
+            phi_max = math.radians(a.phi_max_deg)
+            phi_ref = math.radians(a.phi_ref_deg)
+            tab[o: o + ARM_STRIDE] = (_joint_index(i, a.joint), law, a.r0, phi_max, phi_ref, a.rho, a.sign, k,
+                                      math.sin(k * (phi_ref - phi_max)))
+    return tab
+
+
+def build_soft_limit_table() -> np.ndarray:
+    """float64[10 * 3]: (q_min [rad], q_max [rad], k) per joint, layout.JOINT_NAMES order."""
+    return np.array([(math.radians(s.q_min_deg), math.radians(s.q_max_deg), s.k) for s in SOFT_LIMITS]).ravel()
+
+
+def muscle_constants() -> dict[str, np.ndarray]:
+    """Per-muscle constants in layout.MUSCLE_NAMES order (F_max, v_max, l_opt, l_slack, m_mtu, lam) — energy use."""
+    return {f: np.array([getattr(m, f) for m in MUSCLES]) for f in ("F_max", "v_max", "l_opt", "l_slack",
+                                                                       "m_mtu", "lam")}
+
+
+def init_muscle_state() -> np.ndarray:
+    """Initial muscle state block: A = 0, l_ce = l_opt, v_ce = F_m = F_ce = 0 (CONTROLLER.md §4)."""
+    st = np.zeros(STATE_SIZE)
+    st[ST_LCE: ST_LCE + L.N_MUSCLES] = [m.l_opt for m in MUSCLES]
+    return st
+
+
+# ------------------------------------------------------------------------------------------------- pure maths
+@njit(cache=True)
+def force_length(l_ce: float, l_opt: float) -> float:
+    """f_l = max(0.001, exp(c |(l_ce − l_opt)/(w l_opt)|³)) [-]."""
+    d = abs((l_ce - l_opt) / (_W * l_opt))
+    v = math.exp(_C * d * d * d)
+    return v if v > _FL_FLOOR else _FL_FLOOR
+
+
+@njit(cache=True)
+def series_force(l_se: float, l_slack: float, F_max: float) -> float:
+    """F_se = F_max (ε/ε_ref)² for ε = (l_se − l_slack)/l_slack > 0, else 0 [N]."""
+    eps = (l_se - l_slack) / l_slack
+    if eps > 0.0:
+        r = eps / _EPS_REF
+        return F_max * r * r
+    return 0.0
+
+
+@njit(cache=True)
+def buffer_force(l_ce: float, l_opt: float, F_max: float) -> float:
+    """F_be = F_max ((l_min − l_ce)/(ε_BE l_opt))² for l_ce ≤ l_min = 0.44 l_opt, else 0 [N]."""
+    l_min = _LMIN * l_opt
+    if l_ce <= l_min:
+        r = (l_min - l_ce) / (_EPS_BE * l_opt)
+        return F_max * r * r
+    return 0.0
+
+
+@njit(cache=True)
+def parallel_force(l_ce: float, l_opt: float, F_max: float) -> float:
+    """F_pe = F_max ((l_ce − l_opt)/(ε_PE l_opt))² for l_ce > l_opt, else 0 [N]."""
+    if l_ce > l_opt:
+        r = (l_ce - l_opt) / (_EPS_PE * l_opt)
+        return F_max * r * r
+    return 0.0
+
+
+@njit(cache=True)
+def ce_velocity(f_v: float, v_max: float) -> float:
+    """Normalised CE velocity v̂ [l_opt/s] (+ = lengthening) from the force–velocity factor f_v ∈ [0, 1.5]."""
+    if f_v < 1.0:
+        return -v_max * (1.0 - f_v) / (1.0 + _K * f_v)
+    return -v_max * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+
+
+@njit(cache=True)
+def activation_step(a_prev: float, s: float, f: float) -> float:
+    """Backward-Euler first-order activation: A = (f S + A_prev)/(1 + f), f = Δt/τ_A."""
+    return (f * s + a_prev) / (1.0 + f)
+
+
+@njit(cache=True)
+def moment_arm(law: float, r0: float, phi_max: float, k: float, q: float) -> float:
+    """Moment arm [m] at joint angle q [rad]: r0 (const) or r0 cos(k (q − φ_max)) (cos / RF)."""
+    if law == LAW_CONST:
+        return r0
+    return r0 * math.cos(k * (q - phi_max))
+
+
+@njit(cache=True)
+def length_change(law: float, r0: float, phi_max: float, phi_ref: float, rho: float, sign: float, k: float,
+                  q: float) -> float:
+    """MTU length change Δl [m] relative to q = φ_ref (CONTROLLER.md §5)."""
+    if law == LAW_CONST:
+        return -sign * rho * r0 * (q - phi_ref)
+    return -sign * rho * r0 * (math.sin(k * (q - phi_max)) - math.sin(k * (phi_ref - phi_max))) / k
+
+
+@njit(cache=True)
+def mtu_length(tab: np.ndarray, i: int, q: np.ndarray) -> float:
+    """l_mtu [m] of muscle i = l_opt + l_slack + Σ Δl over its joints; ``q`` = 10 joint angles (JOINT_NAMES)."""
+    row = i * TAB_STRIDE
+    l = tab[row + T_LOPT] + tab[row + T_LSLACK]
+    for a in range(int(tab[row + T_NARMS])):
+        o = row + T_ARM0 + a * ARM_STRIDE
+        l += length_change(tab[o + 1], tab[o + 2], tab[o + 3], tab[o + 4], tab[o + 5], tab[o + 6], tab[o + 7],
+                           q[int(tab[o])])
+    return l
+
+
+_LN_FL_FLOOR = math.log(HILL.f_l_floor)
+_SE_K = 1.0 / (HILL.eps_ref * HILL.eps_ref)
+_BE_K = 1.0 / (HILL.eps_be * HILL.eps_be)
+_PE_K = 1.0 / (HILL.eps_pe * HILL.eps_pe)
+
+
+@njit(cache=True)
+def hill_step(a_prev: float, l_ce: float, s: float, l_mtu: float, F_max: float, v_max: float, l_opt: float,
+              l_slack: float, dt: float, n_sub: int):
+    """One controller tick of one MTU.
+
+    Same maths as :func:`series_force`, :func:`buffer_force`, :func:`parallel_force`, :func:`force_length` and
+    :func:`ce_velocity`, with the loop-invariant factors hoisted (results equal to rounding).
+
+    Args:
+        a_prev, l_ce: activation [-] and CE length [m] after the previous tick.
+        s: stimulation (clamped) [-]; l_mtu: MTU length this tick [m]; F_max [N], v_max [l_opt/s], l_opt, l_slack [m].
+        dt: tick [s]; n_sub: Euler sub-steps.
+
+    Returns:
+        (A, l_ce, v_ce [m/s], F_m = F_se [N], F_ce [N]) with F_m, v_ce, F_ce from the last sub-step, taken before its
+        l_ce increment.
+    """
+    a = activation_step(a_prev, s, dt / HILL.tau_act)
+    h = dt / n_sub
+    inv_ls = 1.0 / l_slack
+    k_se = F_max * _SE_K
+    l_min = _LMIN * l_opt
+    k_be = F_max * _BE_K / (l_opt * l_opt)
+    k_pe = F_max * _PE_K / (l_opt * l_opt)
+    inv_wl = 1.0 / (_W * l_opt)
+    a_f = a * F_max
+    vl = v_max * l_opt
+    f_se = 0.0
+    f_be = 0.0
+    f_pe = 0.0
+    f_v = 0.0
+    v_ce = 0.0
+    for _ in range(n_sub):
+        eps = (l_mtu - l_ce - l_slack) * inv_ls
+        f_se = k_se * eps * eps if eps > 0.0 else 0.0
+        if l_ce <= l_min:
+            f_be = k_be * (l_min - l_ce) * (l_min - l_ce)
+        else:
+            f_be = 0.0
+        if l_ce > l_opt:
+            f_pe = k_pe * (l_ce - l_opt) * (l_ce - l_opt)
+        else:
+            f_pe = 0.0
+        d = abs(l_ce - l_opt) * inv_wl
+        x = _C * d * d * d
+        f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
+        f_v = (f_se + f_be) / (a_f * f_l + f_pe)
+        if f_v > _FV_MAX:
+            f_v = _FV_MAX
+        elif f_v < 0.0:
+            f_v = 0.0
+        if f_v < 1.0:
+            v_ce = -vl * (1.0 - f_v) / (1.0 + _K * f_v)
+        else:
+            v_ce = -vl * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+        l_ce = l_ce + v_ce * h
+        if l_ce < 0.0:
+            l_ce = 0.0
+    f_ce = f_se + f_be - f_pe * f_v
+    if f_ce < 0.0:
+        f_ce = 0.0
+    return a, l_ce, v_ce, f_se, f_ce
+
+
+@njit(cache=True)
+def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
+                 tau: np.ndarray, work: np.ndarray) -> None:
+    """Advance all 24 MTUs by one tick and write their joint torques (the compiled hot path).
+
+    Same maths as :func:`hill_step` for every muscle, with the sub-step loop outside the muscle loop so that the 24
+    independent integrations overlap in the CPU pipeline.
+
+    Args:
+        tab: flat table from :func:`build_muscle_table`.
+        st: muscle state block (ST_* offsets), updated in place.
+        stim: 24 clamped stimulations (layout.MUSCLE_NAMES order).
+        q: 10 current joint angles [rad] (layout.JOINT_NAMES order).
+        tau: float64[10], overwritten with Σ s r(q) F_m per joint [N·m] (same as :func:`joint_torques`).
+        work: float64[≥ 3 * 24] scratch (l_mtu and the two moment arms per muscle).
+    """
+    n = L.N_MUSCLES
+    f_act = dt / HILL.tau_act
+    h = dt / n_sub
+    for i in range(n):
+        row = i * TAB_STRIDE
+        lm = tab[row + T_LOPT] + tab[row + T_LSLACK]
+        for a in range(int(tab[row + T_NARMS])):
+            o = row + T_ARM0 + a * ARM_STRIDE
+            qj = q[int(tab[o])]
+            if tab[o + 1] == LAW_CONST:
+                r = tab[o + 2]
+                lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (qj - tab[o + 4])
+            else:
+                kk = tab[o + 7]
+                ang = kk * (qj - tab[o + 3])
+                r = tab[o + 2] * math.cos(ang)
+                lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (math.sin(ang) - tab[o + 8]) / kk
+            work[n + 2 * i + a] = r
+        work[i] = lm
+        st[ST_A + i] = (f_act * stim[i] + st[ST_A + i]) / (1.0 + f_act)
+    for sub in range(n_sub):
+        last = sub == n_sub - 1
+        for i in range(n):
+            row = i * TAB_STRIDE
+            l_ce = st[ST_LCE + i]
+            l_opt = tab[row + T_LOPT]
+            eps = (work[i] - l_ce - tab[row + T_LSLACK]) * tab[row + T_INV_LS]
+            f_se = tab[row + T_K_SE] * eps * eps if eps > 0.0 else 0.0
+            l_min = tab[row + T_LMIN]
+            f_be = tab[row + T_K_BE] * (l_min - l_ce) * (l_min - l_ce) if l_ce <= l_min else 0.0
+            f_pe = tab[row + T_K_PE] * (l_ce - l_opt) * (l_ce - l_opt) if l_ce > l_opt else 0.0
+            d = abs(l_ce - l_opt) * tab[row + T_INV_WL]
+            x = _C * d * d * d
+            f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
+            f_v = (f_se + f_be) / (st[ST_A + i] * tab[row + T_FMAX] * f_l + f_pe)
+            if f_v > _FV_MAX:
+                f_v = _FV_MAX
+            elif f_v < 0.0:
+                f_v = 0.0
+            vl = tab[row + T_VL]
+            if f_v < 1.0:
+                v_ce = -vl * (1.0 - f_v) / (1.0 + _K * f_v)
+            else:
+                v_ce = -vl * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+            l_new = l_ce + v_ce * h
+            st[ST_LCE + i] = l_new if l_new > 0.0 else 0.0
+            if last:
+                st[ST_VCE + i] = v_ce
+                st[ST_FM + i] = f_se
+                f_ce = f_se + f_be - f_pe * f_v
+                st[ST_FCE + i] = f_ce if f_ce > 0.0 else 0.0
+    for j in range(L.N_JOINTS):
+        tau[j] = 0.0
+    for i in range(n):
+        row = i * TAB_STRIDE
+        fm = st[ST_FM + i]
+        for a in range(int(tab[row + T_NARMS])):
+            o = row + T_ARM0 + a * ARM_STRIDE
+            tau[int(tab[o])] += tab[o + 6] * work[n + 2 * i + a] * fm
+
+
+@njit(cache=True)
+def joint_torques(tab: np.ndarray, st: np.ndarray, q: np.ndarray, tau: np.ndarray) -> None:
+    """tau[j] = Σ_muscles s r(q_j) F_m over the muscles acting on joint j (tau is overwritten) [N·m]."""
+    for j in range(L.N_JOINTS):
+        tau[j] = 0.0
+    for i in range(L.N_MUSCLES):
+        row = i * TAB_STRIDE
+        fm = st[ST_FM + i]
+        for a in range(int(tab[row + T_NARMS])):
+            o = row + T_ARM0 + a * ARM_STRIDE
+            j = int(tab[o])
+            tau[j] += tab[o + 6] * moment_arm(tab[o + 1], tab[o + 2], tab[o + 3], tab[o + 7], q[j]) * fm
+
+
+@njit(cache=True)
+def soft_limit_raw(q: float, dq: float, q_min: float, q_max: float, k: float) -> float:
+    """Raw soft-limit torque τ_s [N·m] (CONTROLLER.md §6), before its 50 ms low-pass."""
+    if q < q_min and dq < SOFT_LIMIT_V_THRESH:
+        return k * (q_min - q) * (SOFT_LIMIT_V_THRESH - dq)
+    if q > q_max and dq > -SOFT_LIMIT_V_THRESH:
+        return -k * (q - q_max) * (SOFT_LIMIT_V_THRESH + dq)
+    return 0.0
