@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -815,6 +816,14 @@ class ComanRunEnv(gym.Env, EzPickle):
         if self._viewer_failed:
             return None
         if self._viewer is None:
+            headless = not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+            if sys.platform.startswith("linux") and headless:
+                # GLFW's failed initialisation exits the process, so do not even try without a display
+                self._viewer_failed = True
+                warnings.warn("render_mode='human' needs a display (DISPLAY / WAYLAND_DISPLAY unset); rendering "
+                              "disabled — use render_mode='rgb_array' on headless machines", RuntimeWarning,
+                              stacklevel=3)
+                return None
             try:
                 import mujoco
                 import mujoco.viewer

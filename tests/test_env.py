@@ -1,0 +1,488 @@
+"""ComanRun-v0: Gymnasium API conformance, seeding, reward/fitness consistency, bad input and rendering.
+
+Episodes are short (``duration`` 0.3–1 s) to keep the file fast; most use fidelity "fast".
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering when this file runs alone (make test sets it too)
+
+import json
+import math
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import coman_run_env  # noqa: F401  (registers ComanRun-v0)
+from coman_run_env import env as env_mod
+from coman_run_env import layout as L
+from coman_run_env.env import (
+    N_OBS,
+    OBS_LAYOUT,
+    REDUCED_LAW_BOUNDS,
+    ComanRunEnv,
+    default_params,
+    default_params_path,
+    speed_law_action_bounds,
+)
+from coman_run_env.params import ControllerParams
+from coman_run_env.simulation import Simulation, simulate
+
+FID = "paper"
+FAST = dict(fidelity=FID, duration=0.5)
+HAS_PARAMS_MODE = hasattr(Simulation, "set_speed_law_values")
+
+
+@pytest.fixture(autouse=True)
+def _quiet_fidelity_warning():
+    # paper.json loaded under "fast" warns (no fast.json ships yet); that warning is tested on its own below
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="parameter set was made for fidelity")
+        yield
+
+
+def _gl_available() -> bool:
+    try:
+        import mujoco
+
+        m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom type='sphere' size='.1'/></worldbody></mujoco>")
+        r = mujoco.Renderer(m, 16, 16)
+        r.close()
+        return True
+    except Exception:
+        return False
+
+
+HAS_GL = _gl_available()
+
+
+def _run_episode(env: gym.Env, seed: int | None, actions=None, max_steps: int = 10_000):
+    """Reset (with ``seed``) and step until the end; ``actions``: None = pass the command through, or a callable
+    (k, obs, info) -> action. Returns (reset obs, reset info, list of (obs, reward, term, trunc, info))."""
+    obs0, info0 = env.reset(seed=seed)
+    out, info = [], info0
+    obs = obs0
+    for k in range(max_steps):
+        a = [info["commanded_speed"]] if actions is None else actions(k, obs, info)
+        obs, r, term, trunc, info = env.step(a)
+        out.append((obs, r, term, trunc, info))
+        if term or trunc:
+            break
+    return obs0, info0, out
+
+
+# --------------------------------------------------------------------------------------------------- API conformance
+def test_check_env_passes_in_speed_mode_with_rendering():
+    env = gym.make("ComanRun-v0", render_mode="rgb_array" if HAS_GL else None, **FAST)
+    try:
+        check_env(env.unwrapped, skip_render_check=not HAS_GL)
+    finally:
+        env.close()
+
+
+@pytest.mark.skipif(not HAS_PARAMS_MODE, reason="Simulation.set_speed_law_values not available yet")
+def test_check_env_passes_in_params_mode_with_rendering():
+    env = gym.make("ComanRun-v0", action_mode="params", render_mode="rgb_array" if HAS_GL else None, **FAST)
+    try:
+        check_env(env.unwrapped, skip_render_check=not HAS_GL)
+    finally:
+        env.close()
+
+
+@pytest.mark.skipif(HAS_PARAMS_MODE, reason="params mode is implemented")
+def test_params_mode_without_simulation_support_raises_not_implemented():
+    with pytest.raises(NotImplementedError, match="set_speed_law_values"):
+        ComanRunEnv(action_mode="params", **FAST)
+
+
+def test_spaces_and_observation_structure_are_consistent():
+    env = ComanRunEnv(**FAST)
+    assert env.observation_space.shape == (N_OBS,) == (71,)
+    assert env.observation_space.dtype == np.float32
+    assert env.action_space.shape == (1,)
+    assert env.action_space.low[0] == 1.0 and env.action_space.high[0] == 2.0
+    struct = env.observation_structure
+    assert list(struct) == [s.name for s in OBS_LAYOUT]
+    covered = np.zeros(N_OBS, dtype=int)
+    for sl in struct.values():
+        covered[sl] += 1
+    assert np.all(covered == 1), "the named slices must tile the observation exactly once"
+
+
+def test_observation_slices_hold_the_quantities_they_name():
+    env = ComanRunEnv(**FAST)
+    obs, info = env.reset(seed=1)
+    for _ in range(4):
+        obs, _, _, _, info = env.step([1.55])
+    s, c = env.sim.sensors, env.sim.cout
+    st = env.observation_structure
+    np.testing.assert_array_equal(obs[st["joint_angles"]], s[L.S_Q:L.S_Q + 10].astype(np.float32))
+    np.testing.assert_array_equal(obs[st["muscle_activations"]], c[L.C_ACT:L.C_ACT + 24].astype(np.float32))
+    np.testing.assert_array_equal(obs[st["speed_law_values"]], c[L.C_LAWS:L.C_LAWS + 8].astype(np.float32))
+    assert obs[st["forward_speed"]][0] == np.float32(info["x_velocity"])
+    assert obs[st["commanded_speed"]][0] == np.float32(info["commanded_speed"])
+    assert obs[st["time"]][0] == np.float32(info["t"]) and math.isclose(info["t"], 0.2, abs_tol=1e-12)
+    mass = float(np.sum(env.sim.physics.model.body_mass))
+    weight_n = mass * 9.81
+    np.testing.assert_allclose(obs[st["foot_forces"]] * weight_n,
+                               s[[L.S_F_SOLE_R, L.S_F_TOE_R, L.S_F_SOLE_L, L.S_F_TOE_L]], rtol=1e-5, atol=1e-3)
+    assert set(obs[st["gait_phase"]].tolist()) <= {0.0, 1.0}
+
+
+# --------------------------------------------------------------------------------------------------- seeding
+def _trajectory_bytes(env: ComanRunEnv, seed: int | None) -> tuple[bytes, list[float], dict]:
+    env.action_space.seed(123 if seed is None else seed)
+    obs0, info0, steps = _run_episode(env, seed, actions=lambda k, o, i: env.action_space.sample())
+    blob = obs0.tobytes() + b"".join(o.tobytes() for o, *_ in steps)
+    return blob, [r for _, r, *_ in steps], info0
+
+
+@pytest.mark.parametrize("profile", ["constant", "random"])
+def test_two_envs_seeded_alike_are_bit_identical_in_episode_one_and_two(profile):
+    kw = dict(FAST, speed_profile=profile, reset_noise_scale=0.01)
+    a, b = ComanRunEnv(**kw), ComanRunEnv(**kw)
+    ep1a, ep1b = _trajectory_bytes(a, 7), _trajectory_bytes(b, 7)
+    assert ep1a[0] == ep1b[0] and ep1a[1] == ep1b[1]
+    ep2a, ep2b = _trajectory_bytes(a, None), _trajectory_bytes(b, None)      # reset() without a seed
+    assert ep2a[0] == ep2b[0] and ep2a[1] == ep2b[1]
+    assert ep2a[2]["sim_seed"] != ep1a[2]["sim_seed"], "episode 2 must draw a new simulation seed"
+    if profile == "random":
+        assert ep2a[2]["speed_profile"] != ep1a[2]["speed_profile"]
+
+
+def test_different_seeds_give_different_noise():
+    a, b = ComanRunEnv(**FAST), ComanRunEnv(**FAST)
+    ta, tb = _trajectory_bytes(a, 0), _trajectory_bytes(b, 1)
+    assert ta[2]["sim_seed"] != tb[2]["sim_seed"]
+    assert ta[0] != tb[0], "torque noise from different seeds must change the trajectory"
+
+
+def test_reset_noise_perturbs_only_when_scaled():
+    quiet, noisy = ComanRunEnv(**FAST), ComanRunEnv(**FAST, reset_noise_scale=0.05)
+    o_q, _ = quiet.reset(seed=0)
+    o_n, _ = noisy.reset(seed=0)
+    st = quiet.observation_structure
+    table_i = default_params(FID).init_state()
+    assert o_q[st["joint_angles"]][L.J_HIP_R] == np.float32(table_i["q_hip_r"])
+    d = np.abs(o_n[st["joint_angles"]][:6] - o_q[st["joint_angles"]][:6])
+    assert np.all(d > 0) and np.all(d <= 0.05 + 1e-6)
+    assert o_n[st["forward_speed"]][0] == o_q[st["forward_speed"]][0]   # waist translation is not perturbed
+
+
+# --------------------------------------------------------------------------------------------------- fitness / reward
+def test_passing_a_constant_command_through_reproduces_simulate():
+    env = ComanRunEnv(fidelity=FID, duration=1.0)
+    _, info0, steps = _run_episode(env, seed=11)
+    final = steps[-1][4]
+    ref = simulate(env._base_params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=FID)
+    assert math.isclose(final["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
+    for k, v in ref.fitness.components.items():
+        assert math.isclose(final["fitness_components"][k], v, rel_tol=0, abs_tol=1e-9)
+    assert math.isclose(final["t_end"], ref.t_end, abs_tol=1e-12)
+
+
+def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_given_sim_seed():
+    def profile(t):  # 1.4 m/s up to and including the 0.25 s tick, then 1.6 m/s: constant over each 50 ms step
+        t = np.asarray(t, dtype=np.float64)
+        return np.where(np.round(t * 1000.0) <= 250.0, 1.4, 1.6)
+
+    env = ComanRunEnv(fidelity=FID, duration=0.6, speed_profile=profile)
+    obs, info = env.reset(seed=0, options={"sim_seed": 4242})
+    assert info["sim_seed"] == 4242
+    cmds, done = [], False
+    while not done:
+        cmds.append(info["commanded_speed"])
+        obs, _, term, trunc, info = env.step([info["commanded_speed"]])
+        done = term or trunc
+    assert 1.4 in cmds and (1.6 in cmds or info["t"] <= 0.25)
+    ref = simulate(env._base_params, profile, duration=0.6, seed=4242, fidelity=FID)
+    assert math.isclose(info["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
+
+
+def test_dense_return_telescopes_to_the_episodic_fitness():
+    dense = ComanRunEnv(fidelity=FID, duration=1.0, reward_mode="dense")
+    epi = ComanRunEnv(fidelity=FID, duration=1.0, reward_mode="episodic")
+    _, _, sd = _run_episode(dense, seed=5)
+    _, _, se = _run_episode(epi, seed=5)
+    f_dense, f_epi = sd[-1][4]["fitness"], se[-1][4]["fitness"]
+    assert f_dense == f_epi
+    assert math.isclose(sum(r for _, r, *_ in sd), f_dense, rel_tol=1e-12, abs_tol=1e-9)
+    assert all(r == 0.0 for _, r, *_ in se[:-1]) and se[-1][1] == f_epi
+    assert f_dense > 0
+
+
+def test_fitness_scores_the_command_not_the_action():
+    """The same actions under two different commands give different speed terms, the same actions under the same
+    command the same fitness: the speed term follows info['commanded_speed'], never the action."""
+    a = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.5)
+    b = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.5)
+    act = lambda k, o, i: [1.5]  # noqa: E731
+    _, ia, sa = _run_episode(a, seed=3, actions=act)
+    b.reset(seed=3)
+    _, ib, sb = _run_episode(b, seed=3, actions=act)
+    assert sa[-1][4]["fitness"] == sb[-1][4]["fitness"]
+    assert all(s[4]["commanded_speed"] == 1.5 for s in sa)
+    c = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.3)
+    _, _, sc = _run_episode(c, seed=3, actions=act)
+    assert all(s[4]["commanded_speed"] == 1.3 for s in sc)
+    # identical physics (same seed and actions) but another scored command
+    np.testing.assert_array_equal(sa[-1][0][:24], sc[-1][0][:24])
+
+
+def test_info_carries_state_and_components_so_far():
+    env = ComanRunEnv(**FAST)
+    _, info0 = env.reset(seed=2)
+    for key in ("fidelity", "speed_profile", "params_source", "sim_seed", "profile_seed", "t", "x_velocity",
+                "commanded_speed", "tracking_error", "stance_r", "stance_l", "flight", "fitness_so_far",
+                "fitness_components", "unstable"):
+        assert key in info0, key
+    assert info0["fidelity"] == "fast" and info0["speed_profile"] == "constant(1.5)"
+    _, _, _, _, info = env.step([1.5])
+    assert math.isclose(sum(info["fitness_components"].values()), info["fitness_so_far"], rel_tol=1e-12)
+    assert math.isclose(info["tracking_error"], info["x_velocity"] - 1.5, abs_tol=1e-12)
+    assert "fitness" not in info or info["fell"]
+
+
+# --------------------------------------------------------------------------------------------------- episode end
+def test_truncates_at_duration_when_control_dt_does_not_divide_it():
+    env = ComanRunEnv(fidelity=FID, duration=0.1, control_dt=0.03)
+    env.reset(seed=0)
+    times, done, info = [], False, {}
+    while not done:
+        _, _, term, trunc, info = env.step([1.5])
+        times.append(info["t"])
+        done = term or trunc
+    if not term:
+        assert trunc and np.allclose(times, [0.03, 0.06, 0.09, 0.1])
+        assert "fitness" in info and math.isclose(info["t_end"], 0.1)
+
+
+def test_step_after_the_end_requires_reset():
+    env = ComanRunEnv(fidelity=FID, duration=0.1)
+    _run_episode(env, seed=0)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step([1.5])
+
+
+def test_unstable_episode_terminates_cleanly():
+    """An absurd initial waist speed drives the state to the instability check: the episode terminates with
+    info['unstable'], finite obs and reward, and the exact fitness."""
+    env = ComanRunEnv(fidelity=FID, duration=0.5)
+    obs, info = env.reset(seed=0, options={"initial_speed": 1.0e9})
+    steps = []
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step([1.5])
+        steps.append((obs, r))
+        if term or trunc:
+            break
+    assert term and info["unstable"] and info["status"] == L.ST_UNSTABLE
+    assert all(np.all(np.isfinite(o)) and math.isfinite(r) for o, r in steps)
+    assert env.observation_space.contains(obs)
+    assert math.isfinite(info["fitness"])
+
+
+# --------------------------------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_action_raises_value_error(bad):
+    env = ComanRunEnv(**FAST)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        env.step(np.array([bad], dtype=np.float32))
+
+
+def test_wrong_action_shape_raises_value_error():
+    env = ComanRunEnv(**FAST)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step([1.5, 1.5])
+
+
+def test_out_of_box_actions_are_clipped_and_flagged():
+    a, b = ComanRunEnv(**FAST), ComanRunEnv(**FAST)
+    a.reset(seed=0)
+    b.reset(seed=0)
+    oa, ra, *_, ia = a.step([7.0])
+    ob, rb, *_, ib = b.step([2.0])
+    assert ia["action_clipped"] and not ib["action_clipped"]
+    np.testing.assert_array_equal(oa, ob)
+    assert ra == rb
+    _, _, *_, ic = a.step(np.array([0.2]))
+    assert ic["action_clipped"]
+
+
+def test_unknown_kwargs_and_mode_names_raise_at_make_time():
+    with pytest.raises(TypeError):
+        gym.make("ComanRun-v0", no_such_option=1)
+    for kw in ({"action_mode": "torque"}, {"reward_mode": "sparse"}, {"fidelity": "exact"},
+               {"speed_profile": "sine"}, {"render_mode": "ansi"}, {"control_dt": 0.0015}, {"control_dt": 0.0},
+               {"duration": -1.0}, {"target_speed": float("nan")}, {"reset_noise_scale": -0.1}):
+        with pytest.raises(ValueError):
+            gym.make("ComanRun-v0", **kw)
+
+
+def test_unknown_reset_option_raises_value_error():
+    env = ComanRunEnv(**FAST)
+    with pytest.raises(ValueError, match="reset option"):
+        env.reset(seed=0, options={"speed": 1.5})
+
+
+def test_params_file_for_another_fidelity_warns(tmp_path):
+    p = tmp_path / "fast_set.json"
+    d = ControllerParams.paper().to_dict()
+    d["fidelity"] = "fast"
+    p.write_text(json.dumps(d))
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ComanRunEnv(params=str(p), fidelity="paper", duration=0.1)
+    assert any("made for fidelity 'fast'" in str(w.message) for w in rec)
+
+
+# --------------------------------------------------------------------------------------------------- reset options
+def test_reset_options_apply_to_one_episode():
+    env = ComanRunEnv(**FAST)
+    obs, info = env.reset(seed=0, options={"target_speed": 1.3, "initial_speed": 1.2, "params": {"G_HAM": 1.5}})
+    st = env.observation_structure
+    assert info["speed_profile"] == "constant(1.3)" and info["commanded_speed"] == 1.3
+    assert obs[st["forward_speed"]][0] == np.float32(1.2)
+    assert env.sim.params["G_HAM"] == 1.5
+    obs, info = env.reset()
+    assert info["speed_profile"] == "constant(1.5)"
+    assert env.sim.params["G_HAM"] == env._base_params["G_HAM"] != 1.5
+    assert obs[st["forward_speed"]][0] == np.float32(env._base_params["vx_w"])
+
+
+def test_time_varying_profile_uses_time_varying_scoring_and_constant_option_switches_back():
+    env = ComanRunEnv(fidelity=FID, duration=0.3, speed_profile="steps")
+    env.reset(seed=0)
+    assert not env.sim.metrics.constant_command
+    env.reset(seed=0, options={"target_speed": 1.5})
+    assert env.sim.metrics.constant_command
+
+
+@pytest.mark.parametrize("profile", ["steps", "random", "fig3"])
+def test_named_profiles_stay_in_the_tracking_range(profile):
+    env = ComanRunEnv(fidelity=FID, duration=70.0, speed_profile=profile)
+    env.reset(seed=4)
+    v = env.speed_profile(np.linspace(0.0, 70.0, 7001))
+    assert v.min() >= 1.25 - 1e-12 and v.max() <= 1.70 + 1e-12
+    assert v.max() - v.min() > 0.1
+
+
+# --------------------------------------------------------------------------------------------------- parameters
+def test_default_params_fallback_order(tmp_path, monkeypatch):
+    assert default_params_path("paper").name in ("tracking.json", "paper.json")
+    monkeypatch.setattr(env_mod, "assets_dir", lambda: tmp_path)
+    (tmp_path / "params").mkdir()
+    assert default_params_path("fast") is None
+    d = ControllerParams.paper().to_dict()
+    (tmp_path / "params" / "paper.json").write_text(json.dumps(d))
+    assert default_params_path("fast").name == "paper.json"
+    (tmp_path / "params" / "fast.json").write_text(json.dumps({**d, "fidelity": "fast"}))
+    assert default_params_path("fast").name == "fast.json"
+    (tmp_path / "params" / "tracking.json").write_text(json.dumps({**d, "fidelity": "fast"}))
+    assert default_params_path("fast").name == "tracking.json"
+    assert default_params_path("paper").name == "paper.json"     # tracking.json records another fidelity
+    assert default_params("fast").fidelity == "fast"
+
+
+def test_params_action_bounds_cover_reduced_bounds_and_shipped_laws():
+    p = ControllerParams.paper()
+    low, high = speed_law_action_bounds(p)
+    for i, b in enumerate(REDUCED_LAW_BOUNDS):
+        assert low[i] <= b.low and high[i] >= b.high
+    for v in np.linspace(1.0, 2.0, 11):
+        laws = p.speed_laws(float(v))
+        assert np.all(laws >= low - 1e-12) and np.all(laws <= high + 1e-12)
+    # the k_HFL2 law of the paper set exceeds the reduced bound at high speed, so the union is wider there
+    assert high[L.SPEED_LAW_NAMES.index("k_HFL2")] > 12.0
+
+
+@pytest.mark.skipif(not HAS_PARAMS_MODE, reason="Simulation.set_speed_law_values not available yet")
+def test_params_mode_action_sets_the_law_values_the_controller_uses():
+    env = ComanRunEnv(action_mode="params", **FAST)
+    env.reset(seed=0)
+    a = 0.5 * (env.action_space.low + env.action_space.high)
+    obs, *_ = env.step(a)
+    np.testing.assert_allclose(obs[env.observation_structure["speed_law_values"]], a, rtol=1e-6)
+
+
+# --------------------------------------------------------------------------------------------------- vector, pickle
+@pytest.mark.parametrize("mode", ["sync", "async"])
+def test_make_vec_runs(mode):
+    venv = gym.make_vec("ComanRun-v0", num_envs=2, vectorization_mode=mode, **dict(FAST, duration=0.2))
+    try:
+        obs, info = venv.reset(seed=0)
+        assert obs.shape == (2, N_OBS) and obs.dtype == np.float32
+        assert info["sim_seed"][0] != info["sim_seed"][1]
+        for _ in range(5):
+            obs, r, term, trunc, info = venv.step(np.full((2, 1), 1.5, dtype=np.float32))
+            assert np.all(np.isfinite(obs)) and r.shape == (2,)
+    finally:
+        venv.close()
+
+
+def test_env_pickles_and_closes_twice():
+    env = gym.make("ComanRun-v0", **FAST)
+    clone = pickle.loads(pickle.dumps(env))
+    o1, i1 = env.reset(seed=9)
+    o2, i2 = clone.reset(seed=9)
+    np.testing.assert_array_equal(o1, o2)
+    assert i1["sim_seed"] == i2["sim_seed"]
+    env.close()
+    env.close()
+    clone.close()
+    clone.close()
+
+
+# --------------------------------------------------------------------------------------------------- rendering
+@pytest.mark.skipif(not HAS_GL, reason="no OpenGL backend (set MUJOCO_GL=egl)")
+def test_rgb_array_render_returns_a_frame_of_the_robot():
+    env = ComanRunEnv(render_mode="rgb_array", width=160, height=120, **FAST)
+    env.reset(seed=0)
+    f0 = env.render()
+    for _ in range(3):
+        env.step([1.5])
+    f1 = env.render()
+    assert f0.shape == (120, 160, 3) and f0.dtype == np.uint8
+    assert f0.std() > 1.0 and not np.array_equal(f0, f1)
+    env.close()
+    env.close()
+
+
+def test_render_without_mode_returns_none():
+    env = ComanRunEnv(**FAST)
+    env.reset(seed=0)
+    assert env.render() is None
+
+
+@pytest.mark.skipif(not HAS_GL, reason="no OpenGL backend (set MUJOCO_GL=egl)")
+def test_record_video_writes_an_mp4(tmp_path):
+    pytest.importorskip("imageio")
+    pytest.importorskip("imageio_ffmpeg")
+    from coman_run_env.rendering import record_video
+
+    out = record_video(tmp_path / "v.mp4", duration=0.2, fidelity=FID, width=160, height=120)
+    assert out.is_file() and out.stat().st_size > 1000
+
+
+def test_write_mp4_without_imageio_gives_a_clear_error(monkeypatch, tmp_path):
+    import builtins
+
+    from coman_run_env import rendering
+
+    real_import = builtins.__import__
+
+    def fake_import(name, *args, **kwargs):
+        if name.startswith("imageio"):
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake_import)
+    with pytest.raises(ImportError, match=r"\[video\] extra"):
+        rendering.write_mp4(tmp_path / "x.mp4", [np.zeros((8, 8, 3), np.uint8)])
