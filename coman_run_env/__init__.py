@@ -28,6 +28,35 @@ def assets_dir() -> Path:
     return here.parent / "assets"
 
 
+def _configure_numba_cache() -> None:
+    """Key numba's on-disk cache by a hash of the package's sources.
+
+    numba invalidates a cached function only when its *own* file changes, so the compiled simulation loop (which
+    inlines physics, controller and metrics kernels from other modules) would silently keep stale code after an
+    edit elsewhere. A cache directory per source hash makes every edit recompile once and never run stale code.
+    ``NUMBA_CACHE_DIR`` set by the user wins.
+    """
+    import hashlib
+    import os
+    import sys
+
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    h = hashlib.sha1()
+    root = Path(__file__).resolve().parent
+    for p in sorted(root.rglob("*.py")):
+        h.update(p.relative_to(root).as_posix().encode())
+        h.update(p.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "coman-run" / "numba"
+    path = str(base / h.hexdigest()[:16])
+    os.environ["NUMBA_CACHE_DIR"] = path
+    if "numba" in sys.modules:  # numba already imported: its config was read; set it directly
+        sys.modules["numba"].config.CACHE_DIR = path
+
+
+_configure_numba_cache()
+
+
 def _register() -> None:
     from gymnasium.envs.registration import register, registry
 
