@@ -90,7 +90,8 @@ AC_VT = AC_J + 2
 AC_UMAX = AC_J + 3
 AC_FRIC_SIGN = AC_J + 4
 AC_DT_CTRL = AC_J + 5
-N_AP = AC_J + 6
+AC_INV_J = AC_J + 6
+N_AP = AC_J + 7
 
 # actuator segment of ps (local offsets), 11 values each unless noted
 AS_QM = 0
@@ -119,6 +120,7 @@ def actuator_pc(*, friction_sign: str = "code") -> np.ndarray:
     ap[AC_J], ap[AC_D], ap[AC_VT], ap[AC_UMAX] = SEA_COMMON.J, SEA_COMMON.D, SEA_COMMON.V_T, SEA_COMMON.u_max
     ap[AC_FRIC_SIGN] = FRICTION_SIGNS[friction_sign]
     ap[AC_DT_CTRL] = SEA_COMMON.controller_period
+    ap[AC_INV_J] = 1.0 / SEA_COMMON.J
     return ap
 
 
@@ -145,10 +147,10 @@ def sea_torque(k_s: float, d_s: float, qm: float, qdm: float, q: float, qd: floa
 
 
 @njit(cache=True)
-def motor_accel(u: float, qdm: float, tau: float, qd: float, a_co: float, fric_sign: float, j: float, d: float,
-                v_t: float) -> float:
-    """Motor acceleration [rad/s²]: (V_T·u − D·q̇_m − τ + s·A_co·sgn(q̇)) / J."""
-    return (v_t * u - d * qdm - tau + fric_sign * a_co * np.sign(qd)) / j
+def motor_accel(u: float, qdm: float, tau: float, qd: float, a_co: float, fric_sign: float, inv_j: float,
+                d: float, v_t: float) -> float:
+    """Motor acceleration [rad/s²]: (V_T·u − D·q̇_m − τ + s·A_co·sgn(q̇)) / J, given 1/J."""
+    return (v_t * u - d * qdm - tau + fric_sign * a_co * np.sign(qd)) * inv_j
 
 
 @njit(cache=True)
@@ -206,7 +208,7 @@ def actuator_forces(qfrc: np.ndarray, ap: np.ndarray, as_: np.ndarray, pi: np.nd
             qd = qvel[j]
             tau = sea_torque(ap[o + AP_KS], ap[o + AP_DS], qm[a], qdm[a], q, qd)
             as_[AS_MACC + a] = motor_accel(as_[AS_U + a], qdm[a], tau, qd, ap[o + AP_ACO], ap[AC_FRIC_SIGN],
-                                           ap[AC_J], ap[AC_D], ap[AC_VT])
+                                           ap[AC_INV_J], ap[AC_D], ap[AC_VT])
         as_[AS_TAU + a] = tau
         qfrc[j] += tau
 

@@ -66,7 +66,8 @@ CP_F_CLAMP = 9
 CP_M_CLAMP = 10
 CP_NPTS = 11        # points per row (4)
 CP_QUIRK = 12       # 1.0: stiction quirk (paper-era code), 0.0: physical k_t variant
-N_CP = 13
+CP_ALPHA = 13       # filter gain dt/(τ + dt) of the backward-Euler low-pass at the physics step
+N_CP = 14
 
 # contact segment of ps (local offsets): 14 rows (right sole 0–3, right toe 4–6, left sole 7–10, left toe 11–13)
 MODE_SWING = 0.0
@@ -83,8 +84,8 @@ CS_PLATES = N_ROWS * CS_STRIDE     # 4 plates × (Fx, Fz, My): sole R, toe R, so
 N_CS = CS_PLATES + 12
 
 
-def contact_pc(params: ContactParams = PAPER_CONTACT, *, stiction_quirk: bool = True) -> np.ndarray:
-    """The contact segment of ``pc`` (``CP_*`` offsets)."""
+def contact_pc(params: ContactParams = PAPER_CONTACT, *, dt: float, stiction_quirk: bool = True) -> np.ndarray:
+    """The contact segment of ``pc`` (``CP_*`` offsets) for physics step ``dt`` [s]."""
     cp = np.zeros(N_CP)
     cp[CP_KN], cp[CP_DN], cp[CP_KT], cp[CP_DT] = params.k_n, params.d_n, params.k_t, params.d_t
     cp[CP_MU_SL], cp[CP_MU_ST], cp[CP_V_STICK] = params.mu_slide, params.mu_static, params.v_stick
@@ -92,6 +93,7 @@ def contact_pc(params: ContactParams = PAPER_CONTACT, *, stiction_quirk: bool = 
     cp[CP_F_CLAMP], cp[CP_M_CLAMP] = params.force_clamp, params.moment_clamp
     cp[CP_NPTS] = float(R.GEOMETRY.points_per_row)
     cp[CP_QUIRK] = 1.0 if stiction_quirk else 0.0
+    cp[CP_ALPHA] = lowpass_gain(dt, params.tau_filter)
     return cp
 
 
@@ -106,6 +108,16 @@ def reset_contact_state(cs: np.ndarray) -> None:
 # Single-point laws (pure functions)
 # ------------------------------------------------------------------------------------------------------------------
 @njit(cache=True)
+def sgn(v: float) -> float:
+    """Sign of v (−1, 0 or +1)."""
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True)
 def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     """Normal force on one point [N], ≥ 0: k_n·(−z)·max(0, 1 − d_n·ż) for z ≤ 0, else 0."""
     if z > 0.0:
@@ -116,19 +128,24 @@ def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
 @njit(cache=True)
 def stiction_force(dx: float, xd: float, k_t: float, d_t: float) -> float:
     """Stiction force along x on one point [N]: −k_t·Δx·max(0, 1 + d_t·sgn(Δx)·ẋ)."""
-    return -k_t * dx * max(0.0, 1.0 + d_t * np.sign(dx) * xd)
+    return -k_t * dx * max(0.0, 1.0 + d_t * sgn(dx) * xd)
 
 
 @njit(cache=True)
 def sliding_force(fn: float, xd: float, mu: float) -> float:
     """Sliding friction along x on one point [N]: −μ·F_n·sgn(ẋ) (0 when ẋ = 0)."""
-    return -mu * fn * np.sign(xd)
+    return -mu * fn * sgn(xd)
+
+
+def lowpass_gain(dt: float, tau: float) -> float:
+    """Gain α = dt/(τ + dt) of one backward-Euler step of the first-order low-pass τ·ẏ = x − y."""
+    return dt / (tau + dt)
 
 
 @njit(cache=True)
-def lowpass(y: float, x: float, dt: float, tau: float) -> float:
-    """One backward-Euler step of the first-order low-pass τ·ẏ = x − y."""
-    return y + dt / (tau + dt) * (x - y)
+def lowpass(y: float, x: float, alpha: float) -> float:
+    """One backward-Euler low-pass step y + α·(x − y), α from :func:`lowpass_gain`."""
+    return y + alpha * (x - y)
 
 
 @njit(cache=True)
@@ -138,34 +155,33 @@ def clamp(v: float, lim: float) -> float:
 
 
 @njit(cache=True)
-def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray,
-                     dt: float) -> None:
+def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> None:
     """One step of the per-point state machine and filters (module docstring) for row ``r``.
 
     ``fn`` = the point's normal force at this state [N]; the tangential quantity is computed here from the row's
     current (pre-transition) state.
     """
     o = r * CS_STRIDE
-    tau = cp[CP_TAU_F]
-    cs[o + CS_V_F] = lowpass(cs[o + CS_V_F], xd, dt, tau)
+    alpha = cp[CP_ALPHA]
+    cs[o + CS_V_F] = lowpass(cs[o + CS_V_F], xd, alpha)
     mode = cs[o + CS_MODE]
     if z > 0.0:
-        cs[o + CS_FN_F] = lowpass(cs[o + CS_FN_F], 0.0, dt, tau)
-        cs[o + CS_T_F] = lowpass(cs[o + CS_T_F], 0.0, dt, tau)
+        cs[o + CS_FN_F] = lowpass(cs[o + CS_FN_F], 0.0, alpha)
+        cs[o + CS_T_F] = lowpass(cs[o + CS_T_F], 0.0, alpha)
         cs[o + CS_MODE] = MODE_SWING
         return
     if mode == MODE_STICK:
         dx = x - cs[o + CS_ANCHOR]
         if cp[CP_QUIRK] != 0.0:
-            tq = -dx * max(0.0, 1.0 + cp[CP_DT] * np.sign(dx) * xd)
+            tq = -dx * max(0.0, 1.0 + cp[CP_DT] * sgn(dx) * xd)
         else:
             tq = stiction_force(dx, xd, cp[CP_KT], cp[CP_DT])
     elif mode == MODE_SLIDE:
         tq = sliding_force(fn, xd, cp[CP_MU_SL])
     else:
         tq = 0.0
-    fn_f = lowpass(cs[o + CS_FN_F], fn, dt, tau)
-    t_f = lowpass(cs[o + CS_T_F], tq, dt, tau)
+    fn_f = lowpass(cs[o + CS_FN_F], fn, alpha)
+    t_f = lowpass(cs[o + CS_T_F], tq, alpha)
     cs[o + CS_FN_F] = fn_f
     cs[o + CS_T_F] = t_f
     if mode == MODE_SWING:
@@ -196,7 +212,7 @@ def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: fl
 
 @njit(cache=True)
 def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray, cs: np.ndarray,
-                kin: np.ndarray, side: int, update: bool, dt: float) -> None:
+                kin: np.ndarray, side: int, update: bool) -> None:
     """Contact of one leg: optional state update, row forces, plate clamp, generalized forces added to ``qfrc``.
 
     ``kin`` must hold :func:`robot.leg_kinematics` of this leg for the current state. Writes the clamped plate
@@ -221,7 +237,7 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
             r = r0 + i
             fn = normal_force(z, zd, kn, dn)
             if update:
-                update_row_state(cs, r, z, x, xd, fn, cp, dt)
+                update_row_state(cs, r, z, x, xd, fn, cp)
             ft = row_tangential(cs, r, z, x, xd, fn, cp)
             fx_t += npts * ft
             fz_t += npts * fn

@@ -15,7 +15,8 @@
   restored, so ``sensors`` (refreshed at the end of the tick) never hold NaN.
 
 Integrators: ``"euler"`` = MuJoCo's semi-implicit Euler through ``mj_step`` (forces from the step-start state; joint
-damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``; ``"rk4"`` =
+damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``;
+``"symplectic"`` = semi-implicit Euler with all forces explicit (``mj_forward`` + own update, cheaper); ``"rk4"`` =
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
 one ``mj_forward`` per stage — the accuracy reference at 125 µs.
 """
@@ -51,6 +52,7 @@ N_PI = R.N_PI_ROBOT + 10
 
 INTEG_MJSTEP = 0
 INTEG_RK4 = 1
+INTEG_SYMPLECTIC = 2
 CONTACT_NONE = 0
 CONTACT_PENALTY = 1
 CONTACT_MUJOCO = 2
@@ -67,7 +69,9 @@ N_PC = PC_DT + 1
 NQ_MAX = 20
 PS_TIME = 0
 PS_NSTEP = 1
-PS_CONTACT = 2
+PS_FZ_PEAK = 2                      # 4 values: peak plate normal force since reset, per step [N] (diagnostics)
+PS_FZ_MEAN = 6                      # 4 values: plate normal force averaged over the last tick's steps [N]
+PS_CONTACT = 10
 PS_ACT = PS_CONTACT + C.N_CS
 PS_KIN = PS_ACT + A.N_AS            # 2 legs × K_N
 PS_BAK_Q = PS_KIN + 2 * R.K_N
@@ -94,7 +98,7 @@ _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 # ---------------------------------------------------------------------------------------------- options and profiles
 CONTACTS = ("paper", "soft", "mujoco", "none")
 ACTUATORS = ("sea", "ideal")
-INTEGRATORS = ("euler", "implicitfast", "rk4")
+INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk4")
 FIDELITIES = ("paper", "fast")
 
 SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 4.0, d_n=C.PAPER_CONTACT.d_n / 3.0,
@@ -115,7 +119,7 @@ CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
 # ---------------------------------------------------------------------------------------------- compiled kernel
 @njit(cache=True)
 def _eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                 qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool, dt: float) -> None:
+                 qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool) -> None:
     """Generalized contact + actuator forces at the state in (qpos, qvel, qm, qdm) into ``qfrc`` (overwritten)."""
     nq = pi[R.PI_NQ]
     for i in range(nq):
@@ -126,7 +130,7 @@ def _eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
         for side in range(2):
             kin = ps[PS_KIN + side * R.K_N:PS_KIN + (side + 1) * R.K_N]
             R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
-            C.leg_contact(qfrc, pi, pc, cp, cs, kin, side, update, dt)
+            C.leg_contact(qfrc, pi, pc, cp, cs, kin, side, update)
     A.actuator_forces(qfrc, pc[PC_ACT:PC_ACT + A.N_AP], ps[PS_ACT:PS_ACT + A.N_AS], pi, qpos, qvel, qm, qdm,
                       pi[PI_ACT] == ACT_IDEAL)
 
@@ -148,10 +152,33 @@ def _step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, q
     as_ = ps[PS_ACT:PS_ACT + A.N_AS]
     qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
     qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
-    _eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True, dt)
+    _eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True)
     if not _finite_forces(qfrc, pi[R.PI_NQ]):
         return False
     mjcapi.call_model_data(pi[PI_FN_STEP], pi[PI_MODEL], pi[PI_DATA])
+    for a in range(A.N_ACT):
+        qdm[a] += dt * as_[A.AS_MACC + a]
+        qm[a] += dt * qdm[a]
+    return True
+
+
+@njit(cache=True)
+def _step_symplectic(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                     qacc: np.ndarray, qfrc: np.ndarray) -> bool:
+    """One semi-implicit (symplectic) Euler step with every force explicit, joint damping included: ``mj_forward``
+    for q̈, then q̇ += Δt·q̈, q += Δt·q̇ (all joints are hinges/slides); motors likewise."""
+    dt = pc[PC_DT]
+    nq = pi[R.PI_NQ]
+    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
+    qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
+    _eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True)
+    if not _finite_forces(qfrc, nq):
+        return False
+    mjcapi.call_model_data(pi[PI_FN_FORWARD], pi[PI_MODEL], pi[PI_DATA])
+    for i in range(nq):
+        qvel[i] += dt * qacc[i]
+        qpos[i] += dt * qvel[i]
     for a in range(A.N_ACT):
         qdm[a] += dt * as_[A.AS_MACC + a]
         qm[a] += dt * qdm[a]
@@ -192,7 +219,7 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
                 kqm = sqdm[a]                       # previous stage motor rate
                 sqm[a] = rk[RK_QM0 + a] + c * kqm
                 sqdm[a] = rk[RK_QDM0 + a] + c * as_[A.AS_MACC + a]
-        _eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0, dt)
+        _eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0)
         if not _finite_forces(qfrc, nq):
             for i in range(nq):
                 qpos[i] = rk[RK_Q0 + i]
@@ -242,12 +269,17 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
                         pi[PI_ACT] == ACT_IDEAL)
     status = L.ST_OK
     dt = pc[PC_DT]
-    for _ in range(pi[PI_NSUB]):
+    nsub = pi[PI_NSUB]
+    for p in range(4):
+        ps[PS_FZ_MEAN + p] = 0.0
+    for _ in range(nsub):
         for i in range(nq):
             ps[PS_BAK_Q + i] = qpos[i]
             ps[PS_BAK_V + i] = qvel[i]
         if pi[PI_INTEG] == INTEG_RK4:
             ok = _step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
+        elif pi[PI_INTEG] == INTEG_SYMPLECTIC:
+            ok = _step_symplectic(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         else:
             ok = _step_mj(pc, ps, pi, qpos, qvel, qfrc_applied)
             # MuJoCo resets mjData on a bad state (qpos = qpos0, qvel = 0): treat as unstable
@@ -256,6 +288,11 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
                 ok = False
         if pi[PI_CONTACT] == CONTACT_MUJOCO:
             _mujoco_plates(ps, pi)
+        for p in range(4):
+            fz = ps[PS_CONTACT + C.CS_PLATES + 3 * p + 1]
+            if fz > ps[PS_FZ_PEAK + p]:
+                ps[PS_FZ_PEAK + p] = fz
+            ps[PS_FZ_MEAN + p] += fz / nsub
         ps[PS_NSTEP] += 1.0
         ps[PS_TIME] = ps[PS_NSTEP] * dt
         status = R.check_stop(pi, pc, qpos, qvel) if ok else L.ST_UNSTABLE
@@ -339,7 +376,7 @@ class Physics:
         pi[PI_FN_STEP], pi[PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
         pi[PI_MODEL], pi[PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
         pi[PI_NSUB] = nsub
-        pi[PI_INTEG] = INTEG_RK4 if integrator == "rk4" else INTEG_MJSTEP
+        pi[PI_INTEG] = {"rk4": INTEG_RK4, "symplectic": INTEG_SYMPLECTIC}.get(integrator, INTEG_MJSTEP)
         pi[PI_CONTACT] = {"none": CONTACT_NONE, "paper": CONTACT_PENALTY, "soft": CONTACT_PENALTY,
                           "mujoco": CONTACT_MUJOCO}[contact]
         pi[PI_ACT] = ACT_IDEAL if actuators == "ideal" else ACT_SEA
@@ -349,7 +386,7 @@ class Physics:
         pc = np.zeros(N_PC)
         pc[:R.N_PC_ROBOT] = R.robot_pc()
         params = SOFT_CONTACT if contact == "soft" else C.PAPER_CONTACT
-        pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, stiction_quirk=stiction_quirk)
+        pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, dt=timestep, stiction_quirk=stiction_quirk)
         pc[PC_ACT:PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=friction_sign)
         pc[PC_DT] = timestep
         self.pi, self.pc = pi, pc
@@ -416,6 +453,16 @@ class Physics:
         return self.ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12].reshape(4, 3).copy()
 
     @property
+    def peak_plate_forces(self) -> np.ndarray:
+        """Peak normal force of each plate (sole R, toe R, sole L, toe L) over all physics steps since reset [N]."""
+        return self.ps[PS_FZ_PEAK:PS_FZ_PEAK + 4].copy()
+
+    @property
+    def tick_mean_plate_forces(self) -> np.ndarray:
+        """Plate normal forces (sole R, toe R, sole L, toe L) averaged over the last tick's physics steps [N]."""
+        return self.ps[PS_FZ_MEAN:PS_FZ_MEAN + 4].copy()
+
+    @property
     def motor_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q_m, q̇_m) of the 11 motors (actuator order: JOINT_NAMES then WaistSag), copies."""
         as_ = self.ps[PS_ACT:PS_ACT + A.N_AS]
@@ -429,3 +476,32 @@ class Physics:
     def contact_rows(self) -> np.ndarray:
         """Per-row contact state: float64[14, 5] (mode, anchor, filtered Fn, filtered T, filtered v), copy."""
         return self.ps[PS_CONTACT:PS_CONTACT + C.CS_PLATES].reshape(C.N_ROWS, C.CS_STRIDE).copy()
+
+
+# ---------------------------------------------------------------------------------------------- diagnostic driver
+@njit(cache=True)
+def pd_hold_kernel(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                   qacc: np.ndarray, qfrc: np.ndarray, sensors: np.ndarray, q_target: np.ndarray, kp: np.ndarray,
+                   kd: np.ndarray, nodes: np.ndarray, n_ticks: int, log_q: np.ndarray, log_f: np.ndarray) -> int:
+    """Run ``n_ticks`` ticks with τ_ref = kp·(q_target − q) − kd·q̇ from the sensors (a stand-in controller for
+    tests and benchmarks), torque noise from ``nodes`` (:func:`actuators.noise_at`; zeros for no noise).
+
+    Logs qpos (``log_q[k, :nq]``) and the 4 plate normal forces averaged over the tick (``log_f[k]``) after each
+    tick. Returns the number
+    of ticks completed (< n_ticks if a stop condition fired; ``ps`` then holds nothing else about it).
+    """
+    tau = np.zeros(L.N_JOINTS)
+    noise = np.zeros(A.N_ACT)
+    nq = pi[R.PI_NQ]
+    for k in range(n_ticks):
+        for j in range(L.N_JOINTS):
+            tau[j] = kp[j] * (q_target[j] - sensors[L.S_Q + j]) - kd[j] * sensors[L.S_DQ + j]
+        A.noise_at(nodes, ps[PS_TIME], noise)
+        st = physics_tick(pc, ps, pi, qpos, qvel, qacc, qfrc, tau, noise, k > 0, sensors)
+        for i in range(nq):
+            log_q[k, i] = qpos[i]
+        for p in range(4):
+            log_f[k, p] = ps[PS_FZ_MEAN + p]
+        if st != L.ST_OK:
+            return k
+    return n_ticks

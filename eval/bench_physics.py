@@ -1,0 +1,104 @@
+"""Physics speed benchmark: raw ``mj_step`` vs the full kernel (contact + SEA), and real-time factors per profile.
+
+Everything is measured in the same run (the machine is shared, so only same-run ratios mean anything); each timing
+is the best of several repetitions of the CPU time of this process (``time.process_time``: one core, robust to
+other processes competing for the CPU), so "real-time factor" = simulated seconds per CPU second on one core.
+The workload is a PD-held stance (``physics.pd_hold_kernel``) with torque noise, started 2 cm above the ground,
+i.e. the robot stands on its feet with all contact points active after the landing.
+
+Usage: ``python -m eval.bench_physics`` (prints a JSON dict); ``run()`` returns the same dict.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from coman_run_env.body import actuators as A
+from coman_run_env.body import mjcapi
+from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, pd_hold_kernel
+
+KP_LEG, KD_LEG, KP_ARM, KD_ARM = 300.0, 1.5, 20.0, 0.5   # stand-in PD gains [N·m/rad, N·m·s/rad]
+DROP = 0.02            # m, initial height of the soles above the ground
+
+
+@njit(cache=True)
+def _raw_steps(fn: int, m: int, d: int, n: int) -> None:
+    for _ in range(n):
+        mjcapi.call_model_data(fn, m, d)
+
+
+def _standing(phys: Physics, drop: float = DROP) -> None:
+    q = np.zeros(phys.model.nq)
+    q[phys.index.z] = 0.5268 + drop
+    phys.set_state(q, np.zeros(phys.model.nv))
+
+
+def _gains() -> tuple[np.ndarray, np.ndarray]:
+    kp = np.array([KP_LEG] * 6 + [KP_ARM] * 4)
+    kd = np.array([KD_LEG] * 6 + [KD_ARM] * 4)
+    return kp, kd
+
+
+def time_profile(phys: Physics, sim_seconds: float = 2.0, reps: int = 3, seed: int = 0) -> dict[str, float]:
+    """Best-of-``reps`` wall time of a PD-held stance of ``sim_seconds``; returns timings and the outcome."""
+    kp, kd = _gains()
+    n = int(round(sim_seconds * 1000))
+    nodes = A.torque_noise_nodes(np.random.default_rng(seed), sim_seconds)
+    log_q = np.zeros((n, phys.model.nq))
+    log_f = np.zeros((n, 4))
+    best = np.inf
+    done = 0
+    for r in range(reps + 1):          # the first pass warms the caches (and compiles if needed)
+        _standing(phys)
+        t0 = time.process_time()
+        done = pd_hold_kernel(*phys.kernel_args(), phys.sensors, np.zeros(10), kp, kd, nodes, n, log_q, log_f)
+        if r:
+            best = min(best, time.process_time() - t0)
+    steps = done * phys.settings["substeps"]
+    return {"wall_s": best, "ticks": float(done), "rtf": done / 1000.0 / best, "us_per_step": best / steps * 1e6,
+            "final_waist_z": float(log_q[done - 1, phys.index.z])}
+
+
+def time_raw_mj_step(phys: Physics, n: int = 16000, reps: int = 3) -> float:
+    """Best-of-``reps`` cost of one raw ``mj_step`` [µs] of this model (no forces of ours), from a standing state."""
+    best = np.inf
+    for r in range(reps + 1):
+        _standing(phys, 0.0)
+        t0 = time.process_time()
+        _raw_steps(mjcapi.MJ_STEP, int(phys.pi[PI_MODEL]), int(phys.pi[PI_DATA]), n)
+        if r:
+            best = min(best, time.process_time() - t0)
+    return best / n * 1e6
+
+
+def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
+    """Measure, in one run: raw mj_step, the paper kernel per step, and the real-time factors of both profiles."""
+    paper = Physics("paper")
+    fast = Physics("fast")
+    out: dict[str, Any] = {"paper_settings": paper.settings, "fast_settings": fast.settings}
+    raw = time_raw_mj_step(paper, reps=reps)
+    tp = time_profile(paper, sim_seconds, reps)
+    tf = time_profile(fast, sim_seconds, reps)
+    raw_fast = time_raw_mj_step(fast, n=4000, reps=reps)
+    out.update({
+        "raw_mj_step_us": raw,
+        "paper_kernel_us_per_step": tp["us_per_step"],
+        "paper_additions_us_per_step": tp["us_per_step"] - raw,
+        "paper_additions_fraction_of_mj_step": (tp["us_per_step"] - raw) / raw,
+        "paper_rtf": tp["rtf"],
+        "paper_ticks_completed": tp["ticks"],
+        "fast_raw_mj_step_us": raw_fast,
+        "fast_kernel_us_per_step": tf["us_per_step"],
+        "fast_rtf": tf["rtf"],
+        "fast_ticks_completed": tf["ticks"],
+    })
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(), indent=2, default=str))
