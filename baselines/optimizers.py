@@ -189,12 +189,24 @@ class PSOBackend(Backend):
         return self.__dict__.copy()
 
 
+class _Randn:
+    """Picklable N(0, 1) source for pycma's ``randn`` option (its default, ``np.random.randn``, is the global RNG)."""
+
+    def __init__(self, seed: int) -> None:
+        self.rs = np.random.RandomState(seed)
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rs.randn(*shape)
+
+
 class CMABackend(Backend):
     """pycma ``CMAEvolutionStrategy`` with bounds [0, 1] (pycma's boundary transformation), told in ask order.
 
-    pycma draws its samples from numpy's *global* RNG; this back-end keeps its own copy of that global state, swaps
-    it in around every pycma call and pickles it, so that runs are reproducible and independent of anything else that
-    uses ``np.random`` in the process. ``x0`` (default: the centre of the cube) is the initial mean.
+    pycma samples through its ``randn`` option, here a :class:`_Randn` with its own ``RandomState`` that is pickled
+    with the strategy. Any other draw pycma might make from numpy's *global* RNG is covered too: this back-end keeps a
+    private copy of that global state, swaps it in around every pycma call and pickles it. Runs are thus reproducible,
+    exactly resumable, and independent of anything else that uses ``np.random`` in the process. ``x0`` (default: the
+    centre of the cube) is the initial mean.
     """
 
     algo = "cma"
@@ -207,7 +219,8 @@ class CMABackend(Backend):
         self.popsize = int(popsize)
         self._np_state = np.random.RandomState(derive_seed(seed, 2)).get_state()
         mean = np.full(self.dim, 0.5) if x0 is None else np.clip(np.asarray(x0, dtype=float), 0.0, 1.0)
-        opts = {"bounds": [0.0, 1.0], "popsize": self.popsize, "seed": np.nan, "verbose": -9, "verb_disp": 0,
+        opts = {"bounds": [0.0, 1.0], "popsize": self.popsize, "seed": np.nan, "randn": _Randn(derive_seed(seed, 3)),
+                "verbose": -9, "verb_disp": 0,
                 "verb_log": 0, "maxiter": np.inf, "maxfevals": np.inf}
         with self._rng():
             self.es = cma.CMAEvolutionStrategy(mean, float(sigma0), opts)
@@ -442,19 +455,25 @@ class ResumeMismatch(ValueError):
 # ---------------------------------------------------------------------------------------------------------------
 # Files
 # ---------------------------------------------------------------------------------------------------------------
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` atomically: a temporary file in the same folder, fsync, then ``os.replace``."""
+def atomic_write_bytes(path: Path, data: bytes, fsync: bool = True) -> None:
+    """Write ``data`` to ``path`` atomically: a temporary file in the same folder, then ``os.replace``.
+
+    A killed process leaves either the old or the new file, never a torn one. ``fsync=True`` also flushes the data to
+    disk before the replace, so that the same holds after a machine crash (used for the checkpoint).
+    """
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     with open(tmp, "wb") as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
+        if fsync:
+            fh.flush()
+            os.fsync(fh.fileno())
     os.replace(tmp, path)
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    atomic_write_bytes(path, text.encode("utf-8"))
+def atomic_write_text(path: Path, text: str, fsync: bool = False) -> None:
+    """:func:`atomic_write_bytes` for UTF-8 text (no fsync by default: logs and summaries)."""
+    atomic_write_bytes(path, text.encode("utf-8"), fsync=fsync)
 
 
 def save_checkpoint(path: Path, state: RunState) -> None:
@@ -507,9 +526,11 @@ class Journal:
     def start(self, keep: Sequence[tuple[EvalTask, EvalOutcome]] = ()) -> None:
         """Begin a generation: the journal then holds exactly ``keep``."""
         self.close()
-        lines = "".join(self._line(t, o) for t, o in keep)
-        atomic_write_text(self.path, lines)
-        self._fh = open(self.path, "a", encoding="utf-8")
+        if keep:
+            atomic_write_text(self.path, "".join(self._line(t, o) for t, o in keep))
+            self._fh = open(self.path, "a", encoding="utf-8")
+        else:
+            self._fh = open(self.path, "w", encoding="utf-8")
 
     def append(self, task: EvalTask, out: EvalOutcome) -> None:
         assert self._fh is not None

@@ -317,7 +317,7 @@ def main(argv: list[str] | None = None) -> int:
         params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git))
         os.replace(tmp, out / "best.json")
 
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind: close the pool, keep the last checkpoint
+    previous_sigterm = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind, keep the checkpoint
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     if a.dask_address:
@@ -336,6 +336,10 @@ def main(argv: list[str] | None = None) -> int:
                                      physical=space.to_physical, progress=a.progress, tensorboard=a.tensorboard)
     except ResumeMismatch as e:
         parser.error(str(e))
+    finally:
+        signal.signal(signal.SIGTERM, previous_sigterm)
+        logging.getLogger().removeHandler(fh)
+        fh.close()
     if state.best is not None:
         log.info("best fitness %.6g (generation %d, index %d) -> %s", state.best.fitness, state.best.generation,
                  state.best.index, out / "best.json")
