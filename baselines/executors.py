@@ -336,22 +336,24 @@ def _ping(delay: float) -> int:
     return os.getpid()
 
 
-class _DaskWarmup:
-    """dask worker plugin running :func:`init_worker` on every worker (also workers that join later)."""
+def _dask_warmup_plugin(spec: EvalSpec | None) -> Any:
+    """A dask ``WorkerPlugin`` running :func:`init_worker` on every worker, also on workers that join later.
 
-    name = "coman-run-warmup"
+    The class is made here so that ``distributed`` is imported only when the dask backend is used (dask ships it
+    to the workers with cloudpickle).
+    """
+    from distributed import WorkerPlugin
 
-    def __init__(self, spec: EvalSpec | None) -> None:
-        self.spec = spec
+    class WarmupPlugin(WorkerPlugin):
+        name = "coman-run-warmup"
 
-    def setup(self, worker: Any) -> None:
-        init_worker(self.spec)
+        def __init__(self, spec: EvalSpec | None) -> None:
+            self.spec = spec
 
-    def teardown(self, worker: Any) -> None:
-        pass
+        def setup(self, worker: Any) -> None:
+            init_worker(self.spec)
 
-    def transition(self, key: Any, start: str, finish: str, **kwargs: Any) -> None:
-        pass
+    return WarmupPlugin(spec)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -443,7 +445,7 @@ class EvaluationPool:
 
                 self._client = Client(dask_address)
                 self._own_client = True
-            self._client.register_plugin(_DaskWarmup(spec), name=_DaskWarmup.name)
+            self._client.register_plugin(_dask_warmup_plugin(spec), name="coman-run-warmup")
         self._start()
 
     # -- lifecycle --------------------------------------------------------------------------------------------
