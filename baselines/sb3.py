@@ -50,6 +50,8 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize, sync_envs_normalization
 
+import coman_run_env  # noqa: F401 - registers ComanRun-v0 (cheap: its exports are lazy)
+
 __all__ = [
     "ENV_ID", "ALGOS", "ACTION_MODES", "PROTOCOL", "Protocol", "TaskSpec", "AgentConfig", "EpisodeResult",
     "SeedSchedule", "ResidualAction", "PassThroughPolicy", "SpeedLawPolicy", "baseline_policy",
@@ -139,7 +141,7 @@ class TaskSpec:
                                   speed_profile=self.speed_profile, reward_mode=self.reward_mode,
                                   control_dt=float(self.control_dt))
         if self.params is not None:
-            kw["params"] = load_params(self.params)
+            kw["params"] = load_params(self.params, self.fidelity)
         return kw
 
     def to_dict(self) -> dict[str, Any]:
@@ -151,13 +153,14 @@ class TaskSpec:
         return cls(**{k: v for k, v in d.items() if k in names})
 
 
-def load_params(spec: str) -> Any:
-    """``"paper"`` → ``ControllerParams.paper()``, else ``ControllerParams.load(path)``."""
+def load_params(spec: str, fidelity: str | None = None) -> Any:
+    """``"paper"`` → ``ControllerParams.paper()``, else ``ControllerParams.load(path, fidelity)`` (which warns when
+    the set was made for another fidelity than the one it is used at)."""
     from coman_run_env import ControllerParams
 
     if spec == "paper":
         return ControllerParams.paper()
-    return ControllerParams.load(spec)
+    return ControllerParams.load(spec, fidelity=fidelity)
 
 
 def _episode_seed(entropy: Sequence[int]) -> int:
@@ -227,11 +230,18 @@ def _as_slice(s: Any) -> slice:
 
 
 def _speed_laws_fn(env: gym.Env) -> Callable[[float], np.ndarray]:
-    """``v -> params.speed_laws(v)`` for the parameter set the env runs (SPEED_LAW_NAMES order, physical units)."""
-    params = getattr(env.unwrapped, "params", None)
-    if params is None:
-        raise AttributeError("the env exposes no `params`; cannot build the speed-law baseline")
-    return lambda v: np.asarray(params.speed_laws(float(v)), dtype=np.float64).reshape(-1)
+    """``v -> params.speed_laws(v)`` for the parameter set of the env's current episode (``env.unwrapped.sim.params``,
+    read at call time; SPEED_LAW_NAMES order, physical units; the laws after the 6th strike)."""
+    base = env.unwrapped
+    if getattr(getattr(base, "sim", None), "params", None) is None and getattr(base, "params", None) is None:
+        raise AttributeError("the env exposes no parameter set (sim.params); cannot build the speed-law baseline")
+
+    def laws(v: float) -> np.ndarray:
+        sim = getattr(base, "sim", None)
+        params = sim.params if sim is not None else base.params
+        return np.asarray(params.speed_laws(float(v)), dtype=np.float64).reshape(-1)
+
+    return laws
 
 
 class ResidualAction(gym.ActionWrapper):
@@ -504,7 +514,7 @@ def make_agent(algo: str, env: VecEnv, config: AgentConfig, *, seed: int = 0, te
 def fitness_from_info(info: Mapping[str, Any]) -> tuple[float, dict[str, float]]:
     """(total fitness, components) from an episode-end ``info`` (``fitness`` as a number or a FitnessResult)."""
     fit = info.get("fitness")
-    comps = info.get("components") or {}
+    comps = info.get("fitness_components") or info.get("components") or {}
     if fit is not None and hasattr(fit, "total"):
         comps = dict(getattr(fit, "components", comps) or comps)
         fit = fit.total
