@@ -166,9 +166,8 @@ def speed_law_action_bounds(params: ControllerParams) -> tuple[np.ndarray, np.nd
     return low, high
 
 
-def _obs_gather() -> tuple[np.ndarray, np.ndarray]:
-    """Index map from the source vector [sensors | cout | command, time] to the observation, and per-entry scales
-    (1 except the foot forces, whose scale is set once the robot weight is known)."""
+def _obs_gather() -> np.ndarray:
+    """Index map from the source vector [sensors | cout | command, time] to the observation (OBS_LAYOUT order)."""
     ns, nc = L.N_SENSORS, L.N_COUT
     cmd, t = ns + nc, ns + nc + 1
     idx: list[int] = []
@@ -183,7 +182,7 @@ def _obs_gather() -> tuple[np.ndarray, np.ndarray]:
     idx += [ns + L.C_LAWS + k for k in range(L.N_LAWS)]
     idx += [t]
     assert len(idx) == N_OBS
-    return np.array(idx, dtype=np.int64), np.ones(N_OBS)
+    return np.array(idx, dtype=np.int64)
 
 
 def _observation_structure() -> dict[str, slice]:
@@ -475,7 +474,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_dt}
 
         # parameter set of the constructor (default: the best shipped set for this fidelity)
-        self._base_params, self._base_params_source = self._resolve_params(params, default_params(fidelity), "kwarg")
+        self._base_params, self._base_params_source = self._resolve_params(params, None, "kwarg")
 
         base_profile = self._make_profile(speed_profile, seed=0)
         self._sim_kwargs = dict(fidelity=fidelity, duration=self.duration, torque_noise=bool(torque_noise),
@@ -501,7 +500,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         self.observation_structure: dict[str, slice] = _observation_structure()
 
         # observation gather map; foot forces scaled by the robot weight
-        self._gather, self._scale = _obs_gather()
+        self._gather = _obs_gather()
         self._src = np.zeros(L.N_SENSORS + L.N_COUT + 2)
         self._comp = np.zeros(N_COMPONENTS)
         self._arange = np.arange(self._ticks_per_step + 1, dtype=np.int64)
@@ -530,16 +529,24 @@ class ComanRunEnv(gym.Env, EzPickle):
             raise ValueError(f"{name} must be a positive finite speed [m/s], got {v!r}")
         return f
 
-    def _resolve_params(self, spec: Any, base: ControllerParams, where: str) -> tuple[ControllerParams, str]:
-        if spec is None:
-            path = default_params_path(self.fidelity)
-            return base, (str(path) if path is not None else "ControllerParams.paper()")
+    def _resolve_params(self, spec: Any, base: ControllerParams | None, where: str) -> tuple[ControllerParams, str]:
+        """``spec`` as a parameter set and a description of its source; ``base`` (None = :func:`default_params`)
+        is the set that ``None`` stands for and that a dict of overrides modifies."""
+        if spec is None or isinstance(spec, Mapping):
+            if base is None:
+                path = default_params_path(self.fidelity)
+                base = ControllerParams.paper() if path is None else ControllerParams.load(path, fidelity=self.fidelity)
+                source = str(path) if path is not None else "ControllerParams.paper()"
+            else:
+                source = self._base_params_source
+            if spec is None:
+                return base, source
         if isinstance(spec, ControllerParams):
             return spec, f"ControllerParams given ({where})"
         if isinstance(spec, (str, os.PathLike)):
             return ControllerParams.load(spec, fidelity=self.fidelity), str(spec)
         if isinstance(spec, Mapping):
-            return base.replace(**{str(k): v for k, v in spec.items()}), f"overrides {sorted(spec)} ({where})"
+            return base.replace(**{str(k): v for k, v in spec.items()}), f"{source} with overrides {sorted(spec)}"
         raise ValueError(f"params must be a ControllerParams, a path to a parameter file, a dict of overrides or "
                          f"None; got {type(spec).__name__}")
 

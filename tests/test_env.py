@@ -1,6 +1,6 @@
 """ComanRun-v0: Gymnasium API conformance, seeding, reward/fitness consistency, bad input and rendering.
 
-Episodes are short (``duration`` 0.3–1 s) to keep the file fast; most use fidelity "fast".
+Episodes are short (``duration`` 0.1–3 s) to keep the file fast.
 """
 
 from __future__ import annotations
@@ -180,6 +180,7 @@ def test_passing_a_constant_command_through_reproduces_simulate():
     env = ComanRunEnv(fidelity=FID, duration=1.0)
     _, info0, steps = _run_episode(env, seed=11)
     final = steps[-1][4]
+    assert final["t_end"] > 0.5, "the comparison needs a non-trivial episode"
     ref = simulate(env._base_params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=FID)
     assert math.isclose(final["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
     for k, v in ref.fitness.components.items():
@@ -200,7 +201,7 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
         cmds.append(info["commanded_speed"])
         obs, _, term, trunc, info = env.step([info["commanded_speed"]])
         done = term or trunc
-    assert 1.4 in cmds and (1.6 in cmds or info["t"] <= 0.25)
+    assert 1.4 in cmds and 1.6 in cmds, "the episode must run past the command change"
     ref = simulate(env._base_params, profile, duration=0.6, seed=4242, fidelity=FID)
     assert math.isclose(info["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
 
@@ -218,21 +219,21 @@ def test_dense_return_telescopes_to_the_episodic_fitness():
 
 
 def test_fitness_scores_the_command_not_the_action():
-    """The same actions under two different commands give different speed terms, the same actions under the same
-    command the same fitness: the speed term follows info['commanded_speed'], never the action."""
-    a = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.5)
-    b = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.5)
+    """Same seed and same actions under two commands: identical physics and identical non-speed components, but a
+    different speed term (it starts once the waist passes x = 3 m, hence the 3 s episodes)."""
     act = lambda k, o, i: [1.5]  # noqa: E731
-    _, ia, sa = _run_episode(a, seed=3, actions=act)
-    b.reset(seed=3)
-    _, ib, sb = _run_episode(b, seed=3, actions=act)
-    assert sa[-1][4]["fitness"] == sb[-1][4]["fitness"]
-    assert all(s[4]["commanded_speed"] == 1.5 for s in sa)
-    c = ComanRunEnv(fidelity=FID, duration=0.5, target_speed=1.3)
-    _, _, sc = _run_episode(c, seed=3, actions=act)
-    assert all(s[4]["commanded_speed"] == 1.3 for s in sc)
-    # identical physics (same seed and actions) but another scored command
-    np.testing.assert_array_equal(sa[-1][0][:24], sc[-1][0][:24])
+    runs = {}
+    for v_cmd in (1.5, 1.3):
+        env = ComanRunEnv(fidelity=FID, duration=3.0, target_speed=v_cmd)
+        _, _, steps = _run_episode(env, seed=3, actions=act)
+        assert all(s[4]["commanded_speed"] == v_cmd for s in steps)
+        runs[v_cmd] = steps[-1]
+    (obs_a, *_, info_a), (obs_b, *_, info_b) = runs[1.5], runs[1.3]
+    np.testing.assert_array_equal(obs_a[:24], obs_b[:24])
+    assert info_a["x_position"] > 3.0, "the robot must pass x = 3 m for the speed term to start"
+    ca, cb = info_a["fitness_components"], info_b["fitness_components"]
+    assert ca["speed"] != cb["speed"]
+    assert {k: v for k, v in ca.items() if k != "speed"} == {k: v for k, v in cb.items() if k != "speed"}
 
 
 def test_info_carries_state_and_components_so_far():
@@ -242,7 +243,7 @@ def test_info_carries_state_and_components_so_far():
                 "commanded_speed", "tracking_error", "stance_r", "stance_l", "flight", "fitness_so_far",
                 "fitness_components", "unstable"):
         assert key in info0, key
-    assert info0["fidelity"] == "fast" and info0["speed_profile"] == "constant(1.5)"
+    assert info0["fidelity"] == FID and info0["speed_profile"] == "constant(1.5)"
     _, _, _, _, info = env.step([1.5])
     assert math.isclose(sum(info["fitness_components"].values()), info["fitness_so_far"], rel_tol=1e-12)
     assert math.isclose(info["tracking_error"], info["x_velocity"] - 1.5, abs_tol=1e-12)
