@@ -171,7 +171,8 @@ class AnalyticObjective:
     Options (for testing the machinery): ``delay=S`` sleep S seconds per evaluation; ``log=DIR`` append one line per
     executed evaluation to ``DIR/<pid>.log``; ``crash=G.I+G.I`` kill the worker process (``os._exit``) on those
     tasks; ``crash_dir=DIR`` only on their first attempt (a marker file in DIR remembers it); ``hang=G.I+...`` sleep
-    forever on those tasks; ``raise=G.I+...`` raise inside the worker on those tasks.
+    forever on those tasks; ``hang_dir=DIR`` only on their first attempt; ``raise=G.I+...`` raise inside the worker
+    on those tasks.
     """
 
     name: str
@@ -180,6 +181,7 @@ class AnalyticObjective:
     crash: frozenset[tuple[int, int]] = frozenset()
     crash_dir: str | None = None
     hang: frozenset[tuple[int, int]] = frozenset()
+    hang_dir: str | None = None
     raises: frozenset[tuple[int, int]] = frozenset()
 
     FUNCTIONS = ("sphere", "noisy_sphere")
@@ -207,6 +209,8 @@ class AnalyticObjective:
                 kw["crash_dir"] = v
             elif k == "hang":
                 kw["hang"] = _parse_keys(v)
+            elif k == "hang_dir":
+                kw["hang_dir"] = v
             elif k == "raise":
                 kw["raises"] = _parse_keys(v)
             else:
@@ -218,13 +222,9 @@ class AnalyticObjective:
         if self.log_dir is not None:
             with open(Path(self.log_dir) / f"{os.getpid()}.log", "a") as fh:
                 fh.write(f"{key[0]} {key[1]}\n")
-        if key in self.crash:
-            marker = None if self.crash_dir is None else Path(self.crash_dir) / f"crashed_{key[0]}_{key[1]}"
-            if marker is None or not marker.exists():
-                if marker is not None:
-                    marker.touch()
-                os._exit(17)
-        if key in self.hang:
+        if key in self.crash and _first_time(self.crash_dir, "crashed", key):
+            os._exit(17)
+        if key in self.hang and _first_time(self.hang_dir, "hung", key):
             while True:
                 time.sleep(3600.0)
         if key in self.raises:
@@ -239,6 +239,17 @@ class AnalyticObjective:
             value += 0.01 * float(rng.standard_normal())
         return EvalOutcome(value, {"value": value, "sq_distance": d2},
                            task.spec.nominal_sim_seconds(len(task.seeds)), {})
+
+
+def _first_time(folder: str | None, what: str, key: tuple[int, int]) -> bool:
+    """True if no marker folder is used, or if this is the first call for ``key`` (then the marker is created)."""
+    if folder is None:
+        return True
+    marker = Path(folder) / f"{what}_{key[0]}_{key[1]}"
+    if marker.exists():
+        return False
+    marker.touch()
+    return True
 
 
 def analytic_optimum(dim: int) -> np.ndarray:

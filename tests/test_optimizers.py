@@ -227,33 +227,36 @@ def _checkpoint_generation(path: Path) -> int:
 
 @pytest.mark.parametrize("algo", ["pso", "cma"])
 def test_sigkill_mid_generation_loses_at_most_one_generation_and_resume_is_exact(tmp_path, algo):
-    popsize, budget, dim, seed = 6, 66, 4, 5
+    popsize, budget, dim, seed, kill_gen = 6, 66, 4, 5, 3
     ref = run(tmp_path / "ref", algo, budget, seed=seed, dim=dim, popsize=popsize)
-    log_dir = tmp_path / "evals"
+    log_dir, marks = tmp_path / "evals", tmp_path / "marks"
     log_dir.mkdir()
+    marks.mkdir()
     out = tmp_path / "run"
+    # the last evaluation of generation 3 hangs on its first attempt, so the kill surely lands mid-generation
+    objective = f"analytic:sphere;delay=0.02;log={log_dir};hang={kill_gen}.{popsize - 1};hang_dir={marks}"
     args = {"algo": algo, "dim": dim, "seed": seed, "popsize": popsize, "budget": budget, "out": str(out),
-            "objective": f"analytic:sphere;delay=0.04;log={log_dir}", "resume": False}
+            "objective": objective, "resume": False}
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(args)], cwd=ROOT, env=env,
                             start_new_session=True)
+    journal = out / JOURNAL_NAME
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:  # wait for generation >= 3 and some of the next one finished
-            journal = out / JOURNAL_NAME
-            if (_checkpoint_generation(out / CHECKPOINT_NAME) >= 3 and journal.exists()
-                    and journal.read_text().count("\n") >= 1):
+        while time.monotonic() < deadline:  # wait until every other evaluation of generation 3 is journaled
+            if (_checkpoint_generation(out / CHECKPOINT_NAME) == kill_gen and journal.exists()
+                    and journal.read_text().count("\n") == popsize - 1):
                 break
             assert proc.poll() is None, "driver ended before it could be killed"
-            time.sleep(0.01)
+            time.sleep(0.02)
         else:
             pytest.fail("driver made no progress")
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, as a node failure would
     finally:
         proc.wait(timeout=30)
     killed_at = load_checkpoint(out / CHECKPOINT_NAME)
-    assert killed_at.n_evals < budget, "the run finished before the kill"
-    executed_before = _executed(log_dir)
+    assert killed_at.generation == kill_gen and killed_at.n_evals == kill_gen * popsize
+    assert _executed(log_dir) == (kill_gen + 1) * popsize  # generation 3 had started all its evaluations
 
     args["resume"] = True
     subprocess.run([sys.executable, "-c", DRIVER, json.dumps(args)], cwd=ROOT, env=env, check=True, timeout=120)
@@ -263,7 +266,28 @@ def test_sigkill_mid_generation_loses_at_most_one_generation_and_resume_is_exact
     assert resumed.best.fitness == ref.best.fitness
     np.testing.assert_array_equal(resumed.best.x, ref.best.x)
     lost = _executed(log_dir) - resumed.n_evals
-    assert 0 <= lost <= popsize
-    assert executed_before > killed_at.n_evals  # the kill did land inside a generation
-    recovered = [h for h in resumed.history if h.generation == killed_at.generation]
-    assert recovered and recovered[0].n_reused >= 1
+    assert lost == 1  # only the evaluation in flight: the 5 journaled ones were reused
+    recovered = [h for h in resumed.history if h.generation == kill_gen]
+    assert recovered and recovered[0].n_reused == popsize - 1
+
+
+def test_kill_before_the_first_checkpoint_restarts_cleanly(tmp_path):
+    out = tmp_path / "run"
+    args = {"algo": "cma", "dim": 3, "seed": 1, "popsize": 4, "budget": 12, "out": str(out),
+            "objective": f"analytic:sphere;hang=0.0;hang_dir={tmp_path}", "resume": False}
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, "-c", DRIVER, json.dumps(args)], cwd=ROOT, env=env,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not ((out / JOURNAL_NAME).exists() and (out / JOURNAL_NAME).read_text().count("\n") == 3):
+            assert time.monotonic() < deadline and proc.poll() is None
+            time.sleep(0.02)
+        os.killpg(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=30)
+    assert not (out / CHECKPOINT_NAME).exists()
+    args["resume"] = True  # no checkpoint yet: starts afresh
+    subprocess.run([sys.executable, "-c", DRIVER, json.dumps(args)], cwd=ROOT, env=env, check=True, timeout=120)
+    ref = run(tmp_path / "ref", "cma", 12, seed=1, dim=3, popsize=4)
+    assert fitness_table(load_checkpoint(out / CHECKPOINT_NAME)) == fitness_table(ref)
