@@ -23,6 +23,7 @@ from coman_run_env.body import mjcapi
 from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, pd_hold_kernel
 
 KP_LEG, KD_LEG, KP_ARM, KD_ARM = 300.0, 1.5, 20.0, 0.5   # stand-in PD gains [N·m/rad, N·m·s/rad]
+KD_ARM_IDEAL = 0.05    # with ideal torque the 1 ms zero-order-held arm damping must be lower (forearm 2.8e-4 kg·m²)
 DROP = 0.02            # m, initial height of the soles above the ground
 
 
@@ -38,15 +39,15 @@ def _standing(phys: Physics, drop: float = DROP) -> None:
     phys.set_state(q, np.zeros(phys.model.nv))
 
 
-def _gains() -> tuple[np.ndarray, np.ndarray]:
+def _gains(ideal: bool = False) -> tuple[np.ndarray, np.ndarray]:
     kp = np.array([KP_LEG] * 6 + [KP_ARM] * 4)
-    kd = np.array([KD_LEG] * 6 + [KD_ARM] * 4)
+    kd = np.array([KD_LEG] * 6 + [KD_ARM_IDEAL if ideal else KD_ARM] * 4)
     return kp, kd
 
 
 def time_profile(phys: Physics, sim_seconds: float = 2.0, reps: int = 3, seed: int = 0) -> dict[str, float]:
     """Best-of-``reps`` wall time of a PD-held stance of ``sim_seconds``; returns timings and the outcome."""
-    kp, kd = _gains()
+    kp, kd = _gains(phys.settings["actuators"] == "ideal")
     n = int(round(sim_seconds * 1000))
     nodes = A.torque_noise_nodes(np.random.default_rng(seed), sim_seconds)
     log_q = np.zeros((n, phys.model.nq))

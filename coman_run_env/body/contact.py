@@ -48,6 +48,8 @@ class ContactParams(NamedTuple):
     tau_filter: float = 0.01     # s, first-order low-pass time constant of the state filters
     force_clamp: float = 5000.0  # N, per-plate resultant force clamp (component-wise)
     moment_clamp: float = 5000.0  # N·m, per-plate resultant moment clamp (about the plate's sensor point)
+    damping_cap: float = 0.0     # N·s/m per point, cap on the normal damping coefficient d_n·k_n·(−z); 0 = none
+                                 # (paper). Not in the pack: only for the "soft" contact of the fast profile.
 
 
 PAPER_CONTACT = ContactParams()
@@ -67,7 +69,8 @@ CP_M_CLAMP = 10
 CP_NPTS = 11        # points per row (4)
 CP_QUIRK = 12       # 1.0: stiction quirk (paper-era code), 0.0: physical k_t variant
 CP_ALPHA = 13       # filter gain dt/(τ + dt) of the backward-Euler low-pass at the physics step
-N_CP = 14
+CP_CMAX = 14        # normal damping cap [N·s/m per point], 0 = none
+N_CP = 15
 
 # contact segment of ps (local offsets): 14 rows (right sole 0–3, right toe 4–6, left sole 7–10, left toe 11–13)
 MODE_SWING = 0.0
@@ -94,6 +97,7 @@ def contact_pc(params: ContactParams = PAPER_CONTACT, *, dt: float, stiction_qui
     cp[CP_NPTS] = float(R.GEOMETRY.points_per_row)
     cp[CP_QUIRK] = 1.0 if stiction_quirk else 0.0
     cp[CP_ALPHA] = lowpass_gain(dt, params.tau_filter)
+    cp[CP_CMAX] = params.damping_cap
     return cp
 
 
@@ -123,6 +127,19 @@ def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     if z > 0.0:
         return 0.0
     return k_n * (-z) * max(0.0, 1.0 - d_n * zd)
+
+
+@njit(cache=True)
+def capped_normal_force(z: float, zd: float, k_n: float, d_n: float, c_max: float) -> float:
+    """Normal force with the damping coefficient capped [N], ≥ 0: max(0, k_n·(−z) − min(d_n·k_n·(−z), c_max)·ż).
+
+    Equals :func:`normal_force` while d_n·k_n·(−z) ≤ c_max. Bounding the damping keeps an explicit step of Δt stable
+    (c_max·Δt below the point's effective mass); used only by the fast profile's soft contact.
+    """
+    if z > 0.0:
+        return 0.0
+    spring = k_n * (-z)
+    return max(0.0, spring - min(d_n * spring, c_max) * zd)
 
 
 @njit(cache=True)
@@ -219,7 +236,7 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
     wrenches (Fx, Fz, My) into ``cs[CS_PLATES + 6·side : +6]`` (sole then toe).
     """
     npts = cp[CP_NPTS]
-    kn, dn = cp[CP_KN], cp[CP_DN]
+    kn, dn, cmax = cp[CP_KN], cp[CP_DN], cp[CP_CMAX]
     fc, mc = cp[CP_F_CLAMP], cp[CP_M_CLAMP]
     wx = kin[R.K_WAIST]
     wz = kin[R.K_WAIST + 1]
@@ -235,7 +252,7 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
             k = R.K_ROWS + 4 * ((0 if plate == 0 else 4) + i)
             x, z, xd, zd = kin[k], kin[k + 1], kin[k + 2], kin[k + 3]
             r = r0 + i
-            fn = normal_force(z, zd, kn, dn)
+            fn = normal_force(z, zd, kn, dn) if cmax <= 0.0 else capped_normal_force(z, zd, kn, dn, cmax)
             if update:
                 update_row_state(cs, r, z, x, xd, fn, cp)
             ft = row_tangential(cs, r, z, x, xd, fn, cp)

@@ -11,8 +11,9 @@
   first tick of a run: the original's controller first runs at t = 1 ms, u = 0 before).
 * Per physics step: contact-state update at the step-start state, contact forces and actuator torques into
   ``qfrc_applied``, one integration step, motor ODE, stop checks (FITNESS.md §4) on the new state.
-* Returns a ``layout.ST_*`` code; stops integrating at the first failure. On ``ST_UNSTABLE`` the last finite state is
-  restored, so ``sensors`` (refreshed at the end of the tick) never hold NaN.
+* Returns a ``layout.ST_*`` code; stops integrating at the first failure. On ``ST_UNSTABLE`` the state before the
+  failed step is restored (entries that were already non-finite are set to 0), so ``sensors`` (refreshed at the end
+  of the tick) never hold NaN.
 
 Integrators: ``"euler"`` = MuJoCo's semi-implicit Euler through ``mj_step`` (forces from the step-start state; joint
 damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``;
@@ -101,18 +102,21 @@ ACTUATORS = ("sea", "ideal")
 INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk4")
 FIDELITIES = ("paper", "fast")
 
-SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 4.0, d_n=C.PAPER_CONTACT.d_n / 3.0,
-                               k_t=C.PAPER_CONTACT.k_t / 4.0, d_t=C.PAPER_CONTACT.d_t / 3.0)
-"""[DERIVED] the penalty law with softer constants for ``contact="soft"`` (fast profile): k /4, d /3 keep the toe
-contact mode and the impact damping stable at a 1 ms explicit step (see eval/bench_physics.py)."""
+SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 4.0, k_t=C.PAPER_CONTACT.k_t / 4.0, damping_cap=120.0)
+"""[DERIVED, not in the pack] ``contact="soft"`` (fast profile): the paper law with k_n, k_t / 4 and the normal damping
+coefficient d_n·k_n·(−z) capped at 120 N·s/m per point, so that an explicit 1 ms step stays stable. Measured on a PD
+stance dropped 2 / 5 cm at 1 ms: no bounce (as the paper contact at 125 µs), stable up to a cap of ~240 N·s/m; the
+uncapped law at 1 ms (any k from /4 to ×1, d_n 7.5–30) explodes at the landing; standing penetration ≈ 0.45 mm."""
 
 PROFILES: dict[str, dict[str, Any]] = {
     "paper": {"contact": "paper", "actuators": "sea", "integrator": "symplectic", "timestep": 125e-6},
-    "fast": {"contact": "soft", "actuators": "ideal", "integrator": "euler", "timestep": 1e-3},
+    "fast": {"contact": "soft", "actuators": "ideal", "integrator": "implicitfast", "timestep": 1e-3},
 }
 """Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override. The paper default (symplectic
 Euler at 125 µs, one mj_forward per step) passes the tolerance test against RK4 at 125 µs (tests/test_physics.py:
-max|Δq| 0.18× the noise-seed gap, peak force +3.8 %); at 250 µs it is unstable (explicit toe damper)."""
+max|Δq| 0.18× the noise-seed gap, peak force +3.8 %); at 250 µs it is unstable (explicit toe damper). The fast
+profile (one step per tick) needs MuJoCo's implicit joint damping at 1 ms: ``"euler"`` there lets the free toe
+oscillate and diverge within a few ms, ``"implicitfast"`` is stable."""
 
 CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
 
@@ -297,10 +301,10 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
         ps[PS_NSTEP] += 1.0
         ps[PS_TIME] = ps[PS_NSTEP] * dt
         status = R.check_stop(pi, pc, qpos, qvel) if ok else L.ST_UNSTABLE
-        if status == L.ST_UNSTABLE:
+        if status == L.ST_UNSTABLE:          # restore the last state; zero whatever was already non-finite
             for i in range(nq):
-                qpos[i] = ps[PS_BAK_Q + i]
-                qvel[i] = ps[PS_BAK_V + i]
+                qpos[i] = ps[PS_BAK_Q + i] if math.isfinite(ps[PS_BAK_Q + i]) else 0.0
+                qvel[i] = ps[PS_BAK_V + i] if math.isfinite(ps[PS_BAK_V + i]) else 0.0
             for k in range(12):
                 v = ps[PS_CONTACT + C.CS_PLATES + k]
                 if not math.isfinite(v):

@@ -1,0 +1,259 @@
+"""The physics kernel and the Physics object: options, reset, determinism, stance, stop conditions, integrator
+tolerance against RK4, pure-Python agreement, start-up time."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coman_run_env import layout as L
+from coman_run_env.body import actuators as A
+from coman_run_env.body import contact as C
+from coman_run_env.body import physics as P
+from coman_run_env.body import robot as R
+
+REPO = Path(__file__).resolve().parents[1]
+KP = np.array([300.0] * 6 + [20.0] * 4)     # stand-in PD gains for a held stance [N·m/rad]
+KD = np.array([1.5] * 6 + [0.5] * 4)        # [N·m·s/rad]
+KD_IDEAL = np.array([1.5] * 6 + [0.05] * 4)  # ideal torque, 1 ms zero-order hold: lighter arm damping
+
+
+def stance_run(phys: P.Physics, seed: int, seconds: float = 2.0, drop: float = 0.02) -> tuple[int, np.ndarray,
+                                                                                              np.ndarray]:
+    """PD-held stance (targets all 0) with torque noise from ``seed``, soles ``drop`` above the ground at t = 0."""
+    q = np.zeros(phys.model.nq)
+    q[phys.index.z] = R.HOME.waist_height + drop
+    phys.set_state(q, np.zeros(phys.model.nv))
+    n = int(round(seconds * 1000))
+    nodes = A.torque_noise_nodes(np.random.default_rng(seed), seconds)
+    log_q = np.zeros((n, phys.model.nq))
+    log_f = np.zeros((n, 4))
+    kd = KD_IDEAL if phys.settings["actuators"] == "ideal" else KD
+    done = P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, np.zeros(10), KP, kd, nodes, n, log_q, log_f)
+    return done, log_q, log_f
+
+
+# ---------------------------------------------------------------------------------------------- options
+@pytest.mark.parametrize("kwargs", [
+    {"fidelity": "ultra"}, {"contact": "rubber"}, {"actuators": "hydraulic"}, {"integrator": "rk45"},
+    {"friction_sign": "up"}, {"timestep": 3e-4}, {"timestep": -1e-4}, {"timestep": float("nan")},
+    {"model_path": "/nonexistent/coman.xml"},
+])
+def test_bad_options_raise_value_error(kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        P.Physics(**kwargs)
+
+
+def test_profiles_set_defaults_and_kwargs_override() -> None:
+    paper = P.Physics("paper")
+    assert {k: paper.settings[k] for k in ("contact", "actuators", "integrator", "timestep")} == P.PROFILES["paper"]
+    assert paper.settings["substeps"] == round(1e-3 / P.PROFILES["paper"]["timestep"])
+    fast = P.Physics("fast", integrator="rk4")
+    assert fast.settings["integrator"] == "rk4" and fast.settings["actuators"] == P.PROFILES["fast"]["actuators"]
+    assert fast.settings["fidelity"] == "fast"
+
+
+def test_kernel_args_alias_mujoco_memory() -> None:
+    phys = P.Physics()
+    pc, ps, pi, qpos, qvel, qacc, qfrc = phys.kernel_args()
+    assert np.shares_memory(qpos, phys.data.qpos) and np.shares_memory(qfrc, phys.data.qfrc_applied)
+    assert pc.dtype == ps.dtype == np.float64 and pi.dtype == np.int64
+    assert pc.shape == (P.N_PC,) and ps.shape == (P.N_PS,) and pi.shape == (P.N_PI,)
+
+
+def test_reset_is_table_one_with_sliding_contacts_and_fresh_sensors() -> None:
+    phys = P.Physics()
+    phys.tick(np.ones(10), np.zeros(11))
+    phys.reset()
+    s = phys.sensors
+    assert phys.time == 0.0 and s[L.S_T] == 0.0
+    assert s[L.S_WAIST_Z] == 0.51223863 and s[L.S_WAIST_VX] == 1.5 and s[L.S_WAIST_X] == 0.0
+    assert s[L.S_Q + L.J_HIP_R] == -0.77071918 and s[L.S_DQ + L.J_ANKLE_L] == 4.18894087
+    assert s[L.S_TORSO_PITCH] == s[L.S_WAIST_PITCH] == 0.06613346
+    assert np.all(phys.contact_rows()[:, 0] == C.MODE_SLIDE)
+    assert np.all(phys.plate_forces == 0.0)
+    phys.reset({"vx_w": 1.2})
+    assert phys.sensors[L.S_WAIST_VX] == 1.2
+    with pytest.raises(ValueError):
+        phys.reset({"vx": 1.2})
+
+
+# ---------------------------------------------------------------------------------------------- behaviour
+def test_same_seed_is_bit_identical_after_one_second() -> None:
+    a, b, c = P.Physics(), P.Physics(), P.Physics()
+    ra, rb, rc = stance_run(a, 5, 1.0), stance_run(b, 5, 1.0), stance_run(c, 6, 1.0)
+    assert ra[0] == rb[0] == 1000
+    np.testing.assert_array_equal(ra[1], rb[1])
+    np.testing.assert_array_equal(a.ps, b.ps)
+    assert not np.array_equal(ra[1], rc[1])
+
+
+def test_pd_held_stance_settles_on_the_ground() -> None:
+    phys = P.Physics()
+    done, log_q, log_f = stance_run(phys, 0, 2.0)
+    assert done == 2000
+    assert np.all(np.isfinite(phys.sensors)) and np.all(np.isfinite(phys.ps))
+    assert all(w.number == 0 for w in phys.data.warning)
+    weight = phys.model.body_subtreemass[0] * 9.81
+    late = log_f[-200:].sum(axis=1)
+    assert late.mean() == pytest.approx(weight, rel=0.02)         # stands: ground carries the weight
+    last = log_q[-1000:]                                            # last second: bounded sway, no drift
+    assert np.abs(last[:, [phys.index.pitch, *phys.index.joints]]).max() < 0.03
+    assert np.ptp(last[:, phys.index.x]) < 0.01 and np.ptp(last[:, phys.index.z]) < 0.001
+    for side in range(2):                                           # the feet do not slip
+        sole_x = [R.sole_point(row, phys.pi, phys.pc, side)[0] for row in last]
+        assert np.ptp(sole_x) < 5e-4
+    rms_rate = np.sqrt((np.diff(last, axis=0) * 1000.0) ** 2).mean(axis=0)
+    assert rms_rate.max() < 0.3                                     # noise-driven jitter only [rad/s]
+    kin = np.zeros(R.K_N)
+    pen = []
+    for side in range(2):
+        R.leg_kinematics(phys.data.qpos, phys.data.qvel, phys.pi, phys.pc, side, kin)
+        pen += [-kin[R.K_ROWS + 4 * i + 1] for i in range(7)]
+    pen = np.array(pen)
+    print(f"\nstance penetration [mm]: max {1e3 * pen.max():.3f}, mean of rows in contact "
+          f"{1e3 * pen[pen > 0].mean():.3f}")
+    assert 0.0 < pen.max() < 0.5e-3                                   # sub-millimetre penetration
+
+
+def test_table_one_run_starts_in_flight_and_right_foot_lands_first() -> None:
+    phys = P.Physics()
+    first = {}
+    for k in range(150):
+        st = phys.tick(np.zeros(10), np.zeros(11), do_pi=k > 0)
+        f = phys.sensors
+        for side, (a, b) in (("r", (L.S_F_SOLE_R, L.S_F_TOE_R)), ("l", (L.S_F_SOLE_L, L.S_F_TOE_L))):
+            if side not in first and f[a] + f[b] > 0.0:
+                first[side] = phys.time
+        if st != L.ST_OK:
+            break
+    assert first["r"] > 0.02
+    assert first["r"] < first.get("l", np.inf)
+
+
+def test_stop_conditions() -> None:
+    phys = P.Physics(contact="none")
+    q = np.zeros(phys.model.nq)
+    q[phys.index.z] = 0.6
+    phys.set_state(q, np.zeros(phys.model.nv))
+    assert phys.tick(np.zeros(10), np.zeros(11)) == L.ST_OK
+    q[phys.index.pitch] = 1.4                # body lying forward: waist 0.5268·cos(1.4) = 0.089 m above the soles
+    phys.set_state(q, np.zeros(phys.model.nv))
+    assert phys.tick(np.zeros(10), np.zeros(11)) == L.ST_FELL_HEIGHT
+    for name, angle in (("knee_r", np.radians(-16)), ("elbow_l", np.radians(46)), ("toe_r", np.radians(46))):
+        q = np.zeros(phys.model.nq)
+        q[phys.index.z] = 0.6
+        j = phys.index.toe_r if name == "toe_r" else phys.index.joints[L.JOINT_NAMES.index(name)]
+        q[j] = angle
+        phys.set_state(q, np.zeros(phys.model.nv))
+        assert phys.tick(np.zeros(10), np.zeros(11)) == L.ST_JOINT_LIMIT, name
+        assert phys.time == pytest.approx(phys.settings["timestep"])       # stopped after the first step
+
+
+def test_nan_state_reports_unstable_and_keeps_sensors_finite() -> None:
+    phys = P.Physics()
+    phys.tick(np.zeros(10), np.zeros(11), do_pi=False)
+    phys.data.qvel[phys.index.joints[0]] = np.nan
+    assert phys.tick(np.zeros(10), np.zeros(11)) == L.ST_UNSTABLE
+    assert np.all(np.isfinite(phys.sensors))
+    phys.reset()
+    assert phys.tick(np.full(10, 1e12), np.zeros(11)) == L.ST_OK     # SEA: the voltage saturates, nothing explodes
+    ideal = P.Physics(actuators="ideal")
+    assert ideal.tick(np.full(10, 1e12), np.zeros(11)) == L.ST_UNSTABLE   # absurd applied forces are refused
+    assert np.all(np.isfinite(ideal.sensors)) and ideal.time == pytest.approx(ideal.settings["timestep"])
+    assert ideal.sensors[L.S_WAIST_Z] == 0.51223863                     # state before the refused step
+
+
+def test_weld_waist_and_mujoco_contact_variants_run() -> None:
+    welded = P.Physics(weld_waist=True)
+    assert welded.model.nq == 15
+    done, _, _ = stance_run(welded, 0, 0.3)
+    assert done == 300 and welded.sensors[L.S_WAISTSAG_Q] == 0.0
+    mj = P.Physics(contact="mujoco", actuators="ideal", integrator="implicitfast", timestep=1e-3)
+    done, _, log_f = stance_run(mj, 0, 0.5)
+    assert done == 500
+    weight = mj.model.body_subtreemass[0] * 9.81
+    assert log_f[-50:].sum(axis=1).mean() == pytest.approx(weight, rel=0.1)
+
+
+@pytest.mark.parametrize("drop", [0.02, 0.05])
+def test_fast_profile_lands_without_bouncing_and_stands(drop: float) -> None:
+    """The fast profile (soft contact, ideal torque, 1 ms) stays stable through a landing, with no flight phase
+    after the first contact (the paper contact at 125 µs does not bounce either), and then carries the weight."""
+    fast = P.Physics("fast")
+    done, log_q, log_f = stance_run(fast, 0, 1.0, drop=drop)
+    assert done == 1000
+    total = log_f.sum(axis=1)
+    first = int(np.argmax(total > 0))
+    assert 0 < first < 150
+    assert np.count_nonzero(total[first:first + 300] == 0.0) <= 5
+    assert total[-100:].mean() == pytest.approx(fast.model.body_subtreemass[0] * 9.81, rel=0.03)
+    assert abs(log_q[-1, fast.index.z] - R.HOME.waist_height) < 2e-3
+
+
+# ---------------------------------------------------------------------------------------------- integrator tolerance
+def test_default_integrator_within_tolerance_of_rk4_reference() -> None:
+    """Issue "Simulation core" §7: on a 2 s PD-held stance with SEA + torque noise, dropped 2 cm, the default
+    setting's max|Δq| vs RK4 at 125 µs is below the max|Δq| between two RK4 runs that differ only in the noise seed,
+    and the peak ground force (1 ms-mean total normal force) is within 5 %."""
+    default = P.Physics("paper")
+    ref = P.Physics("paper", integrator="rk4", timestep=125e-6)
+    n0, q_ref, f_ref = stance_run(ref, 0)
+    n1, q_ref1, _ = stance_run(ref, 1)
+    nd, q_def, f_def = stance_run(default, 0)
+    assert n0 == n1 == nd == 2000
+    noise_gap = np.abs(q_ref - q_ref1).max()
+    integ_gap = np.abs(q_def - q_ref).max()
+    peak_ref, peak_def = f_ref.sum(axis=1).max(), f_def.sum(axis=1).max()
+    print(f"\n{default.settings['integrator']} @ {default.settings['timestep'] * 1e6:.1f} us: max|dq| vs RK4 "
+          f"{integ_gap:.2e} (seed gap {noise_gap:.2e}); peak force {peak_def:.0f} N vs {peak_ref:.0f} N")
+    assert integ_gap < noise_gap
+    assert peak_def == pytest.approx(peak_ref, rel=0.05)
+
+
+# ---------------------------------------------------------------------------------------------- pure Python path
+_PURE_SCRIPT = """
+import json, sys
+import numpy as np
+from coman_run_env.body import physics as P
+phys = P.Physics(integrator=sys.argv[1])
+out = []
+for k in range(20):
+    tau = np.sin(np.arange(10) + 0.1 * k) * 5.0
+    noise = np.cos(np.arange(11) + 0.3 * k) * 0.2
+    st = phys.tick(tau, noise, do_pi=k > 0)
+    out.append(st)
+print(json.dumps({"qpos": phys.data.qpos.tolist(), "qvel": phys.data.qvel.tolist(), "ps": phys.ps.tolist(),
+                  "sensors": phys.sensors.tolist(), "status": out}))
+"""
+
+
+def _run_script(env_extra: dict[str, str], integrator: str) -> dict:
+    env = dict(os.environ, **env_extra)
+    res = subprocess.run([sys.executable, "-c", _PURE_SCRIPT, integrator], cwd=REPO, env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("integrator", ["euler", "symplectic", "rk4"])
+def test_pure_python_path_agrees_with_compiled(integrator: str) -> None:
+    pure = _run_script({"NUMBA_DISABLE_JIT": "1"}, integrator)
+    jit = _run_script({}, integrator)
+    assert pure["status"] == jit["status"]
+    for key in ("qpos", "qvel", "ps", "sensors"):
+        np.testing.assert_allclose(pure[key], jit[key], rtol=1e-9, atol=1e-9)
+
+
+def test_fresh_process_first_simulation_is_fast_with_cache() -> None:
+    P.Physics().tick(np.zeros(10), np.zeros(11))       # make sure the cache is populated
+    t0 = time.perf_counter()
+    _run_script({}, P.PROFILES["paper"]["integrator"])
+    assert time.perf_counter() - t0 < 15.0
