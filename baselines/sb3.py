@@ -58,7 +58,7 @@ __all__ = [
     "make_env", "make_vec_env", "make_agent", "load_hyperparams", "parse_hyperparams", "hyperparams_key",
     "parse_policy_kwargs", "linear_schedule", "EpisodeFitnessLogger", "FitnessEvalCallback", "RollingCheckpoint",
     "BudgetTracker", "BudgetCallback", "run_episode", "tracking_rms", "running_mean", "fitness_from_info",
-    "load_agent", "LoadedAgent", "latest_checkpoint",
+    "load_agent", "LoadedAgent", "latest_checkpoint", "write_checkpoint_budget", "with_task",
 ]
 
 ENV_ID = "ComanRun-v0"
@@ -529,54 +529,76 @@ def _is_fall(info: Mapping[str, Any], terminated: bool | None = None) -> bool:
 
 
 class _EpisodeAccumulator:
-    """Per-env running sums over one episode (squared tracking error, steps)."""
+    """Per-env running sums over one episode: squared tracking error, steps and simulated time.
 
-    def __init__(self, n: int) -> None:
+    Simulated time comes from ``info["t"]`` (the env's simulated time after the step, reset to 0 by ``reset``), so a
+    step cut short by a fall counts only the time actually simulated; ``control_dt`` is the fallback without it.
+    """
+
+    def __init__(self, n: int, control_dt: float) -> None:
         self.sq = np.zeros(n)
         self.steps = np.zeros(n, dtype=np.int64)
+        self.t = np.zeros(n)
+        self.control_dt = float(control_dt)
 
-    def step(self, i: int, info: Mapping[str, Any]) -> None:
+    def step(self, i: int, info: Mapping[str, Any]) -> float:
+        """Account one step of env ``i``; returns the simulated seconds it advanced."""
         te = info.get("tracking_error")
         if te is not None and np.isfinite(te):
             self.sq[i] += float(te) ** 2
         self.steps[i] += 1
+        t = info.get("t")
+        t_new = float(t) if t is not None and np.isfinite(t) else self.t[i] + self.control_dt
+        dt = max(t_new - self.t[i], 0.0)
+        self.t[i] = t_new
+        return dt
 
     def close(self, i: int, info: Mapping[str, Any], fell: bool) -> dict[str, float]:
         total, comps = fitness_from_info(info)
         n = max(int(self.steps[i]), 1)
         out = {"fitness": total, "tracking_error_rms": math.sqrt(self.sq[i] / n), "fall": float(fell),
-               "unstable": float(bool(info.get("unstable", False))), "length": float(self.steps[i])}
+               "unstable": float(bool(info.get("unstable", False))), "length": float(self.steps[i]),
+               "sim_seconds": float(self.t[i])}
         out.update({f"fitness_{k}": v for k, v in comps.items()})
         self.sq[i] = 0.0
         self.steps[i] = 0
+        self.t[i] = 0.0
         return out
 
 
 class EpisodeFitnessLogger(BaseCallback):
     """Logs, per finished training episode, the paper's fitness, its 7 components, the RMS of ``tracking_error``
-    over the episode [m/s], falls and instabilities (``episode/*``, averaged between dumps), plus the training budget
-    in simulated seconds (``time/sim_seconds`` = agent steps × control_dt)."""
+    over the episode [m/s], falls and instabilities (``episode/*``, averaged between dumps), and the training budget
+    in simulated seconds (``time/sim_seconds``, exact: summed from ``info["t"]``). With a :class:`BudgetTracker`
+    the simulated time is added to it."""
 
-    def __init__(self, control_dt: float, verbose: int = 0) -> None:
+    def __init__(self, control_dt: float, budget: BudgetTracker | None = None, verbose: int = 0) -> None:
         super().__init__(verbose)
         self.control_dt = float(control_dt)
+        self.budget = budget
         self.n_episodes = 0
+        self.sim_seconds = 0.0
         self._acc: _EpisodeAccumulator | None = None
 
     def _on_training_start(self) -> None:
-        self._acc = _EpisodeAccumulator(self.training_env.num_envs)
+        self._acc = _EpisodeAccumulator(self.training_env.num_envs, self.control_dt)
 
     def _on_step(self) -> bool:
         assert self._acc is not None
         infos = self.locals.get("infos", [])
         dones = self.locals.get("dones", np.zeros(len(infos), dtype=bool))
+        advanced = 0.0
         for i, (info, done) in enumerate(zip(infos, dones, strict=False)):
-            self._acc.step(i, info)
+            advanced += self._acc.step(i, info)
             if done:
                 for k, v in self._acc.close(i, info, _is_fall(info)).items():
                     self.logger.record_mean(f"episode/{k}", v)
                 self.n_episodes += 1
-        self.logger.record("time/sim_seconds", self.num_timesteps * self.control_dt)
+        self.sim_seconds += advanced
+        if self.budget is not None:
+            self.budget.train_sim_s += advanced
+        total = self.budget.train_sim_s if self.budget is not None else self.sim_seconds
+        self.logger.record("time/sim_seconds", total)
         self.logger.record("time/episodes", self.n_episodes)
         return True
 
@@ -584,9 +606,10 @@ class EpisodeFitnessLogger(BaseCallback):
 class BudgetTracker:
     """Training budget of a run directory, kept in ``budget.json`` across ``--resume`` sessions.
 
-    Fields written: ``timesteps`` (agent steps learned from), ``train_sim_seconds`` (= timesteps × control_dt [s]; a
-    fall mid-step counts the whole step, an over-estimate of at most control_dt per fall), ``eval_sim_seconds``
-    (simulated time spent in the evaluation episodes [s], not learned from), ``sim_seconds`` (their sum),
+    Fields written: ``timesteps`` (agent steps learned from), ``train_sim_seconds`` (simulated time of those steps
+    [s], exact: summed from ``info["t"]`` by :class:`EpisodeFitnessLogger`; ``timesteps`` × control_dt would count
+    a step cut short by a fall as a whole one), ``eval_sim_seconds`` (simulated time of the evaluation episodes [s],
+    not learned from), ``sim_seconds`` (their sum),
     ``wall_seconds`` / ``wall_hours`` (wall time of all sessions, including time lost after the last checkpoint of
     an interrupted session), ``sessions``.
     """
@@ -598,6 +621,7 @@ class BudgetTracker:
         prior = json.loads(self.path.read_text()) if self.path.exists() else {}
         self.prior_wall_s = float(prior.get("wall_seconds", 0.0))
         self.eval_sim_s = float(prior.get("eval_sim_seconds", 0.0))
+        self.train_sim_s = float(prior.get("train_sim_seconds", 0.0))
         self.sessions = list(prior.get("sessions", []))
         self.t_start = time.time()
         self.session_start_steps: int | None = None
@@ -607,7 +631,7 @@ class BudgetTracker:
         return self.prior_wall_s + (time.time() - self.t_start)
 
     def as_dict(self) -> dict[str, Any]:
-        train = self.timesteps * self.control_dt
+        train = self.train_sim_s
         wall = self.wall_seconds()
         return {"timesteps": self.timesteps, "control_dt": self.control_dt, "n_envs": self.n_envs,
                 "train_sim_seconds": train, "eval_sim_seconds": self.eval_sim_s, "sim_seconds": train + self.eval_sim_s,
@@ -675,6 +699,7 @@ class FitnessEvalCallback(EvalCallback):
         self.history: list[dict[str, Any]] = []
         self.best_fitness = -math.inf
         self._episodes: list[dict[str, float]] = []
+        self._eval_sim = 0.0
         self._acc: _EpisodeAccumulator | None = None
 
     @property
@@ -690,6 +715,13 @@ class FitnessEvalCallback(EvalCallback):
         self.best_fitness = max((r["fitness_mean"] for r in self.history), default=-math.inf)
         self._rewrite_history()
 
+    def init_callback(self, model: BaseAlgorithm) -> None:
+        if getattr(model, "_logger", None) is None:  # a freshly loaded model has no logger until learn()
+            from stable_baselines3.common.logger import Logger
+
+            model.set_logger(Logger(folder=None, output_formats=[]))
+        super().init_callback(model)
+
     def _init_callback(self) -> None:
         super()._init_callback()
         self.log_dir.mkdir(parents=True, exist_ok=True)
@@ -700,7 +732,7 @@ class FitnessEvalCallback(EvalCallback):
         i = int(locals_["i"])
         info = locals_["info"]
         assert self._acc is not None
-        self._acc.step(i, info)
+        self._eval_sim += self._acc.step(i, info)
         if locals_["done"]:
             self._episodes.append(self._acc.close(i, info, _is_fall(info)))
 
@@ -710,21 +742,24 @@ class FitnessEvalCallback(EvalCallback):
             sync_envs_normalization(self.training_env, self.eval_env)
         self.eval_env.env_method("rewind")
         self._episodes = []
-        self._acc = _EpisodeAccumulator(self.eval_env.num_envs)
+        self._eval_sim = 0.0
+        self._acc = _EpisodeAccumulator(self.eval_env.num_envs, self.control_dt)
         rewards, lengths = evaluate_policy(self.model, self.eval_env, n_eval_episodes=self.n_eval_episodes,
                                            deterministic=True, return_episode_rewards=True, warn=False,
                                            callback=self._collect)
         eps = self._episodes
         fit = np.array([e["fitness"] for e in eps], dtype=np.float64)
-        eval_sim = float(np.sum(lengths)) * self.control_dt
+        eval_sim = float(sum(e["sim_seconds"] for e in eps))
         if self.budget is not None:
             self.budget.eval_sim_s += eval_sim
         row: dict[str, Any] = {
             "timesteps": int(self.num_timesteps),
-            "train_sim_seconds": self.num_timesteps * self.control_dt,
+            "train_sim_seconds": self.budget.train_sim_s if self.budget is not None else
+            self.num_timesteps * self.control_dt,
             "eval_sim_seconds": eval_sim,
             "wall_seconds": self.budget.wall_seconds() if self.budget is not None else None,
             "fitness": fit.tolist(), "fitness_mean": float(np.mean(fit)), "fitness_std": float(np.std(fit)),
+            "episode_sim_seconds": [e["sim_seconds"] for e in eps],
             "falls": float(np.mean([e["fall"] for e in eps])),
             "tracking_error_rms": float(np.mean([e["tracking_error_rms"] for e in eps])),
             "reward": [float(r) for r in rewards], "length": [int(n) for n in lengths],
@@ -797,9 +832,11 @@ class RollingCheckpoint(CheckpointCallback):
         saving = self.n_calls % self.save_freq == 0
         ok = super()._on_step()
         if saving:
-            self._prune()
             if self.budget is not None:
+                write_checkpoint_budget(Path(self.save_path), self.name_prefix, self.num_timesteps,
+                                        self.budget.train_sim_s)
                 self.budget.write(self.num_timesteps)
+            self._prune()
         return ok
 
     def _prune(self) -> None:
@@ -810,7 +847,14 @@ class RollingCheckpoint(CheckpointCallback):
         if self.keep_last > 0:
             for steps, path in ckpts[:-self.keep_last]:
                 path.unlink(missing_ok=True)
-                (Path(self.save_path) / f"{self.name_prefix}_vecnormalize_{steps}_steps.pkl").unlink(missing_ok=True)
+                for kind, ext in (("vecnormalize_", "pkl"), ("budget_", "json")):
+                    (Path(self.save_path) / f"{self.name_prefix}_{kind}{steps}_steps.{ext}").unlink(missing_ok=True)
+
+
+def write_checkpoint_budget(directory: Path, prefix: str, steps: int, train_sim_seconds: float) -> None:
+    """Sidecar of a checkpoint: the exact training simulated seconds at that point (restored by ``--resume``)."""
+    (Path(directory) / f"{prefix}_budget_{steps}_steps.json").write_text(
+        json.dumps({"timesteps": int(steps), "train_sim_seconds": float(train_sim_seconds)}))
 
 
 def _list_checkpoints(directory: Path, prefix: str = "model") -> list[tuple[int, Path]]:
@@ -825,19 +869,19 @@ def _list_checkpoints(directory: Path, prefix: str = "model") -> list[tuple[int,
 
 
 def latest_checkpoint(directory: str | Path, prefix: str = "model") -> dict[str, Path | int] | None:
-    """The newest checkpoint in ``directory``: ``{"steps", "model", "vecnormalize"?, "replay_buffer"?}`` or None."""
+    """The newest checkpoint in ``directory``: ``{"steps", "model", "vecnormalize"?, "replay_buffer"?, "budget"?}``
+    or None."""
     directory = Path(directory)
     ckpts = _list_checkpoints(directory, prefix)
     if not ckpts:
         return None
     steps, model = max(ckpts)
     out: dict[str, Path | int] = {"steps": steps, "model": model}
-    vn = directory / f"{prefix}_vecnormalize_{steps}_steps.pkl"
-    rb = directory / f"{prefix}_replay_buffer_{steps}_steps.pkl"
-    if vn.exists():
-        out["vecnormalize"] = vn
-    if rb.exists():
-        out["replay_buffer"] = rb
+    for key, name in (("vecnormalize", f"{prefix}_vecnormalize_{steps}_steps.pkl"),
+                      ("replay_buffer", f"{prefix}_replay_buffer_{steps}_steps.pkl"),
+                      ("budget", f"{prefix}_budget_{steps}_steps.json")):
+        if (directory / name).exists():
+            out[key] = directory / name
     return out
 
 
@@ -861,7 +905,8 @@ def running_mean(t: np.ndarray, v: np.ndarray, window: float = PROTOCOL.running_
 
 
 def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t0: float = PROTOCOL.tracking_t0) -> float:
-    """RMS of (running-mean speed − command) [m/s] over samples with t ≥ t0 and a defined running mean.
+    """RMS of (running-mean speed − command) [m/s] over samples with t ≥ t0 (1 ns slack for float sample times)
+    and a defined running mean.
 
     NaN if no sample qualifies (e.g. the robot fell before t0).
     """

@@ -51,6 +51,7 @@ from baselines.sb3 import (
     make_agent,
     make_vec_env,
     parse_hyperparams,
+    write_checkpoint_budget,
 )
 
 CKPT_PREFIX = "model"
@@ -138,10 +139,11 @@ def _versions() -> dict[str, str]:
             "python": sys.version.split()[0]}
 
 
-def _save_checkpoint(model: Any, ckpt_dir: Path, algo: str) -> None:
+def _save_checkpoint(model: Any, ckpt_dir: Path, algo: str, budget: BudgetTracker) -> None:
     """Write a checkpoint in RollingCheckpoint's naming (so --resume finds it)."""
     ckpt_dir.mkdir(parents=True, exist_ok=True)
     steps = model.num_timesteps
+    write_checkpoint_budget(ckpt_dir, CKPT_PREFIX, steps, budget.train_sim_s)
     model.save(ckpt_dir / f"{CKPT_PREFIX}_{steps}_steps.zip")
     venv = model.get_vec_normalize_env()
     if venv is not None:
@@ -226,12 +228,16 @@ def main(argv: list[str] | None = None) -> int:
                                   if args.eval_freq > 0 else 0, best_model_save_path=out / "best", budget=budget,
                                   verbose=1)
     if args.resume:
+        # roll the budget back to the checkpoint (wall time of every session is kept: it was spent)
         eval_cb.restore(start_steps)
         budget.eval_sim_s = sum(r["eval_sim_seconds"] for r in eval_cb.history)
+        side = json.loads(Path(ck["budget"]).read_text()) if ck is not None and "budget" in ck else None
+        budget.train_sim_s = float(side["train_sim_seconds"]) if side else start_steps * task.control_dt
     ckpt_cb = RollingCheckpoint(max(args.save_freq // n_envs, 1), ckpt_dir, name_prefix=CKPT_PREFIX,
                                 save_replay_buffer=(algo == "sac"), save_vecnormalize=hp.normalize is not None,
                                 keep_last=args.keep_checkpoints, budget=budget)
-    callbacks = CallbackList([EpisodeFitnessLogger(task.control_dt), eval_cb, ckpt_cb, BudgetCallback(budget)])
+    callbacks = CallbackList([EpisodeFitnessLogger(task.control_dt, budget), eval_cb, ckpt_cb,
+                              BudgetCallback(budget)])
 
     remaining = total - start_steps
     interrupted = False
@@ -250,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         interrupted = True
         print("interrupted: saving a checkpoint", flush=True)
-    _save_checkpoint(model, ckpt_dir, algo)
+    _save_checkpoint(model, ckpt_dir, algo, budget)
     ckpt_cb.init_callback(model)
     ckpt_cb._prune()
     model.save(out / "model.zip")
