@@ -171,7 +171,7 @@ def _home_com_independent():
 @given(st.floats(-1.0, 1.0))
 def test_waist_pitch_rotates_the_whole_model_rigidly(phi):
     x0, z0 = _home_com_independent()
-    xc, zc, xsr, xsl, pr, pl = G.kinematics(KIN, np.zeros(10), phi, 0.0, np.zeros(3 * G.N_SEG))
+    xc, zc, xsr, xsl, pr, pl = G.kinematics(KIN, np.zeros(10), phi, 0.0, np.zeros(5 * G.N_SEG))
     assert xc == pytest.approx(x0 * math.cos(phi) + z0 * math.sin(phi), abs=1e-12)
     assert zc == pytest.approx(-x0 * math.sin(phi) + z0 * math.cos(phi), abs=1e-12)
     assert xsr == pytest.approx(-0.5268 * math.sin(phi), abs=1e-12)    # hip axis → sole = 0.5268 m
@@ -183,7 +183,7 @@ def test_waist_pitch_rotates_the_whole_model_rigidly(phi):
 def test_foot_pitch_and_sole_position_follow_the_leg_chain(theta, qh, qk, qa):
     q = np.zeros(10)
     q[L.J_HIP_L], q[L.J_KNEE_L], q[L.J_ANKLE_L] = qh, qk, qa
-    _, _, _, xsl, _, pl = G.kinematics(KIN, q, theta, 0.0, np.zeros(3 * G.N_SEG))
+    _, _, _, xsl, _, pl = G.kinematics(KIN, q, theta, 0.0, np.zeros(5 * G.N_SEG))
     assert pl == pytest.approx(theta + qh + qk + qa, abs=1e-12)
     x_ankle = -0.2258 * math.sin(theta + qh) - 0.201 * math.sin(theta + qh + qk)
     assert xsl == pytest.approx(x_ankle - 0.1 * math.sin(pl), abs=1e-12)
@@ -192,5 +192,5 @@ def test_foot_pitch_and_sole_position_follow_the_leg_chain(theta, qh, qk, qa):
 def test_d_tilde_is_positive_when_the_com_is_ahead_of_the_foot():
     q = np.zeros(10)
     q[L.J_HIP_R] = 0.4            # right leg extended backward → its foot behind the COM
-    xc, _, xsr, _, _, _ = G.kinematics(KIN, q, 0.0, 0.0, np.zeros(3 * G.N_SEG))
+    xc, _, xsr, _, _, _ = G.kinematics(KIN, q, 0.0, 0.0, np.zeros(5 * G.N_SEG))
     assert (xc - xsr) / G.GAIT.leg_length > 0.3

@@ -174,7 +174,7 @@ def test_muscles_step_equals_hill_step_and_joint_torques_for_all_24():
     stim = rng.uniform(0.01, 1, 24)
     q = rng.uniform(-1, 1, 10)
     tau = np.zeros(10)
-    M.muscles_step(TAB, st_, stim, q, 1e-3, 5, tau, np.zeros(72))
+    M.muscles_step(TAB, st_, stim, q, 1e-3, 5, tau, np.zeros(116))
     for i, m in enumerate(M.MUSCLES):
         want = M.hill_step(before[M.ST_A + i], before[M.ST_LCE + i], stim[i], M.mtu_length(TAB, i, q), m.F_max,
                            m.v_max, m.l_opt, m.l_slack, 1e-3, 5)

@@ -76,8 +76,8 @@ CS_DS = CS_DM + DM_N * len(D.M_SIGNALS)
 CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (muscles.ST_*)
 CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
 CS_SCRATCH = CS_SOFT + L.N_JOINTS                      # kinematics work space
-CS_MWORK = CS_SCRATCH + 3 * G.N_SEG                    # muscle work space
-CS_SIZE = CS_MWORK + 3 * L.N_MUSCLES
+CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
+CS_SIZE = CS_MWORK + 4 * L.N_MUSCLES + 2 * L.N_JOINTS
 
 _SOFT_F = DT / M.SOFT_LIMIT_TAU
 _INV_LEG = 1.0 / G.GAIT.leg_length
@@ -245,7 +245,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     # noise, muscles, torques
     R.apply_noise(stim, stim_noise)
     tau = cout[L.C_TAU_REF: L.C_TAU_REF + L.N_JOINTS]
-    M.muscles_step(cp[CP_MUSCLE: CP_SOFT], ms, stim, q, DT, N_SUB, tau, cs[CS_MWORK: CS_MWORK + 3 * L.N_MUSCLES])
+    M.muscles_step(cp[CP_MUSCLE: CP_SOFT], ms, stim, q, DT, N_SUB, tau, cs[CS_MWORK: CS_SIZE])
     for j in range(L.N_JOINTS):
         o = CP_SOFT + 3 * j
         raw = M.soft_limit_raw(q[j], dq[j], cp[o], cp[o + 1], cp[o + 2])

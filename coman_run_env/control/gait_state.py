@@ -183,7 +183,7 @@ def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: flo
     Args:
         kin: table from :func:`build_kinematic_table`.
         q: 10 joint angles [rad] (layout.JOINT_NAMES order); waist_pitch, waistsag [rad] (+ = forward lean).
-        scratch: float64[≥ 3 * N_SEG] work space (segment pitch, origin x, origin z).
+        scratch: float64[≥ 5 * N_SEG] work space (segment pitch, origin x, origin z, cos and sin of the pitch).
 
     Returns:
         (x_com, z_com, x_sole_r, x_sole_l, pitch_foot_r, pitch_foot_l) in m and rad; a point (x, z) of a frame with
@@ -206,26 +206,25 @@ def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: flo
             ox = kin[o + 2]
             oz = kin[o + 3]
         else:
-            pp = scratch[parent]
-            c = math.cos(pp)
-            s = math.sin(pp)
-            ox = scratch[N_SEG + parent] + kin[o + 2] * c + kin[o + 3] * s
-            oz = scratch[2 * N_SEG + parent] - kin[o + 2] * s + kin[o + 3] * c
-            pitch = pp + ang
+            pc = scratch[3 * N_SEG + parent]
+            ps = scratch[4 * N_SEG + parent]
+            ox = scratch[N_SEG + parent] + kin[o + 2] * pc + kin[o + 3] * ps
+            oz = scratch[2 * N_SEG + parent] - kin[o + 2] * ps + kin[o + 3] * pc
+            pitch = scratch[parent] + ang
+        c = math.cos(pitch)
+        s = math.sin(pitch)
         scratch[i] = pitch
         scratch[N_SEG + i] = ox
         scratch[2 * N_SEG + i] = oz
-        c = math.cos(pitch)
-        s = math.sin(pitch)
+        scratch[3 * N_SEG + i] = c
+        scratch[4 * N_SEG + i] = s
         m = kin[o + 4]
         mx += m * (ox + kin[o + 5] * c + kin[o + 6] * s)
         mz += m * (oz - kin[o + 5] * s + kin[o + 6] * c)
     mtot = kin[KIN_TOTAL_MASS]
-    pr = scratch[SEG_FOOT_R]
-    pl = scratch[SEG_FOOT_L]
-    x_sole_r = scratch[N_SEG + SEG_FOOT_R] - GAIT.sole_depth * math.sin(pr)
-    x_sole_l = scratch[N_SEG + SEG_FOOT_L] - GAIT.sole_depth * math.sin(pl)
-    return mx / mtot, mz / mtot, x_sole_r, x_sole_l, pr, pl
+    x_sole_r = scratch[N_SEG + SEG_FOOT_R] - GAIT.sole_depth * scratch[4 * N_SEG + SEG_FOOT_R]
+    x_sole_l = scratch[N_SEG + SEG_FOOT_L] - GAIT.sole_depth * scratch[4 * N_SEG + SEG_FOOT_L]
+    return mx / mtot, mz / mtot, x_sole_r, x_sole_l, scratch[SEG_FOOT_R], scratch[SEG_FOOT_L]
 
 
 # ------------------------------------------------------------------------------------------------- state machine

@@ -169,16 +169,18 @@ _FL_FLOOR = HILL.f_l_floor
 _FV_MAX = HILL.f_v_max
 
 # --- the flat muscle table in ``cp``: per muscle [F_max, v_max, l_opt, l_slack, n_arms, arm0(9), arm1(9),
-#     derived constants(7)], arm = [joint index (layout.JOINT_NAMES), law (0 const, 1 scaled cos), r0, φ_max, φ_ref,
-#     ρ, s, k, sin(k (φ_ref − φ_max))] (angles in rad); derived = [1/l_slack, F_max/ε_ref², l_min,
+#     derived constants(7)], arm = [joint index (layout.JOINT_NAMES), law (0 const, 1 cos, 2 scaled cos), r0, φ_max,
+#     φ_ref, ρ, s, k, sin(k (φ_ref − φ_max)), cos φ_max, sin φ_max] (angles in rad); derived = [1/l_slack,
+#     F_max/ε_ref², l_min,
 #     F_max/(ε_BE l_opt)², F_max/(ε_PE l_opt)², 1/(w l_opt), v_max l_opt]
 T_FMAX, T_VMAX, T_LOPT, T_LSLACK, T_NARMS, T_ARM0 = range(6)
-ARM_STRIDE = 9
+ARM_STRIDE = 11
 T_DER = T_ARM0 + 2 * ARM_STRIDE
 T_INV_LS, T_K_SE, T_LMIN, T_K_BE, T_K_PE, T_INV_WL, T_VL = range(T_DER, T_DER + 7)
 TAB_STRIDE = T_DER + 7
 LAW_CONST = 0
 LAW_COS = 1
+LAW_SCALED_COS = 2
 
 # --- muscle state block (in the controller state ``cs``): 5 arrays of 24
 ST_A, ST_LCE, ST_VCE, ST_FM, ST_FCE = (i * L.N_MUSCLES for i in range(5))
@@ -210,11 +212,11 @@ def build_muscle_table() -> np.ndarray:
             elif a.law == "cos":
                 law, k = LAW_COS, 1.0
             else:
-                law, k = LAW_COS, _rf_k(a.r0, a.r_min, a.phi_min_deg, a.phi_max_deg)
+                law, k = LAW_SCALED_COS, _rf_k(a.r0, a.r_min, a.phi_min_deg, a.phi_max_deg)
             phi_max = math.radians(a.phi_max_deg)
             phi_ref = math.radians(a.phi_ref_deg)
             tab[o: o + ARM_STRIDE] = (_joint_index(i, a.joint), law, a.r0, phi_max, phi_ref, a.rho, a.sign, k,
-                                      math.sin(k * (phi_ref - phi_max)))
+                                      math.sin(k * (phi_ref - phi_max)), math.cos(phi_max), math.sin(phi_max))
     return tab
 
 
@@ -401,28 +403,40 @@ def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarra
         stim: 24 clamped stimulations (layout.MUSCLE_NAMES order).
         q: 10 current joint angles [rad] (layout.JOINT_NAMES order).
         tau: float64[10], overwritten with Σ s r(q) F_m per joint [N·m] (same as :func:`joint_torques`).
-        work: float64[≥ 3 * 24] scratch (l_mtu and the two moment arms per muscle).
+        work: float64[≥ 4 * 24 + 20] scratch (l_mtu, the two moment arms and A·F_max per muscle, cos/sin q).
     """
     n = L.N_MUSCLES
     f_act = dt / HILL.tau_act
     h = dt / n_sub
+    wq = 4 * n                         # cos q_j, sin q_j of the 10 joints
+    for j in range(L.N_JOINTS):
+        work[wq + j] = math.cos(q[j])
+        work[wq + L.N_JOINTS + j] = math.sin(q[j])
     for i in range(n):
         row = i * TAB_STRIDE
         lm = tab[row + T_LOPT] + tab[row + T_LSLACK]
         for a in range(int(tab[row + T_NARMS])):
             o = row + T_ARM0 + a * ARM_STRIDE
-            qj = q[int(tab[o])]
-            if tab[o + 1] == LAW_CONST:
+            j = int(tab[o])
+            law = tab[o + 1]
+            if law == LAW_CONST:
                 r = tab[o + 2]
-                lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (qj - tab[o + 4])
+                lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (q[j] - tab[o + 4])
+            elif law == LAW_COS:           # cos/sin(q − φ_max) from the joint's cos/sin
+                cq = work[wq + j]
+                sq = work[wq + L.N_JOINTS + j]
+                r = tab[o + 2] * (cq * tab[o + 9] + sq * tab[o + 10])
+                lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (sq * tab[o + 9] - cq * tab[o + 10] - tab[o + 8])
             else:
                 kk = tab[o + 7]
-                ang = kk * (qj - tab[o + 3])
+                ang = kk * (q[j] - tab[o + 3])
                 r = tab[o + 2] * math.cos(ang)
                 lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (math.sin(ang) - tab[o + 8]) / kk
             work[n + 2 * i + a] = r
         work[i] = lm
-        st[ST_A + i] = (f_act * stim[i] + st[ST_A + i]) / (1.0 + f_act)
+        act = (f_act * stim[i] + st[ST_A + i]) / (1.0 + f_act)
+        st[ST_A + i] = act
+        work[3 * n + i] = act * tab[row + T_FMAX]
     for sub in range(n_sub):
         last = sub == n_sub - 1
         for i in range(n):
@@ -434,24 +448,32 @@ def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarra
             l_min = tab[row + T_LMIN]
             f_be = tab[row + T_K_BE] * (l_min - l_ce) * (l_min - l_ce) if l_ce <= l_min else 0.0
             f_pe = tab[row + T_K_PE] * (l_ce - l_opt) * (l_ce - l_opt) if l_ce > l_opt else 0.0
-            d = abs(l_ce - l_opt) * tab[row + T_INV_WL]
-            x = _C * d * d * d
-            f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
-            f_v = (f_se + f_be) / (st[ST_A + i] * tab[row + T_FMAX] * f_l + f_pe)
-            if f_v > _FV_MAX:
-                f_v = _FV_MAX
-            elif f_v < 0.0:
-                f_v = 0.0
+            # f_v = num/den clamped to [0, 1.5] (num ≥ 0, den > 0), folded into one division per branch;
+            # num = 0 (slack tendon, no buffer force) gives f_v = 0, v = −v_max l_opt whatever f_l: exp skipped
+            num = f_se + f_be
             vl = tab[row + T_VL]
-            if f_v < 1.0:
-                v_ce = -vl * (1.0 - f_v) / (1.0 + _K * f_v)
+            if num == 0.0:
+                den = 1.0
+                v_ce = -vl
             else:
-                v_ce = -vl * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+                d = abs(l_ce - l_opt) * tab[row + T_INV_WL]
+                x = _C * d * d * d
+                f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
+                den = work[3 * n + i] * f_l + f_pe
+                if num < den:
+                    v_ce = -vl * (den - num) / (den + _K * num)
+                elif num < _FV_MAX * den:
+                    v_ce = -vl * (num - den) / (_ECC * _K * (num - _N * den) + (1.0 - _N) * den)
+                else:
+                    v_ce = -vl * (_FV_MAX - 1.0) / (_ECC * _K * (_FV_MAX - _N) + 1.0 - _N)
             l_new = l_ce + v_ce * h
             st[ST_LCE + i] = l_new if l_new > 0.0 else 0.0
             if last:
                 st[ST_VCE + i] = v_ce
                 st[ST_FM + i] = f_se
+                f_v = num / den
+                if f_v > _FV_MAX:
+                    f_v = _FV_MAX
                 f_ce = f_se + f_be - f_pe * f_v
                 st[ST_FCE + i] = f_ce if f_ce > 0.0 else 0.0
     for j in range(L.N_JOINTS):
