@@ -28,7 +28,7 @@ from .params import FIDELITIES, ControllerParams
 from .simulation import TICK, Simulation
 from .simulation import _sample_profile as sample_profile
 from .task import speed_profiles as sp
-from .task.fitness import COMPONENT_NAMES, N_COMPONENTS, fitness_components, fitness_total, running_mean_speed
+from .task.fitness import COMPONENT_NAMES, N_COMPONENTS, fitness_components, running_mean_speed
 
 __all__ = [
     "ComanRunEnv", "default_params", "default_params_path", "speed_law_action_bounds", "ENV_DEFAULTS",
@@ -501,6 +501,7 @@ class ComanRunEnv(gym.Env, EzPickle):
 
         # observation gather map; foot forces scaled by the robot weight
         self._gather = _obs_gather()
+        self._force_slice = self.observation_structure["foot_forces"]
         self._src = np.zeros(L.N_SENSORS + L.N_COUT + 2)
         self._comp = np.zeros(N_COMPONENTS)
         self._arange = np.arange(self._ticks_per_step + 1, dtype=np.int64)
@@ -566,8 +567,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     def _new_sim(self, constant_command: bool) -> Simulation:
         sim = Simulation(self._base_params, seed=0, constant_command=constant_command, **self._sim_kwargs)
         model = sim.physics.model
-        weight = float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2]))
-        self._weight = weight
+        self._inv_weight = 1.0 / (float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2])))
         return sim
 
     # ------------------------------------------------------------------------------------------- properties
@@ -643,41 +643,40 @@ class ComanRunEnv(gym.Env, EzPickle):
         if self._needs_reset:
             raise RuntimeError("ComanRunEnv.step() called before reset() or after the episode ended; call reset()")
         a = self._check_action(action)
-        clipped = np.clip(a, self._act_low, self._act_high)
-        was_clipped = bool(np.any(clipped != a))
+        clipped = np.minimum(np.maximum(a, self._act_low), self._act_high)
+        was_clipped = not np.array_equal(clipped, a)
 
         sim = self.sim
         ticks_before = sim.ticks
         n = min(self._ticks_per_step, self._n_total - ticks_before)
-        # command at the n ticks of this step (t = ticks + 1 … ticks + n ms) and at the first tick of the next one
-        t = (ticks_before + 1 + self._arange[: n + 1]) * TICK
-        v = sample_profile(self.speed_profile, t)
-        v_cmd = v[:n]
+        profile = self.speed_profile
+        if type(profile) is sp.Constant:                    # the command is one number: no sampling needed
+            v_cmd = v_next = v_now = profile.v
+        else:
+            # command at the n ticks of this step (t = ticks + 1 … ticks + n ms) and at the next step's first tick
+            v = sample_profile(profile, (ticks_before + 1 + self._arange[: n + 1]) * TICK)
+            v_cmd, v_next = v[:n], float(v[n])
         if self.action_mode == "speed":
             state = sim.advance(float(clipped[0]), n, v_cmd)
         else:
             sim.set_speed_law_values(clipped)
             state = sim.advance(v_cmd, n, v_cmd)
-        ran = state.ticks - ticks_before                      # < n if the run stopped inside the step
-        self._cmd_now = float(v_cmd[max(ran, 1) - 1])
-        self._cmd_next = float(v[n])
+        if type(profile) is not sp.Constant:
+            v_now = float(v_cmd[max(state.ticks - ticks_before, 1) - 1])   # last tick run (< n after a stop)
+        self._cmd_now, self._cmd_next = v_now, v_next
 
         obs, finite = self._get_obs()
-        unstable = bool(state.unstable) or not finite
-        terminated = bool(state.fell) or not finite
+        terminated = state.fell or not finite
         truncated = (not terminated) and sim.ticks >= self._n_total
-        end = terminated or truncated
-
-        f_now = float(fitness_total(sim.metrics.mc, sim.metrics.ms))
         info = self._state_info()
-        info["unstable"] = unstable
-        info["fell"] = info["fell"] or not finite
+        f_now = info["fitness_so_far"]
+        if not finite:
+            info["unstable"] = info["fell"] = True
         info["action_clipped"] = was_clipped
-        if end:
-            final = sim.metrics.fitness()
+        if terminated or truncated:
+            final = sim.metrics.fitness()                  # evaluate()'s code path: the number agents are compared on
             f_now = float(final.total)
-            info["fitness"] = f_now
-            info["fitness_so_far"] = f_now
+            info["fitness"] = info["fitness_so_far"] = f_now
             info["fitness_components"] = dict(final.components)
             info["t_end"] = sim.t
             self._needs_reset = True
@@ -686,11 +685,11 @@ class ComanRunEnv(gym.Env, EzPickle):
         if self.reward_mode == "dense":
             reward = f_now - self._f_prev
         else:
-            reward = f_now if end else 0.0
+            reward = f_now if self._needs_reset else 0.0
         self._f_prev = f_now
         if self.render_mode == "human":
             self.render()
-        return obs, float(reward), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """Render the current state: an (height, width, 3) uint8 frame for ``"rgb_array"``, ``None`` otherwise."""
@@ -708,57 +707,61 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     # ------------------------------------------------------------------------------------------- internals
     def _check_action(self, action: Any) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be numeric with shape {self.action_space.shape}, got {action!r}") from None
-        if a.size != self.action_space.shape[0]:
-            raise ValueError(f"action must have shape {self.action_space.shape} ({self.action_mode!r} mode), got "
-                             f"shape {a.shape}")
-        a = a.reshape(self.action_space.shape)
-        if not np.all(np.isfinite(a)):
+        shape = self.action_space.shape
+        if not (isinstance(action, np.ndarray) and action.shape == shape):
+            try:
+                action = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from None
+            if action.size != shape[0]:
+                raise ValueError(f"action must have shape {shape} ({self.action_mode!r} mode), got shape "
+                                 f"{action.shape}")
+            action = action.reshape(shape)
+        a = action.astype(np.float64)
+        if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a.tolist()}")
         return a
 
     def _get_obs(self) -> tuple[np.ndarray, bool]:
         """The observation (float32, finite) and whether the raw values were all finite."""
-        src = self._src
-        ns, nc = L.N_SENSORS, L.N_COUT
+        src, ns, nc = self._src, L.N_SENSORS, L.N_COUT
         src[:ns] = self.sim.sensors
         src[ns:ns + nc] = self.sim.cout
         src[ns + nc] = self._cmd_next
         src[ns + nc + 1] = self.sim.t
-        raw = src[self._gather]
-        f = self.observation_structure["foot_forces"]
-        raw[f] /= self._weight
-        finite = bool(np.all(np.isfinite(raw)))
+        raw = src.take(self._gather)
+        raw[self._force_slice] *= self._inv_weight
         lim = ENV_DEFAULTS.obs_clip
+        finite = bool(np.isfinite(raw).all())
         if not finite:
-            raw = np.nan_to_num(raw, nan=0.0, posinf=lim, neginf=-lim)
-        return np.clip(raw, -lim, lim).astype(np.float32), finite
+            np.nan_to_num(raw, copy=False, nan=0.0, posinf=lim, neginf=-lim)
+        np.clip(raw, -lim, lim, out=raw)
+        return raw.astype(np.float32), finite
 
     def _state_info(self) -> dict[str, Any]:
         sim = self.sim
         s, c = sim.sensors, sim.cout
         mc, ms = sim.metrics.mc, sim.metrics.ms
         fitness_components(mc, ms, self._comp)
-        vx = float(s[L.S_WAIST_VX])
-        v1 = float(running_mean_speed(mc, ms))
+        comps = self._comp.tolist()
+        t, x, vx = s[L.S_T].item(), s[L.S_WAIST_X].item(), s[L.S_WAIST_VX].item()
+        v1 = running_mean_speed(mc, ms)
+        status = sim.status
         return {
-            "t": sim.t,
-            "x_position": float(s[L.S_WAIST_X]),
+            "t": t,
+            "x_position": x,
             "x_velocity": vx,
-            "v_mean_1s": v1 if math.isfinite(v1) else vx,
+            "v_mean_1s": v1 if v1 == v1 else vx,     # NaN before two ticks
             "commanded_speed": self._cmd_next,
             "tracking_error": vx - self._cmd_now,
             "stance_r": bool(c[L.C_STANCE_R] > 0.5),
             "stance_l": bool(c[L.C_STANCE_L] > 0.5),
             "flight": bool(c[L.C_FLIGHT] > 0.5),
-            "fitness_so_far": float(self._comp.sum()),
-            "fitness_components": {name: float(self._comp[i]) for i, name in enumerate(COMPONENT_NAMES)},
-            "unstable": sim.status == L.ST_UNSTABLE,
-            "fell": sim.status != L.ST_OK,
-            "status": int(sim.status),
+            "fitness_so_far": sum(comps),            # same order and rounding as FitnessResult.total
+            "fitness_components": dict(zip(COMPONENT_NAMES, comps, strict=True)),
+            "unstable": status == L.ST_UNSTABLE,
+            "fell": status != L.ST_OK,
+            "status": status,
         }
 
     # ------------------------------------------------------------------------------------------- rendering
