@@ -24,6 +24,7 @@ clamped at ≥ 0.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import warnings
@@ -563,8 +564,14 @@ class ControllerParams:
 
     @classmethod
     def paper(cls) -> ControllerParams:
-        """The paper's optimised set (assets/params/paper.json, transcribed from OPTIMIZED_PARAMS.md)."""
-        return cls.load(_default_paper_file(), fidelity="paper")
+        """The paper's optimised set (assets/params/paper.json, transcribed from OPTIMIZED_PARAMS.md); loaded once
+        per process (the set is immutable, so the instance is shared)."""
+        return _paper_cached()
+
+
+@functools.lru_cache(maxsize=1)
+def _paper_cached() -> ControllerParams:
+    return ControllerParams.load(_default_paper_file(), fidelity="paper")
 
 
 def _checked_value(name: str, v: Any) -> float:
