@@ -140,13 +140,13 @@ def reset_actuator_state(as_: np.ndarray, q: np.ndarray, dq: np.ndarray, *, init
 # ------------------------------------------------------------------------------------------------------------------
 # Compiled pieces
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sea_torque(k_s: float, d_s: float, qm: float, qdm: float, q: float, qd: float) -> float:
     """Series-elastic joint torque K_s·(q_m − q) + D_s·(q̇_m − q̇) [N·m]."""
     return k_s * (qm - q) + d_s * (qdm - qd)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def motor_accel(u: float, qdm: float, tau: float, qd: float, a_co: float, fric_sign: float, inv_j: float,
                 d: float, v_t: float) -> float:
     """Motor acceleration [rad/s²]: (V_T·u − D·q̇_m − τ + s·A_co·sgn(q̇)) / J, given 1/J."""

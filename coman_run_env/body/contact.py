@@ -111,7 +111,7 @@ def reset_contact_state(cs: np.ndarray) -> None:
 # ------------------------------------------------------------------------------------------------------------------
 # Single-point laws (pure functions)
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sgn(v: float) -> float:
     """Sign of v (−1, 0 or +1)."""
     if v > 0.0:
@@ -121,7 +121,7 @@ def sgn(v: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     """Normal force on one point [N], ≥ 0: k_n·(−z)·max(0, 1 − d_n·ż) for z ≤ 0, else 0."""
     if z > 0.0:
@@ -129,7 +129,7 @@ def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     return k_n * (-z) * max(0.0, 1.0 - d_n * zd)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def capped_normal_force(z: float, zd: float, k_n: float, d_n: float, c_max: float) -> float:
     """Normal force with the damping coefficient capped [N], ≥ 0: max(0, k_n·(−z) − min(d_n·k_n·(−z), c_max)·ż).
 
@@ -142,13 +142,13 @@ def capped_normal_force(z: float, zd: float, k_n: float, d_n: float, c_max: floa
     return max(0.0, spring - min(d_n * spring, c_max) * zd)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stiction_force(dx: float, xd: float, k_t: float, d_t: float) -> float:
     """Stiction force along x on one point [N]: −k_t·Δx·max(0, 1 + d_t·sgn(Δx)·ẋ)."""
     return -k_t * dx * max(0.0, 1.0 + d_t * sgn(dx) * xd)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sliding_force(fn: float, xd: float, mu: float) -> float:
     """Sliding friction along x on one point [N]: −μ·F_n·sgn(ẋ) (0 when ẋ = 0)."""
     return -mu * fn * sgn(xd)
@@ -159,19 +159,19 @@ def lowpass_gain(dt: float, tau: float) -> float:
     return dt / (tau + dt)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lowpass(y: float, x: float, alpha: float) -> float:
     """One backward-Euler low-pass step y + α·(x − y), α from :func:`lowpass_gain`."""
     return y + alpha * (x - y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clamp(v: float, lim: float) -> float:
     """v clipped to [−lim, lim]."""
     return min(max(v, -lim), lim)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> None:
     """One step of the per-point state machine and filters (module docstring) for row ``r``.
 
@@ -183,8 +183,11 @@ def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: 
     cs[o + CS_V_F] = lowpass(cs[o + CS_V_F], xd, alpha)
     mode = cs[o + CS_MODE]
     if z > 0.0:
-        cs[o + CS_FN_F] = lowpass(cs[o + CS_FN_F], 0.0, alpha)
-        cs[o + CS_T_F] = lowpass(cs[o + CS_T_F], 0.0, alpha)
+        fn_f = lowpass(cs[o + CS_FN_F], 0.0, alpha)
+        t_f = lowpass(cs[o + CS_T_F], 0.0, alpha)
+        # flush the decaying filters to 0 long before they turn subnormal (subnormal arithmetic is ~50× slower)
+        cs[o + CS_FN_F] = fn_f if abs(fn_f) > 1e-100 else 0.0
+        cs[o + CS_T_F] = t_f if abs(t_f) > 1e-100 else 0.0
         cs[o + CS_MODE] = MODE_SWING
         return
     if mode == MODE_STICK:
@@ -213,7 +216,7 @@ def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: 
             cs[o + CS_MODE] = MODE_SLIDE
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> float:
     """Tangential force on one point of row ``r`` for its (frozen) state [N]; 0 in swing or above ground."""
     if z > 0.0:

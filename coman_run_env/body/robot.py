@@ -348,7 +348,7 @@ def initial_qpos_qvel(index: RobotIndex, init: Mapping[str, float] | None = None
 # ------------------------------------------------------------------------------------------------------------------
 # Compiled kinematics, sensors and stop checks
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _put(kin, k, x, z, vx, vz):  # type: ignore[no-untyped-def]
     kin[k] = x
     kin[k + 1] = z
