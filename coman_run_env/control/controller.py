@@ -339,6 +339,8 @@ class NeuromuscularController:
         """One tick; returns ``cout`` (a view, overwritten by the next tick)."""
         if sensors.shape != (L.N_SENSORS,) or sensors.dtype != np.float64:
             raise ValueError(f"sensors must be float64[{L.N_SENSORS}], got {sensors.dtype}{sensors.shape}")
+        if not math.isfinite(v_ref):
+            raise ValueError(f"v_ref must be finite, got {v_ref!r}")
         noise = self._no_noise if stim_noise is None else np.ascontiguousarray(stim_noise, dtype=np.float64)
         if noise.shape != (L.N_MUSCLES,):
             raise ValueError(f"stim_noise must have shape ({L.N_MUSCLES},), got {noise.shape}")
