@@ -133,6 +133,27 @@ def test_cli_run_writes_checkpoint_csv_tensorboard_and_best_params(tmp_path, cap
     assert exit_code([*[a if a != "3" else "4" for a in argv_more], "--resume"]) == 2
 
 
+def test_cli_runs_on_a_dask_scheduler_address(tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as cl:
+        argv = ["--algo", "pso", "--space", "tracking", "--speeds", "1.3,1.5", "--budget-evals", "12", "--popsize",
+                "6", "--dask-address", cl.scheduler_address, "--out", str(tmp_path / "run"), *ANALYTIC]
+        assert main(argv) == 0
+    state = load_checkpoint(tmp_path / "run" / CHECKPOINT_NAME)
+    assert state.n_evals == 12 and all(r.ok for r in state.records)
+    assert "dask" in json.loads((tmp_path / "run" / "summary.json").read_text())["pool"]
+
+
+def test_unreachable_dask_scheduler_exits_with_code_2(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    import dask
+
+    argv = ["--dask-address", "tcp://127.0.0.1:9", "--budget-evals", "4", "--out", str(tmp_path / "run"), *ANALYTIC]
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        assert exit_code(argv) == 2
+    assert "--dask-address" in capsys.readouterr().err
+
+
 # --- the real simulator --------------------------------------------------------------------------------------------
 def _simulator_ready() -> str | None:
     try:

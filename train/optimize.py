@@ -329,8 +329,14 @@ def main(argv: list[str] | None = None) -> int:
     log.info("%s on %s space (%d coordinates), popsize %d, speeds %s, budget %s", a.algo, a.space, space.dim,
              cfg.population, list(spec.speeds), budget)
     try:
-        with EvaluationPool(backend, workers=workers, spec=spec, timeout_s=timeout, dask_address=a.dask_address,
-                            mp_context=a.mp_context) as pool:
+        try:
+            pool = EvaluationPool(backend, workers=workers, spec=spec, timeout_s=timeout,
+                                  dask_address=a.dask_address, mp_context=a.mp_context)
+        except (OSError, TimeoutError, ValueError) as e:
+            if backend != "dask":
+                raise
+            parser.error(f"--dask-address: cannot use the scheduler at {a.dask_address}: {e}")
+        with pool:
             log.info("evaluating on %s", pool.description)
             state = run_optimization(cfg, spec, pool, out, budget, resume=a.resume, save_best=save_best,
                                      physical=space.to_physical, progress=a.progress, tensorboard=a.tensorboard)
