@@ -68,6 +68,27 @@ def test_kernel_args_alias_mujoco_memory() -> None:
     assert pc.shape == (P.N_PC,) and ps.shape == (P.N_PS,) and pi.shape == (P.N_PI,)
 
 
+def test_lean_forward_sequence_gives_mj_forward_qacc() -> None:
+    """The kernel's forward evaluation (mjcapi.LEAN_FORWARD) reproduces mj_forward's qacc on moving states."""
+    import mujoco
+
+    from coman_run_env.body import mjcapi
+
+    phys = P.Physics()
+    m, d = phys.model, phys.data
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        d.qpos[:] = rng.uniform(-1, 1, m.nq)
+        d.qvel[:] = rng.uniform(-5, 5, m.nv)
+        d.qfrc_applied[:] = rng.uniform(-50, 50, m.nv)
+        mujoco.mj_forward(m, d)
+        want = d.qacc.copy()
+        d.qacc[:] = np.nan
+        for fn in mjcapi.LEAN_FORWARD:
+            mjcapi.call_from_python(fn, mjcapi.model_address(m), mjcapi.data_address(d))
+        np.testing.assert_array_equal(d.qacc, want)
+
+
 def test_reset_is_table_one_with_sliding_contacts_and_fresh_sensors() -> None:
     phys = P.Physics()
     phys.tick(np.ones(10), np.zeros(11))

@@ -51,6 +51,15 @@ MJ_FORWARD: int = _addr("mj_forward")
 MJ_STEP1: int = _addr("mj_step1")
 MJ_STEP2: int = _addr("mj_step2")
 
+LEAN_FORWARD: tuple[int, ...] = tuple(_addr(n) for n in (
+    "mj_kinematics", "mj_comPos", "mj_crb", "mj_factorM", "mj_fwdVelocity", "mj_fwdAcceleration",
+    "mj_fwdConstraint"))
+"""The stages of ``mj_forward`` that produce ``qacc`` for a model without contacts, constraints, tendons, actuators
+or sensors: kinematics, COM positions, composite inertia, M factorization, velocity stage (passive forces, bias),
+smooth acceleration, constraint stage (copies qacc_smooth into qacc when disabled). It skips camera/light poses,
+collision and the other empty position stages (measured ~20 % cheaper than ``mj_forward`` here, identical qacc).
+Derived quantities such as ``cam_xpos`` are then stale: call ``mujoco.mj_forward`` before rendering."""
+
 _CFUNC_MD = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
 
 
@@ -71,11 +80,14 @@ def array_address(a: np.ndarray) -> int:
     return int(a.ctypes.data)
 
 
+def call_from_python(fnaddr: int, mptr: int, dptr: int) -> None:
+    """Call ``void f(mjModel*, mjData*)`` at ``fnaddr`` from Python (ctypes), e.g. for tests."""
+    _CFUNC_MD(int(fnaddr))(ctypes.c_void_p(int(mptr)), ctypes.c_void_p(int(dptr)))
+
+
 if config.DISABLE_JIT:  # pure-Python debugging path: same integer interface, through ctypes
 
-    def call_model_data(fnaddr: int, mptr: int, dptr: int) -> None:
-        """Call ``void f(mjModel*, mjData*)`` at address ``fnaddr``."""
-        _CFUNC_MD(int(fnaddr))(ctypes.c_void_p(int(mptr)), ctypes.c_void_p(int(dptr)))
+    call_model_data = call_from_python
 
     def f64_view(addr: int, n: int) -> np.ndarray:
         """A float64[n] view of memory at ``addr`` (e.g. ``mjData.sensordata``)."""

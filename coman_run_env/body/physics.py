@@ -17,9 +17,13 @@
 
 Integrators: ``"euler"`` = MuJoCo's semi-implicit Euler through ``mj_step`` (forces from the step-start state; joint
 damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``;
-``"symplectic"`` = semi-implicit Euler with all forces explicit (``mj_forward`` + own update, cheaper); ``"rk4"`` =
+``"symplectic"`` = semi-implicit Euler with all forces explicit (q̈ from the forward stages, own update, cheaper);
+``"rk4"`` =
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
-one ``mj_forward`` per stage — the accuracy reference at 125 µs.
+one forward evaluation per stage — the accuracy reference at 125 µs. The forward evaluation is
+``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts), or ``mj_forward`` for
+``contact="mujoco"``. After a tick, mjData's derived quantities (xpos, cam_xpos, ...) are stale: call
+``mujoco.mj_forward`` before rendering.
 """
 
 from __future__ import annotations
@@ -49,7 +53,9 @@ PI_CONTACT = R.N_PI_ROBOT + 6       # 0: none, 1: penalty law (paper / soft), 2:
 PI_ACT = R.N_PI_ROBOT + 7           # 0: SEA, 1: ideal
 PI_SENSOR_ADDR = R.N_PI_ROBOT + 8   # address of mjData.sensordata (contact="mujoco": 4 touch sensors)
 PI_NSENSOR = R.N_PI_ROBOT + 9
-N_PI = R.N_PI_ROBOT + 10
+PI_NFWD = R.N_PI_ROBOT + 10         # number of C stages that compute qacc (1: mj_forward, 7: lean sequence)
+PI_FWD = R.N_PI_ROBOT + 11          # their addresses (up to 8)
+N_PI = PI_FWD + 8
 
 INTEG_MJSTEP = 0
 INTEG_RK4 = 1
@@ -141,6 +147,13 @@ def _eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
 
 
 @njit(cache=True)
+def _forward(pi: np.ndarray) -> None:
+    """qacc for the state in mjData: ``mj_forward`` or its lean stage sequence (mjcapi.LEAN_FORWARD)."""
+    for k in range(pi[PI_NFWD]):
+        mjcapi.call_model_data(pi[PI_FWD + k], pi[PI_MODEL], pi[PI_DATA])
+
+
+@njit(cache=True)
 def _finite_forces(qfrc: np.ndarray, nq: int) -> bool:
     for i in range(nq):
         if not abs(qfrc[i]) < 1e9:
@@ -180,7 +193,7 @@ def _step_symplectic(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.nd
     _eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True)
     if not _finite_forces(qfrc, nq):
         return False
-    mjcapi.call_model_data(pi[PI_FN_FORWARD], pi[PI_MODEL], pi[PI_DATA])
+    _forward(pi)
     for i in range(nq):
         qvel[i] += dt * qacc[i]
         qpos[i] += dt * qvel[i]
@@ -230,7 +243,7 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
                 qpos[i] = rk[RK_Q0 + i]
                 qvel[i] = rk[RK_V0 + i]
             return False
-        mjcapi.call_model_data(pi[PI_FN_FORWARD], pi[PI_MODEL], pi[PI_DATA])
+        _forward(pi)
         b = _RK_B[s] * dt
         for i in range(nq):
             rk[RK_KV + i] = qvel[i]
@@ -388,6 +401,9 @@ class Physics:
         if contact == "mujoco":
             pi[PI_SENSOR_ADDR] = mjcapi.array_address(self.data.sensordata)
             pi[PI_NSENSOR] = int(self.model.nsensordata)
+        fwd = (mjcapi.MJ_FORWARD,) if contact == "mujoco" else mjcapi.LEAN_FORWARD
+        pi[PI_NFWD] = len(fwd)
+        pi[PI_FWD:PI_FWD + len(fwd)] = fwd
         pc = np.zeros(N_PC)
         pc[:R.N_PC_ROBOT] = R.robot_pc()
         params = SOFT_CONTACT if contact == "soft" else C.PAPER_CONTACT
