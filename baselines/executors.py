@@ -426,11 +426,17 @@ class EvaluationPool:
         dask_client: an existing ``distributed.Client`` (not closed by this pool).
         mp_context: ``"spawn"`` (default) or ``"forkserver"``.
         poll_s: how often the timeout check runs while waiting [s].
+        startup_timeout_s: how long the process-pool workers may take to start and warm up [s].
+
+    The process backend sets ``OMP_NUM_THREADS``, ``MKL_NUM_THREADS``, ``OPENBLAS_NUM_THREADS`` and
+    ``NUMBA_NUM_THREADS`` to 1 in this process's environment unless already set, so that the spawned workers (one
+    per core) do not oversubscribe the cores. Leaving the ``with`` block through an exception kills the workers
+    instead of waiting for the evaluations in flight.
     """
 
     def __init__(self, backend: str = "process", *, workers: int | None = None, spec: EvalSpec | None = None,
                  timeout_s: float | None = None, dask_address: str | None = None, dask_client: Any = None,
-                 mp_context: str = "spawn", poll_s: float = 0.5) -> None:
+                 mp_context: str = "spawn", poll_s: float = 0.5, startup_timeout_s: float = 900.0) -> None:
         if backend not in BACKENDS:
             raise ValueError(f"unknown backend {backend!r}; known: {', '.join(BACKENDS)}")
         if mp_context not in MP_CONTEXTS:
@@ -443,6 +449,7 @@ class EvaluationPool:
         self.spec = spec
         self.timeout_s = timeout_s
         self.poll_s = poll_s
+        self.startup_timeout_s = startup_timeout_s
         self.mp_context = mp_context
         self._workers = workers or default_workers()
         self._executor: cf.Executor | None = None
@@ -471,7 +478,13 @@ class EvaluationPool:
             ex = cf.ProcessPoolExecutor(max_workers=self._workers, mp_context=ctx, initializer=init_worker,
                                         initargs=(self.spec,))
             # start every worker and let its initializer finish before the first timed task
-            pids = [f.result() for f in [ex.submit(_ping, 0.2) for _ in range(self._workers)]]
+            try:
+                pids = [f.result(timeout=self.startup_timeout_s)
+                        for f in [ex.submit(_ping, 0.2) for _ in range(self._workers)]]
+            except (cf.TimeoutError, BrokenProcessPool) as e:
+                _kill_pool(ex)
+                raise RuntimeError(f"process pool workers did not start within {self.startup_timeout_s:g} s "
+                                   f"({type(e).__name__})") from e
             log.debug("process pool up: %d workers (%s)", len(set(pids)), self.mp_context)
             self._executor = ex
         else:
@@ -482,11 +495,15 @@ class EvaluationPool:
             _kill_pool(self._executor)
         self._start()
 
-    def close(self) -> None:
-        """Shut the executor down (and the dask client if this pool opened it)."""
+    def close(self, kill: bool = False) -> None:
+        """Shut the executor down (and the dask client if this pool opened it); ``kill``: do not wait for the
+        evaluations in flight (process backend: the workers are killed)."""
         if self._executor is not None:
             if isinstance(self._executor, cf.ProcessPoolExecutor):
-                self._executor.shutdown(wait=True, cancel_futures=True)
+                if kill:
+                    _kill_pool(self._executor)
+                else:
+                    self._executor.shutdown(wait=True, cancel_futures=True)
             self._executor = None
         if self._own_client and self._client is not None:
             self._client.close()
@@ -495,8 +512,8 @@ class EvaluationPool:
     def __enter__(self) -> EvaluationPool:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
-        self.close()
+    def __exit__(self, exc_type: Any, *exc: Any) -> None:
+        self.close(kill=exc_type is not None)
 
     @property
     def n_slots(self) -> int:
@@ -546,6 +563,8 @@ class EvaluationPool:
                 log.warning("evaluation %s failed (attempt %d), retrying: %s", key, slot.attempts, reason)
                 retry_queue.append(slot)
 
+        n_slots = self.n_slots
+
         def submit(slot: _Slot) -> None:
             fut = self._executor.submit(evaluate_task, tasks[slot.index])
             inflight[fut] = (slot, time.monotonic())
@@ -555,7 +574,7 @@ class EvaluationPool:
                 if not inflight:
                     submit(quarantine.popleft())
             else:
-                while pending and len(inflight) < self.n_slots:
+                while pending and len(inflight) < n_slots:
                     submit(pending.popleft())
             done, _ = cf.wait(list(inflight), timeout=self.poll_s, return_when=cf.FIRST_COMPLETED)
             broken = False

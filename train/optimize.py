@@ -229,7 +229,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
 
 
 def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, budget: Budget, best: Best,
-                state: RunState, final: bool, git: dict[str, Any]) -> dict[str, Any]:
+                state: RunState, final: bool, git: dict[str, Any], command: list[str]) -> dict[str, Any]:
     return {
         "created_by": "train.optimize",
         "algorithm": cfg.algo,
@@ -259,7 +259,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "sim_seconds": state.sim_seconds,
         "final": final,
         "stop_reason": state.stop_reason if final else None,
-        "command": " ".join(sys.argv),
+        "command": " ".join(command),
     }
 
 
@@ -306,7 +306,8 @@ def main(argv: list[str] | None = None) -> int:
     fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
     logging.getLogger().addHandler(fh)
     git = git_commit()
-    atomic_write_text(out / "run.json", json.dumps({"argv": sys.argv if argv is None else argv,
+    command = ["python", "-m", "train.optimize", *(sys.argv[1:] if argv is None else argv)]
+    atomic_write_text(out / "run.json", json.dumps({"command": command,
                                                     "args": {k: (str(v) if isinstance(v, Path) else v)
                                                              for k, v in vars(a).items()},
                                                     "git": git}, indent=2) + "\n")
@@ -314,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
     def save_best(best: Best, state: RunState, final: bool) -> None:
         params = space.to_params(best.x)
         tmp = out / ".best.json.tmp"
-        params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git))
+        params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git, command))
         os.replace(tmp, out / "best.json")
 
     previous_sigterm = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind, keep the checkpoint
