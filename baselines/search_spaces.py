@@ -20,7 +20,8 @@ Spaces (:data:`SPACES`):
   speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.
   Where ``ControllerParams`` bounds do not admit 0 for an L or M term, the space instead sets the set's speed-law
   centre v_c to the target speed (then v* = v_ref − v_c = 0 at that speed, so every law equals K there, before and
-  after the 6th strike: the same behaviour at the evaluated speed) and leaves L and M at the base values. Where a
+  after the 6th strike: the same behaviour at the evaluated speed, since the controller uses v_c only in the speed
+  laws) and leaves L and M at the base values. Where a
   §4 bound exceeds the ``ControllerParams`` bound of its parameter, the space uses the intersection and warns
   (:func:`reduced_bound_conflicts` lists them).
 
