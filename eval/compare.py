@@ -18,6 +18,7 @@ Rows:
   seeds pool into one row).
 
 Columns: fitness (mean ± std over all episodes of the row), survival (fraction of episodes reaching the horizon),
+mean end time [s] (the horizon, or the time of the fall),
 tracking RMS [m/s] (1 s running mean of the forward speed against the command, from t = 5 s; mean ± std over
 episodes), and the training budget (simulated seconds and wall hours; RL: ``budget.json`` of each run, mean over the
 row's runs; optimiser sets: the ``summary.json`` of ``--pso-run`` / ``--cma-run`` or the file's provenance).
@@ -234,6 +235,7 @@ def summarise(agents: Sequence[AgentSpec], results: Sequence[dict], budgets: dic
         tm, tsd = _mean_std([e["tracking_rms"] for e in eps])
         comps = sorted({k for e in eps for k in e["components"]})
         r.update(fitness_mean=fm, fitness_std=fs, survival=float(np.mean([not e["fell"] for e in eps])),
+                 t_end_mean=float(np.mean([e["t_end"] for e in eps])),
                  tracking_rms_mean=tm, tracking_rms_std=tsd, n_episodes=len(eps),
                  components={k: _mean_std([e["components"].get(k, math.nan) for e in eps])[0] for k in comps},
                  unstable=int(sum(bool(e["unstable"]) for e in eps)), budget=budgets.get(label, {}),
@@ -254,17 +256,20 @@ def to_markdown(rows: Sequence[dict], protocol: dict[str, Any], skipped: Sequenc
         f"[{protocol['command_range'][0]}, {protocol['command_range'][1]}] m/s for every agent), "
         f"{protocol['duration']:g} s each, fidelity **{protocol['fidelity']}**, deterministic actions. "
         "Fitness: the paper's (max 2600), mean ± std over episodes. Tracking RMS: 1 s running mean of the forward "
-        f"speed vs the command from t = {protocol['tracking_t0']:g} s [m/s]. Budget: training simulated seconds "
+        f"speed vs the command from t = {protocol['tracking_t0']:g} s [m/s] (none for episodes that fell earlier). "
+        "Budget: training simulated seconds "
         "and wall hours (RL: mean over the row's runs).",
         "",
-        "| agent | mode | runs | fitness | survival | tracking RMS [m/s] | budget [sim s] | budget [wall h] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| agent | mode | runs | fitness | survival | mean t_end [s] | tracking RMS [m/s] | budget [sim s] | "
+        "budget [wall h] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         b = r["budget"]
         lines.append(
             f"| {r['row']} | {r['action_mode']} | {len(r['agents'])} | {_fmt(r['fitness_mean'])} ± "
-            f"{_fmt(r['fitness_std'])} | {r['survival']:.0%} | {_fmt(r['tracking_rms_mean'], 3)} ± "
+            f"{_fmt(r['fitness_std'])} | {r['survival']:.0%} | {_fmt(r['t_end_mean'])} | "
+            f"{_fmt(r['tracking_rms_mean'], 3)} ± "
             f"{_fmt(r['tracking_rms_std'], 3)} | {_fmt(b.get('sim_seconds', math.nan), 0)} | "
             f"{_fmt(b.get('wall_hours', math.nan), 2)} |")
     if skipped:

@@ -370,3 +370,17 @@ def test_compare_scores_every_agent_on_the_same_protocol(ppo_run, tmp_path):
     if not HAS_PARAMS_MODE:
         assert any("speed-law baseline" in s for s in report["skipped"])
     assert (tmp_path / "compare.md").exists() and (tmp_path / "compare.json").exists()
+
+
+def test_zero_residual_action_reproduces_the_pass_through_baseline():
+    task = TaskSpec(fidelity="paper", duration=DURATION)
+    plain = make_env(task, schedule=False, monitor=False)
+    residual = make_env(sb3.with_task(task, residual=True), schedule=False, monitor=False)
+
+    class Zero:
+        def predict(self, obs, deterministic=True):
+            return np.zeros(1, np.float32), None
+
+    a = run_episode(PassThroughPolicy.from_env(plain), plain, seed=5)
+    b = run_episode(Zero(), residual, seed=5)
+    assert a.fitness == b.fitness and a.steps == b.steps == 20

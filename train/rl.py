@@ -79,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--params", default=None, help="controller parameter JSON or 'paper' (default: env default)")
     ap.add_argument("--residual", action="store_true", default=None,
                     help="opt-in: act as a correction around the paper's law driven by the command")
-    ap.add_argument("--eval-freq", type=int, default=50_000, help="agent steps between evaluations (0: none)")
+    ap.add_argument("--eval-freq", type=int, default=25_000, help="agent steps between evaluations (0: none)")
     ap.add_argument("--eval-episodes", type=int, default=len(PROTOCOL.eval_seeds))
     ap.add_argument("--save-freq", type=int, default=100_000, help="agent steps between checkpoints")
     ap.add_argument("--keep-checkpoints", type=int, default=3)

@@ -2,12 +2,13 @@
 # Read by baselines.sb3.load_hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
 # policy_kwargs go to stable_baselines3.PPO(...). "lin_<x>" = linear schedule from x to 0.
 # Actions are rescaled to [-1, 1] (gymnasium RescaleAction): speed mode maps [1.0, 2.0] m/s, params mode the 8 law
-# values' boxes. One agent step = control_dt = 0.05 s simulated, so 1e6 steps = 50 000 simulated seconds.
+# values' boxes. One agent step = control_dt = 0.05 s simulated, so 5e5 steps = 25 000 simulated seconds
+# (about 1 h wall with 2 SubprocVecEnv workers at paper fidelity on a 2-core machine).
 # log_std_init = -1.0 -> initial exploration std 0.37 in [-1, 1] units (about ±0.18 m/s in speed mode).
 
 ComanRun-v0-speed:
   n_envs: 2
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 1024            # per env: 2 x 1024 steps = 102 simulated s per update
@@ -24,7 +25,7 @@ ComanRun-v0-speed:
 
 ComanRun-v0-params:
   n_envs: 2
-  n_timesteps: !!float 1e6
+  n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
   normalize: "{'norm_obs': True, 'norm_reward': True}"
   n_steps: 1024

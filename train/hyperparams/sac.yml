@@ -1,9 +1,11 @@
 # SAC on ComanRun-v0 (RL Zoo hyperparameter format: one entry per env id and action mode, "<env id>-<mode>").
 # Read by baselines.sb3.load_hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
 # policy_kwargs go to stable_baselines3.SAC(...).
-# One agent step = control_dt = 0.05 s simulated, so 1e6 steps = 50 000 simulated seconds. The replay buffer of
+# One agent step = control_dt = 0.05 s simulated, so 5e5 steps = 25 000 simulated seconds. The replay buffer of
 # 300 000 steps = 15 000 simulated seconds (~214 episodes of 70 s). Observations are normalised (their scales mix
 # rad, rad/s, N and activations); rewards are not (SAC is insensitive to their scale given ent_coef='auto').
+# Networks [128, 128]: on the 2-core CPU machine a [256, 256] gradient step took 36 ms vs 7.5 ms (1 torch thread),
+# which would make SAC 4x slower than the simulation it learns from.
 
 ComanRun-v0-speed:
   n_envs: 1
@@ -19,7 +21,7 @@ ComanRun-v0-speed:
   train_freq: 1
   gradient_steps: 1
   ent_coef: 'auto'
-  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[256, 256])"
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[128, 128])"
 
 ComanRun-v0-params:
   n_envs: 1
@@ -35,4 +37,4 @@ ComanRun-v0-params:
   train_freq: 1
   gradient_steps: 1
   ent_coef: 'auto'
-  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[256, 256])"
+  policy_kwargs: "dict(log_std_init=-2.0, net_arch=[128, 128])"
