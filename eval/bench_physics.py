@@ -78,21 +78,26 @@ def time_raw_mj_step(phys: Physics, n: int = 16000, reps: int = 3) -> float:
 
 
 def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
-    """Measure, in one run: raw mj_step, the paper kernel per step, and the real-time factors of both profiles."""
+    """Measure, in one run: raw mj_step, the kernel per step (paper = RK4, i.e. 4 forward evaluations per step; and the
+    one-evaluation symplectic option, whose excess over raw mj_step is "our additions"), real-time factors."""
     paper = Physics("paper")
+    cheap = Physics("paper", integrator="symplectic")
     fast = Physics("fast")
     out: dict[str, Any] = {"paper_settings": paper.settings, "fast_settings": fast.settings}
     raw = time_raw_mj_step(paper, reps=reps)
     tp = time_profile(paper, sim_seconds, reps)
+    tc = time_profile(cheap, sim_seconds, reps)
     tf = time_profile(fast, sim_seconds, reps)
     raw_fast = time_raw_mj_step(fast, n=4000, reps=reps)
     out.update({
         "raw_mj_step_us": raw,
         "paper_kernel_us_per_step": tp["us_per_step"],
-        "paper_additions_us_per_step": tp["us_per_step"] - raw,
-        "paper_additions_fraction_of_mj_step": (tp["us_per_step"] - raw) / raw,
         "paper_rtf": tp["rtf"],
         "paper_ticks_completed": tp["ticks"],
+        "symplectic125_kernel_us_per_step": tc["us_per_step"],
+        "symplectic125_additions_us_per_step": tc["us_per_step"] - raw,
+        "symplectic125_additions_fraction_of_mj_step": (tc["us_per_step"] - raw) / raw,
+        "symplectic125_rtf": tc["rtf"],
         "fast_raw_mj_step_us": raw_fast,
         "fast_kernel_us_per_step": tf["us_per_step"],
         "fast_rtf": tf["rtf"],

@@ -60,6 +60,7 @@ N_PI = PI_FWD + 8
 INTEG_MJSTEP = 0
 INTEG_RK4 = 1
 INTEG_SYMPLECTIC = 2
+INTEG_RK2 = 3
 CONTACT_NONE = 0
 CONTACT_PENALTY = 1
 CONTACT_MUJOCO = 2
@@ -99,30 +100,41 @@ RK_QDM = RK_QM + A.N_ACT
 N_RK = RK_QDM + A.N_ACT
 N_PS = PS_RK + N_RK
 
-_RK_C = (0.0, 0.5, 0.5, 1.0)
+_RK_C = (0.0, 0.5, 0.5, 1.0)                           # classical RK4 (stage s starts from y0 + c_s·Δt·k_{s−1})
 _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+_RK2_C = (0.0, 0.5, 0.0, 0.0)                          # explicit midpoint (2 stages)
+_RK2_B = (0.0, 1.0, 0.0, 0.0)
 
 # ---------------------------------------------------------------------------------------------- options and profiles
 CONTACTS = ("paper", "soft", "mujoco", "none")
 ACTUATORS = ("sea", "ideal")
-INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk4")
+INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk2", "rk4")
 FIDELITIES = ("paper", "fast")
 
-SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 4.0, k_t=C.PAPER_CONTACT.k_t / 4.0, damping_cap=120.0)
-"""[DERIVED, not in the pack] ``contact="soft"`` (fast profile): the paper law with k_n, k_t / 4 and the normal damping
-coefficient d_n·k_n·(−z) capped at 120 N·s/m per point, so that an explicit 1 ms step stays stable. Measured on a PD
-stance dropped 2 / 5 cm at 1 ms: no bounce (as the paper contact at 125 µs), stable up to a cap of ~240 N·s/m; the
-uncapped law at 1 ms (any k from /4 to ×1, d_n 7.5–30) explodes at the landing; standing penetration ≈ 0.45 mm."""
+SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 8.0, k_t=C.PAPER_CONTACT.k_t / 8.0, damping_cap=60.0)
+"""[DERIVED, not in the pack] ``contact="soft"`` (fast profile): the paper law with k_n, k_t / 8 and the normal damping
+coefficient d_n·k_n·(−z) capped at 60 N·s/m per point, so that an explicit 1 ms step stays stable (the uncapped law
+at 1 ms explodes at the first landing for any k from /4 to ×1). Chosen on the paper's controller parameters at 1 ms
+(SEA, implicitfast): running for ≥ 3 s on seeds 0 and 1 with one lift-off per step; k /4 with cap 60 or k /8 with
+cap 120 fell within 2.7 s, k /4 cap 120 needs 0.5 ms. Standing penetration ≈ 0.9 mm."""
 
 PROFILES: dict[str, dict[str, Any]] = {
-    "paper": {"contact": "paper", "actuators": "sea", "integrator": "symplectic", "timestep": 125e-6},
-    "fast": {"contact": "soft", "actuators": "ideal", "integrator": "implicitfast", "timestep": 1e-3},
+    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4", "timestep": 125e-6},
+    "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast", "timestep": 1e-3},
 }
-"""Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override. The paper default (symplectic
-Euler at 125 µs, one mj_forward per step) passes the tolerance test against RK4 at 125 µs (tests/test_physics.py:
-max|Δq| 0.18× the noise-seed gap, peak force +3.8 %); at 250 µs it is unstable (explicit toe damper). The fast
-profile (one step per tick) needs MuJoCo's implicit joint damping at 1 ms: ``"euler"`` there lets the free toe
-oscillate and diverge within a few ms, ``"implicitfast"`` is stable."""
+"""Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override.
+
+paper: RK4 at 125 µs, as the original. Symplectic Euler at 125 µs (4× cheaper) passes the issue's stance tolerance
+test (2 cm drop: max|Δq| 0.18× the noise-seed gap, peak force +3.8 %) but not a running landing (Table I state held
+by a PD: peak 1 ms-mean force 4062 N vs 2655 N, +53 %), and with the paper's controller its feet bounce (≈ 37
+lift-offs per foot in 3 s vs 11 for RK4), raising the flight ratio from 0.30 to 0.42 and shortening the stride from
+0.47 s to ≈ 0.40 s. MuJoCo's Euler at 125 µs bounces more (≈ 110 lift-offs). So the faithful default costs four
+forward evaluations per 125 µs step (see eval/bench_physics.py for the real-time factors).
+
+fast: one step per tick. MuJoCo's implicit joint damping is needed at 1 ms (``"euler"``/``"symplectic"`` let the
+free toe diverge within a few ms; ``"implicitfast"`` is stable). SEA actuators are kept: they cost little, and with
+ideal torque the paper's first-tick muscle transient (hip τ_ref ≈ 120 N·m at t = 1 ms) throws a joint out of its
+stop range within 12 ms."""
 
 CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
 
@@ -206,7 +218,10 @@ def _step_symplectic(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.nd
 @njit(cache=True)
 def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
               qacc: np.ndarray, qfrc: np.ndarray) -> bool:
-    """One classical RK4 step over (q, q̇, q_m, q̇_m), contact states updated once at the start then frozen."""
+    """One classical RK4 step (or explicit-midpoint RK2 when pi[PI_INTEG] == INTEG_RK2) over (q, q̇, q_m, q̇_m),
+    contact states updated once at the start then frozen."""
+    rk2 = pi[PI_INTEG] == INTEG_RK2
+    n_stages = 2 if rk2 else 4
     dt = pc[PC_DT]
     nq = pi[R.PI_NQ]
     rk = ps[PS_RK:PS_RK + N_RK]
@@ -227,8 +242,8 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
         rk[RK_SQDM + a] = 0.0
         sqm[a] = qm[a]
         sqdm[a] = qdm[a]
-    for s in range(4):
-        c = _RK_C[s] * dt
+    for s in range(n_stages):
+        c = (_RK2_C[s] if rk2 else _RK_C[s]) * dt
         if s > 0:
             for i in range(nq):
                 qpos[i] = rk[RK_Q0 + i] + c * rk[RK_KV + i]
@@ -244,7 +259,7 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
                 qvel[i] = rk[RK_V0 + i]
             return False
         _forward(pi)
-        b = _RK_B[s] * dt
+        b = (_RK2_B[s] if rk2 else _RK_B[s]) * dt
         for i in range(nq):
             rk[RK_KV + i] = qvel[i]
             rk[RK_KA + i] = qacc[i]
@@ -294,7 +309,7 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
         for i in range(nq):
             ps[PS_BAK_Q + i] = qpos[i]
             ps[PS_BAK_V + i] = qvel[i]
-        if pi[PI_INTEG] == INTEG_RK4:
+        if pi[PI_INTEG] == INTEG_RK4 or pi[PI_INTEG] == INTEG_RK2:
             ok = _step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         elif pi[PI_INTEG] == INTEG_SYMPLECTIC:
             ok = _step_symplectic(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
@@ -394,7 +409,8 @@ class Physics:
         pi[PI_FN_STEP], pi[PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
         pi[PI_MODEL], pi[PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
         pi[PI_NSUB] = nsub
-        pi[PI_INTEG] = {"rk4": INTEG_RK4, "symplectic": INTEG_SYMPLECTIC}.get(integrator, INTEG_MJSTEP)
+        pi[PI_INTEG] = {"rk4": INTEG_RK4, "rk2": INTEG_RK2, "symplectic": INTEG_SYMPLECTIC}.get(integrator,
+                                                                                             INTEG_MJSTEP)
         pi[PI_CONTACT] = {"none": CONTACT_NONE, "paper": CONTACT_PENALTY, "soft": CONTACT_PENALTY,
                           "mujoco": CONTACT_MUJOCO}[contact]
         pi[PI_ACT] = ACT_IDEAL if actuators == "ideal" else ACT_SEA
