@@ -481,7 +481,11 @@ class ComanRunEnv(gym.Env, EzPickle):
                                 stim_noise=bool(stim_noise), training_ground=bool(training_ground),
                                 fitness_variant=fitness_variant,
                                 physics_kwargs=dict(physics_kwargs) if physics_kwargs else None)
-        self.sim = self._new_sim(bool(getattr(base_profile, "is_constant", False)))
+        # one Simulation per scoring mode (constant / time-varying command), created on first use; the first one's
+        # model also serves rendering (all have the same model), so switching never recreates the renderer
+        self._sims: dict[bool, Simulation] = {}
+        self._render_model = None
+        self.sim = self._get_sim(bool(getattr(base_profile, "is_constant", False)))
         if action_mode == "params" and not hasattr(self.sim, "set_speed_law_values"):
             raise NotImplementedError("action_mode='params' needs Simulation.set_speed_law_values(values), which this "
                                       "version of coman_run_env.simulation does not provide yet")
@@ -498,6 +502,8 @@ class ComanRunEnv(gym.Env, EzPickle):
         self._act_high = self.action_space.high.astype(np.float64)
         self.observation_space = spaces.Box(-d.obs_clip, d.obs_clip, shape=(N_OBS,), dtype=np.float32)
         self.observation_structure: dict[str, slice] = _observation_structure()
+        if camera is not None:
+            self._camera_id()                            # unknown camera names fail at make time
 
         # observation gather map; foot forces scaled by the robot weight
         self._gather = _obs_gather()
@@ -564,10 +570,16 @@ class ComanRunEnv(gym.Env, EzPickle):
             return sp.piecewise_random(seed, v_min=rng.v_min, v_max=rng.v_max, duration=self.duration)
         return sp.fig3_like()
 
-    def _new_sim(self, constant_command: bool) -> Simulation:
-        sim = Simulation(self._base_params, seed=0, constant_command=constant_command, **self._sim_kwargs)
-        model = sim.physics.model
-        self._inv_weight = 1.0 / (float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2])))
+    def _get_sim(self, constant_command: bool) -> Simulation:
+        """The Simulation scoring a constant (True) or time-varying (False) command, created on first use."""
+        sim = self._sims.get(constant_command)
+        if sim is None:
+            sim = Simulation(self._base_params, seed=0, constant_command=constant_command, **self._sim_kwargs)
+            self._sims[constant_command] = sim
+            if self._render_model is None:
+                model = sim.physics.model
+                self._render_model = model
+                self._inv_weight = 1.0 / (float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2])))
         return sim
 
     # ------------------------------------------------------------------------------------------- properties
@@ -616,9 +628,7 @@ class ComanRunEnv(gym.Env, EzPickle):
             init["vx_w"] = v0
 
         is_const = bool(getattr(profile, "is_constant", False))
-        if is_const != self.sim.metrics.constant_command:
-            self._close_renderers()
-            self.sim = self._new_sim(is_const)
+        self.sim = self._get_sim(is_const)
         self.sim.reset(sim_seed, params=params if params is not self.sim.params else None, init=init or None)
         if self.action_mode == "params":
             self.sim.set_speed_law_values(None)
@@ -768,7 +778,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     def _sync_render_data(self):  # noqa: ANN202 - mujoco.MjData
         import mujoco
 
-        model = self.sim.physics.model
+        model = self._render_model
         if self._render_data is None:
             self._render_data = mujoco.MjData(model)
         d = self._render_data
@@ -780,22 +790,20 @@ class ComanRunEnv(gym.Env, EzPickle):
         return d
 
     def _camera_id(self) -> int:
+        """MJCF id of the rendering camera: ``camera`` if given, else the tracking camera "track", else −1."""
         import mujoco
 
-        model = self.sim.physics.model
-        if self.camera is not None:
-            cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera)
-            if cid < 0:
-                raise ValueError(f"camera {self.camera!r} is not in the model")
-            return int(cid)
-        cid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "track")
-        return int(cid)
+        name = self.camera if self.camera is not None else "track"
+        cid = int(mujoco.mj_name2id(self._render_model, mujoco.mjtObj.mjOBJ_CAMERA, name))
+        if cid < 0 and self.camera is not None:
+            raise ValueError(f"camera {self.camera!r} is not in the model")
+        return cid
 
     def _render_rgb(self, data) -> np.ndarray:  # noqa: ANN001
         import mujoco
 
         if self._renderer is None:
-            model = self.sim.physics.model
+            model = self._render_model
             model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
             model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
             try:
@@ -838,7 +846,7 @@ class ComanRunEnv(gym.Env, EzPickle):
                 import mujoco
                 import mujoco.viewer
 
-                self._viewer = mujoco.viewer.launch_passive(self.sim.physics.model, self._sync_render_data())
+                self._viewer = mujoco.viewer.launch_passive(self._render_model, self._sync_render_data())
                 cid = self._camera_id()
                 if cid >= 0:
                     self._viewer.cam.type = mujoco.mjtCamera.mjCAMERA_FIXED

@@ -41,6 +41,7 @@ def run(episodes: int = 1000, duration: float = 0.5, fidelity: str = "fast", act
     env.action_space.seed(seed)
     rss_warm, steps, sim_s, t0 = 0, 0, 0.0, time.perf_counter()
     can_render = render
+    marks: list[float] = []
     for ep in range(episodes):
         options = None
         if ep % 7 == 3:
@@ -61,17 +62,20 @@ def run(episodes: int = 1000, duration: float = 0.5, fidelity: str = "fast", act
                 can_render = False
         if ep + 1 == warmup:
             rss_warm = rss_bytes()
+        if (ep + 1) % 100 == 0:
+            marks.append(round(rss_bytes() / 2**20, 1))
     rss_end = rss_bytes()
     env.close()
     wall = time.perf_counter() - t0
     growth = (rss_end - rss_warm) / rss_warm if rss_warm else float("nan")
     out = {"episodes": episodes, "steps": steps, "sim_seconds": sim_s, "wall_seconds": wall,
            "rss_after_warmup_mb": rss_warm / 2**20, "rss_end_mb": rss_end / 2**20, "rss_growth": growth,
-           "rendered": can_render, "passed": bool(growth <= RSS_GROWTH_LIMIT)}
+           "rss_every_100_mb": marks, "rendered": can_render, "passed": bool(growth <= RSS_GROWTH_LIMIT)}
     if verbose:
         print(f"soak: {episodes} episodes, {steps} steps, {sim_s:.1f} sim s in {wall:.1f} s wall; RSS "
               f"{out['rss_after_warmup_mb']:.1f} MB after {warmup} episodes -> {out['rss_end_mb']:.1f} MB "
               f"({100 * growth:+.2f} %, limit {100 * RSS_GROWTH_LIMIT:.0f} %): {'PASS' if out['passed'] else 'FAIL'}")
+        print("  RSS every 100 episodes [MB]: " + " ".join(f"{m:.1f}" for m in marks))
     return out
 
 

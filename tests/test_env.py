@@ -322,7 +322,8 @@ def test_unknown_kwargs_and_mode_names_raise_at_make_time():
         gym.make("ComanRun-v0", no_such_option=1)
     for kw in ({"action_mode": "torque"}, {"reward_mode": "sparse"}, {"fidelity": "exact"},
                {"speed_profile": "sine"}, {"render_mode": "ansi"}, {"control_dt": 0.0015}, {"control_dt": 0.0},
-               {"duration": -1.0}, {"target_speed": float("nan")}, {"reset_noise_scale": -0.1}):
+               {"duration": -1.0}, {"target_speed": float("nan")}, {"reset_noise_scale": -0.1},
+               {"camera": "no_such_camera"}, {"width": 0}, {"params": 3.0}, {"fitness_variant": "other"}):
         with pytest.raises(ValueError):
             gym.make("ComanRun-v0", **kw)
 
