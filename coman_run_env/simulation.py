@@ -183,8 +183,10 @@ class Simulation:
             pk["training_ground"] = True
         self.physics = Physics(fidelity, **pk)
         self.controller = NeuromuscularController(self.params)
+        # FITNESS.md §5 windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for 20 s)
+        window = None if self.duration >= 30.0 else (0.2 * self.duration, 0.95 * self.duration)
         self.metrics = EpisodeMetrics(t_final=self.duration, variant=fitness_variant,
-                                      constant_command=constant_command)
+                                      constant_command=constant_command, feature_window=window)
         self._tnoise = np.zeros(N_NOISY_ACTUATORS)
         self._snoise = np.zeros(L.N_MUSCLES)
         self.reset(seed)
@@ -221,6 +223,29 @@ class Simulation:
         n_rows = int(round(self.duration / TRACE_DT)) + 2
         self._trace = np.zeros((n_rows, _N_TR))
         self._trace_row = np.zeros(1, dtype=np.int64)
+
+    def set_speed_law_values(self, values: np.ndarray | None) -> None:
+        """Override the 8 speed-modulated parameters (layout.SPEED_LAW_NAMES order, physical units), or restore the laws.
+
+        With values, each law becomes the constant ``value`` (K = value, L = M = 0 in the controller's coefficient
+        block), from now on and also before the 6th strike: this is the env's ``action_mode="params"``, where the
+        agent sets the parameters directly. The §11 clamps (≥ 0) still apply inside the controller. ``None`` restores
+        the polynomial laws of the parameter set.
+        """
+        from .control.controller import CP_LAWS
+
+        cp = self.controller.cp
+        if values is None:
+            cp[CP_LAWS:CP_LAWS + 3 * L.N_LAWS] = self.params.speed_law_coefficients()
+            return
+        v = np.asarray(values, dtype=np.float64).reshape(-1)
+        if v.shape != (L.N_LAWS,):
+            raise ValueError(f"expected {L.N_LAWS} speed-law values {L.SPEED_LAW_NAMES}, got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"speed-law values must be finite, got {v}")
+        block = np.zeros(3 * L.N_LAWS)
+        block[0::3] = v
+        cp[CP_LAWS:CP_LAWS + 3 * L.N_LAWS] = block
 
     def _extend_noise(self, horizon: float) -> None:
         """Draw noise nodes up to ``horizon`` seconds (more of the same streams, so extension is deterministic)."""
