@@ -225,7 +225,7 @@ class Simulation:
         self._trace_row = np.zeros(1, dtype=np.int64)
 
     def set_speed_law_values(self, values: np.ndarray | None) -> None:
-        """Override the 8 speed-modulated parameters (layout.SPEED_LAW_NAMES order, physical units), or restore the laws.
+        """Override the 8 speed-modulated parameters (SPEED_LAW_NAMES order, physical units), or restore the laws.
 
         With values, each law becomes the constant ``value`` (K = value, L = M = 0 in the controller's coefficient
         block), from now on and also before the 6th strike: this is the env's ``action_mode="params"``, where the

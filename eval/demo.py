@@ -38,7 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     tr = res.trace
     run = tr["t"] > 5.0
     v_mean = float(np.nanmean(tr["v"][run])) if run.any() else float("nan")
-    print(f"  {'fell at %.2f s' % res.t_fall if res.fell else 'ran the whole horizon'}; "
+    print(f"  {f'fell at {res.t_fall:.2f} s' if res.fell else 'ran the whole horizon'}; "
           f"simulated {res.sim_seconds:.1f} s in {wall:.1f} s wall ({res.sim_seconds / wall:.1f}x real time)")
     print(f"  mean speed after 5 s: {v_mean:.3f} m/s; strikes R/L: {int(tr['strike_r'].sum())}/"
           f"{int(tr['strike_l'].sum())}")

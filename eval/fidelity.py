@@ -124,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         out["noise_free"][str(r["speed"])] = {k: r[k] for k in ("fell", "t_fall", "t_end", "mean_speed", "fitness",
                                                                 "components", "features", "n_strikes_r",
                                                                 "n_strikes_l")}
-        print(f"  v_ref {r['speed']:.3f}: {'FELL at %.2f s' % r['t_fall'] if r['fell'] else 'survived'}"
+        end = f"FELL at {r['t_fall']:.2f} s" if r["fell"] else "survived"
+        print(f"  v_ref {r['speed']:.3f}: {end}"
               f", mean speed {r['mean_speed']:.3f} m/s, fitness {r['fitness']:.1f}, strikes "
               f"{r['n_strikes_r']}/{r['n_strikes_l']}, flight {r['features'].get('flight_ratio', float('nan')):.3f}")
     print(f"noisy runs ({args.seeds} seeds, torque noise on):")
@@ -146,17 +147,18 @@ def main(argv: list[str] | None = None) -> int:
         out["features"][str(v)] = {"ours": feats, "original": PAPER_FEATURES[v], "n_survived": len(rs)}
         for k, ref in PAPER_FEATURES[v].items():
             ours = feats[k]
-            print(f"  v_ref {v:.2f} {k:18s} ours {ours if ours is not None else float('nan'):8.4f}   original {ref:8.4f}")
+            o = ours if ours is not None else float("nan")
+            print(f"  v_ref {v:.2f} {k:18s} ours {o:8.4f}   original {ref:8.4f}")
     out["first_ticks"] = {"ours": ticks, "original": {"tau": REF_TAU, "events": REF_EVENTS}}
     print("first ticks, torque refs [N·m] (R hip, R knee, R ankle, L hip, L knee, L ankle, R sh, L sh, R elb, L elb):")
     for tick in REF_TICKS_MS:
         ours = ticks["tau"].get(tick)
         print(f"  {tick:4d} ms ours  " + (" ".join(f"{x:8.2f}" for x in ours) if ours else "n/a"))
-        print(f"          orig  " + " ".join(f"{x:8.2f}" for x in REF_TAU[tick]))
+        print("          orig  " + " ".join(f"{x:8.2f}" for x in REF_TAU[tick]))
     print("first controller events (ours vs original):")
     for i, (name, t) in enumerate(REF_EVENTS):
         ours = ticks["events"][i] if i < len(ticks["events"]) else None
-        print(f"  {name:11s} {t:6.3f} s   ours: {ours[0] + ' %.3f s' % ours[1] if ours else 'n/a'}")
+        print(f"  {name:11s} {t:6.3f} s   ours: {f'{ours[0]} {ours[1]:.3f} s' if ours else 'n/a'}")
     wall = time.perf_counter() - t0
     out["wall_seconds"] = wall
     trace = results[0].get("trace")
