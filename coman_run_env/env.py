@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
+from numba import njit
 
 from . import assets_dir
 from . import layout as L
@@ -191,6 +192,69 @@ def _observation_structure() -> dict[str, slice]:
         out[s.name] = slice(i, i + s.size)
         i += s.size
     return out
+
+
+# Scalar read-out of one step (filled by _readout): indices into the float64 array
+SC_T, SC_X, SC_VX, SC_V1, SC_STANCE_R, SC_STANCE_L, SC_FLIGHT, SC_TOTAL = range(8)
+SC_COMP = 8                                    # the 7 fitness components so far, task.fitness.COMPONENT_NAMES order
+N_SC = SC_COMP + N_COMPONENTS
+
+
+@njit(cache=True)
+def _clip_action(a: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> int:
+    """Clip ``a`` into ``out`` (float64); return −1 if ``a`` has a non-finite value, 1 if clipped, else 0."""
+    flag = 0
+    for i in range(a.shape[0]):
+        x = float(a[i])
+        if not math.isfinite(x):
+            return -1
+        if x < low[i]:
+            x = low[i]
+            flag = 1
+        elif x > high[i]:
+            x = high[i]
+            flag = 1
+        out[i] = x
+    return flag
+
+
+@njit(cache=True)
+def _readout(sensors: np.ndarray, cout: np.ndarray, mc: np.ndarray, ms: np.ndarray, cmd_next: float,
+             gather: np.ndarray, scale: np.ndarray, lim: float, obs: np.ndarray, sc: np.ndarray) -> bool:
+    """Write the observation (float32; non-finite values replaced by 0 / ±lim, all clipped to ±lim) and the scalar
+    read-out ``sc`` (SC_* layout); return whether every observed value was finite."""
+    ns, nc = sensors.shape[0], cout.shape[0]
+    finite = True
+    for i in range(gather.shape[0]):
+        g = gather[i]
+        if g < ns:
+            x = sensors[g]
+        elif g < ns + nc:
+            x = cout[g - ns]
+        elif g == ns + nc:
+            x = cmd_next
+        else:
+            x = sensors[L.S_T]
+        x = x * scale[i]
+        if not math.isfinite(x):
+            finite = False
+            x = 0.0 if math.isnan(x) else (lim if x > 0.0 else -lim)
+        obs[i] = min(max(x, -lim), lim)
+    comp = sc[SC_COMP:SC_COMP + N_COMPONENTS]
+    fitness_components(mc, ms, comp)
+    total = 0.0
+    for k in range(N_COMPONENTS):          # left to right, as FitnessResult.total = sum(components)
+        total += comp[k]
+    sc[SC_TOTAL] = total
+    sc[SC_T] = sensors[L.S_T]
+    sc[SC_X] = sensors[L.S_WAIST_X]
+    sc[SC_VX] = sensors[L.S_WAIST_VX]
+    v1 = running_mean_speed(mc, ms)
+    sc[SC_V1] = v1 if math.isfinite(v1) else sensors[L.S_WAIST_VX]
+    sc[SC_STANCE_R] = cout[L.C_STANCE_R]
+    sc[SC_STANCE_L] = cout[L.C_STANCE_L]
+    sc[SC_FLIGHT] = cout[L.C_FLIGHT]
+    return finite
 
 
 def _ticks(seconds: float, what: str) -> int:
@@ -507,9 +571,9 @@ class ComanRunEnv(gym.Env, EzPickle):
 
         # observation gather map; foot forces scaled by the robot weight
         self._gather = _obs_gather()
-        self._force_slice = self.observation_structure["foot_forces"]
-        self._src = np.zeros(L.N_SENSORS + L.N_COUT + 2)
-        self._comp = np.zeros(N_COMPONENTS)
+        self._scale = np.ones(N_OBS)
+        self._scale[self.observation_structure["foot_forces"]] = self._inv_weight
+        self._sc = np.zeros(N_SC)
         self._arange = np.arange(self._ticks_per_step + 1, dtype=np.int64)
 
         # episode state
@@ -652,9 +716,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._needs_reset:
             raise RuntimeError("ComanRunEnv.step() called before reset() or after the episode ended; call reset()")
-        a = self._check_action(action)
-        clipped = np.minimum(np.maximum(a, self._act_low), self._act_high)
-        was_clipped = not np.array_equal(clipped, a)
+        clipped, was_clipped = self._check_action(action)
 
         sim = self.sim
         ticks_before = sim.ticks
@@ -716,9 +778,10 @@ class ComanRunEnv(gym.Env, EzPickle):
         self._close_renderers()
 
     # ------------------------------------------------------------------------------------------- internals
-    def _check_action(self, action: Any) -> np.ndarray:
+    def _check_action(self, action: Any) -> tuple[np.ndarray, bool]:
+        """The action clipped to the Box (float64) and whether clipping changed it; ValueError on bad input."""
         shape = self.action_space.shape
-        if not (isinstance(action, np.ndarray) and action.shape == shape):
+        if not (isinstance(action, np.ndarray) and action.shape == shape and action.dtype.kind == "f"):
             try:
                 action = np.asarray(action, dtype=np.float64)
             except (TypeError, ValueError):
@@ -727,48 +790,36 @@ class ComanRunEnv(gym.Env, EzPickle):
                 raise ValueError(f"action must have shape {shape} ({self.action_mode!r} mode), got shape "
                                  f"{action.shape}")
             action = action.reshape(shape)
-        a = action.astype(np.float64)
-        if not np.isfinite(a).all():
-            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
-        return a
+        out = np.empty(shape[0])
+        flag = _clip_action(action, self._act_low, self._act_high, out)
+        if flag < 0:
+            raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
+        return out, flag == 1
 
     def _get_obs(self) -> tuple[np.ndarray, bool]:
-        """The observation (float32, finite) and whether the raw values were all finite."""
-        src, ns, nc = self._src, L.N_SENSORS, L.N_COUT
-        src[:ns] = self.sim.sensors
-        src[ns:ns + nc] = self.sim.cout
-        src[ns + nc] = self._cmd_next
-        src[ns + nc + 1] = self.sim.t
-        raw = src.take(self._gather)
-        raw[self._force_slice] *= self._inv_weight
-        lim = ENV_DEFAULTS.obs_clip
-        finite = bool(np.isfinite(raw).all())
-        if not finite:
-            np.nan_to_num(raw, copy=False, nan=0.0, posinf=lim, neginf=-lim)
-        np.clip(raw, -lim, lim, out=raw)
-        return raw.astype(np.float32), finite
+        """The observation (float32, finite) and whether the raw values were all finite; refreshes ``_sc``."""
+        obs = np.empty(N_OBS, dtype=np.float32)
+        m = self.sim.metrics
+        finite = _readout(self.sim.sensors, self.sim.cout, m.mc, m.ms, self._cmd_next, self._gather, self._scale,
+                          ENV_DEFAULTS.obs_clip, obs, self._sc)
+        return obs, bool(finite)
 
     def _state_info(self) -> dict[str, Any]:
-        sim = self.sim
-        s, c = sim.sensors, sim.cout
-        mc, ms = sim.metrics.mc, sim.metrics.ms
-        fitness_components(mc, ms, self._comp)
-        comps = self._comp.tolist()
-        t, x, vx = s[L.S_T].item(), s[L.S_WAIST_X].item(), s[L.S_WAIST_VX].item()
-        v1 = running_mean_speed(mc, ms)
-        status = sim.status
+        """The per-step info from the last :meth:`_get_obs` read-out."""
+        sc = self._sc.tolist()
+        status = self.sim.status
         return {
-            "t": t,
-            "x_position": x,
-            "x_velocity": vx,
-            "v_mean_1s": v1 if v1 == v1 else vx,     # NaN before two ticks
+            "t": sc[SC_T],
+            "x_position": sc[SC_X],
+            "x_velocity": sc[SC_VX],
+            "v_mean_1s": sc[SC_V1],
             "commanded_speed": self._cmd_next,
-            "tracking_error": vx - self._cmd_now,
-            "stance_r": bool(c[L.C_STANCE_R] > 0.5),
-            "stance_l": bool(c[L.C_STANCE_L] > 0.5),
-            "flight": bool(c[L.C_FLIGHT] > 0.5),
-            "fitness_so_far": sum(comps),            # same order and rounding as FitnessResult.total
-            "fitness_components": dict(zip(COMPONENT_NAMES, comps, strict=True)),
+            "tracking_error": sc[SC_VX] - self._cmd_now,
+            "stance_r": sc[SC_STANCE_R] > 0.5,
+            "stance_l": sc[SC_STANCE_L] > 0.5,
+            "flight": sc[SC_FLIGHT] > 0.5,
+            "fitness_so_far": sc[SC_TOTAL],
+            "fitness_components": dict(zip(COMPONENT_NAMES, sc[SC_COMP:], strict=True)),
             "unstable": status == L.ST_UNSTABLE,
             "fell": status != L.ST_OK,
             "status": status,

@@ -34,7 +34,7 @@ from coman_run_env.env import (
 from coman_run_env.params import ControllerParams
 from coman_run_env.simulation import Simulation, simulate
 
-FID = "paper"
+FID = "fast"
 FAST = dict(fidelity=FID, duration=0.5)
 HAS_PARAMS_MODE = hasattr(Simulation, "set_speed_law_values")
 
@@ -224,7 +224,7 @@ def test_fitness_scores_the_command_not_the_action():
     act = lambda k, o, i: [1.5]  # noqa: E731
     runs = {}
     for v_cmd in (1.5, 1.3):
-        env = ComanRunEnv(fidelity=FID, duration=3.0, target_speed=v_cmd)
+        env = ComanRunEnv(fidelity="paper", duration=3.0, target_speed=v_cmd)   # paper: the gait lasts past 3 m
         _, _, steps = _run_episode(env, seed=3, actions=act)
         assert all(s[4]["commanded_speed"] == v_cmd for s in steps)
         runs[v_cmd] = steps[-1]
