@@ -279,14 +279,14 @@ def _describe(profile: Callable) -> str:
 class ComanRunEnv(gym.Env, EzPickle):
     r"""
     ## Description
-    COMAN, a 1.5 m-scale (29 kg) humanoid, runs in the sagittal plane under the neuromuscular controller of Harding
-    et al., *Augmented Neuromuscular Gait Controller Enables Real-time Tracking of Bipedal Running Speed*: 24 Hill
-    muscles driven by reflexes and a 6-neuron Matsuoka CPG produce the joint torques; eight controller parameters are
-    modulated by the target speed ("speed laws"). The task is to run as the task's commanded speed says. The agent
-    acts *on the controller*, not on the joints: either it chooses the target speed fed to the speed laws
-    (``action_mode="speed"``) or it sets the eight speed-modulated parameters directly (``action_mode="params"``).
-    The episode is scored with the paper's 7-term fitness (maximum 2600), the same number that
-    :func:`coman_run_env.evaluate` computes.
+    COMAN, a compliant humanoid of 28.98 kg (COMAN_MODEL.md §3), runs in the sagittal plane under the neuromuscular
+    controller of Harding et al., *Augmented Neuromuscular Gait Controller Enables Real-time Tracking of Bipedal
+    Running Speed*: 24 Hill muscles driven by reflexes and a 6-neuron Matsuoka CPG produce the joint torques; eight
+    controller parameters are modulated by the target speed ("speed laws"). The task is to run at the task's
+    commanded speed. The agent acts *on the controller*, not on the joints: either it chooses the target speed fed to
+    the speed laws (``action_mode="speed"``) or it sets the eight speed-modulated parameters directly
+    (``action_mode="params"``). The episode is scored with the paper's 7-term fitness (maximum 2600), the number
+    that :func:`coman_run_env.evaluate` computes.
 
     ## Action Space
     Actions are in physical units, held for ``control_dt`` (default 0.05 s = 50 controller ticks of 1 ms). Actions
@@ -469,6 +469,12 @@ class ComanRunEnv(gym.Env, EzPickle):
     | `params_source`                  | reset     | where the parameter set came from                             |
     | `sim_seed`, `profile_seed`       | reset     | the seeds drawn for this episode (see Seeding)                |
     | `action_mode`, `reward_mode`     | reset     | the modes                                                     |
+
+    ## Attributes
+    ``env.unwrapped`` exposes ``sim`` (the current :class:`~coman_run_env.simulation.Simulation`: sensors, controller
+    outputs, metrics), ``speed_profile`` (this episode's command profile), ``observation_structure``, ``control_dt``
+    (= ``dt``) and ``duration`` [s]. Pickling re-creates the environment from its constructor arguments (the state
+    of a running episode is not carried over; a lambda speed profile cannot be pickled, a module-level function can).
 
     ## Version History
     * v0: initial version.

@@ -488,3 +488,22 @@ def test_write_mp4_without_imageio_gives_a_clear_error(monkeypatch, tmp_path):
     monkeypatch.setattr(builtins, "__import__", fake_import)
     with pytest.raises(ImportError, match=r"\[video\] extra"):
         rendering.write_mp4(tmp_path / "x.mp4", [np.zeros((8, 8, 3), np.uint8)])
+
+
+def test_docstring_params_table_matches_the_computed_bounds():
+    """The Action Space table of the class docstring lists the paper set's law ranges and Box bounds; keep it true."""
+    import re
+
+    p = ControllerParams.paper()
+    low, high = speed_law_action_bounds(p)
+    v = np.linspace(1.0, 2.0, 201)
+    laws = np.array([p.speed_laws(float(x)) for x in v])
+    row = (r"\| (\d)   \| \S+(?: \(tau\))?\s+\| \[[^]]+\]\s+"        # num, name, reduced bounds
+           r"\| \[([^,]+), ([^]]+)\]\s+\| (\S+)\s+\| (\S+)\s+\|")       # law range, Box low, Box high
+    rows = re.findall(row, ComanRunEnv.__doc__)
+    assert len(rows) == 8
+    for i, lo_law, hi_law, lo_box, hi_box in rows:
+        k = int(i)
+        for text, value in ((lo_law, laws[:, k].min()), (hi_law, laws[:, k].max()), (lo_box, low[k]),
+                            (hi_box, high[k])):
+            assert float(text) == pytest.approx(value, rel=5e-4, abs=1e-12), (L.SPEED_LAW_NAMES[k], text, value)
