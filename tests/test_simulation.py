@@ -1,0 +1,107 @@
+"""End-to-end tests of Simulation / simulate() / evaluate() with the paper's parameters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coman_run_env import ControllerParams, evaluate, simulate
+from coman_run_env import layout as L
+from coman_run_env.simulation import TRACE_KEYS, Simulation
+from coman_run_env.task.speed_profiles import constant, steps
+
+
+def test_same_seed_gives_an_identical_run_and_another_seed_a_different_one():
+    a = simulate(None, 1.5, duration=0.6, seed=3)
+    b = simulate(None, 1.5, duration=0.6, seed=3)
+    c = simulate(None, 1.5, duration=0.6, seed=4)
+    assert a.fitness.total == b.fitness.total
+    for k in TRACE_KEYS:
+        np.testing.assert_array_equal(a.trace[k], b.trace[k])
+    assert not np.array_equal(a.trace["v"], c.trace["v"])
+
+
+def test_torque_noise_off_makes_the_seed_irrelevant():
+    a = simulate(None, 1.5, duration=0.4, seed=1, torque_noise=False)
+    b = simulate(None, 1.5, duration=0.4, seed=2, torque_noise=False)
+    np.testing.assert_array_equal(a.trace["v"], b.trace["v"])
+
+
+def test_trace_is_sampled_every_10_ms_with_equal_lengths():
+    r = simulate(None, 1.5, duration=0.5, seed=0)
+    n = len(r.trace["t"])
+    assert n == 50
+    assert all(len(r.trace[k]) == n for k in TRACE_KEYS)
+    np.testing.assert_allclose(np.diff(r.trace["t"]), 0.01, atol=1e-9)
+    assert r.trace["strike_r"].sum() >= 1          # the run starts in flight and lands on the right heel at 78 ms
+
+
+def test_advancing_in_chunks_equals_advancing_tick_by_tick():
+    s1 = Simulation(seed=5, duration=1.0)
+    s2 = Simulation(seed=5, duration=1.0)
+    s1.advance(1.5, 200)
+    for _ in range(200):
+        s2.advance(1.5, 1)
+    np.testing.assert_array_equal(s1.sensors, s2.sensors)
+    np.testing.assert_array_equal(s1.cout, s2.cout)
+
+
+def test_speed_law_override_sets_the_eight_parameters_and_none_restores_the_laws():
+    sim = Simulation(seed=0, duration=1.0, torque_noise=False)
+    values = np.array([0.05, 6.0, 9.0, 6.0, 2.5, 10.0, 4.6, 6.9])
+    sim.set_speed_law_values(values)
+    sim.advance(1.3, 5)
+    np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], values)
+    sim.set_speed_law_values(None)
+    sim.advance(1.3, 1)
+    expected = ControllerParams.paper().speed_laws(1.3, n_strikes=0)   # before the 6th strike: constant terms
+    np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], expected)
+    with pytest.raises(ValueError, match="8 speed-law values"):
+        sim.set_speed_law_values(np.ones(3))
+
+
+def test_evaluate_averages_the_runs_and_counts_simulated_seconds():
+    rep = evaluate(ControllerParams.paper(), speeds=(1.4, 1.5), seeds=(0,), duration=0.5)
+    assert len(rep.runs) == 2
+    assert rep.sim_seconds == pytest.approx(sum(r.sim_seconds for r in rep.runs))
+    assert rep.fitness == pytest.approx(np.mean([r.fitness.total for r in rep.runs]))
+    for name, value in rep.components.items():
+        assert value == pytest.approx(np.mean([r.fitness.components[name] for r in rep.runs]))
+
+
+def test_time_varying_profile_is_scored_against_the_command():
+    prof = steps([0.0, 0.3], [1.5, 1.3])
+    r = simulate(None, prof, duration=0.5, seed=0)
+    assert r.trace["v_cmd"][-1] == pytest.approx(1.3)
+    assert r.trace["v_ref"][0] == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"fidelity": "exact"}, "fidelity"), ({"duration": -1.0}, "duration")])
+def test_bad_simulation_arguments_raise_clear_errors(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Simulation(**kwargs)
+
+
+def test_non_finite_target_speed_is_rejected():
+    sim = Simulation(duration=1.0)
+    with pytest.raises(ValueError, match="finite"):
+        sim.advance(float("nan"), 10)
+
+
+@pytest.mark.xfail(strict=True, reason="known gap (issue 4): in our simulator the paper set falls at 14.9 s "
+                                       "noise-free at 1.475 m/s; the original survives 70 s. strict=True makes this "
+                                       "test fail as soon as the model is fixed, so the marker gets removed.")
+def test_paper_parameters_run_20_s_noise_free_at_1p475():
+    """Regression guard for the paper gait: no fall, alternating strikes, speed and flight in the paper's bands."""
+    r = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0, torque_noise=False)
+    tr = r.trace
+    assert not r.fell, f"fell at {r.t_fall:.2f} s"
+    # alternating strikes: between two right strikes there is exactly one left strike
+    t_r = tr["t"][tr["strike_r"] > 0.5]
+    t_l = tr["t"][tr["strike_l"] > 0.5]
+    assert len(t_r) > 30 and abs(len(t_r) - len(t_l)) <= 1
+    counts = np.histogram(t_l, bins=t_r)[0]
+    assert np.all(counts == 1)
+    running = tr["t"] > 5.0
+    assert abs(np.mean(tr["v"][running]) - 1.455) <= 0.05
+    assert 0.20 <= r.features["flight_ratio"] <= 0.40
