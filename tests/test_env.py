@@ -1,6 +1,7 @@
 """ComanRun-v0: Gymnasium API conformance, seeding, reward/fitness consistency, bad input and rendering.
 
-Episodes are short (``duration`` 0.1–3 s) to keep the file fast.
+Episodes are short (``duration`` 0.1–3 s) to keep the file fast; API-only tests use fidelity "fast", tests that need
+a running gait use "paper" (``GAIT``).
 """
 
 from __future__ import annotations
@@ -36,6 +37,10 @@ from coman_run_env.simulation import Simulation, simulate
 
 FID = "fast"
 FAST = dict(fidelity=FID, duration=0.5)
+# Tests that need the robot to keep running for a while (several steps, a command change, a non-trivial fitness) use
+# the reference fidelity: its gait is the one the project validates against the paper; "fast" may fall early.
+GAIT_FID = "paper"
+GAIT = dict(fidelity=GAIT_FID, duration=0.5)
 HAS_PARAMS_MODE = hasattr(Simulation, "set_speed_law_values")
 
 
@@ -116,7 +121,7 @@ def test_spaces_and_observation_structure_are_consistent():
 
 
 def test_observation_slices_hold_the_quantities_they_name():
-    env = ComanRunEnv(**FAST)
+    env = ComanRunEnv(**GAIT)
     obs, info = env.reset(seed=1)
     for _ in range(4):
         obs, _, _, _, info = env.step([1.55])
@@ -145,7 +150,7 @@ def _trajectory_bytes(env: ComanRunEnv, seed: int | None) -> tuple[bytes, list[f
 
 @pytest.mark.parametrize("profile", ["constant", "random"])
 def test_two_envs_seeded_alike_are_bit_identical_in_episode_one_and_two(profile):
-    kw = dict(FAST, speed_profile=profile, reset_noise_scale=0.01)
+    kw = dict(GAIT, speed_profile=profile, reset_noise_scale=0.01)
     a, b = ComanRunEnv(**kw), ComanRunEnv(**kw)
     ep1a, ep1b = _trajectory_bytes(a, 7), _trajectory_bytes(b, 7)
     assert ep1a[0] == ep1b[0] and ep1a[1] == ep1b[1]
@@ -157,7 +162,7 @@ def test_two_envs_seeded_alike_are_bit_identical_in_episode_one_and_two(profile)
 
 
 def test_different_seeds_give_different_noise():
-    a, b = ComanRunEnv(**FAST), ComanRunEnv(**FAST)
+    a, b = ComanRunEnv(**GAIT), ComanRunEnv(**GAIT)
     ta, tb = _trajectory_bytes(a, 0), _trajectory_bytes(b, 1)
     assert ta[2]["sim_seed"] != tb[2]["sim_seed"]
     assert ta[0] != tb[0], "torque noise from different seeds must change the trajectory"
@@ -177,11 +182,11 @@ def test_reset_noise_perturbs_only_when_scaled():
 
 # --------------------------------------------------------------------------------------------------- fitness / reward
 def test_passing_a_constant_command_through_reproduces_simulate():
-    env = ComanRunEnv(fidelity=FID, duration=1.0)
+    env = ComanRunEnv(fidelity=GAIT_FID, duration=1.0)
     _, info0, steps = _run_episode(env, seed=11)
     final = steps[-1][4]
     assert final["t_end"] > 0.5, "the comparison needs a non-trivial episode"
-    ref = simulate(env._base_params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=FID)
+    ref = simulate(env._base_params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=GAIT_FID)
     assert math.isclose(final["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
     for k, v in ref.fitness.components.items():
         assert math.isclose(final["fitness_components"][k], v, rel_tol=0, abs_tol=1e-9)
@@ -193,7 +198,7 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
         t = np.asarray(t, dtype=np.float64)
         return np.where(np.round(t * 1000.0) <= 250.0, 1.4, 1.6)
 
-    env = ComanRunEnv(fidelity=FID, duration=0.6, speed_profile=profile)
+    env = ComanRunEnv(fidelity=GAIT_FID, duration=0.6, speed_profile=profile)
     obs, info = env.reset(seed=0, options={"sim_seed": 4242})
     assert info["sim_seed"] == 4242
     cmds, done = [], False
@@ -202,13 +207,13 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
         obs, _, term, trunc, info = env.step([info["commanded_speed"]])
         done = term or trunc
     assert 1.4 in cmds and 1.6 in cmds, "the episode must run past the command change"
-    ref = simulate(env._base_params, profile, duration=0.6, seed=4242, fidelity=FID)
+    ref = simulate(env._base_params, profile, duration=0.6, seed=4242, fidelity=GAIT_FID)
     assert math.isclose(info["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
 
 
 def test_dense_return_telescopes_to_the_episodic_fitness():
-    dense = ComanRunEnv(fidelity=FID, duration=1.0, reward_mode="dense")
-    epi = ComanRunEnv(fidelity=FID, duration=1.0, reward_mode="episodic")
+    dense = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="dense")
+    epi = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="episodic")
     _, _, sd = _run_episode(dense, seed=5)
     _, _, se = _run_episode(epi, seed=5)
     f_dense, f_epi = sd[-1][4]["fitness"], se[-1][4]["fitness"]
@@ -224,7 +229,7 @@ def test_fitness_scores_the_command_not_the_action():
     act = lambda k, o, i: [1.5]  # noqa: E731
     runs = {}
     for v_cmd in (1.5, 1.3):
-        env = ComanRunEnv(fidelity="paper", duration=3.0, target_speed=v_cmd)   # paper: the gait lasts past 3 m
+        env = ComanRunEnv(fidelity=GAIT_FID, duration=3.0, target_speed=v_cmd)
         _, _, steps = _run_episode(env, seed=3, actions=act)
         assert all(s[4]["commanded_speed"] == v_cmd for s in steps)
         runs[v_cmd] = steps[-1]
@@ -252,16 +257,16 @@ def test_info_carries_state_and_components_so_far():
 
 # --------------------------------------------------------------------------------------------------- episode end
 def test_truncates_at_duration_when_control_dt_does_not_divide_it():
-    env = ComanRunEnv(fidelity=FID, duration=0.1, control_dt=0.03)
+    env = ComanRunEnv(fidelity=GAIT_FID, duration=0.1, control_dt=0.03)
     env.reset(seed=0)
     times, done, info = [], False, {}
     while not done:
         _, _, term, trunc, info = env.step([1.5])
         times.append(info["t"])
         done = term or trunc
-    if not term:
-        assert trunc and np.allclose(times, [0.03, 0.06, 0.09, 0.1])
-        assert "fitness" in info and math.isclose(info["t_end"], 0.1)
+    assert trunc and not term
+    assert np.allclose(times, [0.03, 0.06, 0.09, 0.1])
+    assert "fitness" in info and math.isclose(info["t_end"], 0.1)
 
 
 def test_step_after_the_end_requires_reset():
@@ -305,7 +310,7 @@ def test_wrong_action_shape_raises_value_error():
 
 
 def test_out_of_box_actions_are_clipped_and_flagged():
-    a, b = ComanRunEnv(**FAST), ComanRunEnv(**FAST)
+    a, b = ComanRunEnv(**GAIT), ComanRunEnv(**GAIT)
     a.reset(seed=0)
     b.reset(seed=0)
     oa, ra, *_, ia = a.step([7.0])
@@ -445,7 +450,7 @@ def test_env_pickles_and_closes_twice():
 # --------------------------------------------------------------------------------------------------- rendering
 @pytest.mark.skipif(not HAS_GL, reason="no OpenGL backend (set MUJOCO_GL=egl)")
 def test_rgb_array_render_returns_a_frame_of_the_robot():
-    env = ComanRunEnv(render_mode="rgb_array", width=160, height=120, **FAST)
+    env = ComanRunEnv(render_mode="rgb_array", width=160, height=120, **GAIT)
     env.reset(seed=0)
     f0 = env.render()
     for _ in range(3):
@@ -469,7 +474,7 @@ def test_record_video_writes_an_mp4(tmp_path):
     pytest.importorskip("imageio_ffmpeg")
     from coman_run_env.rendering import record_video
 
-    out = record_video(tmp_path / "v.mp4", duration=0.2, fidelity=FID, width=160, height=120)
+    out = record_video(tmp_path / "v.mp4", duration=0.2, fidelity=GAIT_FID, width=160, height=120)
     assert out.is_file() and out.stat().st_size > 1000
 
 
