@@ -41,7 +41,6 @@ FAST = dict(fidelity=FID, duration=0.5)
 # the reference fidelity: its gait is the one the project validates against the paper; "fast" may fall early.
 GAIT_FID = "paper"
 GAIT = dict(fidelity=GAIT_FID, duration=0.5)
-HAS_PARAMS_MODE = hasattr(Simulation, "set_speed_law_values")
 
 
 @pytest.fixture(autouse=True)
@@ -91,7 +90,6 @@ def test_check_env_passes_in_speed_mode_with_rendering():
         env.close()
 
 
-@pytest.mark.skipif(not HAS_PARAMS_MODE, reason="Simulation.set_speed_law_values not available yet")
 def test_check_env_passes_in_params_mode_with_rendering():
     env = gym.make("ComanRun-v0", action_mode="params", render_mode="rgb_array" if HAS_GL else None, **FAST)
     try:
@@ -100,8 +98,8 @@ def test_check_env_passes_in_params_mode_with_rendering():
         env.close()
 
 
-@pytest.mark.skipif(HAS_PARAMS_MODE, reason="params mode is implemented")
-def test_params_mode_without_simulation_support_raises_not_implemented():
+def test_params_mode_without_simulation_support_raises_not_implemented(monkeypatch):
+    monkeypatch.delattr(Simulation, "set_speed_law_values")
     with pytest.raises(NotImplementedError, match="set_speed_law_values"):
         ComanRunEnv(action_mode="params", **FAST)
 
@@ -410,7 +408,6 @@ def test_params_action_bounds_cover_reduced_bounds_and_shipped_laws():
     assert high[L.SPEED_LAW_NAMES.index("k_HFL2")] > 12.0
 
 
-@pytest.mark.skipif(not HAS_PARAMS_MODE, reason="Simulation.set_speed_law_values not available yet")
 def test_params_mode_action_sets_the_law_values_the_controller_uses():
     env = ComanRunEnv(action_mode="params", **FAST)
     env.reset(seed=0)
