@@ -5,13 +5,17 @@
   bodies, verbatim from raw/coman_spring_toe_short_feet.mbs), §4 (degrees of freedom), §7.1 (feet), §9/§10 (settings).
   Units SI (m, kg, kg m^2, rad). Every body frame is world-aligned at q = 0; body pos = joint anchor in the parent frame.
 
-  Degrees of freedom (16): root_x, root_z (slides, qpos = world position of the waist origin), root_pitch (+ = forward
+  Degrees of freedom (21): root_x, root_z (slides, qpos = world position of the waist origin), root_pitch (+ = forward
   lean); 10 torque-controlled sagittal hinges (axis +y; hip + = extension, knee + = flexion, ankle + = plantar-flexion,
   shoulder + = arm backward, elbow + = forearm backward); WaistSag (held at 0 by its SEA position loop, implemented in
-  coman_run_env/body/actuators.py, not here); two passive toe hinges (spring/damper below).
-  The 12 out-of-plane position-held joints (hip roll/yaw, ankle roll, waist roll/yaw, shoulder roll/yaw) are welded at
-  their hold angles (COMAN_MODEL.md §4: RShLat -0.09, LShLat +0.09, RShYaw -0.14, LShYaw +0.14 rad, all others 0);
-  welded bodies are kept as jointless children (fused by the compiler, fusestatic).
+  coman_run_env/body/actuators.py, not here); two passive toe hinges (spring/damper below); the compliant held joints
+  WaistYaw (SEA K_s 395 N m/rad), RShLat/LShLat (K_s 120), RShYaw/LShYaw (K_s 8400), held by their SEA position loops
+  (references 0, -0.09/+0.09, -0.14/+0.14 rad) and starting at 0 like all held joints (OPTIMIZED_PARAMS.md §5).
+  The torso yaw compliance matters: the anti-phase arm swing turns the torso about z, and welding it makes the
+  shoulder torque references drift from the original's (REFERENCE_RESULTS.md §4: -1.34 vs -1.21 N m at 20 ms).
+  The 7 other out-of-plane held joints (hip roll/yaw, ankle roll, waist roll; all K_s 8400, reference 0) are welded
+  at 0; welded bodies are kept as jointless children (fused by the compiler, fusestatic). Physics(weld_held=True)
+  welds the five hinges above at their references (used for steps > 0.25 ms).
   No joint limits: the stop ranges of COMAN_MODEL.md §5/§6 are terminations, checked by the physics kernel.
   Geoms are visual only (contype = conaffinity = 0, no mass); the paper's foot contact is computed by
   coman_run_env/body/contact.py. The *_col boxes are the plates used only when contact="mujoco" (enabled at load).
@@ -131,17 +135,17 @@
           <joint name="WaistSag" axis="0 1 0"/>  <!-- position-held by its SEA loop (COMAN_MODEL.md §5); stop range [-60, 90] deg -->
           <inertial pos="0.00042999707 -0.0097650317 0.033011157" mass="0.54588774" fullinertia="0.00097126578 0.00074686706 0.00062196235 0 1.1440119e-06 0"/>
           <body name="DWYTorso" pos="0 0 0.0475">
-            <!-- WaistYaw (R3) welded at its hold angle 0 rad -->
+            <joint name="WaistYaw" axis="0 0 1"/>  <!-- position-held by its SEA loop (K_s 395.46), stop range [-90, 90] deg -->
             <inertial pos="-0.03585012 1.8286043e-05 0.117557148" mass="6.3617175" fullinertia="0.034089342 0.030117357 0.025296582 0 0 6.2443771e-06"/>
             <geom class="vis" type="box" pos="-0.02 0 0.12" size="0.06 0.1 0.115" rgba="0.75 0.75 0.8 1"/>
             <body name="RShp" pos="-0.015 -0.0825 0.1554">
               <joint name="RShSag" axis="0 1 0"/>  <!-- torque-controlled; stop range [-90, 90] deg (termination, not a limit) -->
               <inertial pos="0.0099500565 -0.038682024 0.00016446924" mass="0.56782202" fullinertia="0.00078337456 0.00063399921 0.001008054 0.00019035768 0 4.3840774e-06"/>
-              <body name="RShr" pos="0 -0.071 0" axisangle="1 0 0 -0.09">
-                <!-- RShLat (R1) welded at its hold angle -0.09 rad -->
+              <body name="RShr" pos="0 -0.071 0">
+                <joint name="RShLat" axis="1 0 0"/>  <!-- position-held by its SEA loop (K_s 120), reference -0.09 rad, starts at 0 -->
                 <inertial pos="-0.0038936743 2.2022151e-06 -0.0048616005" mass="0.77683752" fullinertia="0.00045812904 0.00043089204 0.00034174855 0 9.2521185e-06 0"/>
-                <body name="RShy" pos="0 0 -0.0425" axisangle="0 0 1 -0.14">
-                  <!-- RShYaw (R3) welded at its hold angle -0.14 rad -->
+                <body name="RShy" pos="0 0 -0.0425">
+                  <joint name="RShYaw" axis="0 0 1"/>  <!-- position-held by its SEA loop (K_s 8400), reference -0.14 rad, starts at 0 -->
                   <inertial pos="0.0022714213 -0.0071091517 -0.057455221" mass="1.0462304" fullinertia="0.0030934574 0.0029181573 0.00080830389 6.6702837e-05 0.00030222291 0"/>
                   <geom class="vis" type="capsule" fromto="0 0 0 0 0 -0.1375" size="0.025"/>
                   <body name="RElb" pos="0 0 -0.1375">
@@ -155,11 +159,11 @@
             <body name="LShp" pos="-0.015 0.0825 0.1554">
               <joint name="LShSag" axis="0 1 0"/>  <!-- torque-controlled; stop range [-90, 90] deg (termination, not a limit) -->
               <inertial pos="0.0099500565 0.038682024 0.00016446924" mass="0.56782202" fullinertia="0.00078337456 0.00063399921 0.001008054 0 0 0"/>
-              <body name="LShr" pos="0 0.071 0" axisangle="1 0 0 0.09">
-                <!-- LShLat (R1) welded at its hold angle 0.09 rad -->
+              <body name="LShr" pos="0 0.071 0">
+                <joint name="LShLat" axis="1 0 0"/>  <!-- position-held by its SEA loop (K_s 120), reference 0.09 rad, starts at 0 -->
                 <inertial pos="-0.0038936743 -2.2022151e-06 -0.0048616005" mass="0.77683752" fullinertia="0.00045812904 0.00043089204 0.00034174855 2.4111086e-07 9.2521185e-06 4.721695e-07"/>
-                <body name="LShy" pos="0 0 -0.0425" axisangle="0 0 1 0.14">
-                  <!-- LShYaw (R3) welded at its hold angle 0.14 rad -->
+                <body name="LShy" pos="0 0 -0.0425">
+                  <joint name="LShYaw" axis="0 0 1"/>  <!-- position-held by its SEA loop (K_s 8400), reference 0.14 rad, starts at 0 -->
                   <inertial pos="0.0022714213 0.0071091517 -0.057455221" mass="1.0462304" fullinertia="0.0030934574 0.0029181573 0.00080830389 0 0.00030222291 0.00052663661"/>
                   <geom class="vis" type="capsule" fromto="0 0 0 0 0 -0.1375" size="0.025"/>
                   <body name="LElb" pos="0 0 -0.1375">
@@ -178,6 +182,6 @@
   </worldbody>
   <keyframe>
     <!-- home pose: all joints 0, soles on the ground (COMAN_MODEL.md §2: waist 0.5268 m above the soles) -->
-    <key name="home" qpos="0 0.5268 0 0 0 0 0 0 0 0 0 0 0 0 0 0"/>
+    <key name="home" qpos="0 0.5268 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0 0"/>
   </keyframe>
 </mujoco>

@@ -31,16 +31,17 @@ def test_total_mass_is_sum_of_the_26_bodies(model: mujoco.MjModel) -> None:
     assert model.body_subtreemass[0] == pytest.approx(R.HOME.total_mass, abs=1e-6)
 
 
-def test_sixteen_dofs_root_torque_waist_toes(model: mujoco.MjModel) -> None:
+def test_twentyone_dofs_root_torque_waist_toes_held(model: mujoco.MjModel) -> None:
     names = [model.joint(i).name for i in range(model.njnt)]
-    assert model.nq == model.nv == 16
-    assert set(names) == set(R.ROOT_JOINTS) | set(R.MJCF_JOINTS.values()) | {R.WAIST_JOINT, *R.TOE_JOINTS}
+    assert model.nq == model.nv == 21
+    assert set(names) == (set(R.ROOT_JOINTS) | set(R.MJCF_JOINTS.values()) | {R.WAIST_JOINT, *R.TOE_JOINTS}
+                          | set(R.HELD_JOINTS))
     assert model.neq == 0 and model.nu == 0
 
 
 def test_weld_waist_removes_waistsag(model: mujoco.MjModel) -> None:
     welded = R.load_model(weld_waist=True)
-    assert welded.nq == 15
+    assert welded.nq == 20
     assert mujoco.mj_name2id(welded, mujoco.mjtObj.mjOBJ_JOINT, R.WAIST_JOINT) == -1
     assert welded.body_subtreemass[0] == pytest.approx(model.body_subtreemass[0])
     assert R.RobotIndex.from_model(welded).waist == -1
@@ -59,18 +60,11 @@ def test_home_com_height(model: mujoco.MjModel) -> None:
     assert data.subtree_com[model.body("Waist").id][2] == pytest.approx(R.HOME.com_height, abs=5e-4)
 
 
-def test_com_matches_pack_exactly_with_shoulder_rotations_removed(tmp_path: Path) -> None:
-    """The pack's home COM (−0.001632, −0.000129, 0.538379) was computed with shoulder roll/yaw at 0."""
-    xml = (R.default_model_path()).read_text()
-    for aa in ('axisangle="1 0 0 -0.09"', 'axisangle="1 0 0 0.09"', 'axisangle="0 0 1 -0.14"',
-               'axisangle="0 0 1 0.14"'):
-        assert aa in xml
-        xml = xml.replace(aa, "")
-    p = tmp_path / "unrotated.xml"
-    p.write_text(xml)
-    m = R.load_model(p)
-    data = _home(m)
-    com = data.subtree_com[m.body("Waist").id]
+def test_com_matches_pack_exactly_at_home_with_held_joints_at_zero(model: mujoco.MjModel) -> None:
+    """The pack's home COM (−0.001632, −0.000129, 0.538379) was computed with shoulder roll/yaw at 0, which is the
+    home pose now that they are SEA-held hinges (their ±0.09/±0.14 rad references are reached by the loop)."""
+    data = _home(model)
+    com = data.subtree_com[model.body("Waist").id]
     pack = json.loads(PACK_JSON.read_text())["com_world_at_home_m"] if PACK_JSON.exists() else [-0.001632, -0.000129,
                                                                                                  0.538379]
     np.testing.assert_allclose(com, pack, atol=2e-6)
@@ -92,15 +86,18 @@ def test_fused_segments_match_lumped_table(model: mujoco.MjModel, body: str, mas
 
 
 def test_sagittal_hinges_turn_about_world_y(model: mujoco.MjModel) -> None:
-    """All R2 joints turn about their local +y; that is world +y except the elbows, whose frame carries the welded
-    shoulder roll/yaw hold angles (as in the original, where those joints are position-held there)."""
+    """All R2 joints turn about their local +y, which is world +y at home; the elbow axes are tilted by the shoulder
+    roll/yaw hinges (position-held at ∓0.09/∓0.14 rad in the original) when those are at their references."""
     data = _home(model)
     for name in [*R.MJCF_JOINTS.values(), R.WAIST_JOINT, *R.TOE_JOINTS, "root_pitch"]:
         j = model.joint(name).id
         assert model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
         np.testing.assert_allclose(model.jnt_axis[j], [0.0, 1.0, 0.0], atol=0)
-        if name not in ("RElb", "LElb"):
-            np.testing.assert_allclose(data.xaxis[j], [0.0, 1.0, 0.0], atol=1e-12)
+        np.testing.assert_allclose(data.xaxis[j], [0.0, 1.0, 0.0], atol=1e-12)
+    for name, roll, yaw in (("R", -0.09, -0.14), ("L", 0.09, 0.14)):
+        data.qpos[model.joint(name + "ShLat").qposadr[0]] = roll
+        data.qpos[model.joint(name + "ShYaw").qposadr[0]] = yaw
+    mujoco.mj_forward(model, data)
     for name, roll, yaw in (("RElb", -0.09, -0.14), ("LElb", 0.09, 0.14)):
         rx = np.array([[1, 0, 0], [0, np.cos(roll), -np.sin(roll)], [0, np.sin(roll), np.cos(roll)]])
         rz = np.array([[np.cos(yaw), -np.sin(yaw), 0], [np.sin(yaw), np.cos(yaw), 0], [0, 0, 1]])

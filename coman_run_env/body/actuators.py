@@ -65,10 +65,21 @@ SEA_JOINTS: dict[str, SeaJoint] = {
     "shoulder_l": SeaJoint(120.0, 0.198, 1.909666, 3.0, 0.3, 10.0, 0.4, 0.0),   # LeftShPitch
     "elbow_l": SeaJoint(120.0, 0.198, 0.803593, 0.0, 0.1, 10.0, 0.4, 0.0),      # LeftElbPitch
     "waist": SeaJoint(395.46, 0.198, 1.820269, 1000.0, 50.0, 0.445, 0.022, 0.0),  # TorsoPitch (position mode)
+    # compliant held joints kept as hinges when the MJCF has them (robot.HELD_JOINTS order), position mode
+    "waist_yaw": SeaJoint(395.46, 0.198, 2.013845, 1000.0, 50.0, 0.445, 0.022, 0.0),    # TorsoYaw
+    "shoulder_roll_r": SeaJoint(120.0, 0.198, 1.790012, 500.0, 50.0, 0.445, 0.022, -0.09),   # RightShRoll
+    "shoulder_yaw_r": SeaJoint(8400.0, 4.2, 1.384795, 500.0, 50.0, 0.445, 0.022, -0.14),    # RightShYaw
+    "shoulder_roll_l": SeaJoint(120.0, 0.198, 2.076732, 500.0, 50.0, 0.445, 0.022, 0.09),    # LeftShRoll
+    "shoulder_yaw_l": SeaJoint(8400.0, 4.2, 1.671781, 500.0, 50.0, 0.445, 0.022, 0.14),     # LeftShYaw
 }
-"""Actuator order: layout.JOINT_NAMES, then WaistSag (index ``A_WAIST``)."""
-N_ACT = 11
+"""Actuator order: layout.JOINT_NAMES, then WaistSag (index ``A_WAIST``), then the extra held joints
+(``A_HELD0``.., robot.HELD_JOINTS order; skipped when welded)."""
+N_ACT = 16
 A_WAIST = 10
+A_HELD0 = 11
+N_NOISY = 11
+"""Actuators with a torque-noise channel (the noise array handed to the kernel): the 10 joints and WaistSag. The
+original has one per motor (COMAN_MODEL.md §8); the extra held joints get none here (layout has 11 channels)."""
 
 
 class TorqueNoise(NamedTuple):
@@ -93,16 +104,16 @@ AC_DT_CTRL = AC_J + 5
 AC_INV_J = AC_J + 6
 N_AP = AC_J + 7
 
-# actuator segment of ps (local offsets), 11 values each unless noted
+# actuator segment of ps (local offsets), N_ACT values each unless noted
 AS_QM = 0
-AS_QDM = 11
-AS_INT = 22
-AS_EPREV = 33
-AS_U = 44
-AS_TAU = 55       # last joint torque applied [N·m]
-AS_HELD = 66      # 10 ideal-mode torques held over the tick
-AS_MACC = 76      # motor accelerations of the current evaluation (scratch)
-N_AS = 87
+AS_QDM = N_ACT
+AS_INT = 2 * N_ACT
+AS_EPREV = 3 * N_ACT
+AS_U = 4 * N_ACT
+AS_TAU = 5 * N_ACT    # last joint torque applied [N·m]
+AS_HELD = 6 * N_ACT   # 10 ideal-mode torques held over the tick
+AS_MACC = 6 * N_ACT + 10   # motor accelerations of the current evaluation (scratch)
+N_AS = 7 * N_ACT + 10
 
 FRICTION_SIGNS = {"code": 1.0, "dissipative": -1.0}
 
@@ -125,7 +136,7 @@ def actuator_pc(*, friction_sign: str = "code") -> np.ndarray:
 
 
 def reset_actuator_state(as_: np.ndarray, q: np.ndarray, dq: np.ndarray, *, init_quirk: bool = True) -> None:
-    """Motors at the joint positions/velocities (q, dq: float64[11], actuator order), PI states and u zero.
+    """Motors at the joint positions/velocities (q, dq: float64[N_ACT], actuator order), PI states and u zero.
 
     ``init_quirk`` (default, [CODE] OPTIMIZED_PARAMS.md §5): the left-knee motor starts at zero velocity (the
     original writes it into the hip-yaw motor slot, which does not exist in this planar model).
@@ -171,7 +182,11 @@ def pi_step(ap: np.ndarray, as_: np.ndarray, a: int, q: float, qd: float, tau_re
 
 @njit(cache=True)
 def _act_index(pi: np.ndarray, a: int) -> int:
-    return pi[R.PI_J0 + a] if a < L.N_JOINTS else pi[R.PI_WAIST]
+    if a < L.N_JOINTS:
+        return pi[R.PI_J0 + a]
+    if a == A_WAIST:
+        return pi[R.PI_WAIST]
+    return pi[R.PI_HELD0 + a - A_HELD0]
 
 
 @njit(cache=True)
@@ -187,7 +202,7 @@ def pi_update_all(ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndar
             as_[AS_HELD + a] = tau_ref[a] + noise[a]
         else:
             tr = tau_ref[a] if a < L.N_JOINTS else 0.0
-            pi_step(ap, as_, a, qpos[j], qvel[j], tr, noise[a])
+            pi_step(ap, as_, a, qpos[j], qvel[j], tr, noise[a] if a < noise.shape[0] else 0.0)
 
 
 @njit(cache=True)
@@ -216,7 +231,7 @@ def actuator_forces(qfrc: np.ndarray, ap: np.ndarray, as_: np.ndarray, pi: np.nd
 # ------------------------------------------------------------------------------------------------------------------
 # Torque-measurement noise
 # ------------------------------------------------------------------------------------------------------------------
-def torque_noise_nodes(rng: np.random.Generator, duration_s: float, n_act: int = N_ACT,
+def torque_noise_nodes(rng: np.random.Generator, duration_s: float, n_act: int = N_NOISY,
                        noise: TorqueNoise = TORQUE_NOISE) -> np.ndarray:
     """Random nodes of the piecewise-linear torque noise: float64[n_nodes, n_act], node k at t = k·0.01 s, uniform in
     [−0.4, 0.4] N·m, covering [0, duration_s] (COMAN_MODEL.md §8). One independent column per actuator."""

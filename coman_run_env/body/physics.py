@@ -74,7 +74,7 @@ PC_DT = PC_ACT + A.N_AP
 N_PC = PC_DT + 1
 
 # ---------------------------------------------------------------------------------------------- ps (float64) layout
-NQ_MAX = 20
+NQ_MAX = 24
 PS_TIME = 0
 PS_NSTEP = 1
 PS_FZ_PEAK = 2                      # 4 values: peak plate normal force since reset, per step [N] (diagnostics)
@@ -137,6 +137,9 @@ ideal torque the paper's first-tick muscle transient (hip τ_ref ≈ 120 N·m at
 stop range within 12 ms."""
 
 CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
+WELD_HELD_ABOVE_DT = 2.5e-4
+"""[DERIVED] Physics steps above this [s] weld the held joints by default: the shoulder-yaw SEA (K_s = 8400 N·m/rad on
+≈ 1e-3 kg·m² of arm yaw inertia, ω ≈ 3e3 rad/s) is unstable for the explicit motor/joint step at 1 ms."""
 
 
 # ---------------------------------------------------------------------------------------------- compiled kernel
@@ -356,6 +359,10 @@ class Physics:
         integrator: ``"euler"``, ``"implicitfast"`` or ``"rk4"`` (module docstring).
         timestep: physics step [s]; must divide the 1 ms controller period.
         weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
+        weld_held: weld WaistYaw and the shoulder roll/yaw joints at their hold angles instead of holding them by
+            their SEA loops (default: SEA-held, as in the original (COMAN_MODEL.md §4–5), for steps up to
+            ``WELD_HELD_ABOVE_DT``; welded for longer steps such as the fast profile's 1 ms, where the stiff
+            shoulder-yaw SEA is unstable).
         stiction_quirk: contact stiction quirk as coded (default) or the physical k_t variant (False).
         friction_sign: ``"code"`` (default, as coded) or ``"dissipative"`` joint Coulomb friction.
         init_quirk: reproduce the left-knee motor-velocity init quirk (default) or not.
@@ -367,6 +374,7 @@ class Physics:
 
     def __init__(self, fidelity: str = "paper", *, contact: str | None = None, actuators: str | None = None,
                  integrator: str | None = None, timestep: float | None = None, weld_waist: bool = False,
+                 weld_held: bool | None = None,
                  stiction_quirk: bool = True, friction_sign: str = "code", init_quirk: bool = True,
                  model_path: str | None = None) -> None:
         if fidelity not in PROFILES:
@@ -393,7 +401,9 @@ class Physics:
             "timestep": timestep, "substeps": nsub, "weld_waist": bool(weld_waist),
             "stiction_quirk": bool(stiction_quirk), "friction_sign": friction_sign, "init_quirk": bool(init_quirk),
         }
-        self.model: mujoco.MjModel = R.load_model(model_path, weld_waist=weld_waist,
+        weld_held = (timestep > WELD_HELD_ABOVE_DT) if weld_held is None else bool(weld_held)
+        self.settings["weld_held"] = weld_held
+        self.model: mujoco.MjModel = R.load_model(model_path, weld_waist=weld_waist, weld_held=weld_held,
                                                   mujoco_contact=(contact == "mujoco"))
         self.model.opt.timestep = timestep
         self.model.opt.integrator = (mujoco.mjtIntegrator.mjINT_IMPLICITFAST if integrator == "implicitfast"
@@ -461,7 +471,12 @@ class Physics:
         qa = np.zeros(A.N_ACT)
         dqa = np.zeros(A.N_ACT)
         for a in range(A.N_ACT):
-            j = self.index.joints[a] if a < L.N_JOINTS else self.index.waist
+            if a < L.N_JOINTS:
+                j = self.index.joints[a]
+            elif a == A.A_WAIST:
+                j = self.index.waist
+            else:
+                j = self.index.held[a - A.A_HELD0]
             if j >= 0:
                 qa[a], dqa[a] = qpos[j], qvel[j]
         A.reset_actuator_state(self.ps[PS_ACT:PS_ACT + A.N_AS], qa, dqa, init_quirk=self._init_quirk)
@@ -473,8 +488,8 @@ class Physics:
         """One :func:`physics_tick` (1 ms); returns its layout.ST_* status."""
         tau_ref = np.ascontiguousarray(tau_ref, dtype=np.float64)
         noise = np.ascontiguousarray(noise, dtype=np.float64)
-        if tau_ref.shape != (L.N_JOINTS,) or noise.shape != (A.N_ACT,):
-            raise ValueError(f"tau_ref must be float64[{L.N_JOINTS}] and noise float64[{A.N_ACT}]")
+        if tau_ref.shape != (L.N_JOINTS,) or noise.shape != (A.N_NOISY,):
+            raise ValueError(f"tau_ref must be float64[{L.N_JOINTS}] and noise float64[{A.N_NOISY}]")
         return int(physics_tick(self.pc, self.ps, self.pi, self._qpos, self._qvel, self._qacc, self._qfrc, tau_ref,
                                 noise, bool(do_pi), self.sensors))
 
@@ -501,13 +516,13 @@ class Physics:
 
     @property
     def motor_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """(q_m, q̇_m) of the 11 motors (actuator order: JOINT_NAMES then WaistSag), copies."""
+        """(q_m, q̇_m) of the motors (actuator order: JOINT_NAMES, WaistSag, held joints), copies."""
         as_ = self.ps[PS_ACT:PS_ACT + A.N_AS]
         return as_[A.AS_QM:A.AS_QM + A.N_ACT].copy(), as_[A.AS_QDM:A.AS_QDM + A.N_ACT].copy()
 
     @property
     def joint_torques(self) -> np.ndarray:
-        """Last applied actuator torques [N·m] (11, actuator order), copy."""
+        """Last applied actuator torques [N·m] (actuator order), copy."""
         return self.ps[PS_ACT + A.AS_TAU:PS_ACT + A.AS_TAU + A.N_ACT].copy()
 
     def contact_rows(self) -> np.ndarray:
@@ -528,7 +543,7 @@ def pd_hold_kernel(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndar
     of ticks completed (< n_ticks if a stop condition fired; ``ps`` then holds nothing else about it).
     """
     tau = np.zeros(L.N_JOINTS)
-    noise = np.zeros(A.N_ACT)
+    noise = np.zeros(A.N_NOISY)
     nq = pi[R.PI_NQ]
     for k in range(n_ticks):
         for j in range(L.N_JOINTS):

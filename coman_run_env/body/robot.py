@@ -39,6 +39,12 @@ ROOT_JOINTS = ("root_x", "root_z", "root_pitch")
 """Floating-base joints: FJ_T1 (x), FJ_T3 (z), FJ_R2 (pitch) of COMAN_MODEL.md §4; qpos = world x, z, pitch."""
 WAIST_JOINT = "WaistSag"
 TOE_JOINTS = ("RToe", "LToe")
+HELD_JOINTS = ("WaistYaw", "RShLat", "RShYaw", "LShLat", "LShYaw")
+HELD_ANGLES = (0.0, -0.09, -0.14, 0.09, 0.14)
+"""Hold references of HELD_JOINTS [rad] (COMAN_MODEL.md §4); the angles they are welded at with ``weld_held``."""
+"""Compliant position-held joints that the MJCF may keep as hinges (COMAN_MODEL.md §4–5: SEA-held, K_s 395 N·m/rad
+for WaistYaw and 120 N·m/rad for the shoulder rolls), in the order of actuators ``A_HELD0..`` (actuators.py); a joint
+absent from the model (welded) gets index −1."""
 
 
 class StopRange(NamedTuple):
@@ -137,7 +143,9 @@ PI_WAIST = 13       # WaistSag index, −1 when welded
 PI_TOE_R = 14
 PI_TOE_L = 15
 PI_NQ = 16
-N_PI_ROBOT = 17
+PI_HELD0 = 17       # len(HELD_JOINTS) indices of the extra held hinges (HELD_JOINTS order), −1 when welded
+N_HELD = 5
+N_PI_ROBOT = PI_HELD0 + N_HELD
 
 PC_L_THIGH = 0
 PC_L_SHANK = 1
@@ -182,7 +190,8 @@ def _load_tree(path: str | Path | None) -> ET.ElementTree:
         raise ValueError(f"malformed MJCF model {p}: {exc}") from exc
 
 
-def load_model(path: str | Path | None = None, *, weld_waist: bool = False, mujoco_contact: bool = False,
+def load_model(path: str | Path | None = None, *, weld_waist: bool = False, weld_held: bool = False,
+               mujoco_contact: bool = False,
                mujoco_contact_solref: tuple[float, float] = (0.004, 1.0),
                mujoco_contact_friction: float = 0.9) -> mujoco.MjModel:
     """Compile the COMAN MJCF.
@@ -190,6 +199,8 @@ def load_model(path: str | Path | None = None, *, weld_waist: bool = False, mujo
     Args:
         path: MJCF file (default: the shipped ``assets/coman.xml``).
         weld_waist: remove the WaistSag hinge (torso rigidly attached to the waist), for comparison runs.
+        weld_held: remove the HELD_JOINTS hinges, welding their bodies at the hold angles HELD_ANGLES (cheaper and
+            stable at a 1 ms step; the original holds them by compliant SEA loops that start at 0).
         mujoco_contact: enable MuJoCo's own collisions between the foot plates (``*_col`` boxes) and the floor, with
             the constraint solver on, and add touch sensors ``touch_{sole,toe}_{r,l}`` (in that order) on the plates.
         mujoco_contact_solref: (time constant [s], damping ratio) of those contacts.
@@ -200,15 +211,23 @@ def load_model(path: str | Path | None = None, *, weld_waist: bool = False, mujo
     """
     tree = _load_tree(path)
     root = tree.getroot()
-    if weld_waist:
-        for parent in root.iter():
-            for child in list(parent):
-                if child.tag == "joint" and child.get("name") == WAIST_JOINT:
-                    parent.remove(child)
+    drop = {WAIST_JOINT: None} if weld_waist else {}
+    if weld_held:
+        drop.update(zip(HELD_JOINTS, HELD_ANGLES, strict=True))
+    if drop:
+        names = [j.get("name") for j in root.find("worldbody").iter("joint")]   # document order = qpos order
+        keep = [i for i, n in enumerate(names) if n not in drop]
+        for body in root.iter("body"):
+            for child in list(body):
+                if child.tag == "joint" and child.get("name") in drop:
+                    angle = drop[child.get("name")]
+                    if angle:
+                        body.set("axisangle", child.get("axis", "0 0 1") + f" {angle!r}")
+                    body.remove(child)
         for key in root.iter("key"):
             vals = key.get("qpos", "").split()
-            if len(vals) == 16:
-                key.set("qpos", " ".join(vals[:-1]))
+            if len(vals) == len(names):
+                key.set("qpos", " ".join(vals[i] for i in keep))
     if mujoco_contact:
         opt = root.find("option")
         flag = opt.find("flag") if opt is not None else None
@@ -258,6 +277,7 @@ class RobotIndex:
     toe_r: int
     toe_l: int
     nq: int
+    held: tuple[int, ...] = (-1, -1, -1, -1, -1)   # HELD_JOINTS order, −1 when welded
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> RobotIndex:
@@ -274,11 +294,14 @@ class RobotIndex:
                 raise ValueError(f"joint {name!r}: qpos index {qa} != dof index {da}")
             return qa
 
-        waist_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, WAIST_JOINT)
+        def opt_idx(name: str) -> int:
+            return idx(name) if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) >= 0 else -1
+
         return cls(x=idx("root_x"), z=idx("root_z"), pitch=idx("root_pitch"),
                    joints=tuple(idx(MJCF_JOINTS[j]) for j in L.JOINT_NAMES),
-                   waist=idx(WAIST_JOINT) if waist_id >= 0 else -1,
-                   toe_r=idx(TOE_JOINTS[0]), toe_l=idx(TOE_JOINTS[1]), nq=int(model.nq))
+                   waist=opt_idx(WAIST_JOINT),
+                   toe_r=idx(TOE_JOINTS[0]), toe_l=idx(TOE_JOINTS[1]), nq=int(model.nq),
+                   held=tuple(opt_idx(n) for n in HELD_JOINTS))
 
 
 def robot_pi(index: RobotIndex) -> np.ndarray:
@@ -287,6 +310,7 @@ def robot_pi(index: RobotIndex) -> np.ndarray:
     pi[PI_X], pi[PI_Z], pi[PI_PITCH] = index.x, index.z, index.pitch
     pi[PI_J0:PI_J0 + L.N_JOINTS] = index.joints
     pi[PI_WAIST], pi[PI_TOE_R], pi[PI_TOE_L], pi[PI_NQ] = index.waist, index.toe_r, index.toe_l, index.nq
+    pi[PI_HELD0:PI_HELD0 + N_HELD] = index.held
     return pi
 
 
