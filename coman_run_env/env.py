@@ -25,7 +25,7 @@ from numba import njit
 
 from . import assets_dir
 from . import layout as L
-from .params import FIDELITIES, ControllerParams
+from .params import FIDELITIES, FORMAT, ControllerParams
 from .simulation import TICK, Simulation
 from .simulation import _sample_profile as sample_profile
 from .task import speed_profiles as sp
@@ -419,7 +419,8 @@ class ComanRunEnv(gym.Env, EzPickle):
       t [s] → v [m/s], vectorised or scalar, whose `is_constant` attribute (default False) selects the
       constant-command formula. ``env.unwrapped.speed_profile`` is the profile of the current episode.
     - `params`: a `ControllerParams`; a path to a parameter file (loaded for `fidelity`, with a warning if it was
-      made for another); a dict of overrides of some values of the default set (bound-checked); or `None` for
+      made for another) or the same content as a dict (`ControllerParams.to_dict()`, recognised by its "format"
+      key); a dict of overrides name → value of some values of the default set (bound-checked); or `None` for
       :func:`default_params` (`assets/params/tracking.json` if it records this fidelity, else
       `assets/params/<fidelity>.json`, else `paper.json`). ``info["params_source"]`` says which.
     - `torque_noise` is on in evaluation runs; `stim_noise` and `training_ground` are the original's
@@ -506,7 +507,9 @@ class ComanRunEnv(gym.Env, EzPickle):
     ) -> None:
         EzPickle.__init__(
             self, action_mode=action_mode, speed_profile=speed_profile, target_speed=target_speed,
-            reward_mode=reward_mode, fidelity=fidelity, params=params, control_dt=control_dt, duration=duration,
+            reward_mode=reward_mode, fidelity=fidelity,
+            params=params.to_dict() if isinstance(params, ControllerParams) else params,  # pickles as a plain dict
+            control_dt=control_dt, duration=duration,
             reset_noise_scale=reset_noise_scale, torque_noise=torque_noise, stim_noise=stim_noise,
             training_ground=training_ground, fitness_variant=fitness_variant, physics_kwargs=physics_kwargs,
             render_mode=render_mode, width=width, height=height, camera=camera)
@@ -609,6 +612,8 @@ class ComanRunEnv(gym.Env, EzPickle):
     def _resolve_params(self, spec: Any, base: ControllerParams | None, where: str) -> tuple[ControllerParams, str]:
         """``spec`` as a parameter set and a description of its source; ``base`` (None = :func:`default_params`)
         is the set that ``None`` stands for and that a dict of overrides modifies."""
+        if isinstance(spec, Mapping) and spec.get("format") == FORMAT:       # a whole set, as in a parameter file
+            return ControllerParams.from_dict(spec, fidelity=self.fidelity), f"parameter dict ({where})"
         if spec is None or isinstance(spec, Mapping):
             if base is None:
                 path = default_params_path(self.fidelity)

@@ -509,3 +509,13 @@ def test_docstring_params_table_matches_the_computed_bounds():
         for text, value in ((lo_law, laws[:, k].min()), (hi_law, laws[:, k].max()), (lo_box, low[k]),
                             (hi_box, high[k])):
             assert float(text) == pytest.approx(value, rel=5e-4, abs=1e-12), (L.SPEED_LAW_NAMES[k], text, value)
+
+
+def test_pickled_env_keeps_every_constructor_argument():
+    kw = dict(action_mode="params", speed_profile="steps", target_speed=1.4, reward_mode="episodic", fidelity="fast",
+              control_dt=0.02, duration=0.3, reset_noise_scale=0.01, torque_noise=False, stim_noise=True,
+              fitness_variant="paper", width=64, height=48, camera="track")
+    clone = pickle.loads(pickle.dumps(ComanRunEnv(**kw)))
+    assert {k: clone._ezpickle_kwargs[k] for k in kw} == kw
+    assert (clone.action_mode, clone.reward_mode, clone.control_dt, clone.duration) == ("params", "episodic", 0.02, 0.3)
+    assert clone.sim.stim_noise and not clone.sim.torque_noise
