@@ -624,6 +624,9 @@ class ComanRunEnv(gym.Env, EzPickle):
             if spec is None:
                 return base, source
         if isinstance(spec, ControllerParams):
+            if spec.fidelity != self.fidelity:        # as ControllerParams.load warns for a file
+                warnings.warn(f"parameter set was made for fidelity {spec.fidelity!r} but is used with fidelity "
+                              f"{self.fidelity!r}", UserWarning, stacklevel=4)
             return spec, f"ControllerParams given ({where})"
         if isinstance(spec, (str, os.PathLike)):
             return ControllerParams.load(spec, fidelity=self.fidelity), str(spec)
@@ -641,8 +644,8 @@ class ComanRunEnv(gym.Env, EzPickle):
             vals = ENV_DEFAULTS.steps_values
             return sp.steps([self.duration * i / len(vals) for i in range(len(vals))], list(vals))
         if spec == "random":
-            rng = sp.TRACKING_RANGE
-            return sp.piecewise_random(seed, v_min=rng.v_min, v_max=rng.v_max, duration=self.duration)
+            tr = sp.TRACKING_RANGE
+            return sp.piecewise_random(seed, v_min=tr.v_min, v_max=tr.v_max, duration=self.duration)
         return sp.fig3_like()
 
     def _get_sim(self, constant_command: bool) -> Simulation:
