@@ -178,10 +178,10 @@ class Simulation:
         self.torque_noise = bool(torque_noise)
         self.stim_noise = bool(stim_noise)
         self.training_ground = bool(training_ground)
-        pk = dict(physics_kwargs or {})
         if training_ground:
-            pk["training_ground"] = True
-        self.physics = Physics(fidelity, **pk)
+            raise NotImplementedError("training_ground=True (the growing ground bumps of COMAN_MODEL.md §7.5) is not "
+                                      "implemented yet; run with flat ground")
+        self.physics = Physics(fidelity, **dict(physics_kwargs or {}))
         self.controller = NeuromuscularController(self.params)
         # FITNESS.md §5 windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for 20 s)
         window = None if self.duration >= 30.0 else (0.2 * self.duration, 0.95 * self.duration)

@@ -105,3 +105,8 @@ def test_paper_parameters_run_20_s_noise_free_at_1p475():
     running = tr["t"] > 5.0
     assert abs(np.mean(tr["v"][running]) - 1.455) <= 0.05
     assert 0.20 <= r.features["flight_ratio"] <= 0.40
+
+
+def test_training_ground_is_refused_clearly_until_implemented():
+    with pytest.raises(NotImplementedError, match="training_ground"):
+        Simulation(training_ground=True, duration=1.0)
