@@ -7,6 +7,7 @@
   wall − 1, of the totals and as the median of per-step ratios) and in-call (the time ``env.step`` spends outside
   its own ``advance`` call, over the advance time; per-step medians, which discard the scheduler's outliers).
   Only step calls are timed; resets are excluded.
+* Back-to-back: the env's own work per step (outside ``advance``) when it is stepped in a loop, as in training.
 * make_vec: aggregate simulated seconds per wall second of ``gym.make_vec(..., vectorization_mode="sync")`` with 1
   and 2 sub-environments and of ``"async"`` with 2 (one process each), interleaved in rounds, and the async/sync
   speed-up at 2 envs.
@@ -109,6 +110,46 @@ def bench_overhead(fidelity: str = "paper", control_dt: float = 0.05, sim_second
     }
 
 
+def bench_in_call(fidelity: str = "paper", control_dt: float = 0.05, sim_seconds: float = 20.0,
+                  episode_s: float = 10.0, seed: int = 0) -> dict:
+    """The env's own work per step when stepped back to back (as in a training loop): the time ``env.step`` spends
+    outside its ``Simulation.advance`` call, per-step median and mean, and as a share of the advance call."""
+    env = _make_env(fidelity, control_dt, episode_s)
+    last = {"t": 0.0}
+    real_advance = env.sim.advance
+
+    def timed_advance(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        t0 = time.perf_counter()
+        try:
+            return real_advance(*args, **kwargs)
+        finally:
+            last["t"] = time.perf_counter() - t0
+
+    env.sim.advance = timed_advance
+    a = np.array([ACTION], dtype=np.float32)
+    own, adv, sim_t, first = [], [], 0.0, True
+    while sim_t < sim_seconds or first:
+        env.reset(seed=seed if first else None)
+        done = False
+        while not done:
+            t0 = time.perf_counter()
+            _, _, term, trunc, info = env.step(a)
+            dt = time.perf_counter() - t0
+            done = term or trunc
+            if not first:
+                own.append(dt - last["t"])
+                adv.append(last["t"])
+        if not first:
+            sim_t += info["t"]
+        first = False
+    env.sim.advance = real_advance
+    env.close()
+    return {"steps": len(own), "env_own_us_median": 1e6 * statistics.median(own),
+            "env_own_us_mean": 1e6 * statistics.fmean(own), "advance_us_median": 1e6 * statistics.median(adv),
+            "overhead_pct": 100.0 * statistics.median(own) / statistics.median(adv),
+            "overhead_pct_mean_based": 100.0 * sum(own) / sum(adv)}
+
+
 class _VecRunner:
     """One make_vec configuration, stepped in slices so configurations can be interleaved."""
 
@@ -149,7 +190,7 @@ def bench_vec(fidelity: str = "paper", control_dt: float = 0.05, episode_s: floa
               rounds: int = 5) -> dict:
     """make_vec scaling: sync ×1, sync ×2, async ×2 (simulated s per wall s, all sub-environments together), each
     run for ``wall_s`` seconds in ``rounds`` interleaved slices so that they share the machine's load."""
-    configs = {"sync_1": ("sync", 1), "sync_2": ("sync", 2), "async_2": ("async", 2)}
+    configs = {"sync_1": ("sync", 1), "sync_2": ("sync", 2), "async_1": ("async", 1), "async_2": ("async", 2)}
     runners = {k: _VecRunner(m, n, fidelity, control_dt, episode_s) for k, (m, n) in configs.items()}
     try:
         for _ in range(rounds):
@@ -161,6 +202,7 @@ def bench_vec(fidelity: str = "paper", control_dt: float = 0.05, episode_s: floa
             r.close()
     rates["async_2_over_sync_2"] = rates["async_2"] / rates["sync_2"]
     rates["async_2_over_sync_1"] = rates["async_2"] / rates["sync_1"]
+    rates["async_2_over_async_1"] = rates["async_2"] / rates["async_1"]
     return rates
 
 
@@ -172,12 +214,13 @@ def run(fidelity: str = "paper", sim_seconds: float = 20.0, rounds: int = 5, vec
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="parameter set was made for fidelity")
         dt = ENV_DEFAULTS.control_dt
-        out = {"overhead": bench_overhead(fidelity, dt, sim_seconds),
+        out = {"in_call": bench_in_call(fidelity, dt, sim_seconds),
+               "overhead": bench_overhead(fidelity, dt, sim_seconds),
                "vec": bench_vec(fidelity, dt, wall_s=vec_wall_s, rounds=rounds)}
     out["load_average_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     out["cpu_count"] = os.cpu_count()
     if verbose:
-        o, v = out["overhead"], out["vec"]
+        o, v, c = out["overhead"], out["vec"], out["in_call"]
         print(f"  machine: {out['cpu_count']} CPUs, 1-min load average {out['load_average_1min']:.1f} at the end")
         print(f"  env.step ({fidelity}, control_dt {dt} s): {o['env_sim_s_per_wall_s']:.2f} sim s / wall s "
               f"({o['env_step_us']:.0f} µs per step); Simulation.advance: {o['advance_sim_s_per_wall_s']:.2f} "
@@ -187,8 +230,13 @@ def run(fidelity: str = "paper", sim_seconds: float = 20.0, rounds: int = 5, vec
               f"{o['env_own_us_per_step']:.1f} µs per step (median; mean {o['env_own_us_per_step_mean']:.1f}) = "
               f"{o['overhead_pct_in_call']:.2f} % of the advance call "
               f"(mean-based {o['overhead_pct_in_call_mean']:.2f} %)")
-        print(f"  make_vec: sync x1 {v['sync_1']:.2f}, sync x2 {v['sync_2']:.2f}, async x2 {v['async_2']:.2f} "
-              f"sim s / wall s; async x2 / sync x2 = {v['async_2_over_sync_2']:.2f}")
+        print(f"  back-to-back env.step: the env's own work is {c['env_own_us_median']:.1f} µs per step (median; mean "
+              f"{c['env_own_us_mean']:.1f}) = {c['overhead_pct']:.2f} % of the {c['advance_us_median']:.0f} µs advance "
+              f"call (mean-based {c['overhead_pct_mean_based']:.2f} %)")
+        print(f"  make_vec: sync x1 {v['sync_1']:.2f}, sync x2 {v['sync_2']:.2f}, async x1 {v['async_1']:.2f}, "
+              f"async x2 {v['async_2']:.2f} "
+              f"sim s / wall s; async x2 / sync x2 = {v['async_2_over_sync_2']:.2f}, async x2 / async x1 = "
+              f"{v['async_2_over_async_1']:.2f}")
     return out
 
 
