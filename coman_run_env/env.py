@@ -447,10 +447,10 @@ class ComanRunEnv(gym.Env, EzPickle):
     "random" profile's seed ``np_random.integers(2**63)`` (drawn whatever the profile, so the stream never depends
     on it), (3) the reset noise (only if ``reset_noise_scale`` > 0). Two environments seeded alike are therefore
     bit-identical, also in later episodes reset without a seed. ``info["sim_seed"]`` and ``info["profile_seed"]`` at
-    reset record the seeds. ``simulate(params, env.unwrapped.speed_profile, duration=duration,
-    seed=info["sim_seed"], fidelity=fidelity)`` then reproduces, bit for bit, an episode whose speed actions pass
-    ``info["commanded_speed"]`` through, provided the command is constant over each control interval (the 1 ms
-    ticks k·control_dt < t ≤ (k+1)·control_dt); ``options["sim_seed"]`` does the converse.
+    reset record the seeds. ``simulate(env.unwrapped.sim.params, env.unwrapped.speed_profile, duration=duration,
+    seed=info["sim_seed"], fidelity=fidelity)`` (same noise options) then reproduces, bit for bit, an episode whose
+    speed actions pass ``info["commanded_speed"]`` through, provided the command is constant over each control
+    interval (the 1 ms ticks k·control_dt < t ≤ (k+1)·control_dt); ``options["sim_seed"]`` does the converse.
 
     ## Info
     | Key                              | When      | Meaning                                                       |

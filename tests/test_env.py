@@ -184,7 +184,7 @@ def test_passing_a_constant_command_through_reproduces_simulate():
     _, info0, steps = _run_episode(env, seed=11)
     final = steps[-1][4]
     assert final["t_end"] > 0.5, "the comparison needs a non-trivial episode"
-    ref = simulate(env._base_params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=GAIT_FID)
+    ref = simulate(env.sim.params, env.speed_profile, duration=1.0, seed=info0["sim_seed"], fidelity=GAIT_FID)
     assert math.isclose(final["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
     for k, v in ref.fitness.components.items():
         assert math.isclose(final["fitness_components"][k], v, rel_tol=0, abs_tol=1e-9)
