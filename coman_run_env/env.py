@@ -26,8 +26,7 @@ from numba import njit
 from . import assets_dir
 from . import layout as L
 from .params import FIDELITIES, FORMAT, ControllerParams
-from .simulation import TICK, Simulation
-from .simulation import _sample_profile as sample_profile
+from .simulation import TICK, Simulation, sample_profile
 from .task import speed_profiles as sp
 from .task.fitness import COMPONENT_NAMES, N_COMPONENTS, fitness_components, running_mean_speed
 

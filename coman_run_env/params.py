@@ -355,6 +355,9 @@ class ControllerParams:
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError("ControllerParams is immutable; use replace() or with_options()")
 
+    def __reduce__(self):  # pickling (process pools, vector envs) goes through the validated dict form
+        return (self.__class__.from_dict, (self.to_dict(),))
+
     # --- access
     def __getitem__(self, name: str) -> float:
         try:

@@ -134,7 +134,8 @@ class SimState:
     unstable: bool
 
 
-def _sample_profile(profile: Callable, t: np.ndarray) -> np.ndarray:
+def sample_profile(profile: Callable, t: np.ndarray) -> np.ndarray:
+    """Sample a speed profile (any callable t [s] -> v [m/s], vectorised or not) at the times ``t``; finite check."""
     try:
         v = np.asarray(profile(t), dtype=np.float64)
         if v.shape != t.shape:
@@ -367,7 +368,7 @@ def simulate(params: ControllerParams | None = None, speed_profile: Callable | f
         n = min(chunk, n_total - done)
         # the controller tick of step k happens at t = (ticks + k + 1) ms
         t = (sim.ticks + 1 + np.arange(n)) * TICK
-        v = _sample_profile(profile, t)
+        v = sample_profile(profile, t)
         sim.advance(v, n)
         done += n
         if progress is not None:

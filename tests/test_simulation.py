@@ -110,3 +110,11 @@ def test_paper_parameters_run_20_s_noise_free_at_1p475():
 def test_training_ground_is_refused_clearly_until_implemented():
     with pytest.raises(NotImplementedError, match="training_ground"):
         Simulation(training_ground=True, duration=1.0)
+
+
+def test_controller_params_pickle_round_trip():
+    import pickle
+
+    p = ControllerParams.paper().replace(theta_ref=0.09)
+    q = pickle.loads(pickle.dumps(p))
+    assert q.to_dict() == p.to_dict()
