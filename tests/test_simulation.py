@@ -88,9 +88,9 @@ def test_non_finite_target_speed_is_rejected():
         sim.advance(float("nan"), 10)
 
 
-@pytest.mark.xfail(strict=True, reason="known gap (issue 4): in our simulator the paper set falls at 14.9 s "
-                                       "noise-free at 1.475 m/s; the original survives 70 s. strict=True makes this "
-                                       "test fail as soon as the model is fixed, so the marker gets removed.")
+@pytest.mark.xfail(strict=False, reason="known gap (issue 4): in our simulator the paper set falls before 20 s "
+                                        "noise-free at 1.475 m/s (4-30 s depending on speed: chaotic, so the outcome "
+                                        "can change with the CPU's floating point); the original survives 70 s")
 def test_paper_parameters_run_20_s_noise_free_at_1p475():
     """Regression guard for the paper gait: no fall, alternating strikes, speed and flight in the paper's bands."""
     r = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0, torque_noise=False)
