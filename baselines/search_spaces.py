@@ -39,7 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from coman_run_env.params import SPEED_LAWS, ControllerParams
+from coman_run_env.params import REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
 
 SPACES: tuple[str, ...] = ("initial", "tracking", "reduced")
 SINGLE_SPEED_SPACES: frozenset[str] = frozenset({"initial", "reduced"})
@@ -50,28 +50,8 @@ UNIT_TOLERANCE = 1e-9
 """How far outside [0, 1] a unit coordinate may be (rounding) before :meth:`SearchSpace.to_params` refuses it."""
 
 
-class ReducedBound(NamedTuple):
-    """Bound of one coordinate of the reduced 11-parameter optimisations (OPTIMIZED_PARAMS.md §4)."""
-
-    name: str           # coordinate name: a layout.SPEED_LAW_NAMES entry or a constant's parameter name
-    lower: float
-    upper: float
-    unit: str
 
 
-REDUCED_BOUNDS: tuple[ReducedBound, ...] = (   # OPTIMIZED_PARAMS.md §4, "The reduced optimisations ... bounds"
-    ReducedBound("tau", 0.01, 0.15, "s"),
-    ReducedBound("theta_ref", 0.0, 0.25, "rad"),
-    ReducedBound("phi_h_ref", -0.9, -0.005, "rad"),
-    ReducedBound("k_HFL1", 0.3, 8.1, "-"),
-    ReducedBound("k_HFL2", 1.0, 12.0, "-"),
-    ReducedBound("k_HAM", 0.3, 7.0, "-"),
-    ReducedBound("G_SOL", 0.6, 5.0, "-"),
-    ReducedBound("G_ST", 0.4, 7.0, "-"),
-    ReducedBound("G_GAS", 0.0, 20.0, "-"),
-    ReducedBound("G_VAS", 0.82, 5.0, "-"),
-    ReducedBound("k_phi_k", 1.0, 15.0, "1/rad"),
-)
 
 INITIAL_EXCLUDED: tuple[str, ...] = ("beta_a", "beta_b", "beta_c", "eta_f", "eta_g", "vx_w")
 """Parameters of the cpg/init groups the ``initial`` space leaves at the base values (see module docstring)."""

@@ -25,7 +25,7 @@ from numba import njit
 
 from . import assets_dir
 from . import layout as L
-from .params import FIDELITIES, FORMAT, ControllerParams
+from .params import FIDELITIES, FORMAT, REDUCED_BOUNDS, ControllerParams
 from .simulation import TICK, Simulation, sample_profile
 from .task import speed_profiles as sp
 from .task.fitness import COMPONENT_NAMES, N_COMPONENTS, fitness_components, running_mean_speed
@@ -71,19 +71,11 @@ class LawBound(NamedTuple):
     unit: str
 
 
-# OPTIMIZED_PARAMS.md §4, "The reduced optimisations optimised only these 11 parameters (bounds ...)": the 8 laws,
-# in layout.SPEED_LAW_NAMES order. (baselines/search_spaces.REDUCED_BOUNDS holds the same rows plus the 3 constants;
-# the environment cannot import baselines, which is not part of the installed package.)
-REDUCED_LAW_BOUNDS: tuple[LawBound, ...] = (
-    LawBound("tau", 0.01, 0.15, "s"),
-    LawBound("k_HFL1", 0.3, 8.1, "-"),
-    LawBound("k_HFL2", 1.0, 12.0, "-"),
-    LawBound("k_HAM", 0.3, 7.0, "-"),
-    LawBound("G_VAS", 0.82, 5.0, "-"),
-    LawBound("G_GAS", 0.0, 20.0, "-"),
-    LawBound("G_SOL", 0.6, 5.0, "-"),
-    LawBound("G_ST", 0.4, 7.0, "-"),
-)
+# OPTIMIZED_PARAMS.md §4 reduced-optimisation bounds of the 8 laws, in layout.SPEED_LAW_NAMES order (the table itself
+# is params.REDUCED_BOUNDS, shared with the ``reduced`` search space).
+_REDUCED = {b.name: b for b in REDUCED_BOUNDS}
+REDUCED_LAW_BOUNDS: tuple[LawBound, ...] = tuple(
+    LawBound(n, _REDUCED[n].lower, _REDUCED[n].upper, _REDUCED[n].unit) for n in L.SPEED_LAW_NAMES)
 assert tuple(b.name for b in REDUCED_LAW_BOUNDS) == L.SPEED_LAW_NAMES
 
 

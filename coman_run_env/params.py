@@ -587,3 +587,28 @@ def _checked_value(name: str, v: Any) -> float:
     if v < s.lower or v > s.upper:
         raise ValueError(f"controller parameter {name!r} = {v!r} is outside its bounds [{s.lower}, {s.upper}]")
     return v
+
+
+class ReducedBound(NamedTuple):
+    """Bound of one coordinate of the paper's reduced 11-parameter optimisations (OPTIMIZED_PARAMS.md §4)."""
+
+    name: str           # a layout.SPEED_LAW_NAMES entry, or a constant's parameter name
+    lower: float
+    upper: float
+    unit: str
+
+
+REDUCED_BOUNDS: tuple[ReducedBound, ...] = (   # OPTIMIZED_PARAMS.md §4, "The reduced optimisations ... bounds"
+    ReducedBound("tau", 0.01, 0.15, "s"),
+    ReducedBound("theta_ref", 0.0, 0.25, "rad"),
+    ReducedBound("phi_h_ref", -0.9, -0.005, "rad"),
+    ReducedBound("k_HFL1", 0.3, 8.1, "-"),
+    ReducedBound("k_HFL2", 1.0, 12.0, "-"),
+    ReducedBound("k_HAM", 0.3, 7.0, "-"),
+    ReducedBound("G_SOL", 0.6, 5.0, "-"),
+    ReducedBound("G_ST", 0.4, 7.0, "-"),
+    ReducedBound("G_GAS", 0.0, 20.0, "-"),
+    ReducedBound("G_VAS", 0.82, 5.0, "-"),
+    ReducedBound("k_phi_k", 1.0, 15.0, "1/rad"),
+)
+"""Shared by the ``reduced`` search space (baselines) and the env's ``"params"`` action bounds."""
