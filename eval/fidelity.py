@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
 
     jobs = [{"speed": v, "seed": 0, "noise": False, "duration": args.duration, "fidelity": args.fidelity,
-             "keep_trace": v == 1.475} for v in (1.475, 1.5)]
+             "keep_trace": True} for v in (1.475, 1.5)]
     jobs += [{"speed": v, "seed": 1000 + s, "noise": True, "duration": args.duration, "fidelity": args.fidelity}
              for v in (1.475, 1.5) for s in range(args.seeds)]
     jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, "fidelity": args.fidelity}
@@ -161,10 +161,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:11s} {t:6.3f} s   ours: {f'{ours[0]} {ours[1]:.3f} s' if ours else 'n/a'}")
     wall = time.perf_counter() - t0
     out["wall_seconds"] = wall
-    trace = results[0].get("trace")
+    longest = max(results[:2], key=lambda r: r["t_end"])   # plot the longer of the two noise-free runs
     (RESULTS / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
-    if trace:
-        _plot(trace, RESULTS / "fidelity.png", results[0])
+    _plot(longest["trace"], RESULTS / "fidelity.png", longest)
     print(f"wrote {RESULTS / 'fidelity.json'} in {wall:.0f} s")
     return 0
 
