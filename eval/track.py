@@ -1,0 +1,482 @@
+"""Speed tracking over time-varying commands (the paper's Fig. 3 experiment), over noisy seeds.
+
+Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seeded piecewise-random commands in
+[1.25, 1.70] m/s (``piecewise_random``), each over ``--seeds`` torque-noise seeds, and reports per command and overall:
+
+* survival: runs that reach the horizon ``--duration``;
+* tracking RMS [m/s]: root mean square of (trace ``v_mean_1s`` − ``v_cmd``) over the samples with t ≥ 5 s while the
+  robot is running (``v_mean_1s`` is the *trailing* 1 s mean, so it lags a changing command by ≈ 0.5 s; the RMS
+  includes that lag, as a real-time tracker would be judged);
+* sustained acceleration / deceleration [m/s²]: the largest and smallest slope of a least-squares line fitted to
+  ``v_mean_1s`` over every sliding 1 s window (101 trace samples) with t ≥ 5 s; for a run that fell, windows reaching
+  into the last 1 s before the fall are left out, so that the collapse itself is not counted as a deceleration;
+* speed floor [m/s]: mean ``v_mean_1s`` while the command sits at its minimum over the run for ≥ 2 s, leaving out the
+  first 1 s of each such hold (the trailing mean still contains the approach); for ``fig3_like`` that is the 1.25 m/s
+  segment (≈ 8.6–18 s);
+* the 5th–95th percentile of ``v_mean_1s`` from t ≥ 5 s (the speed range actually run).
+
+Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
+1.25 command, stable tracking 1.3–1.6 m/s.
+
+Seeds never used by optimisation: run seeds 70000 + k, command seeds 80000 + j (both written into the JSON).
+
+Outputs (``--out``, default ``eval/results``): ``track.json`` (rewritten after every finished run, so a crash loses
+nothing; ``"complete": false`` until the end; failed runs are recorded with their error), ``track_fig3.png`` (Fig. 3
+style plot of the ``fig3_like`` run that lasted longest, lowest seed first) and ``track_fig3_trace.npz`` (its trace).
+
+Usage: ``python -m eval.track [--params FILE|paper] [--seeds 20] [--commands 20] [--duration 70] [--workers 2]
+[--fidelity paper] [--out eval/results]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+class PaperTracking(NamedTuple):
+    """Published tracking results of Fig. 3 (REFERENCE_RESULTS.md §1, "Speed range and tracking")."""
+
+    acceleration: float = 0.145            # |acceleration| and |deceleration| during speed changes [m/s²]
+    floor: float = 1.30                    # actual speed "hovered above" this for the 1.25 m/s command [m/s]
+    stable_min: float = 1.30               # stable tracking range, lower end [m/s]
+    stable_max: float = 1.60               # stable tracking range, upper end [m/s]
+    command_min: float = 1.25              # operator command range, lower end [m/s]
+    command_max: float = 1.70              # operator command range, upper end [m/s]
+
+
+PAPER_TRACKING = PaperTracking()
+
+
+class TrackAnalysis(NamedTuple):
+    """Analysis settings of this script (my choices, documented in the module docstring)."""
+
+    t_from: float = 5.0                    # metrics use trace samples with t ≥ t_from [s]
+    slope_window: float = 1.0              # length of the sliding line-fit window [s]
+    fall_margin: float = 1.0               # slope windows ending later than t_fall − fall_margin are dropped [s]
+    floor_min_hold: float = 2.0            # a minimum-command hold must last at least this long [s]
+    floor_settle: float = 1.0              # first part of a hold left out of the floor mean [s]
+    cmd_tol: float = 1e-9                  # "command at its minimum" tolerance [m/s]
+
+
+ANALYSIS = TrackAnalysis()
+
+
+class SeedBases(NamedTuple):
+    """Seed bases of the evaluation scripts; far from the optimisers' seeds (and from eval.survival's 50000+)."""
+
+    track_run: int = 70000                 # eval.track run (noise) seeds: 70000 + k
+    track_command: int = 80000             # eval.track piecewise-random command seeds: 80000 + j
+    features_run: int = 90000              # eval.features run seeds: 90000 + k
+
+
+SEEDS = SeedBases()
+
+
+# ------------------------------------------------------------------------------------------------ pure analysis
+def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: float = ANALYSIS.t_from) -> float:
+    """RMS [m/s] of ``v_mean − v_cmd`` over the samples with ``t ≥ t_from`` where both are finite; NaN if none."""
+    t, vm, vc = (np.asarray(a, dtype=np.float64) for a in (t, v_mean, v_cmd))
+    m = (t >= t_from) & np.isfinite(vm) & np.isfinite(vc)
+    if not m.any():
+        return float("nan")
+    return float(np.sqrt(np.mean((vm[m] - vc[m]) ** 2)))
+
+
+def sliding_slopes(t: np.ndarray, y: np.ndarray,
+                   window: float = ANALYSIS.slope_window) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares slope [y/s] of ``y`` against ``t`` over every run of consecutive samples spanning ``window`` s.
+
+    The window holds ``round(window / dt) + 1`` samples, with dt the median sample spacing. Windows containing a
+    non-finite ``y`` are dropped. Returns (slopes, end time of each window) — empty arrays if no window fits.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if len(t) < 2:
+        return np.zeros(0), np.zeros(0)
+    dt = float(np.median(np.diff(t)))
+    if not dt > 0:
+        return np.zeros(0), np.zeros(0)
+    n = int(round(window / dt)) + 1
+    if len(t) < n or n < 2:
+        return np.zeros(0), np.zeros(0)
+    tw = np.lib.stride_tricks.sliding_window_view(t, n)
+    yw = np.lib.stride_tricks.sliding_window_view(y, n)
+    ok = np.all(np.isfinite(yw), axis=1)
+    tw, yw = tw[ok], yw[ok]
+    tc = tw - tw.mean(axis=1, keepdims=True)
+    yc = yw - yw.mean(axis=1, keepdims=True)
+    den = np.sum(tc * tc, axis=1)
+    good = den > 0
+    return np.sum(tc * yc, axis=1)[good] / den[good], tw[good, -1]
+
+
+def sustained_accelerations(t: np.ndarray, v_mean: np.ndarray, t_fall: float | None = None,
+                            a: TrackAnalysis = ANALYSIS) -> tuple[float, float]:
+    """(largest, smallest) slope [m/s²] of the 1 s mean speed over sliding ``a.slope_window`` windows.
+
+    Only samples with t ≥ ``a.t_from`` are used; if the run fell at ``t_fall``, windows ending after
+    ``t_fall − a.fall_margin`` are dropped. Acceleration > 0, deceleration < 0. (NaN, NaN) if no window fits.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    v = np.asarray(v_mean, dtype=np.float64)
+    m = t >= a.t_from
+    slopes, t_end = sliding_slopes(t[m], v[m], a.slope_window)
+    if t_fall is not None:
+        slopes = slopes[t_end <= t_fall - a.fall_margin]
+    if slopes.size == 0:
+        return float("nan"), float("nan")
+    return float(slopes.max()), float(slopes.min())
+
+
+def _runs_of_true(mask: np.ndarray) -> list[tuple[int, int]]:
+    """[start, stop) index pairs of the runs of True in a boolean array."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
+
+
+def speed_floor(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, c_min: float | None = None,
+                t_fall: float | None = None, a: TrackAnalysis = ANALYSIS) -> tuple[float, float, float]:
+    """Mean 1 s speed [m/s] while the command is at its minimum ``c_min`` (default: the minimum of ``v_cmd``).
+
+    Only holds of ``c_min`` lasting ≥ ``a.floor_min_hold`` s (within the trace) count; the first ``a.floor_settle`` s
+    of each hold, samples before ``a.t_from`` and, if the run fell at ``t_fall``, samples after
+    ``t_fall − a.fall_margin`` are left out, as are non-finite ``v_mean`` samples. Returns (floor, c_min, seconds
+    averaged); floor is NaN when nothing qualifies.
+    """
+    t, vm, vc = (np.asarray(x, dtype=np.float64) for x in (t, v_mean, v_cmd))
+    if len(t) == 0:
+        return float("nan"), float("nan") if c_min is None else float(c_min), 0.0
+    c_min = float(np.nanmin(vc)) if c_min is None else float(c_min)
+    sel = np.zeros(len(t), dtype=bool)
+    for i0, i1 in _runs_of_true(np.abs(vc - c_min) <= a.cmd_tol):
+        if t[i1 - 1] - t[i0] >= a.floor_min_hold - 1e-9:
+            sel[i0:i1] = t[i0:i1] >= t[i0] + a.floor_settle
+    sel &= np.isfinite(vm) & (t >= a.t_from)
+    if t_fall is not None:
+        sel &= t <= t_fall - a.fall_margin
+    if not sel.any():
+        return float("nan"), c_min, 0.0
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    return float(np.mean(vm[sel])), c_min, float(sel.sum() * dt)
+
+
+def profile_minimum(profile: Callable, duration: float, dt: float = 1e-3) -> float:
+    """Minimum [m/s] of a speed profile over [0, duration] sampled every ``dt`` s (the controller tick)."""
+    from coman_run_env.simulation import sample_profile
+
+    return float(np.min(sample_profile(profile, np.arange(0.0, duration + dt / 2, dt))))
+
+
+def speed_percentiles(t: np.ndarray, v_mean: np.ndarray, t_from: float = ANALYSIS.t_from,
+                      q: tuple[float, float] = (5.0, 95.0)) -> tuple[float, float]:
+    """Percentiles ``q`` of the finite 1 s mean speed [m/s] with t ≥ t_from; NaN if none."""
+    t, vm = np.asarray(t, dtype=np.float64), np.asarray(v_mean, dtype=np.float64)
+    m = (t >= t_from) & np.isfinite(vm)
+    if not m.any():
+        return float("nan"), float("nan")
+    lo, hi = np.percentile(vm[m], q)
+    return float(lo), float(hi)
+
+
+def nan_stats(values: Iterable[float]) -> dict[str, float | int]:
+    """mean, population std, min, max and count of the finite values (NaN stats and n = 0 if none)."""
+    v = np.asarray([x for x in values if x is not None], dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        nan = float("nan")
+        return {"mean": nan, "std": nan, "min": nan, "max": nan, "n": 0}
+    return {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()), "max": float(v.max()),
+            "n": int(v.size)}
+
+
+# ------------------------------------------------------------------------------------------------ shared CLI helpers
+def add_params_argument(ap: argparse.ArgumentParser) -> None:
+    """``--params FILE|paper`` (default the paper set)."""
+    ap.add_argument("--params", default="paper", help='controller parameter JSON file, or "paper" (default)')
+
+
+def check_params(ap: argparse.ArgumentParser, spec: str, fidelity: str) -> str:
+    """Validate ``--params`` in the parent (argparse error, exit 2, if missing or invalid); return the spec."""
+    if spec == "paper":
+        return spec
+    if not Path(spec).is_file():
+        ap.error(f"--params: parameter file not found: {spec}")
+    from coman_run_env import ControllerParams
+
+    try:
+        ControllerParams.load(spec, fidelity=fidelity)
+    except (ValueError, OSError, KeyError, TypeError) as e:
+        ap.error(f"--params: cannot load {spec}: {e}")
+    return str(Path(spec).resolve())
+
+
+def load_params(spec: str, fidelity: str) -> Any:
+    """The ControllerParams of ``--params`` (worker side)."""
+    from coman_run_env import ControllerParams
+
+    return ControllerParams.paper() if spec == "paper" else ControllerParams.load(spec, fidelity=fidelity)
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer ≥ 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    """argparse type: an integer ≥ 0."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
+    return v
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write ``data`` as JSON atomically (temporary file + rename); NaN becomes null."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_jsonable(data), indent=1, allow_nan=False))
+    os.replace(tmp, path)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, (np.floating, float)):
+        f = float(x)
+        return f if math.isfinite(f) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    return x
+
+
+def run_jobs(fn: Callable[[dict], dict], jobs: list[dict], workers: int,
+             on_result: Callable[[dict], None], on_failure: Callable[[dict, str], None]) -> None:
+    """Run ``fn`` on every job in a spawn process pool, calling back as each finishes (progress, partial saves).
+
+    A job that raises is reported to ``on_failure`` with the formatted error; the others go on.
+    """
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
+        futs = {ex.submit(fn, j): j for j in jobs}
+        for fut in as_completed(futs):
+            job = futs[fut]
+            try:
+                res = fut.result()
+            except Exception as e:  # noqa: BLE001 - recorded, the other runs go on
+                on_failure(job, "".join(traceback.format_exception_only(type(e), e)).strip())
+                continue
+            on_result(res)
+
+
+# ------------------------------------------------------------------------------------------------ runs
+def make_command(job: dict) -> Any:
+    """The speed profile of a job: ``fig3_like()`` or ``piecewise_random(seed=command_seed)`` over the horizon."""
+    from coman_run_env.task.speed_profiles import fig3_like, piecewise_random
+
+    if job["command"] == "fig3":
+        return fig3_like()
+    return piecewise_random(seed=job["command_seed"], v_min=PAPER_TRACKING.command_min,
+                            v_max=PAPER_TRACKING.command_max, duration=job["duration"])
+
+
+def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float | None = None) -> dict[str, float]:
+    """All per-run tracking metrics of one trace (see the module docstring); ``c_min`` = the command's minimum."""
+    t, vm, vc = tr["t"], tr["v_mean_1s"], tr["v_cmd"]
+    acc, dec = sustained_accelerations(t, vm, t_fall)
+    floor, c_min, floor_s = speed_floor(t, vm, vc, c_min=c_min, t_fall=t_fall)
+    p5, p95 = speed_percentiles(t, vm)
+    return {"rms": tracking_rms(t, vm, vc), "acc_max": acc, "dec_min": dec, "floor": floor, "cmd_min": c_min,
+            "floor_seconds": floor_s, "v_p5": p5, "v_p95": p95}
+
+
+def _run(job: dict) -> dict:
+    from coman_run_env import simulate
+
+    p = load_params(job["params"], job["fidelity"])
+    cmd = make_command(job)
+    r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True)
+    out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
+           "unstable": bool(r.unstable), **analyse_trace(r.trace, r.t_fall, profile_minimum(cmd, job["duration"]))}
+    if job["command"] == "fig3":
+        out["trace"] = {k: r.trace[k] for k in ("t", "v", "v_mean_1s", "v_cmd")}
+    return out
+
+
+def summarise(runs: list[dict], duration: float) -> dict:
+    """Per-group statistics of a list of per-run results."""
+    return {"n": len(runs), "survived": sum(not r["fell"] for r in runs),
+            "median_t_end": float(np.median([r["t_end"] for r in runs])) if runs else float("nan"),
+            **{k: nan_stats(r[k] for r in runs) for k in ("rms", "acc_max", "dec_min", "floor", "v_p5", "v_p95")},
+            "duration": duration}
+
+
+def _fmt(s: dict, key: str, digits: int = 3) -> str:
+    m, sd = s[key]["mean"], s[key]["std"]
+    if not math.isfinite(m):
+        return "n/a"
+    return f"{m:.{digits}f}±{sd:.{digits}f}"
+
+
+def print_table(summary: dict[str, dict], overall: dict) -> None:
+    """Per-command and overall table, paper values in the last line."""
+    head = (f"{'command':>10s} {'survived':>9s} {'RMS [m/s]':>12s} {'acc [m/s²]':>12s} {'dec [m/s²]':>13s} "
+            f"{'floor [m/s]':>12s} {'v p5–p95 [m/s]':>15s}")
+    print(head)
+    for name, s in [*summary.items(), ("overall", overall)]:
+        rng = (f"{s['v_p5']['mean']:.2f}–{s['v_p95']['mean']:.2f}" if math.isfinite(s["v_p5"]["mean"]) else "n/a")
+        print(f"{name:>10s} {s['survived']:4d}/{s['n']:<4d} {_fmt(s, 'rms'):>12s} {_fmt(s, 'acc_max'):>12s} "
+              f"{_fmt(s, 'dec_min'):>13s} {_fmt(s, 'floor'):>12s} {rng:>15s}")
+    p = PAPER_TRACKING
+    print(f"{'paper':>10s} {'(70 s)':>9s} {'':>12s} {p.acceleration:>12.3f} {-p.acceleration:>13.3f} "
+          f"{'>' + format(p.floor, '.2f'):>12s} {f'{p.stable_min:.2f}–{p.stable_max:.2f}':>15s}"
+          "   (REFERENCE_RESULTS.md §1)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m eval.track", description=__doc__.splitlines()[0])
+    add_params_argument(ap)
+    ap.add_argument("--seeds", type=positive_int, default=20, help="noisy seeds per command (default 20)")
+    ap.add_argument("--commands", type=nonneg_int, default=20,
+                    help="piecewise-random commands besides fig3_like (default 20)")
+    ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    params = check_params(ap, a.params, a.fidelity)
+    out_dir = Path(a.out)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        ap.error(f"--out: cannot create {out_dir}: {e}")
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity}
+    commands = [("fig3", None)] + [(f"rand{j:02d}", SEEDS.track_command + j) for j in range(a.commands)]
+    jobs = [{**base, "command": name, "command_seed": cs, "seed": SEEDS.track_run + k}
+            for name, cs in commands for k in range(a.seeds)]
+    config = {**base, "params_arg": a.params, "seeds": a.seeds, "commands": a.commands,
+              "run_seeds": [SEEDS.track_run + k for k in range(a.seeds)],
+              "command_seeds": {name: cs for name, cs in commands}, "analysis": ANALYSIS._asdict(),
+              "paper": PAPER_TRACKING._asdict(), "torque_noise": True}
+    runs: list[dict] = []
+    failed: list[dict] = []
+    fig3_traces: dict[int, dict] = {}
+    json_path = out_dir / "track.json"
+    t0 = time.perf_counter()
+
+    def save(complete: bool, extra: dict | None = None) -> None:
+        write_json(json_path, {"config": config, "complete": complete, "n_jobs": len(jobs), "runs": runs,
+                               "failed": failed, **(extra or {}), "wall_seconds": time.perf_counter() - t0})
+
+    def on_result(r: dict) -> None:
+        tr = r.pop("trace", None)
+        if tr is not None:
+            fig3_traces[r["seed"]] = tr
+        runs.append(r)
+        end = f"fell {r['t_end']:5.1f} s" if r["fell"] else "survived"
+        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] {r['command']:>7s} seed {r['seed']}: {end:>12s}  RMS "
+              f"{r['rms']:.3f}  acc {r['acc_max']:+.3f} / {r['dec_min']:+.3f}  floor {r['floor']:.3f}", flush=True)
+        save(False)
+
+    def on_failure(job: dict, err: str) -> None:
+        failed.append({**job, "error": err})
+        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] {job['command']:>7s} seed {job['seed']}: FAILED {err}",
+              flush=True)
+        save(False)
+
+    print(f"{len(jobs)} runs: fig3_like + {a.commands} random commands × {a.seeds} seeds × {a.duration:g} s, "
+          f"params {a.params}, fidelity {a.fidelity}, {a.workers} workers", flush=True)
+    save(False)
+    run_jobs(_run, jobs, a.workers, on_result, on_failure)
+    runs.sort(key=lambda r: (r["command"], r["seed"]))
+    summary = {name: summarise([r for r in runs if r["command"] == name], a.duration) for name, _ in commands}
+    overall = summarise(runs, a.duration)
+    print_table(summary, overall)
+    best = None
+    if fig3_traces:
+        fig3_runs = [r for r in runs if r["command"] == "fig3"]
+        best = max(fig3_runs, key=lambda r: (r["t_end"], -r["seed"]))
+        tr = fig3_traces[best["seed"]]
+        np.savez_compressed(out_dir / "track_fig3_trace.npz", **tr)
+        plot_fig3(tr, best, out_dir / "track_fig3.png")
+    save(True, {"summary": summary, "overall": overall,
+                "fig3_plotted_seed": best["seed"] if best else None})
+    print(f"wrote {json_path}" + (f" and {out_dir / 'track_fig3.png'}" if best else "")
+          + f" in {time.perf_counter() - t0:.0f} s ({len(failed)} failed runs)")
+    return 0 if not failed else 1
+
+
+def plot_fig3(tr: dict, r: dict, path: Path) -> None:
+    """Fig. 3 style: command dashed, 1 s centred mean solid (the trailing mean shifted by −0.5 s, as Fig. 3 plots a
+    centred average, REFERENCE_RESULTS.md §2.3), raw waist speed thin; the paper's stable band shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = np.asarray(tr["t"])
+    fig, ax = plt.subplots(figsize=(10, 4))
+    p = PAPER_TRACKING
+    ax.axhspan(p.stable_min, p.stable_max, color="C2", alpha=0.08, label="paper: stable 1.3–1.6 m/s")
+    ax.plot(t, tr["v"], lw=0.4, color="0.65", label="waist forward speed")
+    ax.plot(t - ANALYSIS.slope_window / 2, tr["v_mean_1s"], lw=1.6, color="C0", label="1 s running mean (centred)")
+    ax.plot(t, tr["v_cmd"], ls="--", lw=1.2, color="k", label="command v_ref")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_xlim(0, max(float(t[-1]) if len(t) else 0.0, r["duration"]))
+    ax.set_ylim(0.8, 2.2)
+    end = f"fell at {r['t_end']:.1f} s" if r["fell"] else f"survived {r['duration']:g} s"
+    ax.set_title(f"Speed tracking, fig3_like command, seed {r['seed']} ({end}); RMS {r['rms']:.3f} m/s, "
+                 f"acc {r['acc_max']:+.3f} / {r['dec_min']:+.3f} m/s²")
+    ax.legend(loc="upper right", fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
