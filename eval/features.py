@@ -1,0 +1,338 @@
+"""Gait features against measured speed (the paper's Fig. 5), ours beside the original's.
+
+Constant commands at each ``--speeds`` value, ``--seeds`` torque-noise seeds (90000 + k, never used by optimisation)
+× ``--duration`` s each. From every run's ``SimResult.features`` (FITNESS.md §5): stride frequency [Hz], stride length
+[m], flight ratio [%] and energy of the 16 sagittal leg muscles per kg and metre [J/(kg·m)], against the measured
+speed ``features["speed"]`` (waist displacement from x = 10 m to 30 m over the elapsed time; if that is NaN — a short
+or slow run — the mean trace ``v`` over the analysis time window instead, flagged ``speed_fallback`` in the JSON).
+
+Runs are kept as in the original evaluation (FITNESS.md §5): |v̄ − v_ref| ≤ 0.1 m/s and t_end ≥ duration − 0.5 s;
+per speed we report mean ± population std over the kept runs and how many were kept (the original repeated runs
+until 10 were kept; here the number of seeds is fixed, so fewer may be).
+
+Outputs (``--out``, default ``eval/results``): ``features.json`` (rewritten after every finished run; failed runs
+recorded with their error; ``"complete": false`` until the end), ``features.md`` (ours beside the paper's, per
+v_ref), ``features_fig5.png`` (four panels against the measured speed, ours with error bars, the original's
+REFERENCE_RESULTS.md §2.1 values).
+
+Usage: ``python -m eval.features [--params FILE|paper] [--speeds 1.25:1.6:0.05] [--seeds 10] [--duration 30]
+[--workers 2] [--fidelity paper] [--out eval/results]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from eval.track import (
+    RESULTS,
+    SEEDS,
+    add_params_argument,
+    check_params,
+    load_params,
+    positive_int,
+    positive_seconds,
+    run_jobs,
+    write_json,
+)
+
+
+class Fig5Row(NamedTuple):
+    """One v_ref row of the original's Fig. 5 data: mean and population std over its 10 accepted 30 s runs."""
+
+    v_ref: float                 # commanded speed [m/s]
+    speed: float                 # measured speed, x = 10 → 30 m [m/s]
+    speed_std: float
+    stride_frequency: float      # [Hz]
+    stride_frequency_std: float
+    stride_length: float         # [m]
+    stride_length_std: float
+    flight_pct: float            # flight ratio [%]
+    flight_pct_std: float
+    energy: float                # sagittal leg-muscle energy per kg and metre [J/(kg·m)]
+    energy_std: float
+
+
+# REFERENCE_RESULTS.md §2.1 (resultsR/run_features/run_features.py; mean ± population std of 10 accepted runs)
+PAPER_FIG5: tuple[Fig5Row, ...] = (
+    Fig5Row(1.25, 1.3119, 0.0049, 1.9305, 0.0028, 0.6797, 0.0019, 29.22, 1.12, 9.0023, 0.0409),
+    Fig5Row(1.30, 1.3370, 0.0035, 1.9479, 0.0018, 0.6863, 0.0010, 29.55, 0.75, 8.8625, 0.0139),
+    Fig5Row(1.35, 1.3634, 0.0024, 1.9670, 0.0014, 0.6931, 0.0009, 29.69, 0.64, 8.7198, 0.0192),
+    Fig5Row(1.40, 1.3954, 0.0029, 1.9905, 0.0009, 0.7013, 0.0007, 30.21, 0.70, 8.5682, 0.0123),
+    Fig5Row(1.45, 1.4341, 0.0033, 2.0187, 0.0009, 0.7107, 0.0006, 29.90, 1.03, 8.4311, 0.0108),
+    Fig5Row(1.50, 1.4655, 0.0070, 2.0340, 0.0051, 0.7186, 0.0023, 31.14, 0.69, 8.3459, 0.0381),
+    Fig5Row(1.55, 1.4831, 0.0089, 2.0740, 0.0036, 0.7178, 0.0039, 31.39, 0.88, 8.2994, 0.0419),
+    Fig5Row(1.60, 1.5845, 0.0327, 2.1203, 0.0050, 0.7448, 0.0045, 30.31, 0.92, 7.9374, 0.0550),
+)
+
+
+class AcceptRule(NamedTuple):
+    """Which runs the original's Fig. 5 analysis kept (FITNESS.md §5)."""
+
+    max_speed_error: float = 0.1      # |v̄ − v_ref| ≤ this [m/s]
+    end_margin: float = 0.5           # t_end ≥ duration − this [s]
+
+
+ACCEPT = AcceptRule()
+
+
+class Feature(NamedTuple):
+    """One plotted feature: key in our per-run result, Fig5Row field, axis label, factor from SimResult units."""
+
+    key: str
+    paper_field: str
+    label: str
+    scale: float
+
+
+FEATURES: tuple[Feature, ...] = (
+    Feature("stride_frequency", "stride_frequency", "stride frequency [Hz]", 1.0),
+    Feature("stride_length", "stride_length", "stride length [m]", 1.0),
+    Feature("flight_pct", "flight_pct", "flight ratio [%]", 100.0),        # SimResult flight_ratio is 0..1
+    Feature("energy", "energy", "energy [J/(kg·m)]", 1.0),
+)
+_SIM_KEYS = {"stride_frequency": "stride_frequency", "stride_length": "stride_length", "flight_pct": "flight_ratio",
+             "energy": "energy_per_kg_m"}
+
+# Simulation uses FeatureWindows defaults for runs ≥ 30 s and (20 %, 95 %) of the horizon otherwise
+# (coman_run_env.simulation.Simulation.__init__); the speed fallback averages the trace over the same time window.
+_SHORT_RUN_S = 30.0
+_SHORT_WINDOW = (0.2, 0.95)
+
+
+def parse_speeds(text: str) -> tuple[float, ...]:
+    """``"1.25:1.6:0.05"`` (inclusive range), ``"1.3,1.5"`` or ``"1.5"`` → speeds [m/s]; ValueError if malformed."""
+    text = text.strip()
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"speed range must be START:STOP:STEP, got {text!r}")
+        start, stop, step = (float(p) for p in parts)
+        if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0 or stop < start:
+            raise ValueError(f"speed range needs finite START <= STOP and STEP > 0, got {text!r}")
+        n = math.floor((stop - start) / step + 1e-9) + 1
+        speeds = tuple(round(start + i * step, 10) for i in range(n))
+    else:
+        speeds = tuple(float(p) for p in text.split(",") if p.strip())
+    if not speeds:
+        raise ValueError(f"speed list {text!r} is empty")
+    bad = [v for v in speeds if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise ValueError(f"speeds must be positive and finite [m/s], got {bad}")
+    return speeds
+
+
+def analysis_window(duration: float) -> tuple[float, float]:
+    """Statistics time window [s] of the gait analysis for a run of ``duration`` s."""
+    from coman_run_env.task.gait_features import FeatureWindows
+
+    if duration >= _SHORT_RUN_S:
+        return FeatureWindows().stats
+    return _SHORT_WINDOW[0] * duration, _SHORT_WINDOW[1] * duration
+
+
+def measured_speed(feature_speed: float, t: np.ndarray, v: np.ndarray, window: tuple[float, float]) -> tuple[float,
+                                                                                                              bool]:
+    """(speed [m/s], used fallback): ``feature_speed`` if finite, else the mean of ``v`` over ``window`` (NaN if
+    no sample falls in it)."""
+    if feature_speed is not None and math.isfinite(feature_speed):
+        return float(feature_speed), False
+    t, v = np.asarray(t, dtype=np.float64), np.asarray(v, dtype=np.float64)
+    m = (t > window[0]) & (t <= window[1]) & np.isfinite(v)
+    return (float(np.mean(v[m])) if m.any() else float("nan")), True
+
+
+def accepted(speed: float, v_ref: float, t_end: float, duration: float, rule: AcceptRule = ACCEPT) -> bool:
+    """The original's acceptance rule: |speed − v_ref| ≤ max_speed_error and t_end ≥ duration − end_margin."""
+    return bool(math.isfinite(speed) and abs(speed - v_ref) <= rule.max_speed_error + 1e-12
+                and t_end >= duration - rule.end_margin - 1e-9)
+
+
+def paper_row(v_ref: float) -> Fig5Row | None:
+    """The PAPER_FIG5 row of ``v_ref`` (to 1e-6 m/s), or None."""
+    for row in PAPER_FIG5:
+        if abs(row.v_ref - v_ref) < 1e-6:
+            return row
+    return None
+
+
+def _run(job: dict) -> dict:
+    from coman_run_env import simulate
+    from coman_run_env.task.speed_profiles import constant
+
+    p = load_params(job["params"], job["fidelity"])
+    r = simulate(p, constant(job["v_ref"]), duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
+                 torque_noise=True)
+    speed, fallback = measured_speed(r.features.get("speed", float("nan")), r.trace["t"], r.trace["v"],
+                                     analysis_window(job["duration"]))
+    out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "status": int(r.status), "speed": speed,
+           "speed_fallback": fallback, "raw_features": dict(r.features)}
+    for f in FEATURES:
+        out[f.key] = float(r.features.get(_SIM_KEYS[f.key], float("nan"))) * f.scale
+    out["kept"] = accepted(speed, job["v_ref"], out["t_end"], job["duration"])
+    return out
+
+
+def _mean_std(values: list[float]) -> dict[str, float | int]:
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    nan = float("nan")
+    return {"mean": float(v.mean()) if v.size else nan, "std": float(v.std()) if v.size else nan, "n": int(v.size)}
+
+
+def summarise(runs: list[dict], speeds: tuple[float, ...]) -> list[dict]:
+    """Per v_ref: kept / total runs and mean ± population std of the speed and each feature over the kept runs."""
+    rows = []
+    for v in speeds:
+        rs = [r for r in runs if abs(r["v_ref"] - v) < 1e-9]
+        kept = [r for r in rs if r["kept"]]
+        row = {"v_ref": v, "n_runs": len(rs), "n_kept": len(kept), "n_survived": sum(not r["fell"] for r in rs),
+               "speed": _mean_std([r["speed"] for r in kept])}
+        for f in FEATURES:
+            row[f.key] = _mean_std([r[f.key] for r in kept])
+        pr = paper_row(v)
+        row["paper"] = pr._asdict() if pr else None
+        rows.append(row)
+    return rows
+
+
+def _ms(d: dict, digits: int) -> str:
+    return "n/a" if not math.isfinite(d["mean"]) else f"{d['mean']:.{digits}f} ± {d['std']:.{digits}f}"
+
+
+_DIGITS = {"speed": 4, "stride_frequency": 4, "stride_length": 4, "flight_pct": 2, "energy": 4}
+
+
+def markdown_table(rows: list[dict], config: dict) -> str:
+    """Markdown: per v_ref, ours (mean ± std over kept runs) beside the original's (REFERENCE_RESULTS.md §2.1)."""
+    lines = ["# Gait features vs speed (Fig. 5): ours vs the original\n",
+             f"params `{config['params_arg']}`, fidelity {config['fidelity']}, {config['seeds']} noisy seeds × "
+             f"{config['duration']:g} s per v_ref (seeds {SEEDS.features_run}+k); kept = |v̄ − v_ref| ≤ "
+             f"{ACCEPT.max_speed_error} m/s and t_end ≥ duration − {ACCEPT.end_margin} s (FITNESS.md §5). "
+             "Original: 10 accepted 30 s runs per v_ref, REFERENCE_RESULTS.md §2.1. Mean ± population std.\n",
+             "| v_ref | kept | speed [m/s] ours | orig | stride freq [Hz] ours | orig | stride length [m] ours | orig "
+             "| flight [%] ours | orig | energy [J/(kg·m)] ours | orig |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        p = row["paper"]
+        cells = [f"{row['v_ref']:.2f}", f"{row['n_kept']}/{row['n_runs']}"]
+        for key, pf in (("speed", "speed"), *((f.key, f.paper_field) for f in FEATURES)):
+            d = _DIGITS[key]
+            cells.append(_ms(row[key], d))
+            cells.append(f"{p[pf]:.{d}f} ± {p[pf + '_std']:.{d}f}" if p else "—")
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot_fig5(rows: list[dict], path: Path, title: str) -> None:
+    """Four panels against the measured speed: ours (error bars both ways) and the original's PAPER_FIG5 values."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    for ax, f in zip(axes.ravel(), FEATURES, strict=True):
+        ax.errorbar([r.speed for r in PAPER_FIG5], [getattr(r, f.paper_field) for r in PAPER_FIG5],
+                    xerr=[r.speed_std for r in PAPER_FIG5],
+                    yerr=[getattr(r, f.paper_field + "_std") for r in PAPER_FIG5],
+                    fmt="s--", color="0.4", ms=4, capsize=2, lw=1, label="original (REF. §2.1)")
+        ok = [r for r in rows if math.isfinite(r["speed"]["mean"]) and math.isfinite(r[f.key]["mean"])]
+        if ok:
+            ax.errorbar([r["speed"]["mean"] for r in ok], [r[f.key]["mean"] for r in ok],
+                        xerr=[r["speed"]["std"] for r in ok], yerr=[r[f.key]["std"] for r in ok],
+                        fmt="o-", color="C0", ms=4, capsize=2, lw=1.2, label="coman-run")
+            for r in ok:
+                ax.annotate(f"{r['v_ref']:.2f}", (r["speed"]["mean"], r[f.key]["mean"]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points", color="C0")
+        ax.set_xlabel("measured speed [m/s]")
+        ax.set_ylabel(f.label)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m eval.features", description=__doc__.splitlines()[0])
+    add_params_argument(ap)
+    ap.add_argument("--speeds", default="1.25:1.6:0.05",
+                    help="START:STOP:STEP (inclusive) or comma list of constant commands [m/s] (default 1.25:1.6:0.05)")
+    ap.add_argument("--seeds", type=positive_int, default=10, help="noisy seeds per speed (default 10)")
+    ap.add_argument("--duration", type=positive_seconds, default=30.0, help="run length [s] (default 30)")
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        speeds = parse_speeds(a.speeds)
+    except ValueError as e:
+        ap.error(f"--speeds: {e}")
+    params = check_params(ap, a.params, a.fidelity)
+    out_dir = Path(a.out)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        ap.error(f"--out: cannot create {out_dir}: {e}")
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity}
+    jobs = [{**base, "v_ref": v, "seed": SEEDS.features_run + k} for v in speeds for k in range(a.seeds)]
+    config = {**base, "params_arg": a.params, "speeds": list(speeds), "seeds": a.seeds,
+              "run_seeds": [SEEDS.features_run + k for k in range(a.seeds)], "accept": ACCEPT._asdict(),
+              "analysis_window": list(analysis_window(a.duration)), "torque_noise": True}
+    runs: list[dict] = []
+    failed: list[dict] = []
+    json_path = out_dir / "features.json"
+    t0 = time.perf_counter()
+
+    def save(complete: bool, extra: dict | None = None) -> None:
+        write_json(json_path, {"config": config, "complete": complete, "n_jobs": len(jobs), "runs": runs,
+                               "failed": failed, **(extra or {}), "wall_seconds": time.perf_counter() - t0})
+
+    def on_result(r: dict) -> None:
+        runs.append(r)
+        end = f"fell {r['t_end']:5.1f} s" if r["fell"] else "survived"
+        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] v_ref {r['v_ref']:.2f} seed {r['seed']}: {end:>12s} "
+              f"speed {r['speed']:.3f}{'*' if r['speed_fallback'] else ' '} f {r['stride_frequency']:.3f} Hz "
+              f"L {r['stride_length']:.3f} m flight {r['flight_pct']:.1f} % E {r['energy']:.2f} "
+              f"{'kept' if r['kept'] else 'rejected'}", flush=True)
+        save(False)
+
+    def on_failure(job: dict, err: str) -> None:
+        failed.append({**job, "error": err})
+        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] v_ref {job['v_ref']:.2f} seed {job['seed']}: FAILED {err}",
+              flush=True)
+        save(False)
+
+    print(f"{len(jobs)} runs: {len(speeds)} speeds × {a.seeds} seeds × {a.duration:g} s, params {a.params}, "
+          f"fidelity {a.fidelity}, {a.workers} workers (* = speed from the trace fallback)", flush=True)
+    save(False)
+    run_jobs(_run, jobs, a.workers, on_result, on_failure)
+    runs.sort(key=lambda r: (r["v_ref"], r["seed"]))
+    rows = summarise(runs, speeds)
+    md = markdown_table(rows, config)
+    (out_dir / "features.md").write_text(md)
+    print(md)
+    plot_fig5(rows, out_dir / "features_fig5.png",
+              f"Gait features vs measured speed — params {a.params}, {a.seeds} seeds × {a.duration:g} s, kept runs")
+    save(True, {"summary": rows})
+    print(f"wrote {json_path}, {out_dir / 'features.md'}, {out_dir / 'features_fig5.png'} in "
+          f"{time.perf_counter() - t0:.0f} s ({len(failed)} failed runs)")
+    return 0 if not failed else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
