@@ -16,7 +16,8 @@ v_ref), ``features_fig5.png`` (four panels against the measured speed, ours with
 REFERENCE_RESULTS.md §2.1 values).
 
 Usage: ``python -m eval.features [--params FILE|paper] [--speeds 1.25:1.6:0.05] [--seeds 10] [--duration 30]
-[--workers 2] [--fidelity paper] [--out eval/results]``
+[--workers 2] [--fidelity paper] [--out eval/results]``. Exit status 0, 1 if any run failed (recorded in the JSON),
+2 for bad arguments.
 """
 
 from __future__ import annotations

@@ -25,7 +25,8 @@ nothing; ``"complete": false`` until the end; failed runs are recorded with thei
 style plot of the ``fig3_like`` run that lasted longest, lowest seed first) and ``track_fig3_trace.npz`` (its trace).
 
 Usage: ``python -m eval.track [--params FILE|paper] [--seeds 20] [--commands 20] [--duration 70] [--workers 2]
-[--fidelity paper] [--out eval/results]``
+[--fidelity paper] [--out eval/results]``. Exit status 0, 1 if any run failed (recorded in the JSON), 2 for bad
+arguments.
 """
 
 from __future__ import annotations

@@ -1,0 +1,226 @@
+"""eval.track and eval.features: the analysis maths, argument errors (exit 2), and tiny real runs of both main()."""
+
+from __future__ import annotations
+
+import json
+import math
+import operator
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from eval import features as F
+from eval import track as T
+
+DT = 0.01
+
+
+def _exit_code(main, argv: list[str]) -> int:
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    return e.value.code
+
+
+# --- tracking maths ----------------------------------------------------------------------------------------------
+def test_tracking_rms_of_a_constant_offset_is_the_offset_and_ignores_early_and_nan_samples():
+    t = np.arange(0, 20, DT)
+    vc = np.full_like(t, 1.4)
+    vm = vc + 0.05
+    vm[t < 5.0] = 9.0          # before t_from: must not count
+    vm[:100] = np.nan
+    assert T.tracking_rms(t, vm, vc) == pytest.approx(0.05)
+
+
+def test_tracking_rms_is_nan_when_no_sample_is_after_t_from():
+    t = np.arange(0, 4, DT)
+    assert math.isnan(T.tracking_rms(t, np.ones_like(t), np.ones_like(t)))
+
+
+@settings(max_examples=40, deadline=None)
+@given(slope=st.floats(-1.0, 1.0), offset=st.floats(0.5, 2.0), n=st.integers(120, 400))
+def test_sliding_slopes_of_a_line_all_equal_its_slope(slope, offset, n):
+    t = np.arange(n) * DT
+    s, t_end = T.sliding_slopes(t, offset + slope * t, 1.0)
+    assert s.size == n - 100
+    np.testing.assert_allclose(s, slope, atol=1e-9)
+    assert t_end[0] == pytest.approx(1.0)
+
+
+def test_sliding_slopes_drop_windows_with_nan():
+    t = np.arange(300) * DT
+    y = t.copy()
+    y[150] = np.nan
+    s, t_end = T.sliding_slopes(t, y, 1.0)
+    assert s.size == 200 - 101
+    assert not np.any((t_end >= 1.5 - 1e-9) & (t_end <= 2.5 + 1e-9))
+
+
+def _trapezoid(acc: float) -> tuple[np.ndarray, np.ndarray]:
+    """1.3 m/s, ramp up at +acc from 10 s for 2 s, hold, ramp down at −acc/2 from 20 s for 4 s, hold."""
+    t = np.arange(0, 35, DT)
+    v = np.full_like(t, 1.3)
+    v += np.clip(t - 10.0, 0, 2.0) * acc
+    v -= np.clip(t - 20.0, 0, 4.0) * acc / 2
+    return t, v
+
+
+def test_sustained_accelerations_recover_the_ramp_slopes():
+    t, v = _trapezoid(0.145)
+    acc, dec = T.sustained_accelerations(t, v)
+    assert acc == pytest.approx(0.145, rel=1e-6)
+    assert dec == pytest.approx(-0.0725, rel=1e-6)
+
+
+def test_sustained_accelerations_leave_out_the_last_second_before_a_fall():
+    t, v = _trapezoid(0.145)
+    v[t > 29.5] -= (t[t > 29.5] - 29.5) * 3.0         # collapse in the final 0.5 s
+    t_fall = 30.0
+    keep = t <= t_fall
+    acc, dec = T.sustained_accelerations(t[keep], v[keep], t_fall=t_fall)
+    assert dec == pytest.approx(-0.0725, rel=1e-6)
+    _, dec_no_margin = T.sustained_accelerations(t[keep], v[keep], t_fall=None)
+    assert dec_no_margin < -0.5
+
+
+def test_speed_floor_averages_the_minimum_hold_after_settling():
+    t = np.arange(0, 30, DT)
+    vc = np.where((t >= 8.0) & (t < 18.0), 1.25, 1.5)
+    vm = np.where((t >= 8.0) & (t < 9.0), 5.0, 1.32)      # the first second of the hold is left out
+    floor, c_min, secs = T.speed_floor(t, vm, vc)
+    assert c_min == 1.25
+    assert floor == pytest.approx(1.32)
+    assert secs == pytest.approx(9.0, abs=0.02)
+
+
+def test_speed_floor_ignores_a_minimum_held_under_two_seconds():
+    t = np.arange(0, 30, DT)
+    vc = np.where((t >= 8.0) & (t < 9.5), 1.25, 1.5)
+    floor, c_min, _ = T.speed_floor(t, np.full_like(t, 1.3), vc)
+    assert c_min == 1.25 and math.isnan(floor)
+
+
+def test_speed_floor_uses_the_given_command_minimum_and_stops_before_a_fall():
+    t = np.arange(0, 12, DT)
+    vc = np.where(t >= 6.0, 1.25, 1.5)
+    vm = np.where(t > 10.0, 0.2, 1.31)
+    floor, _, _ = T.speed_floor(t, vm, vc, c_min=1.25, t_fall=11.0)
+    assert floor == pytest.approx(1.31)
+    floor_other, _, _ = T.speed_floor(t, vm, vc, c_min=1.20)
+    assert math.isnan(floor_other)
+
+
+def test_profile_minimum_of_fig3_like_is_the_lowest_command():
+    from coman_run_env.task.speed_profiles import fig3_like
+
+    assert T.profile_minimum(fig3_like(), 70.0) == pytest.approx(T.PAPER_TRACKING.command_min)
+
+
+def test_run_jobs_records_a_failing_job_and_finishes_the_others():
+    got, bad = [], []
+    T.run_jobs(operator.itemgetter("x"), [{"x": {"ok": 1}}, {"y": 2}], 1, got.append,
+               lambda job, err: bad.append((job, err)))
+    assert got == [{"ok": 1}]
+    assert bad and bad[0][0] == {"y": 2} and "KeyError" in bad[0][1]
+
+
+def test_write_json_turns_nan_into_null(tmp_path):
+    p = tmp_path / "x.json"
+    T.write_json(p, {"a": float("nan"), "b": np.float64(1.5), "c": np.int64(3), "d": np.array([1.0, np.inf])})
+    assert json.loads(p.read_text()) == {"a": None, "b": 1.5, "c": 3, "d": [1.0, None]}
+
+
+# --- features maths ----------------------------------------------------------------------------------------------
+def test_parse_speeds_range_is_inclusive():
+    s = F.parse_speeds("1.25:1.6:0.05")
+    assert len(s) == 8 and s[0] == 1.25 and s[-1] == 1.6
+    assert F.parse_speeds("1.3,1.5") == (1.3, 1.5)
+
+
+@pytest.mark.parametrize("text", ["", "a", "1.6:1.25:0.05", "1.25:1.6:0", "1.2:1.3", "-1", "nan"])
+def test_parse_speeds_rejects_malformed_text(text):
+    with pytest.raises(ValueError):
+        F.parse_speeds(text)
+
+
+def test_accepted_follows_the_original_rule():
+    assert F.accepted(1.55, 1.45, 29.5, 30.0)
+    assert not F.accepted(1.56, 1.45, 30.0, 30.0)
+    assert not F.accepted(1.45, 1.45, 29.4, 30.0)
+    assert not F.accepted(float("nan"), 1.45, 30.0, 30.0)
+
+
+def test_measured_speed_falls_back_to_the_trace_mean_over_the_window():
+    t = np.arange(0, 30, DT)
+    v = np.where(t > 9.0, 1.4, 7.0)
+    assert F.measured_speed(1.45, t, v, (9.0, 29.0)) == (1.45, False)
+    s, fb = F.measured_speed(float("nan"), t, v, (9.0, 29.0))
+    assert fb and s == pytest.approx(1.4)
+
+
+def test_paper_fig5_table_covers_fig5_speeds_and_matches_the_fidelity_script():
+    from eval.fidelity import PAPER_FEATURES
+
+    assert [r.v_ref for r in F.PAPER_FIG5] == list(F.parse_speeds("1.25:1.6:0.05"))
+    for v, ref in PAPER_FEATURES.items():       # an independent transcription of two rows
+        row = F.paper_row(v)
+        assert row.speed == ref["speed"] and row.stride_length == ref["stride_length"]
+        assert row.energy == ref["energy_per_kg_m"]
+        assert row.flight_pct == pytest.approx(100 * ref["flight_ratio"], abs=0.011)
+
+
+def test_analysis_window_matches_the_simulation_windows():
+    assert F.analysis_window(30.0) == (9.0, 29.0)
+    assert F.analysis_window(20.0) == pytest.approx((4.0, 19.0))
+
+
+# --- command lines -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("argv", [["--seeds", "0"], ["--commands", "-1"], ["--duration", "-3"], ["--duration", "x"],
+                                  ["--workers", "0"], ["--fidelity", "slow"], ["--params", "/nonexistent.json"]])
+def test_track_bad_arguments_exit_2(argv, tmp_path):
+    assert _exit_code(T.main, [*argv, "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize("argv", [["--speeds", "1.6:1.2:0.1"], ["--speeds", "fast"], ["--seeds", "0"],
+                                  ["--duration", "0"], ["--params", "/nonexistent.json"]])
+def test_features_bad_arguments_exit_2(argv, tmp_path):
+    assert _exit_code(F.main, [*argv, "--out", str(tmp_path)]) == 2
+
+
+def test_track_params_file_that_is_not_valid_json_exits_2(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    assert _exit_code(T.main, ["--params", str(bad), "--out", str(tmp_path)]) == 2
+
+
+def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
+    rc = T.main(["--duration", "7", "--seeds", "1", "--commands", "1", "--workers", "2", "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "track.json").read_text())
+    assert d["complete"] and not d["failed"]
+    assert sorted((r["command"], r["seed"]) for r in d["runs"]) == [("fig3", 70000), ("rand00", 70000)]
+    assert d["config"]["command_seeds"] == {"fig3": None, "rand00": 80000}
+    assert d["config"]["run_seeds"] == [70000]
+    assert set(d["summary"]) == {"fig3", "rand00"} and d["overall"]["n"] == 2
+    for r in d["runs"]:
+        assert 0 < r["t_end"] <= 7.0 + 1e-9 and r["fell"] == (r["t_end"] < 7.0 - 1e-6)
+    assert d["fig3_plotted_seed"] == 70000
+    assert (tmp_path / "track_fig3.png").stat().st_size > 10_000
+    tr = np.load(tmp_path / "track_fig3_trace.npz")
+    assert set(tr.files) == {"t", "v", "v_mean_1s", "v_cmd"} and tr["v_cmd"][0] == 1.5
+
+
+def test_features_main_tiny_run_writes_json_markdown_and_plot(tmp_path):
+    rc = F.main(["--speeds", "1.5", "--seeds", "1", "--duration", "7", "--workers", "1", "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "features.json").read_text())
+    assert d["complete"] and not d["failed"] and len(d["runs"]) == 1
+    r = d["runs"][0]
+    assert r["seed"] == 90000 and r["v_ref"] == 1.5
+    assert r["kept"] == F.accepted(r["speed"] if r["speed"] is not None else float("nan"), 1.5, r["t_end"], 7.0)
+    row = d["summary"][0]
+    assert row["n_runs"] == 1 and row["n_kept"] == int(r["kept"]) and row["paper"]["speed"] == 1.4655
+    md = (tmp_path / "features.md").read_text()
+    assert "| 1.50 |" in md and "1.4655 ± 0.0070" in md
+    assert (tmp_path / "features_fig5.png").stat().st_size > 10_000
