@@ -28,13 +28,12 @@ from coman_run_env import layout as L
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
-# REFERENCE_RESULTS.md §2.1 (10 accepted 30 s runs per v_ref; mean values)
-PAPER_FEATURES = {
-    1.45: {"speed": 1.4341, "stride_frequency": 2.0187, "stride_length": 0.7107, "flight_ratio": 0.2990,
-           "energy_per_kg_m": 8.4311},
-    1.50: {"speed": 1.4655, "stride_frequency": 2.0340, "stride_length": 0.7186, "flight_ratio": 0.3114,
-           "energy_per_kg_m": 8.3459},
-}
+from eval.features import PAPER_FIG5  # noqa: E402  (REFERENCE_RESULTS.md §2.1, one table for all eval scripts)
+
+# the two rows this report compares against, in the feature names of SimResult.features (flight as a ratio)
+PAPER_FEATURES = {r.v_ref: {"speed": r.speed, "stride_frequency": r.stride_frequency,
+                            "stride_length": r.stride_length, "flight_ratio": r.flight_pct / 100.0,
+                            "energy_per_kg_m": r.energy} for r in PAPER_FIG5 if r.v_ref in (1.45, 1.50)}
 # REFERENCE_RESULTS.md §4: torque references [N·m] at t = 1, 2, 3, 5, 10, 20, 50, 100, 200 ms (noise off, v_ref 1.5)
 REF_TICKS_MS = (1, 2, 3, 5, 10, 20, 50, 100, 200)
 REF_TAU = {

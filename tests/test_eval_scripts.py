@@ -159,15 +159,11 @@ def test_measured_speed_falls_back_to_the_trace_mean_over_the_window():
     assert fb and s == pytest.approx(1.4)
 
 
-def test_paper_fig5_table_covers_fig5_speeds_and_matches_the_fidelity_script():
-    from eval.fidelity import PAPER_FEATURES
-
+def test_paper_fig5_table_covers_fig5_speeds_and_spot_values():
     assert [r.v_ref for r in F.PAPER_FIG5] == list(F.parse_speeds("1.25:1.6:0.05"))
-    for v, ref in PAPER_FEATURES.items():       # an independent transcription of two rows
-        row = F.paper_row(v)
-        assert row.speed == ref["speed"] and row.stride_length == ref["stride_length"]
-        assert row.energy == ref["energy_per_kg_m"]
-        assert row.flight_pct == pytest.approx(100 * ref["flight_ratio"], abs=0.011)
+    row = F.paper_row(1.45)        # REFERENCE_RESULTS.md §2.1, row v_ref = 1.45, typed in again here
+    assert (row.speed, row.stride_frequency, row.stride_length, row.flight_pct, row.energy) == (
+        1.4341, 2.0187, 0.7107, 29.90, 8.4311)
 
 
 def test_analysis_window_matches_the_simulation_windows():
