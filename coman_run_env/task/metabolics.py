@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 from coman_run_env import layout
+from coman_run_env.control.muscles import ARM_MUSCLE_TABLE, LEG_MUSCLE_TABLE
 
 
 class BhargavaConstants(NamedTuple):
@@ -77,23 +78,8 @@ class MuscleEnergyConstants:
     l_opt_m: float
 
 
-# (m_mtu [kg], λ [-], l_opt [m]) per muscle type.
-_LEG_SAGITTAL: dict[str, tuple[float, float, float]] = {   # CONTROLLER.md §5.1 (controller_params.json muscles_leg)
-    "SOL": (0.24, 0.81, 0.017),
-    "TA": (0.07, 0.70, 0.026),
-    "GAS": (0.11, 0.54, 0.021),
-    "VAS": (0.72, 0.50, 0.034),
-    "HAM": (0.45, 0.44, 0.043),
-    "GLU": (0.25, 0.50, 0.047),
-    "HFL": (0.33, 0.50, 0.047),
-    "RF": (0.14, 0.45, 0.034),
-}
-_ARM_SAGITTAL: dict[str, tuple[float, float, float]] = {   # CONTROLLER.md §5.2 (controller_params.json muscles_arm)
-    "SFL": (0.23, 0.57, 0.043),
-    "SET": (0.11, 0.42, 0.059),
-    "EFL": (0.19, 0.46, 0.050),
-    "EET": (0.24, 0.32, 0.053),
-}
+# The 24 sagittal muscles' m_mtu, λ and l_opt live in the controller's muscle table (CONTROLLER.md §5.1–5.2); the
+# energy model reads them from there so that each constant has one home.
 # CONTROLLER.md §5.3, controller_params.json muscles_other_for_energy_only.
 _HELD_PER_LEG: dict[str, tuple[float, float, float]] = {
     "HAB": (0.404, 0.50, 0.038),
@@ -119,12 +105,15 @@ _HELD_PER_ARM: dict[str, tuple[float, float, float]] = {
 }
 
 
+_SAGITTAL_SPECS = {m.name: m for m in LEG_MUSCLE_TABLE + ARM_MUSCLE_TABLE}
+
+
 def _sagittal_table() -> tuple[MuscleEnergyConstants, ...]:
     rows = []
     for name in layout.MUSCLE_NAMES:
         base = name[:-2]
-        m, lam, l_opt = _LEG_SAGITTAL[base] if base in _LEG_SAGITTAL else _ARM_SAGITTAL[base]
-        rows.append(MuscleEnergyConstants(name, m, lam, l_opt))
+        spec = _SAGITTAL_SPECS[base]
+        rows.append(MuscleEnergyConstants(name, spec.m_mtu, spec.lam, spec.l_opt))
     return tuple(rows)
 
 
