@@ -1,6 +1,6 @@
 """``make demo``: run the paper's controller in our simulator and print a summary (and write a video if possible).
 
-Usage: ``python -m eval.demo [--speed 1.475] [--duration 20] [--seed 0] [--fidelity paper] [--no-video]``
+Usage: ``python -m eval.demo [--speed 1.5] [--duration 20] [--seed 0] [--fidelity paper] [--no-video]``
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.demo", description=__doc__.splitlines()[0])
-    ap.add_argument("--speed", type=float, default=1.475, help="constant target speed [m/s] (default 1.475)")
+    ap.add_argument("--speed", type=float, default=1.5, help="constant target speed [m/s] (default 1.5)")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
