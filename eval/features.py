@@ -32,6 +32,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from coman_run_env.task.speed_profiles import parse_speeds
 from eval.track import (
     RESULTS,
     SEEDS,
@@ -106,28 +107,6 @@ _SIM_KEYS = {"stride_frequency": "stride_frequency", "stride_length": "stride_le
 # (coman_run_env.simulation.Simulation.__init__); the speed fallback averages the trace over the same time window.
 _SHORT_RUN_S = 30.0
 _SHORT_WINDOW = (0.2, 0.95)
-
-
-def parse_speeds(text: str) -> tuple[float, ...]:
-    """``"1.25:1.6:0.05"`` (inclusive range), ``"1.3,1.5"`` or ``"1.5"`` → speeds [m/s]; ValueError if malformed."""
-    text = text.strip()
-    if ":" in text:
-        parts = text.split(":")
-        if len(parts) != 3:
-            raise ValueError(f"speed range must be START:STOP:STEP, got {text!r}")
-        start, stop, step = (float(p) for p in parts)
-        if not all(math.isfinite(x) for x in (start, stop, step)) or step <= 0 or stop < start:
-            raise ValueError(f"speed range needs finite START <= STOP and STEP > 0, got {text!r}")
-        n = math.floor((stop - start) / step + 1e-9) + 1
-        speeds = tuple(round(start + i * step, 10) for i in range(n))
-    else:
-        speeds = tuple(float(p) for p in text.split(",") if p.strip())
-    if not speeds:
-        raise ValueError(f"speed list {text!r} is empty")
-    bad = [v for v in speeds if not (math.isfinite(v) and v > 0)]
-    if bad:
-        raise ValueError(f"speeds must be positive and finite [m/s], got {bad}")
-    return speeds
 
 
 def analysis_window(duration: float) -> tuple[float, float]:

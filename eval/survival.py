@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coman_run_env.task.speed_profiles import parse_speeds
+
 SEED_BASE = 50000
 
 
@@ -49,9 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     for s in a.sets:
         if s != "paper" and not Path(s).is_file():
             ap.error(f"parameter file not found: {s}")
-    speeds = [float(v) for v in a.speeds.split(",") if v.strip()]
-    if not speeds or a.seeds <= 0 or a.duration <= 0:
-        ap.error("need at least one speed, --seeds > 0 and --duration > 0")
+    try:
+        speeds = parse_speeds(a.speeds)
+    except ValueError as exc:
+        ap.error(str(exc))
+    if a.seeds <= 0 or a.duration <= 0:
+        ap.error("need --seeds > 0 and --duration > 0")
     jobs = [{"set": s, "speed": v, "seed": SEED_BASE + k, "duration": a.duration, "fidelity": a.fidelity}
             for s in a.sets for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()

@@ -306,3 +306,30 @@ def fig3_like() -> Steps:
             times.append(move.t_start + k * op.key_period)
             values.append(v)
     return _Fig3(times, values)
+
+
+def parse_speeds(text: str) -> tuple[float, ...]:
+    """``"1.3:1.7:0.05"`` (inclusive range), ``"1.3,1.5"`` (list) or ``"1.5"`` → speeds [m/s].
+
+    Raises ValueError for malformed text, an empty result, or speeds that are not positive and finite.
+    """
+    text = text.strip()
+    if not text:
+        raise ValueError("empty speed list")
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise ValueError(f"speed range must be START:STOP:STEP, got {text!r}")
+        start, stop, step = (float(p) for p in parts)
+        if not (math.isfinite(start) and math.isfinite(stop) and math.isfinite(step)) or step <= 0 or stop < start:
+            raise ValueError(f"speed range needs finite START <= STOP and STEP > 0, got {text!r}")
+        n = math.floor((stop - start) / step + 1e-9) + 1
+        speeds = tuple(round(start + i * step, 10) for i in range(max(n, 0)))
+    else:
+        speeds = tuple(float(p) for p in text.split(",") if p.strip())
+    if not speeds:
+        raise ValueError(f"speed list {text!r} is empty")
+    bad = [v for v in speeds if not (math.isfinite(v) and v > 0)]
+    if bad:
+        raise ValueError(f"speeds must be positive and finite, got {bad}")
+    return speeds
