@@ -15,6 +15,9 @@ Spaces (:data:`SPACES`):
   Table I ranges).
 * ``tracking`` -- a list of speeds: the 20 speed-law coefficients (K, L, M of the 8 laws) plus θ_ref, φ_h,ref and
   k_φ,k (23 coordinates), bounds ``ControllerParams.bounds``.
+* ``full`` -- a list of speeds: the coordinates of ``initial`` (every optimised parameter and the initial state),
+  scored over several target speeds at once. Not in the paper, which searched the reflex gains at one speed and then
+  only the speed laws; it lets a robustness search move the reflex gains while holding every speed of the range.
 * ``reduced`` -- one target speed: the 11 key quantities of Fig. 2 / Table I (the 8 speed-law values, θ_ref,
   φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`, OPTIMIZED_PARAMS.md §4). A searched
   speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.
@@ -41,8 +44,9 @@ import numpy as np
 
 from coman_run_env.params import REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
 
-SPACES: tuple[str, ...] = ("initial", "tracking", "reduced")
+SPACES: tuple[str, ...] = ("initial", "tracking", "full", "reduced")
 SINGLE_SPEED_SPACES: frozenset[str] = frozenset({"initial", "reduced"})
+MULTI_SPEED_SPACES: frozenset[str] = frozenset({"tracking", "full"})
 DEFAULT_SPEED = 1.5
 """Target speed of the single-speed spaces when none is given [m/s] (the paper-era v_c and initial speed)."""
 
@@ -257,10 +261,11 @@ def make_space(name: str, base: ControllerParams | None = None, speed: float | N
     base = ControllerParams.paper() if base is None else base
     if fidelity is not None and fidelity != base.fidelity:
         base = base.with_options(fidelity=fidelity)
-    if name == "tracking":
+    if name in MULTI_SPEED_SPACES:
         if speed is not None:
-            raise ValueError("the tracking space is evaluated over a list of speeds; it takes no single speed")
-        return SearchSpace(name, [_param_coord(base, n) for n in tracking_names(base)], base, None)
+            raise ValueError(f"the {name} space is evaluated over a list of speeds; it takes no single speed")
+        names = tracking_names(base) if name == "tracking" else initial_names(base)
+        return SearchSpace(name, [_param_coord(base, n) for n in names], base, None)
     speed = DEFAULT_SPEED if speed is None else float(speed)
     if not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"target speed must be a positive finite number [m/s], got {speed!r}")

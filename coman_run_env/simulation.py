@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
-from .body.actuators import noise_at, torque_noise_nodes
+from .body.actuators import N_NOISY, noise_at, torque_noise_nodes
 from .body.physics import Physics, physics_tick
 from .control.controller import NeuromuscularController, controller_tick, stim_noise_at, stim_noise_nodes
 from .params import ControllerParams
@@ -44,8 +44,9 @@ _TR_T, _TR_X, _TR_V, _TR_VREF, _TR_STRIKE_R, _TR_STRIKE_L, _TR_FLIGHT, _TR_VCMD 
 _N_TR = 8
 TRACE_KEYS = ("t", "x", "v", "v_mean_1s", "v_ref", "v_cmd", "strike_r", "strike_l", "flight")
 
-N_NOISY_ACTUATORS = 11
-"""Torque-sensor noise channels: the 10 torque-controlled joints (layout.JOINT_NAMES order) and WaistSag."""
+N_NOISY_ACTUATORS = N_NOISY
+"""Torque-sensor noise channels: the 10 torque-controlled joints (layout.JOINT_NAMES order), WaistSag, then the held
+SEA hinges (body.actuators.N_NOISY)."""
 
 FIDELITIES = ("paper", "fast")
 

@@ -80,17 +80,17 @@ def test_sea_step_response_matches_scipy(joint: str, tau_ref: float) -> None:
 
 def test_first_tick_without_pi_keeps_voltage_zero() -> None:
     phys = P.Physics(contact="none")
-    phys.tick(np.full(10, 5.0), np.zeros(11), do_pi=False)
+    phys.tick(np.full(10, 5.0), np.zeros(A.N_NOISY), do_pi=False)
     u = phys.ps[P.PS_ACT + A.AS_U:P.PS_ACT + A.AS_U + A.N_ACT]
     assert np.all(u == 0.0)
-    phys.tick(np.full(10, 5.0), np.zeros(11))
+    phys.tick(np.full(10, 5.0), np.zeros(A.N_NOISY))
     assert np.all(phys.ps[P.PS_ACT + A.AS_U:P.PS_ACT + A.AS_U + L.N_JOINTS] != 0.0)
 
 
 def test_ideal_actuators_apply_reference_plus_noise() -> None:
     phys = P.Physics(contact="none", actuators="ideal")
     tau = np.linspace(-5, 5, 10)
-    noise = np.linspace(0.1, 0.3, 11)
+    noise = np.linspace(0.1, 0.3, A.N_NOISY)
     phys.tick(tau, noise)
     np.testing.assert_allclose(phys.joint_torques[:L.N_JOINTS], tau + noise[:L.N_JOINTS], rtol=0, atol=0)
 
@@ -170,3 +170,19 @@ def test_noise_at_nodes_and_beyond_end() -> None:
     np.testing.assert_allclose(out, nodes[2], atol=1e-12)
     A.noise_at(nodes, 10.0, out)
     np.testing.assert_allclose(out, nodes[-1])
+
+
+def test_every_actuator_has_a_torque_noise_channel() -> None:
+    # COMAN_MODEL.md §8: one independent noise signal per motor, the SEA-held hinges included
+    assert A.N_NOISY == A.N_ACT
+    phys = P.Physics(contact="none")
+    held = A.A_HELD0
+    quiet = P.Physics(contact="none")
+    noise = np.zeros(A.N_NOISY)
+    noise[held] = 0.4
+    for _ in range(20):
+        phys.tick(np.zeros(10), noise)
+        quiet.tick(np.zeros(10), np.zeros(A.N_NOISY))
+    u = phys.ps[P.PS_ACT + A.AS_U:P.PS_ACT + A.AS_U + A.N_ACT]
+    u0 = quiet.ps[P.PS_ACT + A.AS_U:P.PS_ACT + A.AS_U + A.N_ACT]
+    assert u[held] != u0[held]

@@ -12,6 +12,7 @@ from hypothesis.extra.numpy import arrays
 
 from baselines.search_spaces import (
     INITIAL_EXCLUDED,
+    MULTI_SPEED_SPACES,
     REDUCED_BOUNDS,
     SPACES,
     make_space,
@@ -26,7 +27,7 @@ from coman_run_env.params import SPEED_LAWS, ControllerParams
 def spaces():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return {name: make_space(name, speed=None if name == "tracking" else 1.35) for name in SPACES}
+        return {name: make_space(name, speed=None if name in MULTI_SPEED_SPACES else 1.35) for name in SPACES}
 
 
 def unit_vectors(dim: int):
@@ -68,6 +69,14 @@ def test_tracking_space_holds_the_20_speed_law_coefficients_and_3_constants(spac
     assert space.dim == 23
     assert set(space.names) == set(laws) | {"theta_ref", "phi_h_ref", "k_phi_k"}
     assert space.multi_speed and space.speed is None
+
+
+def test_full_space_is_the_initial_coordinates_scored_over_several_speeds(spaces):
+    full, initial = spaces["full"], spaces["initial"]
+    assert full.names == initial.names
+    assert full.multi_speed and full.speed is None
+    with pytest.raises(ValueError, match="list of speeds"):
+        make_space("full", speed=1.5)
 
 
 def test_initial_space_holds_optimised_parameters_and_table_i_state_only(spaces):

@@ -101,11 +101,12 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("problem")
     g.add_argument("--space", choices=SPACES, default="tracking",
                    help="initial: all optimised parameters + Table I initial state, one speed; tracking: the 20 "
-                        "speed-law coefficients + theta_ref, phi_h_ref, k_phi_k over a list of speeds; reduced: the 11 "
+                        "speed-law coefficients + theta_ref, phi_h_ref, k_phi_k over a list of speeds; full: the "
+                        "initial space's coordinates over a list of speeds; reduced: the 11 "
                         "Fig. 2 quantities at one speed")
     g.add_argument("--speeds", default=None,
                    help=f"target speeds [m/s]: START:STOP:STEP (inclusive), a comma list, or one value. Default: "
-                        f"{TRACKING_SPEEDS} for tracking, {DEFAULT_SPEED} for the single-speed spaces")
+                        f"{TRACKING_SPEEDS} for tracking and full, {DEFAULT_SPEED} for the single-speed spaces")
     g.add_argument("--duration", type=float, default=70.0, help="simulated seconds per run")
     g.add_argument("--seeds-per-eval", type=int, default=1,
                    help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
@@ -144,7 +145,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
     """Check the arguments; return derived settings. Errors go through ``p.error`` (exit code 2)."""
     try:
         speeds = parse_speeds(a.speeds if a.speeds is not None
-                              else (TRACKING_SPEEDS if a.space == "tracking" else str(DEFAULT_SPEED)))
+                              else (TRACKING_SPEEDS if a.space not in SINGLE_SPEED_SPACES else str(DEFAULT_SPEED)))
     except ValueError as e:
         p.error(f"--speeds: {e}")
     if a.space in SINGLE_SPEED_SPACES and len(speeds) != 1:

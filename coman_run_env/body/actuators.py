@@ -77,9 +77,10 @@ SEA_JOINTS: dict[str, SeaJoint] = {
 N_ACT = 16
 A_WAIST = 10
 A_HELD0 = 11
-N_NOISY = 11
-"""Actuators with a torque-noise channel (the noise array handed to the kernel): the 10 joints and WaistSag. The
-original has one per motor (COMAN_MODEL.md §8); the extra held joints get none here (layout has 11 channels)."""
+N_NOISY = N_ACT
+"""Actuators with a torque-noise channel (the noise array handed to the kernel): one per actuator, as the original's
+one per motor (COMAN_MODEL.md §8): the 10 joints, WaistSag, then the extra held joints (their channel is drawn but
+unused when they are welded, so welding does not shift the other channels' noise)."""
 
 
 class TorqueNoise(NamedTuple):
