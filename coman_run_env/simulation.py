@@ -26,7 +26,8 @@ from numba import njit
 
 from . import layout as L
 from .body.actuators import N_NOISY, noise_at, torque_noise_nodes
-from .body.physics import Physics, physics_tick
+from .body.contact import N_CS, TRAINING_GROUND, ground_update
+from .body.physics import PS_CONTACT, Physics, physics_tick
 from .control.controller import NeuromuscularController, controller_tick, stim_noise_at, stim_noise_nodes
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
@@ -53,8 +54,9 @@ FIDELITIES = ("paper", "fast")
 
 @njit(cache=True)
 def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp, cs, cout, sensors, mc, ms,
-                    v_ref, v_cmd, tnodes, snodes, tnoise, snoise, use_stim_noise, trace, trace_row):
-    """Run up to ``n_ticks`` ticks; return (ticks run, status). ``trace_row`` is a 1-element int64 cursor."""
+                    v_ref, v_cmd, tnodes, snodes, tnoise, snoise, use_stim_noise, ground, trace, trace_row):
+    """Run up to ``n_ticks`` ticks; return (ticks run, status). ``trace_row`` is a 1-element int64 cursor;
+    ``ground`` = (on, t_start [s], t_final [s], h_max [m]) of the training ground (COMAN_MODEL.md §7.5)."""
     status = L.ST_OK
     k = 0
     tau = np.zeros(L.N_JOINTS)
@@ -69,6 +71,13 @@ def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp,
             if use_stim_noise:
                 stim_noise_at(snodes, sensors[L.S_T], snoise)
             controller_tick(cp, cs, sensors, v_ref[k], snoise, cout)
+            if ground[0] != 0.0:
+                t_now = sensors[L.S_T]
+                h = 0.0
+                if t_now > ground[1] and ground[2] > ground[1]:
+                    h = ground[3] * min(1.0, (t_now - ground[1]) / (ground[2] - ground[1]))
+                ground_update(ps[PS_CONTACT:PS_CONTACT + N_CS], h, cout[L.C_STRIKE_R] > 0.5,
+                              cout[L.C_STRIKE_L] > 0.5, sensors[L.S_SOLE_X_R], sensors[L.S_SOLE_X_L])
         metrics_update(mc, ms, sensors, cout, v_cmd[k], status)
         r = trace_row[0]
         if r < trace.shape[0]:
@@ -159,7 +168,9 @@ class Simulation:
         duration: horizon t_final [s]; the fitness time and distance terms are normalised by it (FITNESS.md §2.4–2.5).
         torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (COMAN_MODEL.md §8); on in evaluation runs.
         stim_noise: ±5 % multiplicative stimulation noise (CONTROLLER.md §10); optimisation-only disturbance.
-        training_ground: the growing ground bumps after 10 s (COMAN_MODEL.md §7.5); optimisation-only disturbance.
+        training_ground: the growing ground bumps after 10 s (COMAN_MODEL.md §7.5, body.contact.TrainingGround):
+            trapezoids 40 mm long around the other foot's last strike, growing linearly to 15 mm at ``duration``;
+            optimisation-only disturbance.
         fitness_variant: ``"code"`` (as the original computed it, default) or ``"paper"`` (FITNESS.md §6).
         constant_command: whether the scored command is constant (exact original speed term) or time-varying
             (speed term on the 1 s running mean, DESIGN.md Principles).
@@ -180,9 +191,8 @@ class Simulation:
         self.torque_noise = bool(torque_noise)
         self.stim_noise = bool(stim_noise)
         self.training_ground = bool(training_ground)
-        if training_ground:
-            raise NotImplementedError("training_ground=True (the growing ground bumps of COMAN_MODEL.md §7.5) is not "
-                                      "implemented yet; run with flat ground")
+        g = TRAINING_GROUND
+        self._ground = np.array([1.0 if training_ground else 0.0, g.t_start, self.duration, g.h_max])
         self.physics = Physics(fidelity, **dict(physics_kwargs or {}))
         self.controller = NeuromuscularController(self.params)
         # FITNESS.md §5 windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for 20 s)
@@ -309,7 +319,7 @@ class Simulation:
             n_ticks, self.ticks, pc, ps, pi, qpos, qvel, qacc, qfrc,
             self.controller.cp, self.controller.cs, self.controller.cout, self.physics.sensors,
             self.metrics.mc, self.metrics.ms, v_ref, vc, self._tnodes, self._snodes, self._tnoise, self._snoise,
-            self.stim_noise, self._trace, self._trace_row)
+            self.stim_noise, self._ground, self._trace, self._trace_row)
         self.ticks += int(ran)
         self.status = int(status)
         return self._state()

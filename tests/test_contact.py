@@ -133,7 +133,8 @@ def test_reset_puts_every_point_in_sliding() -> None:
     cs = np.ones(C.N_CS)
     C.reset_contact_state(cs)
     assert np.all(cs[C.CS_MODE:C.CS_PLATES:C.CS_STRIDE] == C.MODE_SLIDE)
-    assert np.all(cs[C.CS_PLATES:] == 0.0)
+    assert np.all(cs[C.CS_PLATES:C.CS_GROUND + 1] == 0.0)           # plate forces, bump height
+    assert np.all(cs[C.CS_GROUND + 1:C.CS_GROUND + 3] == C.NO_STRIKE_X)
 
 
 # ---------------------------------------------------------------------------------------------- plate clamp
@@ -243,7 +244,7 @@ def test_row_evaluation_equals_sixteen_point_evaluation(seed: int) -> None:
         C.leg_contact(qfrc, phys.pi, phys.pc, cp, cs, kin, side, False)
     ref, wrenches = _point_reference(m, d, cs, cp)
     assert np.abs(ref).max() > 10.0                       # the test configuration does touch the ground
-    assert np.abs(cs[C.CS_PLATES:]).max() < 4000.0        # and stays below the clamp
+    assert np.abs(cs[C.CS_PLATES:C.CS_GROUND]).max() < 4000.0   # and stays below the clamp
     np.testing.assert_allclose(qfrc, ref, rtol=1e-9, atol=1e-9)
     for p, (F, M) in enumerate(wrenches):
         assert F[1] == 0.0 and abs(M[0]) < 1e-9 and abs(M[2]) < 1e-9    # y-offsets cancel out of plane
@@ -270,3 +271,76 @@ def test_analytic_foot_kinematics_match_mujoco_sites() -> None:
                 np.testing.assert_allclose(kin[k + 2:k + 4], vel[[3, 5]], atol=1e-10)
             x, z = R.sole_point(d.qpos, phys.pi, phys.pc, side)
             np.testing.assert_allclose([x, z], d.site_xpos[m.site(sole).id][[0, 2]], atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------- training ground
+def test_bump_profile_is_a_40mm_trapezoid_with_5mm_flanks() -> None:
+    amp, half, ramp = 0.012, C.TRAINING_GROUND.half_width, C.TRAINING_GROUND.ramp
+    assert (half, ramp) == (0.02, 0.005)
+    xs = 1.3
+    assert C.bump_height(xs - 0.021, xs, amp, half, ramp) == 0.0
+    assert C.bump_height(xs - 0.0175, xs, amp, half, ramp) == pytest.approx(amp / 2)      # mid-rise
+    assert C.bump_slope(xs - 0.0175, xs, amp, half, ramp) == pytest.approx(amp / 0.005)
+    for x in (xs - 0.015, xs, xs + 0.015):
+        assert C.bump_height(x, xs, amp, half, ramp) == pytest.approx(amp)
+        assert C.bump_slope(x, xs, amp, half, ramp) == 0.0
+    assert C.bump_height(xs + 0.0185, xs, amp, half, ramp) == pytest.approx(amp * 0.0015 / 0.005)
+    assert C.bump_slope(xs + 0.0185, xs, amp, half, ramp) == pytest.approx(-amp / 0.005)
+    assert C.bump_height(xs + 0.0201, xs, amp, half, ramp) == 0.0
+
+
+def test_bump_grows_linearly_from_10s_to_the_end_of_the_run() -> None:
+    assert C.bump_amplitude(5.0, 70.0) == 0.0
+    assert C.bump_amplitude(10.0, 70.0) == 0.0
+    assert C.bump_amplitude(40.0, 70.0) == pytest.approx(0.0075)
+    assert C.bump_amplitude(70.0, 70.0) == pytest.approx(0.015)
+    assert C.bump_amplitude(75.0, 70.0) == pytest.approx(0.015)
+
+
+def test_ground_update_records_strike_x_per_foot() -> None:
+    cs = np.zeros(C.N_CS)
+    C.reset_contact_state(cs)
+    C.ground_update(cs, 0.004, True, False, 2.5, 9.0)
+    assert cs[C.CS_GROUND] == 0.004 and cs[C.CS_GROUND + 1] == 2.5 and cs[C.CS_GROUND + 2] == C.NO_STRIKE_X
+    C.ground_update(cs, 0.005, False, True, 7.0, 2.9)
+    assert cs[C.CS_GROUND + 1] == 2.5 and cs[C.CS_GROUND + 2] == 2.9
+
+
+def _one_row_kin(x: float, z: float, xd: float = 0.0, zd: float = 0.0) -> np.ndarray:
+    """Only the heel row of the sole touches (the others far above the ground)."""
+    kin = _flat_kin(1.0)
+    kin[R.K_ROWS:R.K_ROWS + 4] = (x, z, xd, zd)
+    kin[R.K_SOLE:R.K_SOLE + 2] = (x, 0.0)
+    return kin
+
+
+def test_flat_bump_top_acts_as_raised_ground_and_only_for_the_other_foots_strike() -> None:
+    pi, pc = _pi_pc()
+    amp, depth = 0.01, 0.0005
+    cs = np.zeros(C.N_CS)
+    C.reset_contact_state(cs)
+    C.ground_update(cs, amp, True, True, 5.0, 1.0)          # right struck at 5.0, left at 1.0
+    # a right-foot heel row at x = 1.0 (on the left foot's bump), 0.5 mm into the bump's top: like flat ground
+    C.leg_contact(np.zeros(16), pi, pc, _cp(), cs, _one_row_kin(1.0, amp - depth), 0, False)
+    assert cs[C.CS_PLATES + 1] == pytest.approx(4 * K.k_n * depth)
+    assert cs[C.CS_PLATES] == 0.0                           # sliding at rest: no tangential force
+    # the same row over the right foot's own strike sees flat ground: 9.5 mm above it, no force
+    C.leg_contact(np.zeros(16), pi, pc, _cp(), cs, _one_row_kin(5.0, amp - depth), 0, False)
+    assert cs[C.CS_PLATES + 1] == 0.0
+    # but the left foot does see it
+    C.leg_contact(np.zeros(16), pi, pc, _cp(), cs, _one_row_kin(5.0, amp - depth), 1, False)
+    assert cs[C.CS_PLATES + 6 + 1] == pytest.approx(4 * K.k_n * depth)
+
+
+def test_bump_flank_pushes_along_its_tilted_normal() -> None:
+    pi, pc = _pi_pc()
+    amp = 0.01
+    cs = np.zeros(C.N_CS)
+    C.reset_contact_state(cs)
+    C.ground_update(cs, amp, False, True, 0.0, 1.0)
+    x, z = 1.0 - 0.0175, 0.004                              # rising flank: h = 5 mm, slope 2, 1 mm under the surface
+    C.leg_contact(np.zeros(16), pi, pc, _cp(), cs, _one_row_kin(x, z), 0, False)
+    c = 1.0 / np.sqrt(1.0 + 2.0 ** 2)
+    fn = 4 * K.k_n * (0.001 * c)                            # penetration along the normal, at rest
+    assert cs[C.CS_PLATES] == pytest.approx(-2.0 * fn * c)  # pushed back, against the rise
+    assert cs[C.CS_PLATES + 1] == pytest.approx(fn * c)

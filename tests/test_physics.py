@@ -185,7 +185,8 @@ def test_nan_state_reports_unstable_and_keeps_sensors_finite() -> None:
     assert phys.tick(np.zeros(10), np.zeros(A.N_NOISY)) == L.ST_UNSTABLE
     assert np.all(np.isfinite(phys.sensors))
     phys.reset()
-    assert phys.tick(np.full(10, 1e12), np.zeros(A.N_NOISY)) == L.ST_OK     # SEA: the voltage saturates, nothing explodes
+    # SEA: the voltage saturates, nothing explodes
+    assert phys.tick(np.full(10, 1e12), np.zeros(A.N_NOISY)) == L.ST_OK
     ideal = P.Physics(actuators="ideal")
     assert ideal.tick(np.full(10, 1e12), np.zeros(A.N_NOISY)) == L.ST_UNSTABLE   # absurd applied forces are refused
     assert np.all(np.isfinite(ideal.sensors)) and ideal.time == pytest.approx(ideal.settings["timestep"])
@@ -250,7 +251,8 @@ def _running_landing_peak(phys: P.Physics) -> float:
     q_t = phys.sensors[L.S_Q:L.S_Q + L.N_JOINTS].copy()
     n = 250
     log_q, log_f = np.zeros((n, phys.model.nq)), np.zeros((n, 4))
-    assert P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, q_t, KP, KD, np.zeros((3, A.N_NOISY)), n, log_q, log_f) == n
+    no_noise = np.zeros((3, A.N_NOISY))
+    assert P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, q_t, KP, KD, no_noise, n, log_q, log_f) == n
     return float((log_f[:, 0] + log_f[:, 1]).max())
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coman_run_env import ControllerParams, evaluate, simulate
+from coman_run_env import ControllerParams, assets_dir, evaluate, simulate
 from coman_run_env import layout as L
+from coman_run_env.body.contact import CS_GROUND, N_CS
+from coman_run_env.body.physics import PS_CONTACT
 from coman_run_env.simulation import TRACE_KEYS, Simulation
 from coman_run_env.task.speed_profiles import constant, steps
 
@@ -107,9 +109,40 @@ def test_paper_parameters_run_20_s_noise_free_at_1p475():
     assert 0.20 <= r.features["flight_ratio"] <= 0.40
 
 
-def test_training_ground_is_refused_clearly_until_implemented():
-    with pytest.raises(NotImplementedError, match="training_ground"):
-        Simulation(training_ground=True, duration=1.0)
+def test_training_ground_changes_nothing_before_10s_and_raises_bumps_after():
+    params = ControllerParams.load(assets_dir() / "params" / "initial_1p5.json")   # runs 70 s at 1.4 m/s
+    flat_sim = Simulation(params, duration=11.0, seed=3)
+    bumpy_sim = Simulation(params, training_ground=True, duration=11.0, seed=3)
+    for sim in (flat_sim, bumpy_sim):
+        sim.advance(1.4, 10_000)
+        assert not sim.done
+    np.testing.assert_array_equal(bumpy_sim.physics.data.qpos, flat_sim.physics.data.qpos)
+    cs = bumpy_sim.physics.ps[PS_CONTACT:PS_CONTACT + N_CS]
+    assert cs[CS_GROUND] == 0.0
+    for sim in (flat_sim, bumpy_sim):
+        sim.advance(1.4, 1_000)
+    flat, bumpy = flat_sim.result(), bumpy_sim.result()
+    if not bumpy.fell:
+        assert cs[CS_GROUND] == pytest.approx(0.015, rel=0.01)      # grown to h_max at t_final
+    assert cs[CS_GROUND] > 0.0
+    assert np.all(np.abs(cs[CS_GROUND + 1:CS_GROUND + 3] - bumpy.trace["x"][-1]) < 1.0)  # recent strikes
+    assert np.array_equal(flat.trace["x"][:1000], bumpy.trace["x"][:1000])
+
+
+def test_a_bump_under_a_foot_changes_the_run():
+    """The bumps sit where the other foot struck, which the running feet rarely meet (none at this gait within 1 s);
+    a bump moved under the right foot at t = 10.5 s must change the trajectory."""
+    params = ControllerParams.load(assets_dir() / "params" / "initial_1p5.json")
+    runs = []
+    for inject in (False, True):
+        sim = Simulation(params, training_ground=True, duration=11.0, seed=3)
+        sim.advance(1.4, 10_500)
+        if inject:
+            cs = sim.physics.ps[PS_CONTACT:PS_CONTACT + N_CS]
+            cs[CS_GROUND + 2] = sim.sensors[L.S_SOLE_X_R]        # the "left strike" the right foot's bump follows
+        sim.advance(1.4, 100)
+        runs.append(sim.physics.data.qpos.copy())
+    assert not np.array_equal(runs[0], runs[1])
 
 
 def test_controller_params_pickle_round_trip():

@@ -18,6 +18,16 @@ the force filters are driven to 0 in swing. The tangential quantity is the tange
 ``stiction_quirk`` (default, [CODE] paper-era behaviour): there it is Δx·max(0, 1 + d_t·sgn(Δx)·ẋ) in metres (k_t
 missing), so a stuck point practically releases only by lifting off. ``stiction_quirk=False`` uses k_t (physical).
 
+Training ground (COMAN_MODEL.md §7.5, optimisation runs only, off by default): from t_start on, each foot's points
+meet a trapezoidal bump around the x of the other foot's last strike (right-foot points, world y < 0, use the left
+foot's strike; left-foot points the right's), 2·half_width wide with ramps of ``ramp`` at both ends, its height growing
+linearly to h_max at the end of the run. On a bump the law above is applied in the surface frame of the ground
+profile at the point's x: penetration (z − h(x))·c and normal velocity (ż − h'·ẋ)·c along the tilted normal,
+tangential velocity (ẋ + h'·ż)·c, c = 1/√(1 + h'²), and the two forces are rotated back to world x–z. The strike x is
+the controller's strike event (CONTROLLER.md §2) with the striking foot's sole point under the ankle
+(layout.S_SOLE_X_*) [interpretation: the pack does not say which point of the foot]. The 4 points of one x-row share a
+side, hence one bump, so the row reduction still holds.
+
 The resultant force and moment (about the plate's sensor point: sole = foot frame (0, 0, −0.1), toe = toe hinge) of
 each plate are clamped component-wise to ±5000 N / ±5000 N·m and applied as generalized forces through the analytic
 planar Jacobian: a plate wrench (F_x, F_z, M_y) at point s adds F_x, F_z to the root slides and
@@ -54,6 +64,25 @@ class ContactParams(NamedTuple):
 
 PAPER_CONTACT = ContactParams()
 
+
+class TrainingGround(NamedTuple):
+    """The original optimisation's growing ground bumps (COMAN_MODEL.md §7.5, [CODE, not in paper])."""
+
+    t_start: float = 10.0        # s, flat ground before this
+    h_max: float = 0.015         # m, bump height reached at the end of the run (t_final)
+    half_width: float = 0.02     # m, the bump covers x_strike ± half_width
+    ramp: float = 0.005          # m, rising and falling flank length (flat top between them)
+
+
+TRAINING_GROUND = TrainingGround()
+
+
+def bump_amplitude(t: float, t_final: float, ground: TrainingGround = TRAINING_GROUND) -> float:
+    """Bump height at time t [s] of a run of horizon t_final [s]: 0 until t_start, then linear to h_max [m]."""
+    if t <= ground.t_start or t_final <= ground.t_start:
+        return 0.0
+    return ground.h_max * min(1.0, (t - ground.t_start) / (t_final - ground.t_start))
+
 # contact segment of pc (local offsets)
 CP_KN = 0
 CP_DN = 1
@@ -70,7 +99,9 @@ CP_NPTS = 11        # points per row (4)
 CP_QUIRK = 12       # 1.0: stiction quirk (paper-era code), 0.0: physical k_t variant
 CP_ALPHA = 13       # filter gain dt/(τ + dt) of the backward-Euler low-pass at the physics step
 CP_CMAX = 14        # normal damping cap [N·s/m per point], 0 = none
-N_CP = 15
+CP_TG_HALF = 15     # training-ground bump half width [m]
+CP_TG_RAMP = 16     # its flank length [m]
+N_CP = 17
 
 # contact segment of ps (local offsets): 14 rows (right sole 0–3, right toe 4–6, left sole 7–10, left toe 11–13)
 MODE_SWING = 0.0
@@ -84,7 +115,10 @@ CS_V_F = 4          # filtered tangential velocity [m/s]
 CS_STRIDE = 5
 N_ROWS = 14
 CS_PLATES = N_ROWS * CS_STRIDE     # 4 plates × (Fx, Fz, My): sole R, toe R, sole L, toe L
-N_CS = CS_PLATES + 12
+CS_GROUND = CS_PLATES + 12         # training ground: bump height now [m], last strike x right, left [m]
+N_CS = CS_GROUND + 3
+NO_STRIKE_X = -1e9
+"""Last-strike x before any strike [m]: far behind, so no bump is met."""
 
 
 def contact_pc(params: ContactParams = PAPER_CONTACT, *, dt: float, stiction_quirk: bool = True) -> np.ndarray:
@@ -98,6 +132,8 @@ def contact_pc(params: ContactParams = PAPER_CONTACT, *, dt: float, stiction_qui
     cp[CP_QUIRK] = 1.0 if stiction_quirk else 0.0
     cp[CP_ALPHA] = lowpass_gain(dt, params.tau_filter)
     cp[CP_CMAX] = params.damping_cap
+    cp[CP_TG_HALF] = TRAINING_GROUND.half_width
+    cp[CP_TG_RAMP] = TRAINING_GROUND.ramp
     return cp
 
 
@@ -106,6 +142,46 @@ def reset_contact_state(cs: np.ndarray) -> None:
     cs[:] = 0.0
     for r in range(N_ROWS):
         cs[r * CS_STRIDE + CS_MODE] = MODE_SLIDE
+    cs[CS_GROUND + 1] = NO_STRIKE_X
+    cs[CS_GROUND + 2] = NO_STRIKE_X
+
+
+@njit(cache=True)
+def ground_update(cs: np.ndarray, height: float, strike_r: bool, strike_l: bool, x_r: float, x_l: float) -> None:
+    """Training ground: set the bump height [m] and record a strike's x [m] (right, left)."""
+    cs[CS_GROUND] = height
+    if strike_r:
+        cs[CS_GROUND + 1] = x_r
+    if strike_l:
+        cs[CS_GROUND + 2] = x_l
+
+
+@njit(cache=True, inline="always")
+def bump_height(x: float, x_s: float, amp: float, half: float, ramp: float) -> float:
+    """Height of the trapezoidal bump centred on x_s at x [m]: 0 outside x_s ± half, amp on the flat top."""
+    u = x - (x_s - half)
+    w = 2.0 * half
+    if u <= 0.0 or u >= w:
+        return 0.0
+    if u < ramp:
+        return amp * u / ramp
+    if u > w - ramp:
+        return amp * (w - u) / ramp
+    return amp
+
+
+@njit(cache=True, inline="always")
+def bump_slope(x: float, x_s: float, amp: float, half: float, ramp: float) -> float:
+    """dh/dx of :func:`bump_height` [-] (0 on the flat top and outside)."""
+    u = x - (x_s - half)
+    w = 2.0 * half
+    if u <= 0.0 or u >= w:
+        return 0.0
+    if u < ramp:
+        return amp / ramp
+    if u > w - ramp:
+        return -amp / ramp
+    return 0.0
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -243,6 +319,9 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
     fc, mc = cp[CP_F_CLAMP], cp[CP_M_CLAMP]
     wx = kin[R.K_WAIST]
     wz = kin[R.K_WAIST + 1]
+    amp = cs[CS_GROUND]
+    x_s = cs[CS_GROUND + 2 - side]          # the other foot's last strike
+    half, ramp = cp[CP_TG_HALF], cp[CP_TG_RAMP]
     for plate in range(2):
         r0 = side * R.N_ROWS_LEG + (0 if plate == 0 else 4)
         nrow = 4 if plate == 0 else 3
@@ -255,13 +334,32 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
             k = R.K_ROWS + 4 * ((0 if plate == 0 else 4) + i)
             x, z, xd, zd = kin[k], kin[k + 1], kin[k + 2], kin[k + 3]
             r = r0 + i
-            fn = normal_force(z, zd, kn, dn) if cmax <= 0.0 else capped_normal_force(z, zd, kn, dn, cmax)
-            if update:
-                update_row_state(cs, r, z, x, xd, fn, cp)
-            ft = row_tangential(cs, r, z, x, xd, fn, cp)
-            fx_t += npts * ft
-            fz_t += npts * fn
-            my_t += npts * ((z - sz) * ft - (x - sx) * fn)
+            h = 0.0
+            slope = 0.0
+            if amp > 0.0:
+                h = bump_height(x, x_s, amp, half, ramp)
+                slope = bump_slope(x, x_s, amp, half, ramp)
+            if h == 0.0 and slope == 0.0:       # flat ground
+                fn = normal_force(z, zd, kn, dn) if cmax <= 0.0 else capped_normal_force(z, zd, kn, dn, cmax)
+                if update:
+                    update_row_state(cs, r, z, x, xd, fn, cp)
+                ft = row_tangential(cs, r, z, x, xd, fn, cp)
+                fx = ft
+                fz = fn
+            else:                               # on a bump: the law in the profile's surface frame
+                c = 1.0 / np.sqrt(1.0 + slope * slope)
+                zn = (z - h) * c
+                zdn = (zd - slope * xd) * c
+                xdt = (xd + slope * zd) * c
+                fn = normal_force(zn, zdn, kn, dn) if cmax <= 0.0 else capped_normal_force(zn, zdn, kn, dn, cmax)
+                if update:
+                    update_row_state(cs, r, zn, x, xdt, fn, cp)
+                ft = row_tangential(cs, r, zn, x, xdt, fn, cp)
+                fx = (ft - slope * fn) * c
+                fz = (fn + slope * ft) * c
+            fx_t += npts * fx
+            fz_t += npts * fz
+            my_t += npts * ((z - sz) * fx - (x - sx) * fz)
         fx_t = clamp(fx_t, fc)
         fz_t = clamp(fz_t, fc)
         my_t = clamp(my_t, mc)
