@@ -189,3 +189,22 @@ def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     assert load_checkpoint(out / CHECKPOINT_NAME).n_evals == 12
+
+
+def test_export_writes_the_cma_mean_of_a_full_space_run(tmp_path):
+    from train.export import main as export_main
+
+    out = tmp_path / "run"
+    argv = ["--algo", "cma", "--space", "full", "--speeds", "1.3,1.6", "--budget-evals", "16", "--popsize", "8",
+            "--workers", "0", "--init", str(PAPER), "--seed", "4", "--sigma0", "0.05", "--out", str(out), *ANALYTIC]
+    assert main(argv) == 0
+    state = load_checkpoint(out / CHECKPOINT_NAME)
+    assert state.spec["space"] == "full" and list(state.spec["speeds"]) == [1.3, 1.6]
+    assert export_main([str(out), "--what", "mean", "--out", str(tmp_path / "mean.json")]) == 0
+    mean = ControllerParams.load(tmp_path / "mean.json", fidelity="paper")
+    assert mean.provenance["what"] == "cma-es mean" and mean.provenance["generation"] == 2
+    paper = ControllerParams.load(PAPER)
+    moved = [n for n in paper.names() if mean[n] != paper[n]]
+    assert moved and set(moved) <= set(state.config.names)      # only the searched coordinates move
+    assert export_main([str(out), "--what", "best", "--out", str(tmp_path / "best.json")]) == 0
+    assert ControllerParams.load(tmp_path / "best.json", fidelity="paper").provenance["space"] == "full"
