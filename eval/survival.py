@@ -38,6 +38,11 @@ def _run(job: dict) -> dict:
             "flight_ratio": r.features.get("flight_ratio", float("nan"))}
 
 
+def _nanmean(values: list[float]) -> float:
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else float("nan")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.survival", description=__doc__.splitlines()[0])
     ap.add_argument("sets", nargs="+", help='parameter files, or "paper"')
@@ -60,8 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     jobs = [{"set": s, "speed": v, "seed": SEED_BASE + k, "duration": a.duration, "fidelity": a.fidelity}
             for s in a.sets for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
+    res = []
     with ProcessPoolExecutor(max_workers=a.workers, mp_context=get_context("spawn")) as ex:
-        res = list(ex.map(_run, jobs))
+        for i, r in enumerate(ex.map(_run, jobs), 1):
+            res.append(r)
+            if i % max(1, len(jobs) // 10) == 0 or i == len(jobs):
+                print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     summary = []
     print(f"{'set':40s} {'v_ref':>6s} {'survived':>9s} {'median t_end':>13s} {'mean fitness':>13s} {'speed':>7s}")
     for s in a.sets:
@@ -70,7 +79,13 @@ def main(argv: list[str] | None = None) -> int:
             row = {"set": s, "speed": v, "survived": sum(not r["fell"] for r in rs), "n": len(rs),
                    "median_t_end": float(np.median([r["t_end"] for r in rs])),
                    "mean_fitness": float(np.mean([r["fitness"] for r in rs])),
-                   "mean_speed": float(np.nanmean([r["mean_speed"] for r in rs]))}
+                   "mean_speed": _nanmean([r["mean_speed"] for r in rs])}
+            alive = [r for r in rs if not r["fell"]]
+            # over the runs that survived: the issue's speed-error and flight bars
+            row["mean_speed_survivors"] = float(np.mean([r["mean_speed"] for r in alive])) if alive else None
+            row["max_speed_error_survivors"] = (float(max(abs(r["mean_speed"] - v) for r in alive)) if alive
+                                                else None)
+            row["min_flight_ratio_survivors"] = (float(min(r["flight_ratio"] for r in alive)) if alive else None)
             summary.append(row)
             print(f"{s:40s} {v:6.3f} {row['survived']:4d}/{row['n']:<4d} {row['median_t_end']:13.1f} "
                   f"{row['mean_fitness']:13.1f} {row['mean_speed']:7.3f}")

@@ -220,3 +220,16 @@ def test_features_main_tiny_run_writes_json_markdown_and_plot(tmp_path):
     md = (tmp_path / "features.md").read_text()
     assert "| 1.50 |" in md and "1.4655 ± 0.0070" in md
     assert (tmp_path / "features_fig5.png").stat().st_size > 10_000
+
+
+def test_survival_script_summarises_paired_runs(tmp_path):
+    from eval import survival
+
+    out = tmp_path / "survival.json"
+    assert survival.main(["paper", "--speeds", "1.4,1.5", "--seeds", "2", "--duration", "0.3", "--workers", "1",
+                          "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert len(d["runs"]) == 4 and {r["seed"] for r in d["runs"]} == {survival.SEED_BASE, survival.SEED_BASE + 1}
+    for row in d["summary"]:
+        assert row["n"] == 2 and row["survived"] == 2                     # nobody falls in 0.3 s
+        assert row["max_speed_error_survivors"] is not None and row["min_flight_ratio_survivors"] is not None
