@@ -233,3 +233,24 @@ def test_survival_script_summarises_paired_runs(tmp_path):
     for row in d["summary"]:
         assert row["n"] == 2 and row["survived"] == 2                     # nobody falls in 0.3 s
         assert row["max_speed_error_survivors"] is not None and row["min_flight_ratio_survivors"] is not None
+
+
+def _write_evaluations(folder, rows):
+    folder.mkdir()
+    with open(folder / "evaluations.csv", "w") as fh:
+        fh.write("generation,index,fitness,ok,attempts,reason,sim_seconds\n")
+        for g, i, f, ok, s in rows:
+            fh.write(f"{g},{i},{f},{ok},1,,{s}\n")
+
+
+def test_opt_curves_compare_runs_at_the_smallest_total_simulated_time(tmp_path):
+    from eval import opt_curves
+
+    _write_evaluations(tmp_path / "a", [(0, 0, 10.0, 1, 50.0), (0, 1, 30.0, 1, 50.0), (1, 0, 99.0, 1, 100.0)])
+    _write_evaluations(tmp_path / "b", [(0, 0, 20.0, 1, 40.0), (0, 1, 0.0, 0, 10.0), (1, 0, 25.0, 1, 70.0)])
+    assert opt_curves.main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "c")]) == 0
+    s = json.loads((tmp_path / "c.json").read_text())
+    assert s["matched_budget_sim_seconds"] == 120.0                 # run b's total
+    assert s["runs"]["a"]["best_at_matched_budget"] == 30.0           # a's 99 came at 200 s
+    assert s["runs"]["a"]["best"] == 99.0 and s["runs"]["b"]["best_at_matched_budget"] == 25.0
+    assert s["runs"]["b"]["evaluations"] == 3 and (tmp_path / "c.png").stat().st_size > 1000
