@@ -48,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("sets", nargs="+", help='parameter files, or "paper"')
     ap.add_argument("--speeds", default="1.5", help="comma-separated constant speeds [m/s] (default 1.5)")
     ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seed-base", type=int, default=SEED_BASE,
+                    help=f"run seeds are SEED_BASE + k (default {SEED_BASE}); use another base to screen candidates "
+                         "on seeds that the final evaluation does not use")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
@@ -62,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(exc))
     if a.seeds <= 0 or a.duration <= 0:
         ap.error("need --seeds > 0 and --duration > 0")
-    jobs = [{"set": s, "speed": v, "seed": SEED_BASE + k, "duration": a.duration, "fidelity": a.fidelity}
+    jobs = [{"set": s, "speed": v, "seed": a.seed_base + k, "duration": a.duration, "fidelity": a.fidelity}
             for s in a.sets for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
     res = []
