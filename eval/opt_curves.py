@@ -2,7 +2,7 @@
 
 Runs are compared at a matched budget: the best fitness each had found once it had spent the smallest total
 simulated time among them (simulated seconds are the cost unit: a run whose candidates fall early spends less per
-evaluation). Reads each run's ``evaluations.csv`` (``train.optimize --out``).
+evaluation). Reads each run's ``evaluations.csv`` (``train.optimize --out``) or ``evaluations.csv.gz``.
 
 Usage::
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gzip
 import json
 import sys
 from pathlib import Path
@@ -23,9 +24,12 @@ import numpy as np
 def load_curve(run_dir: Path) -> dict[str, np.ndarray]:
     """Per evaluation in completion order: cumulative simulated seconds, fitness, best so far, generation."""
     path = run_dir / "evaluations.csv"
+    if not path.exists() and path.with_suffix(".csv.gz").exists():
+        path = path.with_suffix(".csv.gz")              # as committed under eval/results/opt/
     if not path.exists():
         raise FileNotFoundError(f"{path} does not exist (not a train.optimize run folder?)")
-    rows = list(csv.DictReader(open(path)))
+    with (gzip.open(path, "rt") if path.suffix == ".gz" else open(path)) as fh:
+        rows = list(csv.DictReader(fh))
     if not rows:
         raise ValueError(f"{path} holds no evaluations yet")
     gen = np.array([int(r["generation"]) for r in rows])
