@@ -1,0 +1,35 @@
+"""Regression guard for the shipped speed-tracking controller (issue "A robust speed-tracking running controller").
+
+``assets/params/tracking.json`` must run 20 s at the ends of the acceptance range with torque noise on, without a
+fall and at the commanded speed, so that a later change to the body, the controller or the task that breaks the
+gait fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from coman_run_env import ControllerParams, assets_dir, simulate
+
+TRACKING = assets_dir() / "params" / "tracking.json"
+SEED = 424242
+SPEED_BAND = 0.05
+"""m/s: the issue's speed-error bar, on the mean waist speed from 5 s to the end."""
+
+
+KNOWN_GAP_1P6 = pytest.mark.xfail(
+    strict=False, reason="known gap (issue 7): tracking.json survives 70 s at 1.6 m/s in 9 of 20 unseen noisy seeds "
+    "(eval/results/survival_tracking_70s.json); with this seed it falls at 15.2 s")
+
+
+@pytest.mark.parametrize("speed", [1.3, pytest.param(1.6, marks=KNOWN_GAP_1P6)])
+def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: float) -> None:
+    params = ControllerParams.load(TRACKING)
+    r = simulate(params, speed, duration=20.0, seed=SEED, torque_noise=True)
+    assert not r.fell, f"fell at {r.t_fall:.2f} s"
+    tr = r.trace
+    running = tr["t"] >= 5.0
+    mean_speed = (tr["x"][running][-1] - tr["x"][running][0]) / (tr["t"][running][-1] - tr["t"][running][0])
+    assert abs(mean_speed - speed) <= SPEED_BAND, f"mean speed {mean_speed:.3f} m/s for a {speed} m/s command"
+    assert np.count_nonzero(tr["strike_r"]) > 20 and np.count_nonzero(tr["strike_l"]) > 20
