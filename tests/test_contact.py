@@ -278,15 +278,14 @@ def test_bump_profile_is_a_40mm_trapezoid_with_5mm_flanks() -> None:
     amp, half, ramp = 0.012, C.TRAINING_GROUND.half_width, C.TRAINING_GROUND.ramp
     assert (half, ramp) == (0.02, 0.005)
     xs = 1.3
-    assert C.bump_height(xs - 0.021, xs, amp, half, ramp) == 0.0
-    assert C.bump_height(xs - 0.0175, xs, amp, half, ramp) == pytest.approx(amp / 2)      # mid-rise
-    assert C.bump_slope(xs - 0.0175, xs, amp, half, ramp) == pytest.approx(amp / 0.005)
+    assert C.bump_profile(xs - 0.021, xs, amp, half, ramp) == (0.0, 0.0)
+    h, s = C.bump_profile(xs - 0.0175, xs, amp, half, ramp)                              # mid-rise
+    assert h == pytest.approx(amp / 2) and s == pytest.approx(amp / 0.005)
     for x in (xs - 0.015, xs, xs + 0.015):
-        assert C.bump_height(x, xs, amp, half, ramp) == pytest.approx(amp)
-        assert C.bump_slope(x, xs, amp, half, ramp) == 0.0
-    assert C.bump_height(xs + 0.0185, xs, amp, half, ramp) == pytest.approx(amp * 0.0015 / 0.005)
-    assert C.bump_slope(xs + 0.0185, xs, amp, half, ramp) == pytest.approx(-amp / 0.005)
-    assert C.bump_height(xs + 0.0201, xs, amp, half, ramp) == 0.0
+        assert C.bump_profile(x, xs, amp, half, ramp) == (pytest.approx(amp), 0.0)
+    h, s = C.bump_profile(xs + 0.0185, xs, amp, half, ramp)
+    assert h == pytest.approx(amp * 0.0015 / 0.005) and s == pytest.approx(-amp / 0.005)
+    assert C.bump_profile(xs + 0.0201, xs, amp, half, ramp) == (0.0, 0.0)
 
 
 def test_bump_grows_linearly_from_10s_to_the_end_of_the_run() -> None:

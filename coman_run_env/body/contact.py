@@ -157,31 +157,18 @@ def ground_update(cs: np.ndarray, height: float, strike_r: bool, strike_l: bool,
 
 
 @njit(cache=True, inline="always")
-def bump_height(x: float, x_s: float, amp: float, half: float, ramp: float) -> float:
-    """Height of the trapezoidal bump centred on x_s at x [m]: 0 outside x_s ± half, amp on the flat top."""
+def bump_profile(x: float, x_s: float, amp: float, half: float, ramp: float) -> tuple[float, float]:
+    """Height [m] and slope dh/dx [-] at x [m] of the trapezoidal bump centred on x_s: 0 outside x_s ± half,
+    amp on the flat top, linear flanks of length ``ramp``."""
     u = x - (x_s - half)
     w = 2.0 * half
     if u <= 0.0 or u >= w:
-        return 0.0
+        return 0.0, 0.0
     if u < ramp:
-        return amp * u / ramp
+        return amp * u / ramp, amp / ramp
     if u > w - ramp:
-        return amp * (w - u) / ramp
-    return amp
-
-
-@njit(cache=True, inline="always")
-def bump_slope(x: float, x_s: float, amp: float, half: float, ramp: float) -> float:
-    """dh/dx of :func:`bump_height` [-] (0 on the flat top and outside)."""
-    u = x - (x_s - half)
-    w = 2.0 * half
-    if u <= 0.0 or u >= w:
-        return 0.0
-    if u < ramp:
-        return amp / ramp
-    if u > w - ramp:
-        return -amp / ramp
-    return 0.0
+        return amp * (w - u) / ramp, -amp / ramp
+    return amp, 0.0
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -337,8 +324,7 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
             h = 0.0
             slope = 0.0
             if amp > 0.0:
-                h = bump_height(x, x_s, amp, half, ramp)
-                slope = bump_slope(x, x_s, amp, half, ramp)
+                h, slope = bump_profile(x, x_s, amp, half, ramp)
             if h == 0.0 and slope == 0.0:       # flat ground
                 fn = normal_force(z, zd, kn, dn) if cmax <= 0.0 else capped_normal_force(z, zd, kn, dn, cmax)
                 if update:
