@@ -38,6 +38,24 @@ def _make_env(fidelity: str, control_dt: float, episode_s: float):  # noqa: ANN2
     return ComanRunEnv(fidelity=fidelity, control_dt=control_dt, duration=episode_s, target_speed=ACTION)
 
 
+def _time_advance(env) -> dict[str, float]:  # noqa: ANN001
+    """Wrap ``env.sim.advance`` (an instance attribute; ``del env.sim.advance`` undoes it) so that each call's wall
+    time lands in ``["last"]`` and their sum in ``["t"]`` [s]."""
+    inner = {"t": 0.0, "last": 0.0}
+    real_advance = env.sim.advance
+
+    def timed_advance(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        t0 = time.perf_counter()
+        try:
+            return real_advance(*args, **kwargs)
+        finally:
+            inner["last"] = time.perf_counter() - t0
+            inner["t"] += inner["last"]
+
+    env.sim.advance = timed_advance
+    return inner
+
+
 def bench_overhead(fidelity: str = "paper", control_dt: float = 0.05, sim_seconds: float = 20.0,
                    episode_s: float = 10.0, seed: int = 0) -> dict:
     """env.step throughput and its overhead over Simulation.advance, two ways in the same run:
@@ -52,18 +70,7 @@ def bench_overhead(fidelity: str = "paper", control_dt: float = 0.05, sim_second
     env = _make_env(fidelity, control_dt, episode_s)
     bare = Simulation(env._base_params, fidelity=fidelity, seed=0, duration=env.duration, constant_command=True)
     ticks, n_total = env._ticks_per_step, env._n_total
-    inner = {"t": 0.0, "last": 0.0}
-    real_advance = env.sim.advance
-
-    def timed_advance(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        t0 = time.perf_counter()
-        try:
-            return real_advance(*args, **kwargs)
-        finally:
-            inner["last"] = time.perf_counter() - t0
-            inner["t"] += inner["last"]
-
-    env.sim.advance = timed_advance
+    inner = _time_advance(env)
     a = np.array([ACTION], dtype=np.float32)
     walls = {"env": 0.0, "bare": 0.0}
     sim_t, steps, first = 0.0, 0, True
@@ -92,7 +99,7 @@ def bench_overhead(fidelity: str = "paper", control_dt: float = 0.05, sim_second
             inner["t"], first = 0.0, False
         else:
             sim_t += info["t"]
-    env.sim.advance = real_advance
+    del env.sim.advance                      # back to the class method
     env.close()
     own = walls["env"] - inner["t"]
     return {
@@ -115,17 +122,7 @@ def bench_in_call(fidelity: str = "paper", control_dt: float = 0.05, sim_seconds
     """The env's own work per step when stepped back to back (as in a training loop): the time ``env.step`` spends
     outside its ``Simulation.advance`` call, per-step median and mean, and as a share of the advance call."""
     env = _make_env(fidelity, control_dt, episode_s)
-    last = {"t": 0.0}
-    real_advance = env.sim.advance
-
-    def timed_advance(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
-        t0 = time.perf_counter()
-        try:
-            return real_advance(*args, **kwargs)
-        finally:
-            last["t"] = time.perf_counter() - t0
-
-    env.sim.advance = timed_advance
+    inner = _time_advance(env)
     a = np.array([ACTION], dtype=np.float32)
     own, adv, sim_t, first = [], [], 0.0, True
     while sim_t < sim_seconds or first:
@@ -137,12 +134,12 @@ def bench_in_call(fidelity: str = "paper", control_dt: float = 0.05, sim_seconds
             dt = time.perf_counter() - t0
             done = term or trunc
             if not first:
-                own.append(dt - last["t"])
-                adv.append(last["t"])
+                own.append(dt - inner["last"])
+                adv.append(inner["last"])
         if not first:
             sim_t += info["t"]
         first = False
-    env.sim.advance = real_advance
+    del env.sim.advance                      # back to the class method
     env.close()
     return {"steps": len(own), "env_own_us_median": 1e6 * statistics.median(own),
             "env_own_us_mean": 1e6 * statistics.fmean(own), "advance_us_median": 1e6 * statistics.median(adv),

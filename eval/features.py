@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -34,10 +33,11 @@ import numpy as np
 
 from coman_run_env.task.speed_profiles import parse_speeds
 from eval.track import (
-    RESULTS,
     SEEDS,
     add_params_argument,
+    add_run_arguments,
     check_params,
+    failure_printer,
     load_params,
     positive_int,
     positive_seconds,
@@ -249,9 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="START:STOP:STEP (inclusive) or comma list of constant commands [m/s] (default 1.25:1.6:0.05)")
     ap.add_argument("--seeds", type=positive_int, default=10, help="noisy seeds per speed (default 10)")
     ap.add_argument("--duration", type=positive_seconds, default=30.0, help="run length [s] (default 30)")
-    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
+    add_run_arguments(ap)
     return ap
 
 
@@ -291,11 +289,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{'kept' if r['kept'] else 'rejected'}", flush=True)
         save(False)
 
-    def on_failure(job: dict, err: str) -> None:
-        failed.append({**job, "error": err})
-        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] v_ref {job['v_ref']:.2f} seed {job['seed']}: FAILED {err}",
-              flush=True)
-        save(False)
+    on_failure = failure_printer(runs, failed, len(jobs), lambda j: f"v_ref {j['v_ref']:.2f} seed {j['seed']}", save)
 
     print(f"{len(jobs)} runs: {len(speeds)} speeds × {a.seeds} seeds × {a.duration:g} s, params {a.params}, "
           f"fidelity {a.fidelity}, {a.workers} workers (* = speed from the trace fallback)", flush=True)

@@ -233,26 +233,32 @@ def load_params(spec: str, fidelity: str) -> Any:
     return ControllerParams.paper() if spec == "paper" else ControllerParams.load(spec, fidelity=fidelity)
 
 
-def positive_int(text: str) -> int:
-    """argparse type: an integer ≥ 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
+def _int_at_least(minimum: int):
+    """argparse type factory: an integer ≥ ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            v = minimum - 1
+        if v < minimum:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
+        return v
+
+    return parse
 
 
-def nonneg_int(text: str) -> int:
-    """argparse type: an integer ≥ 0."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return v
+positive_int = _int_at_least(1)
+"""argparse type: an integer ≥ 1."""
+nonneg_int = _int_at_least(0)
+"""argparse type: an integer ≥ 0."""
+
+
+def add_run_arguments(ap: argparse.ArgumentParser) -> None:
+    """The eval scripts' shared execution options: --workers, --fidelity, --out."""
+    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
+    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
 
 
 def positive_seconds(text: str) -> float:
@@ -289,6 +295,19 @@ def _jsonable(x: Any) -> Any:
     if isinstance(x, np.ndarray):
         return _jsonable(x.tolist())
     return x
+
+
+def failure_printer(runs: list[dict], failed: list[dict], n_jobs: int, label: Callable[[dict], str],
+                    save: Callable[[bool], None]) -> Callable[[dict, str], None]:
+    """The ``on_failure`` callback of :func:`run_jobs` shared by the eval scripts: record the failed job, print a
+    progress line ``[done/total] <label(job)>: FAILED <error>``, save the partial results."""
+
+    def on_failure(job: dict, err: str) -> None:
+        failed.append({**job, "error": err})
+        print(f"[{len(runs) + len(failed):4d}/{n_jobs}] {label(job)}: FAILED {err}", flush=True)
+        save(False)
+
+    return on_failure
 
 
 def run_jobs(fn: Callable[[dict], dict], jobs: list[dict], workers: int,
@@ -380,9 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--commands", type=nonneg_int, default=20,
                     help="piecewise-random commands besides fig3_like (default 20)")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
-    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
+    add_run_arguments(ap)
     return ap
 
 
@@ -423,11 +440,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['rms']:.3f}  acc {r['acc_max']:+.3f} / {r['dec_min']:+.3f}  floor {r['floor']:.3f}", flush=True)
         save(False)
 
-    def on_failure(job: dict, err: str) -> None:
-        failed.append({**job, "error": err})
-        print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] {job['command']:>7s} seed {job['seed']}: FAILED {err}",
-              flush=True)
-        save(False)
+    on_failure = failure_printer(runs, failed, len(jobs), lambda j: f"{j['command']:>7s} seed {j['seed']}", save)
 
     print(f"{len(jobs)} runs: fig3_like + {a.commands} random commands × {a.seeds} seeds × {a.duration:g} s, "
           f"params {a.params}, fidelity {a.fidelity}, {a.workers} workers", flush=True)
