@@ -15,6 +15,11 @@ from coman_run_env.control import gait_state as G
 KIN = G.build_kinematic_table()
 
 
+def _kinematics(q: np.ndarray, waist_pitch: float, waistsag: float = 0.0):
+    """G.kinematics with the joints' cos/sin computed here (the controller shares them with the muscles)."""
+    return G.kinematics(KIN, q, waist_pitch, waistsag, np.zeros(5 * G.N_SEG), np.concatenate([np.cos(q), np.sin(q)]))
+
+
 def run_machine(forces, pitch=(0.0, 0.0), n_ticks=None):
     """Drive the machine as the controller does: transitions at t, then this tick's pitch and forces are stored.
 
@@ -171,7 +176,7 @@ def _home_com_independent():
 @given(st.floats(-1.0, 1.0))
 def test_waist_pitch_rotates_the_whole_model_rigidly(phi):
     x0, z0 = _home_com_independent()
-    xc, zc, xsr, xsl, pr, pl = G.kinematics(KIN, np.zeros(10), phi, 0.0, np.zeros(5 * G.N_SEG))
+    xc, zc, xsr, xsl, pr, pl = _kinematics(np.zeros(10), phi)
     assert xc == pytest.approx(x0 * math.cos(phi) + z0 * math.sin(phi), abs=1e-12)
     assert zc == pytest.approx(-x0 * math.sin(phi) + z0 * math.cos(phi), abs=1e-12)
     assert xsr == pytest.approx(-0.5268 * math.sin(phi), abs=1e-12)    # hip axis → sole = 0.5268 m
@@ -183,7 +188,7 @@ def test_waist_pitch_rotates_the_whole_model_rigidly(phi):
 def test_foot_pitch_and_sole_position_follow_the_leg_chain(theta, qh, qk, qa):
     q = np.zeros(10)
     q[L.J_HIP_L], q[L.J_KNEE_L], q[L.J_ANKLE_L] = qh, qk, qa
-    _, _, _, xsl, _, pl = G.kinematics(KIN, q, theta, 0.0, np.zeros(5 * G.N_SEG))
+    _, _, _, xsl, _, pl = _kinematics(q, theta)
     assert pl == pytest.approx(theta + qh + qk + qa, abs=1e-12)
     x_ankle = -0.2258 * math.sin(theta + qh) - 0.201 * math.sin(theta + qh + qk)
     assert xsl == pytest.approx(x_ankle - 0.1 * math.sin(pl), abs=1e-12)
@@ -192,5 +197,39 @@ def test_foot_pitch_and_sole_position_follow_the_leg_chain(theta, qh, qk, qa):
 def test_d_tilde_is_positive_when_the_com_is_ahead_of_the_foot():
     q = np.zeros(10)
     q[L.J_HIP_R] = 0.4            # right leg extended backward → its foot behind the COM
-    xc, _, xsr, _, _, _ = G.kinematics(KIN, q, 0.0, 0.0, np.zeros(5 * G.N_SEG))
+    xc, _, xsr, _, _, _ = _kinematics(q, 0.0)
     assert (xc - xsr) / G.GAIT.leg_length > 0.3
+
+
+def _kinematics_direct(q: np.ndarray, waist_pitch: float, waistsag: float):
+    """Plain restatement with cos/sin of each segment's accumulated pitch (no angle addition)."""
+    seg = {}
+    mx = mz = 0.0
+    props = G.segment_mass_properties()
+    for s_ in G.KIN_SEGMENTS:
+        ang = {"waist_pitch": waist_pitch, "waistsag": waistsag}.get(s_.joint)
+        ang = q[L.JOINT_NAMES.index(s_.joint)] if ang is None else ang
+        if s_.parent is None:
+            pitch, ox, oz = ang, s_.origin_x, s_.origin_z
+        else:
+            pp, px, pz = seg[s_.parent]
+            ox = px + s_.origin_x * math.cos(pp) + s_.origin_z * math.sin(pp)
+            oz = pz - s_.origin_x * math.sin(pp) + s_.origin_z * math.cos(pp)
+            pitch = pp + ang
+        seg[s_.name] = (pitch, ox, oz)
+        m, cx, cz = props[s_.name]
+        mx += m * (ox + cx * math.cos(pitch) + cz * math.sin(pitch))
+        mz += m * (oz - cx * math.sin(pitch) + cz * math.cos(pitch))
+    mtot = G.internal_model_mass()
+    sole = [seg[f][1] - G.GAIT.sole_depth * math.sin(seg[f][0]) for f in ("foot_r", "foot_l")]
+    return mx / mtot, mz / mtot, sole[0], sole[1], seg["foot_r"][0], seg["foot_l"][0]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0), min_size=12, max_size=12))
+def test_angle_addition_kinematics_equals_cos_sin_of_the_accumulated_pitch(angles):
+    q = np.array(angles[:10])
+    got = _kinematics(q, angles[10], angles[11])
+    want = _kinematics_direct(q, angles[10], angles[11])
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-14)     # lengths in m, pitches in rad
+    assert got[4:] == want[4:]                                       # the pitches themselves are the same sums

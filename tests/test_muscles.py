@@ -220,3 +220,99 @@ def test_tables_transcribe_the_pack():
     assert len(M.MUSCLES) == 24
     assert [m.name for m in M.MUSCLES[:8]] == list(L.LEG_MUSCLES)
     assert M.ARM_MUSCLE_TABLE[L.EFL].arms[0].rho == 1.0
+
+
+# ------------------------------------------------------------------------------------------------- vectorised step
+@settings(max_examples=300, deadline=None)
+@given(st.floats(M.EXP_REDUCED_MIN, M.EXP_REDUCED_MAX))
+def test_exp_reduced_is_within_one_ulp_of_math_exp(x):
+    e = math.exp(x)
+    assert abs(M.exp_reduced(x) - e) <= math.ulp(e)
+    assert abs(M.exp_reduced(x) - e) <= 2.3e-16 * e
+
+
+def test_exp_reduced_over_the_force_length_range_and_at_the_reduction_boundaries():
+    xs = np.concatenate([np.linspace(math.log(M.HILL.f_l_floor), 0.0, 20001),
+                         [(k + 0.5) * math.log(2.0) * f for k in range(-15, 0) for f in (1 - 1e-15, 1 + 1e-15)],
+                         [M.EXP_REDUCED_MIN, M.EXP_REDUCED_MAX, 0.0, -0.0, -1e-300]])
+    got = np.array([M.exp_reduced(x) for x in xs])
+    want = np.array([math.exp(x) for x in xs])
+    assert np.all(np.abs(got - want) <= np.spacing(want))
+    assert M.exp_reduced(0.0) == 1.0
+
+
+def test_soa_block_copies_the_rows():
+    rows = TAB[:M.T_SOA].reshape(L.N_MUSCLES, M.TAB_STRIDE)
+    for off, col in ((M.SOA_LOPT, M.T_LOPT), (M.SOA_LSLACK, M.T_LSLACK), (M.SOA_INV_LS, M.T_INV_LS),
+                     (M.SOA_K_SE, M.T_K_SE), (M.SOA_LMIN, M.T_LMIN), (M.SOA_K_BE, M.T_K_BE), (M.SOA_K_PE, M.T_K_PE),
+                     (M.SOA_INV_WL, M.T_INV_WL), (M.SOA_VL, M.T_VL), (M.SOA_FMAX, M.T_FMAX)):
+        np.testing.assert_array_equal(TAB[off: off + L.N_MUSCLES], rows[:, col])
+    assert TAB.shape == (M.TAB_SIZE,)
+
+
+def _random_muscle_state(rng, lce_lo=0.6, lce_hi=1.4):
+    st_ = M.init_muscle_state()
+    st_[M.ST_A:M.ST_A + 24] = rng.uniform(0, 1, 24)
+    st_[M.ST_LCE:M.ST_LCE + 24] *= rng.uniform(lce_lo, lce_hi, 24)
+    return st_
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 0.8), st.floats(1.0, 2.5), st.floats(0.0, 2.0))
+def test_muscles_step_equals_hill_step_on_random_states(seed, lce_lo, lce_hi, q_scale):
+    """All branches of the folded, branch-free sub-step (slack tendon, buffer, concentric, eccentric, saturated,
+    f_l floor) against the per-muscle reference, to rounding."""
+    rng = np.random.default_rng(seed)
+    st_ = _random_muscle_state(rng, lce_lo, lce_hi)
+    before = st_.copy()
+    stim = rng.uniform(0.01, 1, 24)
+    q = rng.uniform(-q_scale, q_scale, 10)
+    tau = np.zeros(10)
+    M.muscles_step(TAB, st_, stim, q, 1e-3, 5, tau, np.zeros(M.MW_SIZE))
+    for i, m in enumerate(M.MUSCLES):
+        want = M.hill_step(before[M.ST_A + i], before[M.ST_LCE + i], stim[i], M.mtu_length(TAB, i, q), m.F_max,
+                           m.v_max, m.l_opt, m.l_slack, 1e-3, 5)
+        got = [st_[off + i] for off in (M.ST_A, M.ST_LCE, M.ST_VCE, M.ST_FM, M.ST_FCE)]
+        scale = (1.0, m.l_opt, m.v_max * m.l_opt, m.F_max, m.F_max)
+        np.testing.assert_allclose(np.divide(got, scale), np.divide(want, scale), rtol=1e-12, atol=1e-13)
+
+
+def test_muscles_step_trig_uses_the_shared_cos_sin():
+    rng = np.random.default_rng(5)
+    st_a = _random_muscle_state(rng)
+    st_b = st_a.copy()
+    stim = rng.uniform(0.01, 1, 24)
+    q = rng.uniform(-1, 1, 10)
+    tau_a, tau_b = np.zeros(10), np.zeros(10)
+    M.muscles_step(TAB, st_a, stim, q, 1e-3, 5, tau_a, np.zeros(M.MW_SIZE))
+    work = np.zeros(M.MW_SIZE)
+    M.joint_trig(q, work[M.MW_TRIG:])
+    np.testing.assert_array_equal(work[M.MW_TRIG:], np.concatenate([np.cos(q), np.sin(q)]))
+    M.muscles_step_trig(TAB, st_b, stim, q, 1e-3, 5, tau_b, work)
+    np.testing.assert_array_equal(st_a, st_b)
+    np.testing.assert_array_equal(tau_a, tau_b)
+
+
+def test_muscles_step_equals_hill_step_tick_by_tick_along_a_long_run():
+    """3000 ticks of the vectorised step on periodic joint motion and stimulations; each tick is checked against 24
+    hill_step calls from the same pre-tick state (the trajectory itself is sensitive to rounding: explicit-Euler CE
+    dynamics, so two integrations of it are only compared tick by tick)."""
+    st_ = M.init_muscle_state()
+    work, tau = np.zeros(M.MW_SIZE), np.zeros(10)
+    mc = M.muscle_constants()
+    scale = np.concatenate([np.ones(24), mc["l_opt"], mc["v_max"] * mc["l_opt"], mc["F_max"], mc["F_max"]])
+    ref = np.zeros(M.STATE_SIZE)
+    worst = 0.0
+    for k in range(3000):
+        t = k * 1e-3
+        q = 0.6 * np.sin(2 * math.pi * 2.0 * t + np.arange(10)) - 0.1
+        stim = np.clip(0.4 + 0.4 * np.sin(2 * math.pi * 1.5 * t + 0.7 * np.arange(24)), 0.01, 1.0)
+        before = st_.copy()
+        M.muscles_step(TAB, st_, stim, q, 1e-3, 5, tau, work)
+        for i, m in enumerate(M.MUSCLES):
+            out = M.hill_step(before[M.ST_A + i], before[M.ST_LCE + i], stim[i], M.mtu_length(TAB, i, q), m.F_max,
+                              m.v_max, m.l_opt, m.l_slack, 1e-3, 5)
+            for off, v in zip((M.ST_A, M.ST_LCE, M.ST_VCE, M.ST_FM, M.ST_FCE), out, strict=True):
+                ref[off + i] = v
+        worst = max(worst, float(np.max(np.abs(st_ - ref) / scale)))
+    assert worst < 1e-12

@@ -131,12 +131,16 @@ def test_training_ground_changes_nothing_before_10s_and_raises_bumps_after():
 
 def test_a_bump_under_a_foot_changes_the_run():
     """The bumps sit where the other foot struck, which the running feet rarely meet (none at this gait within 1 s);
-    a bump moved under the right foot at t = 10.5 s must change the trajectory."""
+    a bump moved under the right foot while it stands on the ground (first right-sole contact after 10.2 s) must
+    change the trajectory."""
     params = ControllerParams.load(assets_dir() / "params" / "initial_1p5.json")
     runs = []
     for inject in (False, True):
         sim = Simulation(params, training_ground=True, duration=11.0, seed=3)
-        sim.advance(1.4, 10_500)
+        sim.advance(1.4, 10_200)
+        while sim.sensors[L.S_F_SOLE_R] <= 0.0:
+            assert sim.t < 10.8, "no right-foot contact between 10.2 and 10.8 s"
+            sim.advance(1.4, 1)
         if inject:
             cs = sim.physics.ps[PS_CONTACT:PS_CONTACT + N_CS]
             cs[CS_GROUND + 2] = sim.sensors[L.S_SOLE_X_R]        # the "left strike" the right foot's bump follows

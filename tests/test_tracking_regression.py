@@ -20,7 +20,8 @@ SPEED_BAND = 0.05
 
 KNOWN_GAP_1P6 = pytest.mark.xfail(
     strict=False, reason="known gap (issue 7): tracking.json survives 70 s at 1.6 m/s in 9 of 20 unseen noisy seeds "
-    "(eval/results/survival_tracking_70s.json); with this seed it falls at 15.2 s")
+    "(eval/results/survival_tracking_70s.json); with this seed the outcome is chaotic (it fell at 15.2 s before a "
+    "rounding-level change of the muscle kernel and survives since)")
 
 
 @pytest.mark.parametrize("speed", [1.3, pytest.param(1.6, marks=KNOWN_GAP_1P6)])

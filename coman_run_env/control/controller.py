@@ -59,7 +59,7 @@ CP_N_SWITCH = CP_CPG_HEAD + 1                 # strikes before the speed laws us
 CP_CPG = CP_N_SWITCH + 1                      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
-CP_SOFT = CP_MUSCLE + L.N_MUSCLES * M.TAB_STRIDE
+CP_SOFT = CP_MUSCLE + M.TAB_SIZE
 CP_KIN = CP_SOFT + 3 * L.N_JOINTS
 CP_SIZE = CP_KIN + G.KIN_SIZE
 
@@ -77,7 +77,7 @@ CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (mus
 CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
 CS_SCRATCH = CS_SOFT + L.N_JOINTS                      # kinematics work space
 CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
-CS_SIZE = CS_MWORK + 4 * L.N_MUSCLES + 2 * L.N_JOINTS
+CS_SIZE = CS_MWORK + M.MW_SIZE
 
 _SOFT_F = DT / M.SOFT_LIMIT_TAU
 _INV_LEG = 1.0 / G.GAIT.leg_length
@@ -167,8 +167,11 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     # 2. internal kinematics
     wp = sensors[L.S_WAIST_PITCH]
     ws = sensors[L.S_WAISTSAG_Q]
+    mwork = cs[CS_MWORK: CS_SIZE]
+    trig = mwork[M.MW_TRIG: M.MW_SIZE]                   # cos/sin q, shared by the kinematics and the muscles
+    M.joint_trig(q, trig)
     x_com, _z_com, x_sole_r, x_sole_l, pitch_r, pitch_l = G.kinematics(
-        cp[CP_KIN: CP_SIZE], q, wp, ws, cs[CS_SCRATCH: CS_SIZE])
+        cp[CP_KIN: CP_SIZE], q, wp, ws, cs[CS_SCRATCH: CS_MWORK], trig)
     g[G.G_PITCH] = pitch_r
     g[G.G_PITCH + 1] = pitch_l
     d_r = (x_com - x_sole_r) * _INV_LEG
@@ -245,7 +248,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     # noise, muscles, torques
     R.apply_noise(stim, stim_noise)
     tau = cout[L.C_TAU_REF: L.C_TAU_REF + L.N_JOINTS]
-    M.muscles_step(cp[CP_MUSCLE: CP_SOFT], ms, stim, q, DT, N_SUB, tau, cs[CS_MWORK: CS_SIZE])
+    M.muscles_step_trig(cp[CP_MUSCLE: CP_SOFT], ms, stim, q, DT, N_SUB, tau, mwork)
     for j in range(L.N_JOINTS):
         o = CP_SOFT + 3 * j
         raw = M.soft_limit_raw(q[j], dq[j], cp[o], cp[o + 1], cp[o + 2])

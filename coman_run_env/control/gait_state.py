@@ -177,18 +177,28 @@ def build_kinematic_table() -> np.ndarray:
 
 
 @njit(cache=True)
-def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: float, scratch: np.ndarray):
+def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: float, scratch: np.ndarray,
+               trig: np.ndarray):
     """Forward kinematics of the internal model, relative to the waist origin (world-aligned axes).
+
+    A segment's rotation is composed from its parent's and its joint's by angle addition (cos(φ + q) =
+    cos φ cos q − sin φ sin q, sin(φ + q) = sin φ cos q + cos φ sin q), so that only the joints' own cos/sin are
+    needed (shared with the muscle geometry); equal to cos/sin of the accumulated pitch up to rounding.
 
     Args:
         kin: table from :func:`build_kinematic_table`.
         q: 10 joint angles [rad] (layout.JOINT_NAMES order); waist_pitch, waistsag [rad] (+ = forward lean).
         scratch: float64[≥ 5 * N_SEG] work space (segment pitch, origin x, origin z, cos and sin of the pitch).
+        trig: float64[≥ 20]: cos q_j (10), then sin q_j (10), e.g. from ``muscles.joint_trig``.
 
     Returns:
         (x_com, z_com, x_sole_r, x_sole_l, pitch_foot_r, pitch_foot_l) in m and rad; a point (x, z) of a frame with
         pitch φ lies at (x cos φ + z sin φ, −x sin φ + z cos φ) from the frame origin.
     """
+    c_wp = math.cos(waist_pitch)
+    s_wp = math.sin(waist_pitch)
+    c_ws = math.cos(waistsag)
+    s_ws = math.sin(waistsag)
     mx = 0.0
     mz = 0.0
     for i in range(N_SEG):
@@ -197,22 +207,30 @@ def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: flo
         joint = int(kin[o + 1])
         if joint == JOINT_WAIST_PITCH:
             ang = waist_pitch
+            ca = c_wp
+            sa = s_wp
         elif joint == JOINT_WAISTSAG:
             ang = waistsag
+            ca = c_ws
+            sa = s_ws
         else:
             ang = q[joint]
+            ca = trig[joint]
+            sa = trig[L.N_JOINTS + joint]
         if parent < 0:
             pitch = ang
             ox = kin[o + 2]
             oz = kin[o + 3]
+            c = ca
+            s = sa
         else:
             pc = scratch[3 * N_SEG + parent]
             ps = scratch[4 * N_SEG + parent]
             ox = scratch[N_SEG + parent] + kin[o + 2] * pc + kin[o + 3] * ps
             oz = scratch[2 * N_SEG + parent] - kin[o + 2] * ps + kin[o + 3] * pc
             pitch = scratch[parent] + ang
-        c = math.cos(pitch)
-        s = math.sin(pitch)
+            c = pc * ca - ps * sa
+            s = ps * ca + pc * sa
         scratch[i] = pitch
         scratch[N_SEG + i] = ox
         scratch[2 * N_SEG + i] = oz

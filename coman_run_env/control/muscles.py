@@ -30,9 +30,10 @@ from .. import layout as L
 __all__ = [
     "HillConstants", "HILL", "JointArm", "MuscleSpec", "LEG_MUSCLE_TABLE", "ARM_MUSCLE_TABLE", "SoftLimit",
     "SOFT_LIMITS", "SOFT_LIMIT_V_THRESH", "SOFT_LIMIT_TAU", "RF_KNEE_K_CODED", "RF_KNEE_K_INTENDED", "MUSCLES",
-    "build_muscle_table", "build_soft_limit_table", "muscle_constants", "TAB_STRIDE",
+    "build_muscle_table", "build_soft_limit_table", "muscle_constants", "TAB_STRIDE", "TAB_SIZE", "exp_reduced",
     "force_length", "series_force", "buffer_force", "parallel_force", "ce_velocity", "activation_step",
-    "moment_arm", "length_change", "mtu_length", "hill_step", "muscles_step", "joint_torques", "soft_limit_raw",
+    "moment_arm", "length_change", "mtu_length", "hill_step", "muscles_step", "muscles_step_trig", "joint_trig",
+    "MW_TRIG", "MW_SIZE", "joint_torques", "soft_limit_raw",
     "ST_A", "ST_LCE", "ST_VCE", "ST_FM", "ST_FCE", "STATE_SIZE", "init_muscle_state",
 ]
 
@@ -178,6 +179,13 @@ ARM_STRIDE = 11
 T_DER = T_ARM0 + 2 * ARM_STRIDE
 T_INV_LS, T_K_SE, T_LMIN, T_K_BE, T_K_PE, T_INV_WL, T_VL = range(T_DER, T_DER + 7)
 TAB_STRIDE = T_DER + 7
+# --- then a structure-of-arrays block (24 contiguous values per field) of the constants of the l_ce sub-steps, so
+#     that :func:`muscles_step` runs the 24 integrations as SIMD loops: [l_opt, l_slack, 1/l_slack, F_max/ε_ref²,
+#     l_min, F_max/(ε_BE l_opt)², F_max/(ε_PE l_opt)², 1/(w l_opt), v_max l_opt, F_max]
+T_SOA = L.N_MUSCLES * TAB_STRIDE
+SOA_LOPT, SOA_LSLACK, SOA_INV_LS, SOA_K_SE, SOA_LMIN, SOA_K_BE, SOA_K_PE, SOA_INV_WL, SOA_VL, SOA_FMAX = (
+    T_SOA + f * L.N_MUSCLES for f in range(10))
+TAB_SIZE = T_SOA + 10 * L.N_MUSCLES
 LAW_CONST = 0
 LAW_COS = 1
 LAW_SCALED_COS = 2
@@ -196,8 +204,9 @@ def _joint_index(muscle_index: int, joint: str) -> int:
 
 
 def build_muscle_table() -> np.ndarray:
-    """Flat float64[24 * TAB_STRIDE] table of the 24 MTUs (layout.MUSCLE_NAMES order) for the compiled step."""
-    tab = np.zeros(L.N_MUSCLES * TAB_STRIDE)
+    """Flat float64[TAB_SIZE] table of the 24 MTUs (layout.MUSCLE_NAMES order) for the compiled step: one row of
+    TAB_STRIDE per muscle, then the structure-of-arrays block (the same constants, field-major)."""
+    tab = np.zeros(TAB_SIZE)
     for i, m in enumerate(MUSCLES):
         row = i * TAB_STRIDE
         tab[row + T_FMAX: row + T_NARMS + 1] = (m.F_max, m.v_max, m.l_opt, m.l_slack, len(m.arms))
@@ -217,6 +226,11 @@ def build_muscle_table() -> np.ndarray:
             phi_ref = math.radians(a.phi_ref_deg)
             tab[o: o + ARM_STRIDE] = (_joint_index(i, a.joint), law, a.r0, phi_max, phi_ref, a.rho, a.sign, k,
                                       math.sin(k * (phi_ref - phi_max)), math.cos(phi_max), math.sin(phi_max))
+    rows = tab[:T_SOA].reshape(L.N_MUSCLES, TAB_STRIDE)
+    for off, col in ((SOA_LOPT, T_LOPT), (SOA_LSLACK, T_LSLACK), (SOA_INV_LS, T_INV_LS), (SOA_K_SE, T_K_SE),
+                     (SOA_LMIN, T_LMIN), (SOA_K_BE, T_K_BE), (SOA_K_PE, T_K_PE), (SOA_INV_WL, T_INV_WL),
+                     (SOA_VL, T_VL), (SOA_FMAX, T_FMAX)):
+        tab[off: off + L.N_MUSCLES] = rows[:, col]
     return tab
 
 
@@ -389,29 +403,146 @@ def hill_step(a_prev: float, l_ce: float, s: float, l_mtu: float, F_max: float, 
     return a, l_ce, v_ce, f_se, f_ce
 
 
+# --- e^x without a libm call (a call would keep LLVM from vectorising the sub-step loop): x = n ln 2 + r with n the
+#     nearest integer to x/ln 2 (1.5·2⁵² rounding trick, exact in IEEE double), ln 2 split in two (Cody–Waite; n ln2_hi
+#     is exact), e^r from its Taylor polynomial of degree 13 (|r| ≤ ln 2/2: truncation < 5e-18 relative), 2^n by
+#     exact power-of-two factors.
+EXP_REDUCED_MIN = -10.7
+"""Lower end of the domain of :func:`exp_reduced` (inside n ≥ −15, i.e. x > −15.5 ln 2 ≈ −10.744) [-]."""
+EXP_REDUCED_MAX = 0.34
+"""Upper end of the domain of :func:`exp_reduced` (inside n = 0, i.e. x < ln 2/2 ≈ 0.3466) [-]."""
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01        # 0x1.62e42fee00000p-1 (low 32 bits zero)
+_LN2_LO = 1.90821492927058770002e-10        # ln 2 − _LN2_HI
+_ROUND = 6755399441055744.0                 # 1.5·2⁵²: (y + _ROUND) − _ROUND = y rounded to the nearest integer
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(k) for k in range(2, 14))
+
+
+@njit(cache=True, inline="always")
+def exp_reduced(x: float) -> float:
+    """e^x [-] for x in [EXP_REDUCED_MIN, EXP_REDUCED_MAX] = [−10.7, 0.34], within about 1 ulp of ``math.exp``.
+
+    Branch-free and call-free, so that loops using it vectorise; outside the domain the result is wrong (the 2^n
+    factor only covers n ∈ [−15, 0]).
+    """
+    n = (x * _LOG2E + _ROUND) - _ROUND
+    r = (x - n * _LN2_HI) - n * _LN2_LO
+    p = _E13
+    p = p * r + _E12
+    p = p * r + _E11
+    p = p * r + _E10
+    p = p * r + _E9
+    p = p * r + _E8
+    p = p * r + _E7
+    p = p * r + _E6
+    p = p * r + _E5
+    p = p * r + _E4
+    p = p * r + _E3
+    p = p * r + _E2
+    p = p * r + 1.0
+    p = p * r + 1.0
+    m = -n
+    s8 = m >= 8.0
+    p = p * (0.00390625 if s8 else 1.0)
+    m = m - (8.0 if s8 else 0.0)
+    s4 = m >= 4.0
+    p = p * (0.0625 if s4 else 1.0)
+    m = m - (4.0 if s4 else 0.0)
+    s2 = m >= 2.0
+    p = p * (0.25 if s2 else 1.0)
+    m = m - (2.0 if s2 else 0.0)
+    return p * (0.5 if m >= 1.0 else 1.0)
+
+
+_SAT_Q = _ECC * _K * (_FV_MAX - _N) + 1.0 - _N     # denominator of the saturated eccentric velocity (f_v = 1.5)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _ce_substep(tab: np.ndarray, l_ce: float, l_mtu: float, a_f: float, i: int):
+    """One explicit-Euler sub-step's forces and CE velocity of muscle i, branch-free (SIMD across muscles).
+
+    Same maths as the loop body of :func:`hill_step`, with f_v = num/den clamped to [0, 1.5] folded into one division
+    (num = F_se + F_be ≥ 0, den = A F_max f_l + F_pe > 0); den is taken as 1 when num = 0 (then v = −v_max l_opt
+    exactly, whatever f_l).
+
+    Returns:
+        (v_ce [m/s], F_se, F_be, F_pe [N], num [N], den [N]).
+    """
+    l_opt = tab[SOA_LOPT + i]
+    eps = (l_mtu - l_ce - tab[SOA_LSLACK + i]) * tab[SOA_INV_LS + i]
+    eps = eps if eps > 0.0 else 0.0
+    f_se = tab[SOA_K_SE + i] * eps * eps
+    db = tab[SOA_LMIN + i] - l_ce
+    db = db if db > 0.0 else 0.0
+    f_be = tab[SOA_K_BE + i] * db * db
+    dp = l_ce - l_opt
+    dp = dp if dp > 0.0 else 0.0
+    f_pe = tab[SOA_K_PE + i] * dp * dp
+    d = abs(l_ce - l_opt) * tab[SOA_INV_WL + i]
+    x = _C * d * d * d
+    above = x > _LN_FL_FLOOR
+    f_l = exp_reduced(x if above else _LN_FL_FLOOR)
+    f_l = f_l if above else _FL_FLOOR
+    num = f_se + f_be
+    den = a_f * f_l + f_pe
+    den = den if num != 0.0 else 1.0
+    conc = num < den
+    ecc = num < _FV_MAX * den
+    p_v = den - num if conc else (num - den if ecc else _FV_MAX - 1.0)
+    q_v = den + _K * num if conc else (_ECC * _K * (num - _N * den) + (1.0 - _N) * den if ecc else _SAT_Q)
+    v_ce = -tab[SOA_VL + i] * p_v / q_v
+    return v_ce, f_se, f_be, f_pe, num, den
+
+
+MW_TRIG = 4 * L.N_MUSCLES
+"""Offset of cos q_j (10), then sin q_j (10), in the muscle work array (after l_mtu, moment arms, A·F_max)."""
+MW_SIZE = MW_TRIG + 2 * L.N_JOINTS
+"""Length of the muscle work array of :func:`muscles_step` [-]."""
+
+
+@njit(cache=True)
+def joint_trig(q: np.ndarray, trig: np.ndarray) -> None:
+    """trig[j] = cos q_j, trig[10 + j] = sin q_j for the 10 joint angles q [rad] (layout.JOINT_NAMES order)."""
+    for j in range(L.N_JOINTS):
+        trig[j] = math.cos(q[j])
+        trig[L.N_JOINTS + j] = math.sin(q[j])
+
+
 @njit(cache=True)
 def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
                  tau: np.ndarray, work: np.ndarray) -> None:
     """Advance all 24 MTUs by one tick and write their joint torques (the compiled hot path).
 
-    Same maths as :func:`hill_step` for every muscle, with the sub-step loop outside the muscle loop so that the 24
-    independent integrations overlap in the CPU pipeline.
+    Fills cos/sin q into ``work`` (:func:`joint_trig`) and runs :func:`muscles_step_trig`; same maths as
+    :func:`hill_step` for every muscle (equal to rounding).
 
     Args:
         tab: flat table from :func:`build_muscle_table`.
         st: muscle state block (ST_* offsets), updated in place.
         stim: 24 clamped stimulations (layout.MUSCLE_NAMES order).
         q: 10 current joint angles [rad] (layout.JOINT_NAMES order).
+        dt: tick [s]; n_sub: Euler sub-steps (≥ 1).
         tau: float64[10], overwritten with Σ s r(q) F_m per joint [N·m] (same as :func:`joint_torques`).
-        work: float64[≥ 4 * 24 + 20] scratch (l_mtu, the two moment arms and A·F_max per muscle, cos/sin q).
+        work: float64[≥ MW_SIZE = 4 * 24 + 20] scratch (l_mtu, the two moment arms and A·F_max per muscle, cos/sin q).
+    """
+    joint_trig(q, work[MW_TRIG: MW_SIZE])
+    muscles_step_trig(tab, st, stim, q, dt, n_sub, tau, work)
+
+
+@njit(cache=True, error_model="numpy")
+def muscles_step_trig(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
+                      tau: np.ndarray, work: np.ndarray) -> None:
+    """:func:`muscles_step` with cos q_j, sin q_j already in work[MW_TRIG: MW_SIZE] (shared with the kinematics).
+
+    The sub-step loop is outside the muscle loop, and its body is branch-free and call-free (:func:`_ce_substep`,
+    :func:`exp_reduced`) on the structure-of-arrays constants, so that LLVM vectorises the 24 independent
+    integrations. Arguments as in :func:`muscles_step`.
     """
     n = L.N_MUSCLES
     f_act = dt / HILL.tau_act
     h = dt / n_sub
-    wq = 4 * n                         # cos q_j, sin q_j of the 10 joints
-    for j in range(L.N_JOINTS):
-        work[wq + j] = math.cos(q[j])
-        work[wq + L.N_JOINTS + j] = math.sin(q[j])
+    wq = MW_TRIG                       # cos q_j, sin q_j of the 10 joints
+    waf = 3 * n                        # A·F_max
     for i in range(n):
         row = i * TAB_STRIDE
         lm = tab[row + T_LOPT] + tab[row + T_LSLACK]
@@ -434,48 +565,27 @@ def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarra
                 lm -= tab[o + 6] * tab[o + 5] * tab[o + 2] * (math.sin(ang) - tab[o + 8]) / kk
             work[n + 2 * i + a] = r
         work[i] = lm
+    for i in range(n):
         act = (f_act * stim[i] + st[ST_A + i]) / (1.0 + f_act)
         st[ST_A + i] = act
-        work[3 * n + i] = act * tab[row + T_FMAX]
-    for sub in range(n_sub):
-        last = sub == n_sub - 1
+        work[waf + i] = act * tab[SOA_FMAX + i]
+    for _ in range(n_sub - 1):
         for i in range(n):
-            row = i * TAB_STRIDE
             l_ce = st[ST_LCE + i]
-            l_opt = tab[row + T_LOPT]
-            eps = (work[i] - l_ce - tab[row + T_LSLACK]) * tab[row + T_INV_LS]
-            f_se = tab[row + T_K_SE] * eps * eps if eps > 0.0 else 0.0
-            l_min = tab[row + T_LMIN]
-            f_be = tab[row + T_K_BE] * (l_min - l_ce) * (l_min - l_ce) if l_ce <= l_min else 0.0
-            f_pe = tab[row + T_K_PE] * (l_ce - l_opt) * (l_ce - l_opt) if l_ce > l_opt else 0.0
-            # f_v = num/den clamped to [0, 1.5] (num ≥ 0, den > 0), folded into one division per branch;
-            # num = 0 (slack tendon, no buffer force) gives f_v = 0, v = −v_max l_opt whatever f_l: exp skipped
-            num = f_se + f_be
-            vl = tab[row + T_VL]
-            if num == 0.0:
-                den = 1.0
-                v_ce = -vl
-            else:
-                d = abs(l_ce - l_opt) * tab[row + T_INV_WL]
-                x = _C * d * d * d
-                f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
-                den = work[3 * n + i] * f_l + f_pe
-                if num < den:
-                    v_ce = -vl * (den - num) / (den + _K * num)
-                elif num < _FV_MAX * den:
-                    v_ce = -vl * (num - den) / (_ECC * _K * (num - _N * den) + (1.0 - _N) * den)
-                else:
-                    v_ce = -vl * (_FV_MAX - 1.0) / (_ECC * _K * (_FV_MAX - _N) + 1.0 - _N)
+            v_ce = _ce_substep(tab, l_ce, work[i], work[waf + i], i)[0]
             l_new = l_ce + v_ce * h
             st[ST_LCE + i] = l_new if l_new > 0.0 else 0.0
-            if last:
-                st[ST_VCE + i] = v_ce
-                st[ST_FM + i] = f_se
-                f_v = num / den
-                if f_v > _FV_MAX:
-                    f_v = _FV_MAX
-                f_ce = f_se + f_be - f_pe * f_v
-                st[ST_FCE + i] = f_ce if f_ce > 0.0 else 0.0
+    for i in range(n):                 # the last sub-step also gives the outputs (before its l_ce increment)
+        l_ce = st[ST_LCE + i]
+        v_ce, f_se, f_be, f_pe, num, den = _ce_substep(tab, l_ce, work[i], work[waf + i], i)
+        l_new = l_ce + v_ce * h
+        st[ST_LCE + i] = l_new if l_new > 0.0 else 0.0
+        st[ST_VCE + i] = v_ce
+        st[ST_FM + i] = f_se
+        f_v = num / den
+        f_v = _FV_MAX if f_v > _FV_MAX else f_v
+        f_ce = f_se + f_be - f_pe * f_v
+        st[ST_FCE + i] = f_ce if f_ce > 0.0 else 0.0
     for j in range(L.N_JOINTS):
         tau[j] = 0.0
     for i in range(n):
