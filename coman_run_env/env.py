@@ -37,6 +37,7 @@ __all__ = [
 
 ACTION_MODES: tuple[str, ...] = ("speed", "params")
 REWARD_MODES: tuple[str, ...] = ("dense", "episodic")
+PARAMS_STARTUPS: tuple[str, ...] = ("hold", "action")
 SPEED_PROFILES: tuple[str, ...] = ("constant", "steps", "random", "fig3")
 RESET_OPTIONS: tuple[str, ...] = ("params", "target_speed", "initial_speed", "sim_seed")
 
@@ -296,6 +297,11 @@ class ComanRunEnv(gym.Env, EzPickle):
     ``action_mode="params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters
     (layout.SPEED_LAW_NAMES order), overriding the polynomial speed laws through
     ``Simulation.set_speed_law_values`` (the target speed fed to the controller is then the task's command).
+    Start-up (`params_startup`): with `"hold"` (default) the controller keeps its own laws at v_c until the 6th
+    detected strike and the action takes effect from that strike on, so both modes share the paper's start-up rule
+    (CONTROLLER.md §11: in speed mode the commanded v_ref is ignored until then too) and the speed-law baseline
+    ``action = params.speed_laws(command)`` reproduces the speed-mode pass-through exactly. `"action"`: the action
+    applies from the first step, start-up included.
     The bounds are the union of the reduced-optimisation bounds (OPTIMIZED_PARAMS.md §4) and the range the
     construction-time parameter set's own laws take for v_ref in [1.0, 2.0] m/s (:func:`speed_law_action_bounds`),
     so that every value the shipped controller would use is reachable. With the default set
@@ -340,8 +346,9 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     Joint order is layout.JOINT_NAMES; hip + = extension, knee + = flexion, ankle + = plantar-flexion, shoulder + =
     arm backward. m·g is the model's total weight. `commanded_speed` is what to track during the coming interval.
-    `speed_law_values` are the values the controller uses (the constant terms before the 6th strike, the action in
-    params mode, 0 at reset before the first controller tick); τ in s, the gains dimensionless.
+    `speed_law_values` are the values the controller uses (the laws at v_c before the 6th strike, in params mode too
+    unless `params_startup="action"`; after it the laws at the command, or the action in params mode; 0 at reset
+    before the first controller tick); τ in s, the gains dimensionless.
 
     ## Rewards
     The fitness F (FITNESS.md §2; 7 components: speed 700, CPG prediction 500, posture 350, time 300, distance 300,
@@ -387,6 +394,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     | Parameter           | Type                  | Default      | Description                                       |
     |---------------------|-----------------------|--------------|---------------------------------------------------|
     | `action_mode`       | **str**               | `"speed"`    | `"speed"` or `"params"` (see Action Space)        |
+    | `params_startup`    | **str**               | `"hold"`     | params mode before the 6th strike (Action Space)  |
     | `speed_profile`     | **str \| callable**   | `"constant"` | the task's command (see below)                    |
     | `target_speed`      | **float**             | `1.5`        | command of `"constant"` [m/s]                     |
     | `reward_mode`       | **str**               | `"dense"`    | `"dense"` or `"episodic"` (see Rewards)           |
@@ -478,6 +486,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         self,
         *,
         action_mode: str = "speed",
+        params_startup: str = "hold",
         speed_profile: str | Callable = "constant",
         target_speed: float = ENV_DEFAULTS.target_speed,
         reward_mode: str = "dense",
@@ -497,8 +506,8 @@ class ComanRunEnv(gym.Env, EzPickle):
         camera: str | None = None,
     ) -> None:
         EzPickle.__init__(
-            self, action_mode=action_mode, speed_profile=speed_profile, target_speed=target_speed,
-            reward_mode=reward_mode, fidelity=fidelity,
+            self, action_mode=action_mode, params_startup=params_startup, speed_profile=speed_profile,
+            target_speed=target_speed, reward_mode=reward_mode, fidelity=fidelity,
             params=params.to_dict() if isinstance(params, ControllerParams) else params,  # pickles as a plain dict
             control_dt=control_dt, duration=duration,
             reset_noise_scale=reset_noise_scale, torque_noise=torque_noise, stim_noise=stim_noise,
@@ -506,6 +515,8 @@ class ComanRunEnv(gym.Env, EzPickle):
             render_mode=render_mode, width=width, height=height, camera=camera)
         if action_mode not in ACTION_MODES:
             raise ValueError(f"unknown action_mode {action_mode!r}; expected one of {ACTION_MODES}")
+        if params_startup not in PARAMS_STARTUPS:
+            raise ValueError(f"unknown params_startup {params_startup!r}; expected one of {PARAMS_STARTUPS}")
         if reward_mode not in REWARD_MODES:
             raise ValueError(f"unknown reward_mode {reward_mode!r}; expected one of {REWARD_MODES}")
         if fidelity not in FIDELITIES:
@@ -525,6 +536,7 @@ class ComanRunEnv(gym.Env, EzPickle):
                 raise ValueError(f"{name} must be a positive integer number of pixels, got {v!r}")
 
         self.action_mode = action_mode
+        self.params_startup = params_startup
         self.reward_mode = reward_mode
         self.fidelity = fidelity
         self.render_mode = render_mode
@@ -736,7 +748,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         if self.action_mode == "speed":
             state = sim.advance(float(clipped[0]), n, v_cmd)
         else:
-            sim.set_speed_law_values(clipped)
+            sim.set_speed_law_values(clipped, hold_until_switch=self.params_startup == "hold")
             state = sim.advance(v_cmd, n, v_cmd)
         if type(profile) is not sp.Constant:
             v_now = float(v_cmd[max(state.ticks - ticks_before, 1) - 1])   # last tick run (< n after a stop)

@@ -236,19 +236,31 @@ class Simulation:
         self._trace = np.zeros((n_rows, _N_TR))
         self._trace_row = np.zeros(1, dtype=np.int64)
 
-    def set_speed_law_values(self, values: np.ndarray | None) -> None:
+    def set_speed_law_values(self, values: np.ndarray | None, *, hold_until_switch: bool = True) -> None:
         """Override the 8 speed-modulated parameters (SPEED_LAW_NAMES order, physical units), or restore the laws.
 
-        With values, each law becomes the constant ``value`` (K = value, L = M = 0 in the controller's coefficient
-        block), from now on and also before the 6th strike: this is the env's ``action_mode="params"``, where the
-        agent sets the parameters directly. The §11 clamps (≥ 0) still apply inside the controller. ``None`` restores
-        the polynomial laws of the parameter set.
+        With values, each law becomes the constant ``value`` (the controller's override coefficient block holds
+        K = value, L = M = 0); the §11 clamps (≥ 0) still apply inside the controller. This is the env's
+        ``action_mode="params"``, where the agent sets the parameters directly.
+
+        Args:
+            values: float[8], or ``None`` to restore the polynomial laws of the parameter set.
+            hold_until_switch: True (default, the paper's start-up rule, CONTROLLER.md §11): before the strike that
+                switches the laws to v_ref (the 6th) the controller keeps its own laws at v_c, exactly as a speed
+                command is ignored until then, and the override takes effect from that strike on. False: the
+                override applies from the next tick, start-up included.
         """
-        from .control.controller import CP_LAWS
+        from .control.controller import (
+            CP_LAW_OVERRIDE,
+            CP_LAWS_OVERRIDE,
+            LAW_OVERRIDE_AFTER_SWITCH,
+            LAW_OVERRIDE_ALWAYS,
+            LAW_OVERRIDE_OFF,
+        )
 
         cp = self.controller.cp
         if values is None:
-            cp[CP_LAWS:CP_LAWS + 3 * L.N_LAWS] = self.params.speed_law_coefficients()
+            cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_OFF
             return
         v = np.asarray(values, dtype=np.float64).reshape(-1)
         if v.shape != (L.N_LAWS,):
@@ -257,7 +269,8 @@ class Simulation:
             raise ValueError(f"speed-law values must be finite, got {v}")
         block = np.zeros(3 * L.N_LAWS)
         block[0::3] = v
-        cp[CP_LAWS:CP_LAWS + 3 * L.N_LAWS] = block
+        cp[CP_LAWS_OVERRIDE:CP_LAWS_OVERRIDE + 3 * L.N_LAWS] = block
+        cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_AFTER_SWITCH if hold_until_switch else LAW_OVERRIDE_ALWAYS
 
     def _extend_noise(self, horizon: float) -> None:
         """Draw noise nodes up to ``horizon`` seconds (more of the same streams, so extension is deterministic)."""

@@ -326,7 +326,8 @@ def test_unknown_kwargs_and_mode_names_raise_at_make_time():
     for kw in ({"action_mode": "torque"}, {"reward_mode": "sparse"}, {"fidelity": "exact"},
                {"speed_profile": "sine"}, {"render_mode": "ansi"}, {"control_dt": 0.0015}, {"control_dt": 0.0},
                {"duration": -1.0}, {"target_speed": float("nan")}, {"reset_noise_scale": -0.1},
-               {"camera": "no_such_camera"}, {"width": 0}, {"params": 3.0}, {"fitness_variant": "other"}):
+               {"camera": "no_such_camera"}, {"width": 0}, {"params": 3.0}, {"fitness_variant": "other"},
+               {"action_mode": "params", "params_startup": "never"}):
         with pytest.raises(ValueError):
             gym.make("ComanRun-v0", **kw)
 
@@ -409,11 +410,45 @@ def test_params_action_bounds_cover_reduced_bounds_and_shipped_laws():
 
 
 def test_params_mode_action_sets_the_law_values_the_controller_uses():
-    env = ComanRunEnv(action_mode="params", **FAST)
+    env = ComanRunEnv(action_mode="params", params_startup="action", **FAST)
     env.reset(seed=0)
     a = 0.5 * (env.action_space.low + env.action_space.high)
     obs, *_ = env.step(a)
     np.testing.assert_allclose(obs[env.observation_structure["speed_law_values"]], a, rtol=1e-6)
+
+
+def test_params_mode_holds_the_laws_at_v_c_until_the_6th_strike_like_speed_mode():
+    """Default params_startup="hold": before the 6th strike the action is ignored, as the speed command is, so the
+    run is bit-identical to speed mode's up to there; from that strike on the controller uses the action."""
+    kw = dict(FAST, duration=3.0, speed_profile="constant", target_speed=1.3)
+    speed_env = ComanRunEnv(action_mode="speed", **kw)
+    hold_env = ComanRunEnv(action_mode="params", **kw)
+    early_env = ComanRunEnv(action_mode="params", params_startup="action", **kw)
+    p = hold_env.sim.params
+    a = p.speed_laws(1.3).astype(np.float32)
+    at_v_c = p.speed_laws(p.v_c)
+    assert np.abs(a - at_v_c).max() > 0.05                  # the laws at 1.3 and at v_c differ
+    for e in (speed_env, hold_env, early_env):
+        e.reset(seed=4)
+    sl = hold_env.observation_structure["speed_law_values"]
+    n_before = n_after = 0
+    for k in range(50):
+        o_s, _, term_s, *_ = speed_env.step(np.array([1.3], dtype=np.float32))
+        o_h, _, term_h, *_ = hold_env.step(a)
+        if k == 0:                                           # "action": the action is used from the first tick
+            o_e, *_ = early_env.step(a)
+            np.testing.assert_allclose(o_e[sl], a, rtol=1e-6)
+            assert not np.array_equal(early_env.sim.physics.data.qpos, speed_env.sim.physics.data.qpos)
+        if term_s or term_h:
+            break
+        if hold_env.sim.cout[L.C_N_STRIKES] < 6:
+            n_before += 1
+            np.testing.assert_array_equal(hold_env.sim.physics.data.qpos, speed_env.sim.physics.data.qpos)
+            np.testing.assert_allclose(o_h[sl], at_v_c, rtol=1e-6)       # float32 observations
+        else:
+            n_after += 1
+            np.testing.assert_allclose(o_h[sl], a, rtol=1e-6)
+    assert n_before >= 10 and n_after >= 5
 
 
 # --------------------------------------------------------------------------------------------------- vector, pickle

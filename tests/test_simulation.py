@@ -51,13 +51,16 @@ def test_advancing_in_chunks_equals_advancing_tick_by_tick():
 def test_speed_law_override_sets_the_eight_parameters_and_none_restores_the_laws():
     sim = Simulation(seed=0, duration=1.0, torque_noise=False)
     values = np.array([0.05, 6.0, 9.0, 6.0, 2.5, 10.0, 4.6, 6.9])
-    sim.set_speed_law_values(values)
+    at_v_c = ControllerParams.paper().speed_laws(1.3, n_strikes=0)      # before the 6th strike: constant terms
+    sim.set_speed_law_values(values)                                      # default: held until the 6th strike
+    sim.advance(1.3, 5)
+    np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], at_v_c)
+    sim.set_speed_law_values(values, hold_until_switch=False)
     sim.advance(1.3, 5)
     np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], values)
     sim.set_speed_law_values(None)
     sim.advance(1.3, 1)
-    expected = ControllerParams.paper().speed_laws(1.3, n_strikes=0)   # before the 6th strike: constant terms
-    np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], expected)
+    np.testing.assert_allclose(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], at_v_c)
     with pytest.raises(ValueError, match="8 speed-law values"):
         sim.set_speed_law_values(np.ones(3))
 

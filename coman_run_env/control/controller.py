@@ -36,6 +36,9 @@ __all__ = ["NeuromuscularController", "controller_tick", "build_kernel_params", 
            "cp_layout"]
 
 DT = M.HILL.dt
+LAW_OVERRIDE_OFF = 0.0            # the parameter set's speed laws
+LAW_OVERRIDE_AFTER_SWITCH = 1.0   # the override block from the strike that switches the laws to v_ref (the 6th)
+LAW_OVERRIDE_ALWAYS = 2.0         # the override block from the first tick
 N_SUB = M.HILL.n_substeps
 
 
@@ -56,7 +59,9 @@ CP_K_PHI_K = CP_PHI_H_REF + 1                 # k_φ,k (≥ 0) [1/rad]
 CP_V_C = CP_K_PHI_K + 1                       # speed-law centre [m/s]
 CP_CPG_HEAD = CP_V_C + 1                      # 1.0 = HEAD CPG input variant
 CP_N_SWITCH = CP_CPG_HEAD + 1                 # strikes before the speed laws use v_ref (6)
-CP_CPG = CP_N_SWITCH + 1                      # 13 CPG constants (cpg.CPG_CONST_NAMES)
+CP_LAW_OVERRIDE = CP_N_SWITCH + 1             # law override mode: LAW_OVERRIDE_* (env action_mode="params")
+CP_LAWS_OVERRIDE = CP_LAW_OVERRIDE + 1        # 24 coefficients used instead of CP_LAWS when the override is on
+CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
 CP_SOFT = CP_MUSCLE + M.TAB_SIZE
@@ -91,7 +96,8 @@ def cp_layout() -> dict[str, tuple[int, int]]:
     """Blocks of ``cp``: name → (offset, length)."""
     return {"laws": (CP_LAWS, 3 * L.N_LAWS), "theta_ref": (CP_THETA_REF, 1), "phi_h_ref": (CP_PHI_H_REF, 1),
             "k_phi_k": (CP_K_PHI_K, 1), "v_c": (CP_V_C, 1), "cpg_head": (CP_CPG_HEAD, 1),
-            "n_switch": (CP_N_SWITCH, 1), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
+            "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1),
+            "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
 
@@ -213,9 +219,12 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
 
     # speed laws (v_c until the 6th strike)
     v_c = cp[CP_V_C]
-    v_eff = v_ref if n_s >= cp[CP_N_SWITCH] - 0.5 else v_c
+    switched = n_s >= cp[CP_N_SWITCH] - 0.5
+    v_eff = v_ref if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
-    eval_speed_laws(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], v_eff - v_c, laws)
+    ov = cp[CP_LAW_OVERRIDE]
+    blk = CP_LAWS_OVERRIDE if ov > 1.5 or (ov > 0.5 and switched) else CP_LAWS
+    eval_speed_laws(cp[blk: blk + 3 * L.N_LAWS], v_eff - v_c, laws)
 
     # CPG
     C.cpg_tick(cg, cp[CP_CPG: CP_REFLEX], laws[0], t, DT, strike_r, strike_l, flight, s_r, n_s,
