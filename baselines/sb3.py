@@ -502,12 +502,43 @@ def parse_hyperparams(raw: Mapping[str, Any]) -> AgentConfig:
 
 
 def make_agent(algo: str, env: VecEnv, config: AgentConfig, *, seed: int = 0, tensorboard_log: str | None = None,
-               verbose: int = 0, device: str = "cpu", overrides: Mapping[str, Any] | None = None) -> BaseAlgorithm:
-    """A fresh PPO/SAC on ``env`` with the parsed hyperparameters (``overrides`` win over the file)."""
+               verbose: int = 0, device: str = "cpu", overrides: Mapping[str, Any] | None = None,
+               zero_action_mean: bool = False) -> BaseAlgorithm:
+    """A fresh PPO/SAC on ``env`` with the parsed hyperparameters (``overrides`` win over the file).
+
+    ``zero_action_mean``: start from a policy whose deterministic action is exactly 0 (:func:`zero_action_head`);
+    with :class:`ResidualAction` that is the polynomial-law baseline itself, so training starts from it.
+    """
     kwargs = dict(config.algo_kwargs)
     kwargs.update(overrides or {})
-    return ALGOS[algo](config.policy, env, policy_kwargs=dict(config.policy_kwargs) or None, seed=seed,
-                       tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+    model = ALGOS[algo](config.policy, env, policy_kwargs=dict(config.policy_kwargs) or None, seed=seed,
+                        tensorboard_log=tensorboard_log, verbose=verbose, device=device, **kwargs)
+    if zero_action_mean:
+        zero_action_head(model, log_std_init=dict(config.policy_kwargs).get("log_std_init"))
+    return model
+
+
+def zero_action_head(model: BaseAlgorithm, log_std_init: float | None = None) -> None:
+    """Zero the weights and bias of the layer giving the policy's action mean (PPO ``policy.action_net``, SAC
+    ``actor.mu``), so that the deterministic action is 0 for every observation (SAC: tanh(0) = 0, the centre of the
+    rescaled box). The hidden layers keep their initialisation, and the zeroed layer still receives gradients (they
+    are proportional to its inputs).
+
+    Exploration: PPO keeps its ``log_std`` parameter (set from ``log_std_init`` by SB3). SB3's SAC ignores
+    ``log_std_init`` without gSDE and predicts log σ with a freshly initialised layer (σ ≈ 1 before the tanh); with
+    ``log_std_init`` given, that layer starts at the constant ``log_std_init`` (zero weights, bias = log_std_init),
+    which is what the hyperparameter files ask for.
+    """
+    import torch
+
+    sac_actor = getattr(model, "actor", None)
+    layer = sac_actor.mu if sac_actor is not None and hasattr(sac_actor, "mu") else model.policy.action_net
+    with torch.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()
+        if sac_actor is not None and log_std_init is not None and isinstance(sac_actor.log_std, torch.nn.Linear):
+            sac_actor.log_std.weight.zero_()
+            sac_actor.log_std.bias.fill_(float(log_std_init))
 
 
 # ============================================================================================ episode bookkeeping

@@ -384,3 +384,23 @@ def test_zero_residual_action_reproduces_the_pass_through_baseline():
     a = run_episode(PassThroughPolicy.from_env(plain), plain, seed=5)
     b = run_episode(Zero(), residual, seed=5)
     assert a.fitness == b.fitness and a.steps == b.steps == 20
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_zero_action_mean_starts_the_residual_agent_at_the_baseline(algo):
+    task = sb3.with_task(TaskSpec(fidelity=SMOKE_FID, duration=DURATION), residual=True)
+    cfg = parse_hyperparams(load_hyperparams(algo, "speed"))
+    venv = make_vec_env(task, 1, seed=0)
+    obs = np.random.default_rng(1).normal(size=(6, venv.observation_space.shape[0])).astype(np.float32)
+    plain = make_agent(algo, venv, cfg, seed=0)
+    assert np.abs(plain.predict(obs, deterministic=True)[0]).max() > 1e-3      # a random correction by default
+    zeroed = make_agent(algo, venv, cfg, seed=0, zero_action_mean=True)
+    np.testing.assert_array_equal(zeroed.predict(obs, deterministic=True)[0], np.zeros((6, 1), np.float32))
+    stochastic = zeroed.predict(obs, deterministic=False)[0]                   # exploration noise is kept
+    assert np.abs(stochastic).max() > 0.0
+    if algo == "sac":                                       # log σ starts at the file's log_std_init (SB3 ignores it)
+        import torch
+
+        _, log_std, _ = zeroed.actor.get_action_dist_params(torch.as_tensor(obs))
+        np.testing.assert_allclose(log_std.detach().numpy(), cfg.policy_kwargs["log_std_init"], atol=1e-6)
+    venv.close()

@@ -220,7 +220,9 @@ def main(argv: list[str] | None = None) -> int:
             model.load_replay_buffer(str(ck["replay_buffer"]))
         print(f"resumed from {ck['model']} at {model.num_timesteps} steps", flush=True)
     else:
-        model = make_agent(algo, venv, hp, seed=seed, tensorboard_log=tb, verbose=args.verbose, device=args.device)
+        # residual actions: start at the polynomial law itself (zero action mean), not at a random correction
+        model = make_agent(algo, venv, hp, seed=seed, tensorboard_log=tb, verbose=args.verbose, device=args.device,
+                           zero_action_mean=task.residual)
     start_steps = int(model.num_timesteps)
 
     eval_cb = FitnessEvalCallback(eval_env, control_dt=task.control_dt, log_dir=out,
