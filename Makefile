@@ -1,5 +1,5 @@
 # coman-run: the two commands of the README quickstart.
-#   make demo   set up .venv and run the demo (a short paper-parameter run with a summary, and a video when possible)
+#   make demo   set up .venv and run the demo (a 20 s run of tracking.json with a summary, and a video when possible)
 #   make test   set up .venv and run the test suite
 PY ?= python3
 VENV ?= .venv

@@ -1,6 +1,11 @@
-"""``make demo``: run the paper's controller in our simulator and print a summary (and write a video if possible).
+"""``make demo``: run the neuromuscular controller in our simulator, print a summary (and a video if possible).
 
-Usage: ``python -m eval.demo [--speed 1.5] [--duration 20] [--seed 0] [--fidelity paper] [--no-video]``
+Default parameters: the environment's default set for the fidelity (``assets/params/tracking.json``, our optimised
+speed-tracking set, under ``paper``); ``--params paper`` runs the published set, which in our simulator falls within
+seconds noise-free (issue "Fitness, simulate()/evaluate()").
+
+Usage: ``python -m eval.demo [--speed 1.5] [--duration 20] [--seed 0] [--fidelity paper] [--params FILE|paper]
+[--no-video]``
 """
 
 from __future__ import annotations
@@ -19,14 +24,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    ap.add_argument("--params", default=None, help="parameter JSON (default: the paper set)")
+    ap.add_argument("--params", default=None,
+                    help="parameter JSON, or 'paper' for the published set (default: the environment's default set "
+                         "for --fidelity, assets/params/tracking.json under paper)")
     ap.add_argument("--torque-noise", action="store_true", help="enable the ±0.4 N·m torque-sensor noise")
     ap.add_argument("--no-video", action="store_true", help="do not try to write runs/demo.mp4")
     args = ap.parse_args(argv)
 
     from coman_run_env import ControllerParams, simulate
+    from coman_run_env.env import default_params
 
-    params = ControllerParams.load(args.params) if args.params else ControllerParams.paper()
+    if args.params == "paper":
+        params = ControllerParams.paper()
+    elif args.params:
+        params = ControllerParams.load(args.params)
+    else:
+        params = default_params(args.fidelity)
     print(f"coman-run demo: {args.duration:.0f} s at v_ref = {args.speed} m/s, fidelity={args.fidelity}, "
           f"torque noise {'on' if args.torque_noise else 'off'}, seed {args.seed}")
     t0 = time.perf_counter()
