@@ -6,6 +6,8 @@
 # rad, rad/s, N and activations); rewards are not (SAC is insensitive to their scale given ent_coef='auto').
 # Networks [128, 128]: on the 2-core CPU machine a [256, 256] gradient step took 36 ms vs 7.5 ms (1 torch thread),
 # which would make SAC 4x slower than the simulation it learns from.
+# log_std_init: SB3's SAC uses it only with gSDE; train.rl applies it to residual agents (baselines.sb3.zero_action_head:
+# the log-sigma layer starts at this constant), non-residual SAC starts from SB3's own initialisation.
 
 ComanRun-v0-speed:
   n_envs: 1
