@@ -10,12 +10,15 @@ import sys
 import time
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
+from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.body import actuators as A
 from coman_run_env.body import contact as C
+from coman_run_env.body import mjcapi
 from coman_run_env.body import physics as P
 from coman_run_env.body import robot as R
 
@@ -53,7 +56,7 @@ def test_bad_options_raise_value_error(kwargs: dict) -> None:
 
 def test_profiles_set_defaults_and_kwargs_override() -> None:
     paper = P.Physics("paper")
-    assert {k: paper.settings[k] for k in ("contact", "actuators", "integrator", "timestep")} == P.PROFILES["paper"]
+    assert {k: paper.settings[k] for k in P.PROFILES["paper"]} == P.PROFILES["paper"]
     assert paper.settings["substeps"] == round(1e-3 / P.PROFILES["paper"]["timestep"])
     fast = P.Physics("fast", integrator="rk4")
     assert fast.settings["integrator"] == "rk4" and fast.settings["actuators"] == P.PROFILES["fast"]["actuators"]
@@ -246,27 +249,100 @@ def test_symplectic_meets_the_stance_drop_tolerance_against_rk4() -> None:
     assert peak_cheap == pytest.approx(peak_ref, rel=0.05)
 
 
-def _running_landing_peak(phys: P.Physics) -> float:
-    """Table I state (in flight at 1.5 m/s), joints PD-held at their initial angles: peak 1 ms-mean right-foot force."""
+def _running_landing(phys: P.Physics, n: int = 250) -> tuple[np.ndarray, np.ndarray]:
+    """Table I state (in flight at 1.5 m/s), joints PD-held at their initial angles, no noise: qpos and the 1 ms-mean
+    right-foot force per tick."""
     q_t = phys.sensors[L.S_Q:L.S_Q + L.N_JOINTS].copy()
-    n = 250
     log_q, log_f = np.zeros((n, phys.model.nq)), np.zeros((n, 4))
     no_noise = np.zeros((3, A.N_NOISY))
     assert P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, q_t, KP, KD, no_noise, n, log_q, log_f) == n
-    return float((log_f[:, 0] + log_f[:, 1]).max())
+    return log_q, log_f[:, 0] + log_f[:, 1]
 
 
-def test_running_landing_needs_rk4_the_paper_default() -> None:
+def _running_landing_peak(phys: P.Physics) -> float:
+    return float(_running_landing(phys)[1].max())
+
+
+def test_running_landing_needs_rk4_stages_the_paper_default_has_them() -> None:
     """Why the paper default is RK4 at 125 µs although symplectic Euler passes the stance test: at a running landing
-    the explicit stiff contact damping overshoots (peak force +53 % here), while RK4 at 125 µs stays within 10 % of
-    RK4 at 31.25 µs."""
-    assert P.PROFILES["paper"]["integrator"] == "rk4" and P.PROFILES["paper"]["timestep"] == 125e-6
-    rk4 = _running_landing_peak(P.Physics("paper"))
-    fine = _running_landing_peak(P.Physics("paper", timestep=31.25e-6))
+    the explicit one-stage step overshoots the peak force (+53 % or more here), while full RK4 at 125 µs and the
+    default (RK4 stages, inertia refreshed every 0.5 ms) stay within 10 % of RK4 at 31.25 µs."""
+    assert P.PROFILES["paper"]["integrator"] == "rk4_frozen" and P.PROFILES["paper"]["timestep"] == 125e-6
+    default = _running_landing_peak(P.Physics("paper"))
+    rk4 = _running_landing_peak(P.Physics("paper", integrator="rk4"))
+    fine = _running_landing_peak(P.Physics("paper", integrator="rk4", timestep=31.25e-6))
     cheap = _running_landing_peak(P.Physics("paper", integrator="symplectic"))
-    print(f"\nrunning landing peak: rk4@125 {rk4:.0f} N, rk4@31.25 {fine:.0f} N, symplectic@125 {cheap:.0f} N")
+    print(f"\nrunning landing peak: default {default:.0f} N, rk4@125 {rk4:.0f} N, rk4@31.25 {fine:.0f} N, "
+          f"symplectic@125 {cheap:.0f} N")
     assert rk4 == pytest.approx(fine, rel=0.10)
+    assert default == pytest.approx(fine, rel=0.10)
     assert cheap > 1.2 * rk4
+
+
+def test_frozen_inertia_costs_less_accuracy_than_halving_the_rk4_step() -> None:
+    """Over a running landing (0.25 s, no noise), refreshing M and the bias forces only every 4 steps moves the joint
+    trajectory less from full RK4 at 125 µs than full RK4 at 62.5 µs does (the step's own discretisation error);
+    refreshing every step moves it less still."""
+    ref, _ = _running_landing(P.Physics("paper", integrator="rk4"))
+    half, _ = _running_landing(P.Physics("paper", integrator="rk4", timestep=62.5e-6))
+    every, _ = _running_landing(P.Physics("paper", integrator="rk4_frozen", inertia_refresh=1))
+    default, _ = _running_landing(P.Physics("paper"))
+    assert P.Physics("paper").settings["inertia_refresh"] == 4
+    step_err = np.abs(half - ref).max()
+    err1, err4 = np.abs(every - ref).max(), np.abs(default - ref).max()
+    print(f"\nmax|dq| vs rk4@125: refresh 1 {err1:.1e}, refresh 4 {err4:.1e}; rk4@62.5 {step_err:.1e}")
+    assert 0.0 < err1 < err4 < step_err
+
+
+def test_paper_default_meets_the_stance_drop_tolerance_against_rk4() -> None:
+    """Issue "Simulation core" §7 criterion for the paper default (RK4 stages with the inertia refreshed every
+    0.5 ms) against full RK4 at 125 µs, with the SEA-held hinges as in the paper profile: on a 2 s PD-held stance with
+    SEA + torque noise, dropped 2 cm, its max|Δq| is below that between two RK4 runs that differ only in the noise
+    seed, and the peak ground force (1 ms-mean total) is within 5 %."""
+    ref = P.Physics("paper", integrator="rk4")
+    default = P.Physics("paper")
+    assert ref.settings["weld_held"] is False and default.settings["weld_held"] is False
+    n0, q_ref, f_ref = stance_run(ref, 0)
+    n1, q_ref1, _ = stance_run(ref, 1)
+    nd, q_def, f_def = stance_run(default, 0)
+    assert n0 == n1 == nd == 2000
+    noise_gap = np.abs(q_ref - q_ref1).max()
+    integ_gap = np.abs(q_def - q_ref).max()
+    peak_ref, peak_def = f_ref.sum(axis=1).max(), f_def.sum(axis=1).max()
+    print(f"\npaper default, 2 cm drop: max|dq| vs RK4 {integ_gap:.2e} (seed gap {noise_gap:.2e}); "
+          f"peak force {peak_def:.0f} N vs {peak_ref:.0f} N")
+    assert integ_gap < noise_gap
+    assert peak_def == pytest.approx(peak_ref, rel=0.05)
+
+
+def test_solve_m_intrinsic_applies_the_inverse_mass_matrix() -> None:
+    """``mjcapi.call_solve`` (compiled) and ``solve_from_python`` give M⁻¹·y for the factorised M of this state."""
+    phys = P.Physics("paper")
+    mujoco.mj_forward(phys.model, phys.data)
+    nv = phys.model.nv
+    m_full = np.zeros((nv, nv))
+    mujoco.mj_fullM(phys.model, phys.data, m_full)
+    y = np.random.default_rng(0).normal(size=P.NQ_MAX)
+    x_c, x_py = np.zeros(P.NQ_MAX), np.zeros(nv)
+    _call_solve(int(phys.pi[P.PI_FN_SOLVE]), int(phys.pi[P.PI_MODEL]), int(phys.pi[P.PI_DATA]), x_c, y)
+    mjcapi.solve_from_python(mjcapi.MJ_SOLVEM, int(phys.pi[P.PI_MODEL]), int(phys.pi[P.PI_DATA]), x_py,
+                             np.ascontiguousarray(y[:nv]))
+    expected = np.linalg.solve(m_full, y[:nv])
+    np.testing.assert_allclose(x_c[:nv], expected, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(x_py, expected, rtol=1e-9, atol=1e-12)
+    assert np.all(x_c[nv:] == 0.0)
+
+
+@njit(cache=False)
+def _call_solve(fn: int, m: int, d: int, x: np.ndarray, y: np.ndarray) -> None:
+    mjcapi.call_solve(fn, m, d, x, y)
+
+
+@pytest.mark.parametrize("kwargs", [dict(integrator="rk4_frozen", contact="mujoco"), dict(inertia_refresh=0),
+                                    dict(inertia_refresh=2.5), dict(inertia_refresh=True)])
+def test_frozen_integrator_rejects_bad_settings(kwargs: dict) -> None:
+    with pytest.raises(ValueError):
+        P.Physics("paper", **kwargs)
 
 
 # ---------------------------------------------------------------------------------------------- pure Python path

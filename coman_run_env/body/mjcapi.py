@@ -8,8 +8,9 @@ numba intrinsic that casts the integer back to a function pointer (``call_model_
 Under ``NUMBA_DISABLE_JIT=1`` intrinsics cannot run, so the same names are bound to pure-Python equivalents that call
 the very same addresses through ``ctypes`` (slow, for debugging only). Either way the caller passes only integers.
 
-All functions called this way have the signature ``void f(const mjModel* m, mjData* d)``
-(``mj_step``, ``mj_forward``, ``mj_step1``, ``mj_step2``, ...).
+Most functions called this way have the signature ``void f(const mjModel* m, mjData* d)``
+(``mj_step``, ``mj_forward``, ``mj_step1``, ``mj_step2``, ...): ``call_model_data``. ``mj_solveM``
+(``void f(const mjModel* m, mjData* d, mjtNum* x, const mjtNum* y, int n)``) has its own caller, ``call_solve``.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ MJ_STEP: int = _addr("mj_step")
 """Address of ``mj_step(m, d)`` (checks, ``mj_forward``, then the model's integrator)."""
 MJ_FORWARD: int = _addr("mj_forward")
 """Address of ``mj_forward(m, d)`` (all stages up to ``qacc``; no state change)."""
+MJ_SOLVEM: int = _addr("mj_solveM")
+"""Address of ``mj_solveM(m, d, x, y, n)``: x = M⁻¹·y for n rows, with the factorisation from ``mj_factorM``."""
 MJ_STEP1: int = _addr("mj_step1")
 MJ_STEP2: int = _addr("mj_step2")
 
@@ -61,6 +64,7 @@ collision and the other empty position stages (measured ~20 % cheaper than ``mj_
 Derived quantities such as ``cam_xpos`` are then stale: call ``mujoco.mj_forward`` before rendering."""
 
 _CFUNC_MD = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+_CFUNC_SOLVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
 
 
 def model_address(model: mujoco.MjModel) -> int:
@@ -85,9 +89,17 @@ def call_from_python(fnaddr: int, mptr: int, dptr: int) -> None:
     _CFUNC_MD(int(fnaddr))(ctypes.c_void_p(int(mptr)), ctypes.c_void_p(int(dptr)))
 
 
+def solve_from_python(fnaddr: int, mptr: int, dptr: int, x: np.ndarray, y: np.ndarray) -> None:
+    """Call ``mj_solveM``-like ``f(m, d, x, y, 1)`` at ``fnaddr`` from Python (ctypes): x = M⁻¹·y for one row (both
+    C-contiguous float64 vectors of length nv)."""
+    _CFUNC_SOLVE(int(fnaddr))(ctypes.c_void_p(int(mptr)), ctypes.c_void_p(int(dptr)), ctypes.c_void_p(x.ctypes.data),
+                              ctypes.c_void_p(y.ctypes.data), 1)
+
+
 if config.DISABLE_JIT:  # pure-Python debugging path: same integer interface, through ctypes
 
     call_model_data = call_from_python
+    call_solve = solve_from_python
 
     def f64_view(addr: int, n: int) -> np.ndarray:
         """A float64[n] view of memory at ``addr`` (e.g. ``mjData.sensordata``)."""
@@ -110,6 +122,31 @@ else:
             fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
             fn = builder.inttoptr(fa, fnty.as_pointer())
             builder.call(fn, [builder.inttoptr(m, i8p), builder.inttoptr(d, i8p)])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+    @intrinsic
+    def call_solve(typingctx, fnaddr, mptr, dptr, x, y):  # type: ignore[no-untyped-def]
+        """Call ``void f(mjModel*, mjData*, double* x, const double* y, int n)`` at ``fnaddr`` with n = 1 row:
+        ``x = M⁻¹·y`` for ``mj_solveM``. ``x`` and ``y`` are C-contiguous float64 arrays of at least nv entries."""
+        if not (isinstance(x, types.Array) and isinstance(y, types.Array) and x.dtype == types.float64
+                and y.dtype == types.float64):
+            return None
+        sig = types.void(types.intp, types.intp, types.intp, x, y)
+
+        def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+            from llvmlite import ir
+
+            fa, m, d, xa, ya = args
+            i8p = ir.IntType(8).as_pointer()
+            dp = ir.DoubleType().as_pointer()
+            xs = context.make_array(signature.args[3])(context, builder, xa)
+            ys = context.make_array(signature.args[4])(context, builder, ya)
+            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p, dp, dp, ir.IntType(32)])
+            fn = builder.inttoptr(fa, fnty.as_pointer())
+            builder.call(fn, [builder.inttoptr(m, i8p), builder.inttoptr(d, i8p), xs.data, ys.data,
+                              ir.Constant(ir.IntType(32), 1)])
             return context.get_dummy_value()
 
         return sig, codegen

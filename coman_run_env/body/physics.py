@@ -55,12 +55,15 @@ PI_SENSOR_ADDR = R.N_PI_ROBOT + 8   # address of mjData.sensordata (contact="muj
 PI_NSENSOR = R.N_PI_ROBOT + 9
 PI_NFWD = R.N_PI_ROBOT + 10         # number of C stages that compute qacc (1: mj_forward, 7: lean sequence)
 PI_FWD = R.N_PI_ROBOT + 11          # their addresses (up to 8)
-N_PI = PI_FWD + 8
+PI_FN_SOLVE = PI_FWD + 8          # address of mj_solveM (integrator "rk4_frozen")
+PI_REFRESH = PI_FWD + 9           # "rk4_frozen": physics steps between refreshes of M and the bias forces
+N_PI = PI_FWD + 10
 
 INTEG_MJSTEP = 0
 INTEG_RK4 = 1
 INTEG_SYMPLECTIC = 2
 INTEG_RK2 = 3
+INTEG_RK4_FROZEN = 4
 CONTACT_NONE = 0
 CONTACT_PENALTY = 1
 CONTACT_MUJOCO = 2
@@ -68,13 +71,16 @@ ACT_SEA = 0
 ACT_IDEAL = 1
 
 # ---------------------------------------------------------------------------------------------- pc (float64) layout
+NQ_MAX = 24                         # largest model nq (= nv) the kernel arrays hold
 PC_CONTACT = R.N_PC_ROBOT
 PC_ACT = PC_CONTACT + C.N_CP
 PC_DT = PC_ACT + A.N_AP
-N_PC = PC_DT + 1
+PC_STIFF = PC_DT + 1                # NQ_MAX values: joint spring stiffness per dof [N·m/rad or N/m] ("rk4_frozen")
+PC_SPRINGREF = PC_STIFF + NQ_MAX    # NQ_MAX values: spring reference position per dof
+PC_DAMP = PC_SPRINGREF + NQ_MAX     # NQ_MAX values: joint damping per dof [N·m·s/rad or N·s/m]
+N_PC = PC_DAMP + NQ_MAX
 
 # ---------------------------------------------------------------------------------------------- ps (float64) layout
-NQ_MAX = 24
 PS_TIME = 0
 PS_NSTEP = 1
 PS_FZ_PEAK = 2                      # 4 values: peak plate normal force since reset, per step [N] (diagnostics)
@@ -98,7 +104,13 @@ RK_SQDM = RK_SQM + A.N_ACT
 RK_QM = RK_SQDM + A.N_ACT           # stage motor states
 RK_QDM = RK_QM + A.N_ACT
 N_RK = RK_QDM + A.N_ACT
-N_PS = PS_RK + N_RK
+PS_FRZ = PS_RK + N_RK               # "rk4_frozen" state, offsets below (relative to PS_FRZ)
+FRZ_BASE = 0                        # q̈ at the last refresh: M⁻¹(f + passive − bias)
+FRZ_F0 = NQ_MAX                     # f + passive at the last refresh
+FRZ_RHS = 2 * NQ_MAX                # scratch: f + passive − FRZ_F0 of the current stage
+FRZ_DACC = 3 * NQ_MAX               # scratch: M⁻¹·FRZ_RHS
+N_FRZ = 4 * NQ_MAX
+N_PS = PS_FRZ + N_FRZ
 
 _RK_C = (0.0, 0.5, 0.5, 1.0)                           # classical RK4 (stage s starts from y0 + c_s·Δt·k_{s−1})
 _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
@@ -108,7 +120,7 @@ _RK2_B = (0.0, 1.0, 0.0, 0.0)
 # ---------------------------------------------------------------------------------------------- options and profiles
 CONTACTS = ("paper", "soft", "mujoco", "none")
 ACTUATORS = ("sea", "ideal")
-INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk2", "rk4")
+INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk2", "rk4", "rk4_frozen")
 FIDELITIES = ("paper", "fast")
 
 SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 8.0, k_t=C.PAPER_CONTACT.k_t / 8.0, damping_cap=60.0)
@@ -119,17 +131,29 @@ at 1 ms explodes at the first landing for any k from /4 to ×1). Chosen on the p
 cap 120 fell within 2.7 s, k /4 cap 120 needs 0.5 ms. Standing penetration ≈ 0.9 mm."""
 
 PROFILES: dict[str, dict[str, Any]] = {
-    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4", "timestep": 125e-6},
+    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4_frozen", "timestep": 125e-6,
+              "inertia_refresh": 4},
     "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast", "timestep": 1e-3},
 }
 """Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override.
 
-paper: RK4 at 125 µs, as the original. Symplectic Euler at 125 µs (4× cheaper) passes the issue's stance tolerance
-test (2 cm drop: max|Δq| 0.18× the noise-seed gap, peak force +3.8 %) but not a running landing (Table I state held
-by a PD: peak 1 ms-mean force 4062 N vs 2655 N, +53 %), and with the paper's controller its feet bounce (≈ 37
-lift-offs per foot in 3 s vs 11 for RK4), raising the flight ratio from 0.30 to 0.42 and shortening the stride from
-0.47 s to ≈ 0.40 s. MuJoCo's Euler at 125 µs bounces more (≈ 110 lift-offs). So the faithful default costs four
-forward evaluations per 125 µs step (see eval/bench_physics.py for the real-time factors).
+paper: RK4 at 125 µs, the original's setting, with the mass matrix and the bias forces (gravity, Coriolis) refreshed
+every 4 steps (0.5 ms) instead of at every stage (``"rk4_frozen"``); the contact, SEA and joint spring forces, which
+carry the fast dynamics, are evaluated at every stage as in full RK4. Measured against full RK4 at 125 µs
+(``integrator="rk4"``, the accuracy reference, kept as an option): on the issue's stance tolerance test (2 s PD-held
+stance, SEA, torque noise, 2 cm drop) max|Δq| is 0.009× the gap between two RK4 runs that differ only in the noise
+seed and the peak force is +0.07 %; on a running landing (Table I state held by a PD) the peak 1 ms-mean force is
+2799 N vs 2825 N (RK4 at 31.25 µs: 2640 N); with ``tracking.json`` and the controller, 8 noisy seeds × 20 s at 1.5
+and 1.6 m/s give the same survival, flight ratio (0.31–0.32), stride frequency and speed within the seed spread.
+It costs one MuJoCo forward evaluation per 4 steps plus one ``mj_solveM`` per stage: ≈ 4× faster than full RK4.
+
+Rejected cheaper settings: symplectic Euler at 125 µs passes the stance test (max|Δq| 0.17× the noise-seed gap) but
+not a running landing (peak 1 ms-mean force +53 % to +62 %), and with the paper's controller its feet bounce (≈ 37
+lift-offs per foot in 3 s vs 11 for RK4), raising the flight ratio from 0.30 to 0.42. MuJoCo's Euler at 125 µs
+bounces more (≈ 110 lift-offs). Explicit midpoint (``"rk2"``) at 125 µs matches the landing peak but has no
+stability on the imaginary axis: with the controller it falls within 1.2 s in 2 of 4 seeds. RK4 at 250 µs
+overshoots the landing peak by +51 %, and a linearly implicit Euler step (contact and SEA force Jacobians) by +57 %:
+the landing needs a higher-order step at 125 µs, not only implicit damping.
 
 fast: one step per tick. MuJoCo's implicit joint damping is needed at 1 ms (``"euler"``/``"symplectic"`` let the
 free toe diverge within a few ms; ``"implicitfast"`` is stable). SEA actuators are kept: they cost little, and with
@@ -281,6 +305,95 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
 
 
 @njit(cache=True)
+def _passive_force(pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, i: int) -> float:
+    """Joint spring and damper force of dof ``i`` (MuJoCo's qfrc_passive for this model): −k·(q − q_ref) − c·q̇."""
+    return -pc[PC_STIFF + i] * (qpos[i] - pc[PC_SPRINGREF + i]) - pc[PC_DAMP + i] * qvel[i]
+
+
+@njit(cache=True)
+def _step_rk4_frozen(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                     qacc: np.ndarray, qfrc: np.ndarray) -> bool:
+    """One classical RK4 step over (q, q̇, q_m, q̇_m) in which only the fast forces are re-evaluated per stage.
+
+    The contact, actuator (SEA) and joint spring/damper forces f are evaluated at every stage, as in ``_step_rk4``;
+    the mass matrix M and the bias forces (gravity, Coriolis and centrifugal) are taken from one MuJoCo forward
+    evaluation at the last refresh (every ``pi[PI_REFRESH]`` steps): stage acceleration
+    q̈_s = q̈_r + M_r⁻¹·(f_s − f_r), with q̈_r = M_r⁻¹·(f_r − bias_r) from the refresh. So a step costs one ``mj_solveM``
+    per stage instead of one forward evaluation, and the forward runs once per refresh. Contact states are updated
+    once at the step start, as in ``_step_rk4``.
+    """
+    dt = pc[PC_DT]
+    nq = pi[R.PI_NQ]
+    rk = ps[PS_RK:PS_RK + N_RK]
+    fr = ps[PS_FRZ:PS_FRZ + N_FRZ]
+    base = fr[FRZ_BASE:FRZ_BASE + NQ_MAX]
+    f0 = fr[FRZ_F0:FRZ_F0 + NQ_MAX]
+    rhs = fr[FRZ_RHS:FRZ_RHS + NQ_MAX]
+    dacc = fr[FRZ_DACC:FRZ_DACC + NQ_MAX]
+    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
+    qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
+    sqm = rk[RK_QM:RK_QM + A.N_ACT]
+    sqdm = rk[RK_QDM:RK_QDM + A.N_ACT]
+    refresh = int(ps[PS_NSTEP] + 0.5) % pi[PI_REFRESH] == 0
+    for i in range(nq):
+        rk[RK_Q0 + i] = qpos[i]
+        rk[RK_V0 + i] = qvel[i]
+        rk[RK_SQ + i] = 0.0
+        rk[RK_SV + i] = 0.0
+    for a in range(A.N_ACT):
+        rk[RK_QM0 + a] = qm[a]
+        rk[RK_QDM0 + a] = qdm[a]
+        rk[RK_SQM + a] = 0.0
+        rk[RK_SQDM + a] = 0.0
+        sqm[a] = qm[a]
+        sqdm[a] = qdm[a]
+    for s in range(4):
+        c = _RK_C[s] * dt
+        if s > 0:
+            for i in range(nq):
+                qpos[i] = rk[RK_Q0 + i] + c * rk[RK_KV + i]
+                qvel[i] = rk[RK_V0 + i] + c * rk[RK_KA + i]
+            for a in range(A.N_ACT):
+                kqm = sqdm[a]                       # previous stage motor rate
+                sqm[a] = rk[RK_QM0 + a] + c * kqm
+                sqdm[a] = rk[RK_QDM0 + a] + c * as_[A.AS_MACC + a]
+        _eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0)
+        if not _finite_forces(qfrc, nq):
+            for i in range(nq):
+                qpos[i] = rk[RK_Q0 + i]
+                qvel[i] = rk[RK_V0 + i]
+            return False
+        if s == 0 and refresh:
+            _forward(pi)                            # q̈_r, and M factorised at this state for mj_solveM
+            for i in range(nq):
+                base[i] = qacc[i]
+                f0[i] = qfrc[i] + _passive_force(pc, qpos, qvel, i)
+        else:
+            for i in range(nq):
+                rhs[i] = qfrc[i] + _passive_force(pc, qpos, qvel, i) - f0[i]
+            mjcapi.call_solve(pi[PI_FN_SOLVE], pi[PI_MODEL], pi[PI_DATA], dacc, rhs)
+            for i in range(nq):
+                qacc[i] = base[i] + dacc[i]
+        b = _RK_B[s] * dt
+        for i in range(nq):
+            rk[RK_KV + i] = qvel[i]
+            rk[RK_KA + i] = qacc[i]
+            rk[RK_SQ + i] += b * qvel[i]
+            rk[RK_SV + i] += b * qacc[i]
+        for a in range(A.N_ACT):
+            rk[RK_SQM + a] += b * sqdm[a]
+            rk[RK_SQDM + a] += b * as_[A.AS_MACC + a]
+    for i in range(nq):
+        qpos[i] = rk[RK_Q0 + i] + rk[RK_SQ + i]
+        qvel[i] = rk[RK_V0 + i] + rk[RK_SV + i]
+    for a in range(A.N_ACT):
+        qm[a] = rk[RK_QM0 + a] + rk[RK_SQM + a]
+        qdm[a] = rk[RK_QDM0 + a] + rk[RK_SQDM + a]
+    return True
+
+
+@njit(cache=True)
 def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
     """contact="mujoco": plate normal forces from the 4 touch sensors (Fx, My not measured: 0)."""
     n = pi[PI_NSENSOR]
@@ -314,6 +427,8 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
             ps[PS_BAK_V + i] = qvel[i]
         if pi[PI_INTEG] == INTEG_RK4 or pi[PI_INTEG] == INTEG_RK2:
             ok = _step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
+        elif pi[PI_INTEG] == INTEG_RK4_FROZEN:
+            ok = _step_rk4_frozen(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         elif pi[PI_INTEG] == INTEG_SYMPLECTIC:
             ok = _step_symplectic(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         else:
@@ -347,6 +462,29 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
     return status
 
 
+def _passive_table(model: mujoco.MjModel) -> np.ndarray:
+    """Per-dof (stiffness, spring reference, damping), each padded to NQ_MAX, for ``_passive_force``.
+
+    Raises:
+        ValueError: the model has passive forces ``_passive_force`` does not reproduce (gravity compensation,
+            fluid forces, tendons, multi-dof joints), so the frozen-inertia integrator would be wrong for it.
+    """
+    if model.nq != model.nv or np.any(model.jnt_type < int(mujoco.mjtJoint.mjJNT_SLIDE)):
+        raise ValueError("integrator 'rk4_frozen' needs a model of hinge and slide joints only")
+    if (model.ntendon or np.any(model.body_gravcomp != 0) or model.opt.density > 0 or model.opt.viscosity > 0
+            or np.any(model.dof_frictionloss != 0)):
+        raise ValueError("integrator 'rk4_frozen' supports joint springs and dampers as the only passive forces")
+    out = np.zeros(3 * NQ_MAX)
+    for j in range(model.njnt):
+        d, q = int(model.jnt_dofadr[j]), int(model.jnt_qposadr[j])
+        if d != q:
+            raise ValueError("integrator 'rk4_frozen' needs qpos and qvel indices to coincide")
+        out[d] = model.jnt_stiffness[j]
+        out[NQ_MAX + d] = model.qpos_spring[q]
+        out[2 * NQ_MAX + d] = model.dof_damping[d]
+    return out
+
+
 # ---------------------------------------------------------------------------------------------- Python object
 class Physics:
     """COMAN in MuJoCo with the paper's contact and actuators; owns the model, data and the kernel arrays.
@@ -376,7 +514,7 @@ class Physics:
                  integrator: str | None = None, timestep: float | None = None, weld_waist: bool = False,
                  weld_held: bool | None = None,
                  stiction_quirk: bool = True, friction_sign: str = "code", init_quirk: bool = True,
-                 model_path: str | None = None) -> None:
+                 model_path: str | None = None, inertia_refresh: int | None = None) -> None:
         if fidelity not in PROFILES:
             raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
         prof = PROFILES[fidelity]
@@ -390,6 +528,13 @@ class Physics:
             raise ValueError(f"actuators must be one of {ACTUATORS}, got {actuators!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
+        inertia_refresh = prof.get("inertia_refresh", 1) if inertia_refresh is None else inertia_refresh
+        if isinstance(inertia_refresh, bool) or not isinstance(inertia_refresh, (int, np.integer)) \
+                or inertia_refresh < 1:
+            raise ValueError(f"inertia_refresh must be an integer >= 1, got {inertia_refresh!r}")
+        if integrator == "rk4_frozen" and contact == "mujoco":
+            raise ValueError("integrator 'rk4_frozen' needs the penalty contact (MuJoCo's contacts change within a "
+                             "step): use integrator='rk4' with contact='mujoco'")
         if friction_sign not in A.FRICTION_SIGNS:
             raise ValueError(f"friction_sign must be one of {tuple(A.FRICTION_SIGNS)}, got {friction_sign!r}")
         timestep = float(timestep)
@@ -401,6 +546,8 @@ class Physics:
             "timestep": timestep, "substeps": nsub, "weld_waist": bool(weld_waist),
             "stiction_quirk": bool(stiction_quirk), "friction_sign": friction_sign, "init_quirk": bool(init_quirk),
         }
+        if integrator == "rk4_frozen":
+            self.settings["inertia_refresh"] = int(inertia_refresh)
         weld_held = (timestep > WELD_HELD_ABOVE_DT) if weld_held is None else bool(weld_held)
         self.settings["weld_held"] = weld_held
         self.model: mujoco.MjModel = R.load_model(model_path, weld_waist=weld_waist, weld_held=weld_held,
@@ -419,8 +566,10 @@ class Physics:
         pi[PI_FN_STEP], pi[PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
         pi[PI_MODEL], pi[PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
         pi[PI_NSUB] = nsub
-        pi[PI_INTEG] = {"rk4": INTEG_RK4, "rk2": INTEG_RK2, "symplectic": INTEG_SYMPLECTIC}.get(integrator,
-                                                                                             INTEG_MJSTEP)
+        pi[PI_INTEG] = {"rk4": INTEG_RK4, "rk2": INTEG_RK2, "symplectic": INTEG_SYMPLECTIC,
+                        "rk4_frozen": INTEG_RK4_FROZEN}.get(integrator, INTEG_MJSTEP)
+        pi[PI_FN_SOLVE] = mjcapi.MJ_SOLVEM
+        pi[PI_REFRESH] = int(inertia_refresh)
         pi[PI_CONTACT] = {"none": CONTACT_NONE, "paper": CONTACT_PENALTY, "soft": CONTACT_PENALTY,
                           "mujoco": CONTACT_MUJOCO}[contact]
         pi[PI_ACT] = ACT_IDEAL if actuators == "ideal" else ACT_SEA
@@ -436,6 +585,8 @@ class Physics:
         pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, dt=timestep, stiction_quirk=stiction_quirk)
         pc[PC_ACT:PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=friction_sign)
         pc[PC_DT] = timestep
+        if integrator == "rk4_frozen":
+            pc[PC_STIFF:PC_DAMP + NQ_MAX] = _passive_table(self.model)
         self.pi, self.pc = pi, pc
         self.ps = np.zeros(N_PS)
         self.sensors = np.zeros(L.N_SENSORS)
