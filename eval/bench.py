@@ -18,20 +18,24 @@ from pathlib import Path
 
 
 def bench_loop(seconds: float = 5.0, repeats: int = 3) -> dict:
-    """Closed-loop real-time factor of ``Simulation.advance`` per fidelity, best of ``repeats``."""
+    """Closed-loop real-time factor of ``Simulation.advance`` (controller + physics, paper set at 1.475 m/s) for the
+    paper default, full RK4 and the fast profile: simulated seconds per CPU second of this process, best of
+    ``repeats``."""
     from coman_run_env.simulation import Simulation
 
     out = {}
-    for fid in ("paper", "fast"):
-        sim = Simulation(fidelity=fid, seed=0, duration=seconds * (repeats + 1) + 1)
+    configs = {"paper": ("paper", None), "paper_rk4_reference": ("paper", {"integrator": "rk4"}),
+               "fast": ("fast", None)}
+    for name, (fid, kw) in configs.items():
+        sim = Simulation(fidelity=fid, seed=0, duration=seconds * (repeats + 1) + 1, physics_kwargs=kw)
         sim.advance(1.475, 50)  # compile / warm
         best = float("inf")
         for _ in range(repeats):
             sim.reset(0)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             sim.advance(1.475, int(seconds * 1000))
-            best = min(best, (time.perf_counter() - t0) / max(sim.t, 1e-9))
-        out[fid] = {"wall_s_per_sim_s": best, "realtime_factor": 1.0 / best, "fell": sim.done, "t": sim.t}
+            best = min(best, (time.process_time() - t0) / max(sim.t, 1e-9))
+        out[name] = {"cpu_s_per_sim_s": best, "realtime_factor": 1.0 / best, "fell": sim.done, "t": sim.t}
     return out
 
 
@@ -61,9 +65,13 @@ def main(argv: list[str] | None = None) -> int:
             continue
         module, fn = SECTIONS[name]
         try:
-            report[name] = getattr(importlib.import_module(module), fn)()
+            mod = importlib.import_module(module)
+            report[name] = getattr(mod, fn)()
         except ImportError as exc:
             print(f"  skipped: {exc}")
+            continue
+        if hasattr(mod, "summary"):
+            print(mod.summary(report[name]))
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=1, default=float))
     return 0

@@ -20,7 +20,7 @@ from numba import njit
 
 from coman_run_env.body import actuators as A
 from coman_run_env.body import mjcapi
-from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, pd_hold_kernel
+from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, _forward, pd_hold_kernel
 
 KP_LEG, KD_LEG, KP_ARM, KD_ARM = 300.0, 1.5, 20.0, 0.5   # stand-in PD gains [N·m/rad, N·m·s/rad]
 KD_ARM_IDEAL = 0.05    # with ideal torque the 1 ms zero-order-held arm damping must be lower (forearm 2.8e-4 kg·m²)
@@ -77,23 +77,62 @@ def time_raw_mj_step(phys: Physics, n: int = 16000, reps: int = 3) -> float:
     return best / n * 1e6
 
 
+@njit(cache=True)
+def _forward_loop(pi: np.ndarray, n: int) -> None:
+    for _ in range(n):
+        _forward(pi)
+
+
+def time_forward(phys: Physics, n: int = 16000, reps: int = 3) -> float:
+    """Best-of-``reps`` cost [µs] of the kernel's forward evaluation (``physics._forward``: the lean ``mj_forward``
+    stages that give q̈), from a standing state."""
+    best = np.inf
+    for r in range(reps + 1):
+        _standing(phys, 0.0)
+        t0 = time.process_time()
+        _forward_loop(phys.pi, n)
+        if r:
+            best = min(best, time.process_time() - t0)
+    return best / n * 1e6
+
+
 def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
-    """Measure, in one run: raw mj_step, the kernel per step (paper = RK4, i.e. 4 forward evaluations per step; and the
-    one-evaluation symplectic option, whose excess over raw mj_step is "our additions"), real-time factors."""
+    """Measure, in one run: raw mj_step, one forward evaluation, the kernel per 125 µs step for the paper default
+    (RK4 stages with the inertia refreshed every 4 steps), for full RK4 (the accuracy reference: 4 forward evaluations
+    per step) and for the one-evaluation symplectic option, and the real-time factors.
+
+    "Our additions" per step are the issue's measure: the paper kernel's cost per 125 µs step (contact + SEA +
+    integration) minus one raw ``mj_step`` of the model without contacts. Two finer breakdowns are given too: per
+    force evaluation (the one-evaluation symplectic step minus raw ``mj_step``), and the paper default's own work per
+    step (its cost minus its share of forward evaluations, 1/``inertia_refresh`` per step: four force evaluations,
+    three ``mj_solveM`` and the RK4 bookkeeping)."""
     paper = Physics("paper")
+    rk4 = Physics("paper", integrator="rk4")
     cheap = Physics("paper", integrator="symplectic")
     fast = Physics("fast")
     out: dict[str, Any] = {"paper_settings": paper.settings, "fast_settings": fast.settings}
     raw = time_raw_mj_step(paper, reps=reps)
+    fwd = time_forward(paper, reps=reps)
     tp = time_profile(paper, sim_seconds, reps)
+    tr = time_profile(rk4, sim_seconds, reps)
     tc = time_profile(cheap, sim_seconds, reps)
     tf = time_profile(fast, sim_seconds, reps)
     raw_fast = time_raw_mj_step(fast, n=4000, reps=reps)
+    refresh = paper.settings.get("inertia_refresh", 1)
+    own = tp["us_per_step"] - fwd / refresh
     out.update({
         "raw_mj_step_us": raw,
+        "forward_us": fwd,
         "paper_kernel_us_per_step": tp["us_per_step"],
         "paper_rtf": tp["rtf"],
         "paper_ticks_completed": tp["ticks"],
+        "paper_additions_us_per_step": tp["us_per_step"] - raw,
+        "paper_additions_fraction_of_mj_step": (tp["us_per_step"] - raw) / raw,
+        "paper_own_us_per_step": own,
+        "paper_own_fraction_of_mj_step": own / raw,
+        "rk4_reference_kernel_us_per_step": tr["us_per_step"],
+        "rk4_reference_rtf": tr["rtf"],
+        "paper_speedup_over_rk4": tr["us_per_step"] / tp["us_per_step"],
         "symplectic125_kernel_us_per_step": tc["us_per_step"],
         "symplectic125_additions_us_per_step": tc["us_per_step"] - raw,
         "symplectic125_additions_fraction_of_mj_step": (tc["us_per_step"] - raw) / raw,
@@ -106,5 +145,23 @@ def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
     return out
 
 
+def summary(r: dict[str, Any]) -> str:
+    """Human-readable lines for :func:`run`'s dict."""
+    return "\n".join([
+        f"  raw mj_step {r['raw_mj_step_us']:.2f} us, forward evaluation {r['forward_us']:.2f} us",
+        f"  paper default ({r['paper_settings']['integrator']}, refresh {r['paper_settings'].get('inertia_refresh')}):"
+        f" {r['paper_kernel_us_per_step']:.2f} us/step, {r['paper_rtf']:.1f}x real time; additions over raw"
+        f" mj_step {r['paper_additions_fraction_of_mj_step']:+.0%}; own work without its forward evaluations"
+        f" {r['paper_own_us_per_step']:.2f} us/step = {r['paper_own_fraction_of_mj_step']:.0%} of mj_step",
+        f"  full RK4 reference: {r['rk4_reference_kernel_us_per_step']:.2f} us/step, {r['rk4_reference_rtf']:.1f}x"
+        f" real time (default is {r['paper_speedup_over_rk4']:.2f}x faster)",
+        f"  symplectic: {r['symplectic125_rtf']:.1f}x real time, additions per force evaluation"
+        f" {r['symplectic125_additions_fraction_of_mj_step']:.0%} of mj_step",
+        f"  fast: {r['fast_rtf']:.1f}x real time",
+    ])
+
+
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2, default=str))
+    res = run()
+    print(json.dumps(res, indent=2, default=str))
+    print(summary(res))
