@@ -73,6 +73,8 @@ class EvalSpec:
         duration: simulated time per run [s].
         fidelity: ``"paper"`` or ``"fast"``.
         torque_noise, stim_noise, training_ground: run conditions, passed to ``evaluate``.
+        random_commands: seeded piecewise-random command runs per seed besides the constant speeds (``evaluate``'s
+            ``random_commands``; 0 = the paper's constant-speed objective).
     """
 
     objective: str = "sim"
@@ -85,19 +87,24 @@ class EvalSpec:
     torque_noise: bool = True
     stim_noise: bool = False
     training_ground: bool = False
+    random_commands: int = 0
 
     def nominal_sim_seconds(self, n_seeds: int) -> float:
-        """Simulated time of one evaluation if no run falls [s]: duration × speeds × seeds."""
-        return self.duration * len(self.speeds) * n_seeds
+        """Simulated time of one evaluation if no run falls [s]: duration × (speeds + random commands) × seeds."""
+        return self.duration * (len(self.speeds) + self.random_commands) * n_seeds
 
     def identity(self) -> dict[str, Any]:
-        """JSON-able description; two runs with equal identities score every point the same way."""
-        return {
+        """JSON-able description; two runs with equal identities score every point the same way (``random_commands``
+        appears only when used, so that the identities of earlier constant-speed runs are unchanged)."""
+        ident = {
             "objective": self.objective, "space": self.space, "base_params": self.base_params,
             "space_speed": self.space_speed, "speeds": list(self.speeds), "duration": self.duration,
             "fidelity": self.fidelity, "torque_noise": self.torque_noise, "stim_noise": self.stim_noise,
             "training_ground": self.training_ground,
         }
+        if self.random_commands:
+            ident["random_commands"] = self.random_commands
+        return ident
 
 
 @dataclass(frozen=True)
@@ -289,7 +296,7 @@ def _evaluate_sim(task: EvalTask) -> EvalOutcome:
     params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
     report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
                       torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
-                      training_ground=spec.training_ground)
+                      training_ground=spec.training_ground, random_commands=spec.random_commands)
     info = {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
     return EvalOutcome(float(report.fitness), {k: float(v) for k, v in report.components.items()},
                        float(report.sim_seconds), info)

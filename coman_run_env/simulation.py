@@ -31,7 +31,7 @@ from .body.physics import PS_CONTACT, Physics, physics_tick
 from .control.controller import NeuromuscularController, controller_tick, stim_noise_at, stim_noise_nodes
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
-from .task.speed_profiles import constant
+from .task.speed_profiles import constant, piecewise_random
 
 __all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "TRACE_KEYS", "TRACE_DT"]
 
@@ -428,31 +428,57 @@ class EvalReport:
 def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.40, 1.45, 1.50, 1.55, 1.60, 1.65, 1.70),
              seeds: Sequence[int] = (0,), duration: float = 70.0, fidelity: str = "paper", torque_noise: bool = True,
              stim_noise: bool = False, training_ground: bool = False, fitness_variant: str = "code",
-             keep_traces: bool = False, **physics_kwargs) -> EvalReport:
+             keep_traces: bool = False, random_commands: int = 0,
+             command_range: tuple[float, float] = (1.25, 1.70), **physics_kwargs) -> EvalReport:
     """The paper's multi-speed fitness: one run per (constant speed, seed), fitness averaged over all runs.
 
     The default speed sweep is the paper-era code's 1.30 … 1.70 m/s in 0.05 steps (FITNESS.md §1, OPTIMIZED_PARAMS.md
     §7). Each run's seed is combined with its speed index so that runs at different speeds see independent noise.
+
+    ``random_commands`` = K > 0 adds, per seed, K runs under seeded piecewise-random commands in ``command_range``
+    [m/s] (``speed_profiles.piecewise_random`` over ``duration``; not in the paper: a robustness objective for speed
+    tracking). They are scored like any time-varying command and averaged with the constant-speed runs; their
+    ``meta["v_ref"]`` is ``None`` and ``meta["command"]`` describes the profile.
     """
     speeds = tuple(float(v) for v in speeds)
     seeds = tuple(int(s) for s in seeds)
-    if not speeds:
-        raise ValueError("evaluate() needs at least one speed")
+    if not speeds and random_commands <= 0:
+        raise ValueError("evaluate() needs at least one speed or random command")
     if not seeds:
         raise ValueError("evaluate() needs at least one seed")
+    if isinstance(random_commands, bool) or not isinstance(random_commands, (int, np.integer)) or random_commands < 0:
+        raise ValueError(f"random_commands must be an integer >= 0, got {random_commands!r}")
+    lo, hi = (float(v) for v in command_range)
+    if not (0.0 < lo <= hi and math.isfinite(hi)):
+        raise ValueError(f"command_range must be (v_min, v_max) with 0 < v_min <= v_max, got {command_range!r}")
+    kw = dict(duration=duration, fidelity=fidelity, torque_noise=torque_noise, stim_noise=stim_noise,
+              training_ground=training_ground, fitness_variant=fitness_variant, **physics_kwargs)
     runs = []
     for i, v in enumerate(speeds):
         for s in seeds:
-            r = simulate(params, constant(v), duration=duration, seed=_run_seed(s, i), fidelity=fidelity,
-                         torque_noise=torque_noise, stim_noise=stim_noise, training_ground=training_ground,
-                         fitness_variant=fitness_variant, **physics_kwargs)
+            r = simulate(params, constant(v), seed=_run_seed(s, i), **kw)
             if not keep_traces:
                 r.trace = {}
             r.meta["v_ref"] = v
             runs.append(r)
+    for j in range(int(random_commands)):
+        for s in seeds:
+            cmd = piecewise_random(_run_seed(s, COMMAND_SEED_OFFSET + j), v_min=lo, v_max=hi, duration=duration)
+            r = simulate(params, cmd, seed=_run_seed(s, RANDOM_RUN_SEED_OFFSET + j), **kw)
+            if not keep_traces:
+                r.trace = {}
+            r.meta["v_ref"] = None
+            r.meta["command"] = repr(cmd)
+            runs.append(r)
     agg = aggregate([r.fitness for r in runs])
     return EvalReport(fitness=agg.total, components=dict(agg.components), runs=runs,
                       sim_seconds=float(sum(r.sim_seconds for r in runs)), speeds=speeds, seeds=seeds)
+
+
+COMMAND_SEED_OFFSET = 1000
+"""``evaluate``'s random command j of seed s is ``piecewise_random(_run_seed(s, 1000 + j))``."""
+RANDOM_RUN_SEED_OFFSET = 2000
+"""... and its run (noise) seed is ``_run_seed(s, 2000 + j)``."""
 
 
 def _run_seed(seed: int, speed_index: int) -> int:

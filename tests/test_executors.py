@@ -130,3 +130,12 @@ def test_dask_local_cluster_gives_the_process_pool_results(tmp_path):
         assert [r.fitness for r in got[a].records] == [r.fitness for r in ref[a].records]
         assert [tuple(r.x) for r in got[a].records] == [tuple(r.x) for r in ref[a].records]
         assert got[a].best.fitness == ref[a].best.fitness
+
+
+def test_random_commands_count_in_the_nominal_budget_and_the_identity():
+    plain = EvalSpec(speeds=(1.3, 1.5), duration=10.0)
+    mixed = EvalSpec(speeds=(1.3, 1.5), duration=10.0, random_commands=2)
+    assert plain.nominal_sim_seconds(3) == pytest.approx(60.0)
+    assert mixed.nominal_sim_seconds(3) == pytest.approx(120.0)
+    assert "random_commands" not in plain.identity()         # earlier runs' identities are unchanged
+    assert mixed.identity()["random_commands"] == 2 and mixed.identity() != plain.identity()

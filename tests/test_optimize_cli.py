@@ -56,6 +56,7 @@ def test_bad_speed_text_is_refused(bad):
     ["--popsize", "1"],
     ["--workers", "many"],
     ["--seeds-per-eval", "0"],
+    ["--random-commands", "-1"],
     ["--duration", "-1"],
     ["--algo", "de"],
     ["--objective", "analytic:nope"],
@@ -86,7 +87,7 @@ def test_help_documents_every_option():
     for opt in ("--algo", "--space", "--speeds", "--duration", "--seeds-per-eval", "--budget-evals",
                 "--budget-sim-seconds", "--popsize", "--workers", "--dask-address", "--seed", "--init", "--fidelity",
                 "--torque-noise", "--no-torque-noise", "--stim-noise", "--training-ground", "--out", "--resume",
-                "--eval-timeout", "--objective", "--sigma0", "--omega"):
+                "--eval-timeout", "--objective", "--sigma0", "--omega", "--random-commands"):
         assert opt in text, opt
     r = subprocess.run([sys.executable, "-m", "train.optimize", "--help"], cwd=ROOT, capture_output=True, text=True,
                        timeout=120)
@@ -172,7 +173,7 @@ def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
     out = tmp_path / "real"
     base = [sys.executable, "-m", "train.optimize", "--algo", "pso", "--space", "reduced", "--speeds", "1.5",
             "--duration", "1.0", "--popsize", "4", "--workers", "2", "--init", str(PAPER), "--out", str(out),
-            "--no-progress"]
+            "--no-progress", "--random-commands", "1"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([*base, "--budget-evals", "8"], cwd=ROOT, env=env, capture_output=True, text=True,
                        timeout=600)
@@ -185,6 +186,7 @@ def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
     assert list((out / "tensorboard").glob("events.out.tfevents*"))
     best = ControllerParams.load(out / "best.json", fidelity="paper")
     assert best.provenance["algorithm"] == "pso" and best.provenance["duration_s"] == 1.0
+    assert best.provenance["random_commands"] == 1
     r = subprocess.run([*base, "--budget-evals", "12", "--resume"], cwd=ROOT, env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]

@@ -74,6 +74,28 @@ def test_evaluate_averages_the_runs_and_counts_simulated_seconds():
         assert value == pytest.approx(np.mean([r.fitness.components[name] for r in rep.runs]))
 
 
+def test_evaluate_adds_seeded_random_command_runs_per_seed():
+    kw = dict(speeds=(1.5,), seeds=(0, 1), duration=3.0, random_commands=2, keep_traces=True)
+    rep = evaluate(ControllerParams.paper(), **kw)
+    assert len(rep.runs) == 2 + 2 * 2
+    const, rand = rep.runs[:2], rep.runs[2:]
+    assert all(r.meta["v_ref"] == 1.5 for r in const)
+    assert all(r.meta["v_ref"] is None and "piecewise_random" in r.meta["command"] for r in rand)
+    cmds = [r.trace["v_cmd"] for r in rand]
+    assert len({c.tobytes() for c in cmds}) == 4                          # four different commands
+    assert all(1.25 <= c.min() and c.max() <= 1.70 for c in cmds)
+    assert rep.fitness == pytest.approx(np.mean([r.fitness.total for r in rep.runs]))
+    again = evaluate(ControllerParams.paper(), **kw)
+    assert [r.fitness.total for r in again.runs] == [r.fitness.total for r in rep.runs]
+
+
+@pytest.mark.parametrize("kwargs", [{"random_commands": -1}, {"random_commands": 1.5},
+                                    {"random_commands": 1, "command_range": (1.7, 1.3)}])
+def test_evaluate_rejects_bad_random_command_settings(kwargs):
+    with pytest.raises(ValueError):
+        evaluate(ControllerParams.paper(), speeds=(1.5,), duration=0.1, **kwargs)
+
+
 def test_time_varying_profile_is_scored_against_the_command():
     prof = steps([0.0, 0.3], [1.5, 1.3])
     r = simulate(None, prof, duration=0.5, seed=0)

@@ -108,6 +108,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"target speeds [m/s]: START:STOP:STEP (inclusive), a comma list, or one value. Default: "
                         f"{TRACKING_SPEEDS} for tracking and full, {DEFAULT_SPEED} for the single-speed spaces")
     g.add_argument("--duration", type=float, default=70.0, help="simulated seconds per run")
+    g.add_argument("--random-commands", type=int, default=0,
+                   help="per seed, also run this many seeded piecewise-random commands in [1.25, 1.7] m/s over "
+                        "--duration and average them with the --speeds runs into the fitness (not in the paper: a "
+                        "speed-tracking robustness objective)")
     g.add_argument("--seeds-per-eval", type=int, default=1,
                    help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
@@ -158,6 +162,8 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
         p.error(f"--popsize must be >= 2, got {a.popsize}")
     if not (math.isfinite(a.duration) and a.duration > 0):
         p.error(f"--duration must be > 0, got {a.duration}")
+    if a.random_commands < 0:
+        p.error(f"--random-commands must be >= 0, got {a.random_commands}")
     if a.seeds_per_eval < 1:
         p.error(f"--seeds-per-eval must be >= 1, got {a.seeds_per_eval}")
     if a.seed < 0:
@@ -219,6 +225,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "speeds": list(spec.speeds),
         "duration_s": spec.duration,
         "seeds_per_eval": cfg.seeds_per_eval,
+        "random_commands": spec.random_commands,
         "run_conditions": {"torque_noise": spec.torque_noise, "stim_noise": spec.stim_noise,
                            "training_ground": spec.training_ground},
         "init": None if a.init is None else str(a.init),
@@ -250,7 +257,8 @@ def main(argv: list[str] | None = None) -> int:
     base["provenance"] = {}
     spec = EvalSpec(objective=a.objective, space=a.space, base_params=base, space_speed=space.speed,
                     speeds=d["speeds"], duration=float(a.duration), fidelity=a.fidelity,
-                    torque_noise=a.torque_noise, stim_noise=a.stim_noise, training_ground=a.training_ground)
+                    torque_noise=a.torque_noise, stim_noise=a.stim_noise, training_ground=a.training_ground,
+                    random_commands=a.random_commands)
     x0 = None
     if d["init"] is not None:
         with warnings.catch_warnings(record=True) as caught:
