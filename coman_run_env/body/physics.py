@@ -20,7 +20,9 @@ damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicit
 ``"symplectic"`` = semi-implicit Euler with all forces explicit (q̈ from the forward stages, own update, cheaper);
 ``"rk4"`` =
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
-one forward evaluation per stage — the accuracy reference at 125 µs. The forward evaluation is
+one forward evaluation per stage — the accuracy reference at 125 µs; ``"rk4_frozen"`` (the paper default) = the
+same RK4 stages for the contact, SEA and joint spring/damper forces, with the mass matrix and the bias forces from a
+forward evaluation every ``inertia_refresh`` steps (``_step_rk4_frozen``; accuracy and cost in ``PROFILES``). The forward evaluation is
 ``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts), or ``mj_forward`` for
 ``contact="mujoco"``. After a tick, mjData's derived quantities (xpos, cam_xpos, ...) are stale: call
 ``mujoco.mj_forward`` before rendering.
@@ -494,7 +496,8 @@ class Physics:
         contact: ``"paper"`` (penalty law, COMAN_MODEL.md §7), ``"soft"`` (same law, ``SOFT_CONTACT``),
             ``"mujoco"`` (MuJoCo's own contacts; plate sensors give only Fz), ``"none"`` (no ground, diagnostics).
         actuators: ``"sea"`` (series-elastic motors + PI) or ``"ideal"`` (τ = τ_ref + noise).
-        integrator: ``"euler"``, ``"implicitfast"`` or ``"rk4"`` (module docstring).
+        integrator: ``"euler"``, ``"implicitfast"``, ``"symplectic"``, ``"rk2"``, ``"rk4"`` or ``"rk4_frozen"``
+            (module docstring; the paper default is ``"rk4_frozen"``, full ``"rk4"`` its accuracy reference).
         timestep: physics step [s]; must divide the 1 ms controller period.
         weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
         weld_held: weld WaistYaw and the shoulder roll/yaw joints at their hold angles instead of holding them by
@@ -505,6 +508,8 @@ class Physics:
         friction_sign: ``"code"`` (default, as coded) or ``"dissipative"`` joint Coulomb friction.
         init_quirk: reproduce the left-knee motor-velocity init quirk (default) or not.
         model_path: MJCF file (default: shipped ``assets/coman.xml``).
+        inertia_refresh: ``"rk4_frozen"`` only: physics steps between forward evaluations that refresh the mass
+            matrix and the bias forces (default 4 = 0.5 ms in the paper profile; 1 = every step).
 
     Raises:
         ValueError: unknown option values, a bad timestep, or a missing/malformed model file.
