@@ -22,10 +22,10 @@ damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicit
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
 one forward evaluation per stage — the accuracy reference at 125 µs; ``"rk4_frozen"`` (the paper default) = the
 same RK4 stages for the contact, SEA and joint spring/damper forces, with the mass matrix and the bias forces from a
-forward evaluation every ``inertia_refresh`` steps (``_step_rk4_frozen``; accuracy and cost in ``PROFILES``). The forward evaluation is
-``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts), or ``mj_forward`` for
-``contact="mujoco"``. After a tick, mjData's derived quantities (xpos, cam_xpos, ...) are stale: call
-``mujoco.mj_forward`` before rendering.
+forward evaluation every ``inertia_refresh`` steps (``_step_rk4_frozen``; accuracy and cost in ``PROFILES``).
+The forward evaluation is ``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts),
+or ``mj_forward`` for ``contact="mujoco"``. After a tick, mjData's derived quantities (xpos, cam_xpos, ...) are
+stale: call ``mujoco.mj_forward`` before rendering.
 """
 
 from __future__ import annotations
