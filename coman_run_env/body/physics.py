@@ -22,7 +22,7 @@ damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicit
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
 one forward evaluation per stage — the accuracy reference at 125 µs; ``"rk4_frozen"`` (the paper default) = the
 same RK4 stages for the contact, SEA and joint spring/damper forces, with the mass matrix and the bias forces from a
-forward evaluation every ``inertia_refresh`` steps (``_step_rk4_frozen``; accuracy and cost in ``PROFILES``).
+forward evaluation every ``inertia_refresh`` steps (``_step_rk4``; accuracy and cost in ``PROFILES``).
 The forward evaluation is ``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts),
 or ``mj_forward`` for ``contact="mujoco"``. After a tick, mjData's derived quantities (xpos, cam_xpos, ...) are
 stale: call ``mujoco.mj_forward`` before rendering.
@@ -245,11 +245,31 @@ def _step_symplectic(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.nd
 
 
 @njit(cache=True)
+def _passive_force(pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, i: int) -> float:
+    """Joint spring and damper force of dof ``i`` (MuJoCo's qfrc_passive for this model): −k·(q − q_ref) − c·q̇."""
+    return -pc[PC_STIFF + i] * (qpos[i] - pc[PC_SPRINGREF + i]) - pc[PC_DAMP + i] * qvel[i]
+
+
+@njit(cache=True)
 def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
               qacc: np.ndarray, qfrc: np.ndarray) -> bool:
     """One classical RK4 step (or explicit-midpoint RK2 when pi[PI_INTEG] == INTEG_RK2) over (q, q̇, q_m, q̇_m),
-    contact states updated once at the start then frozen."""
+    contact states updated once at the start then frozen.
+
+    With pi[PI_INTEG] == INTEG_RK4_FROZEN only the fast forces are re-evaluated per stage: the contact, actuator
+    (SEA) and joint spring/damper forces f at every stage, as in full RK4, while the mass matrix M and the bias forces
+    (gravity, Coriolis and centrifugal) come from one MuJoCo forward evaluation at the last refresh (every
+    ``pi[PI_REFRESH]`` steps): stage acceleration q̈_s = q̈_r + M_r⁻¹·(f_s − f_r), with q̈_r = M_r⁻¹·(f_r − bias_r)
+    from the refresh. A step then costs one ``mj_solveM`` per stage instead of one forward evaluation.
+    """
     rk2 = pi[PI_INTEG] == INTEG_RK2
+    frozen = pi[PI_INTEG] == INTEG_RK4_FROZEN
+    fr = ps[PS_FRZ:PS_FRZ + N_FRZ]
+    base = fr[FRZ_BASE:FRZ_BASE + NQ_MAX]
+    f0 = fr[FRZ_F0:FRZ_F0 + NQ_MAX]
+    rhs = fr[FRZ_RHS:FRZ_RHS + NQ_MAX]
+    dacc = fr[FRZ_DACC:FRZ_DACC + NQ_MAX]
+    refresh = (not frozen) or int(ps[PS_NSTEP] + 0.5) % pi[PI_REFRESH] == 0
     n_stages = 2 if rk2 else 4
     dt = pc[PC_DT]
     nq = pi[R.PI_NQ]
@@ -287,86 +307,9 @@ def _step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
                 qpos[i] = rk[RK_Q0 + i]
                 qvel[i] = rk[RK_V0 + i]
             return False
-        _forward(pi)
-        b = (_RK2_B[s] if rk2 else _RK_B[s]) * dt
-        for i in range(nq):
-            rk[RK_KV + i] = qvel[i]
-            rk[RK_KA + i] = qacc[i]
-            rk[RK_SQ + i] += b * qvel[i]
-            rk[RK_SV + i] += b * qacc[i]
-        for a in range(A.N_ACT):
-            rk[RK_SQM + a] += b * sqdm[a]
-            rk[RK_SQDM + a] += b * as_[A.AS_MACC + a]
-    for i in range(nq):
-        qpos[i] = rk[RK_Q0 + i] + rk[RK_SQ + i]
-        qvel[i] = rk[RK_V0 + i] + rk[RK_SV + i]
-    for a in range(A.N_ACT):
-        qm[a] = rk[RK_QM0 + a] + rk[RK_SQM + a]
-        qdm[a] = rk[RK_QDM0 + a] + rk[RK_SQDM + a]
-    return True
-
-
-@njit(cache=True)
-def _passive_force(pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, i: int) -> float:
-    """Joint spring and damper force of dof ``i`` (MuJoCo's qfrc_passive for this model): −k·(q − q_ref) − c·q̇."""
-    return -pc[PC_STIFF + i] * (qpos[i] - pc[PC_SPRINGREF + i]) - pc[PC_DAMP + i] * qvel[i]
-
-
-@njit(cache=True)
-def _step_rk4_frozen(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                     qacc: np.ndarray, qfrc: np.ndarray) -> bool:
-    """One classical RK4 step over (q, q̇, q_m, q̇_m) in which only the fast forces are re-evaluated per stage.
-
-    The contact, actuator (SEA) and joint spring/damper forces f are evaluated at every stage, as in ``_step_rk4``;
-    the mass matrix M and the bias forces (gravity, Coriolis and centrifugal) are taken from one MuJoCo forward
-    evaluation at the last refresh (every ``pi[PI_REFRESH]`` steps): stage acceleration
-    q̈_s = q̈_r + M_r⁻¹·(f_s − f_r), with q̈_r = M_r⁻¹·(f_r − bias_r) from the refresh. So a step costs one ``mj_solveM``
-    per stage instead of one forward evaluation, and the forward runs once per refresh. Contact states are updated
-    once at the step start, as in ``_step_rk4``.
-    """
-    dt = pc[PC_DT]
-    nq = pi[R.PI_NQ]
-    rk = ps[PS_RK:PS_RK + N_RK]
-    fr = ps[PS_FRZ:PS_FRZ + N_FRZ]
-    base = fr[FRZ_BASE:FRZ_BASE + NQ_MAX]
-    f0 = fr[FRZ_F0:FRZ_F0 + NQ_MAX]
-    rhs = fr[FRZ_RHS:FRZ_RHS + NQ_MAX]
-    dacc = fr[FRZ_DACC:FRZ_DACC + NQ_MAX]
-    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
-    qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
-    qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
-    sqm = rk[RK_QM:RK_QM + A.N_ACT]
-    sqdm = rk[RK_QDM:RK_QDM + A.N_ACT]
-    refresh = int(ps[PS_NSTEP] + 0.5) % pi[PI_REFRESH] == 0
-    for i in range(nq):
-        rk[RK_Q0 + i] = qpos[i]
-        rk[RK_V0 + i] = qvel[i]
-        rk[RK_SQ + i] = 0.0
-        rk[RK_SV + i] = 0.0
-    for a in range(A.N_ACT):
-        rk[RK_QM0 + a] = qm[a]
-        rk[RK_QDM0 + a] = qdm[a]
-        rk[RK_SQM + a] = 0.0
-        rk[RK_SQDM + a] = 0.0
-        sqm[a] = qm[a]
-        sqdm[a] = qdm[a]
-    for s in range(4):
-        c = _RK_C[s] * dt
-        if s > 0:
-            for i in range(nq):
-                qpos[i] = rk[RK_Q0 + i] + c * rk[RK_KV + i]
-                qvel[i] = rk[RK_V0 + i] + c * rk[RK_KA + i]
-            for a in range(A.N_ACT):
-                kqm = sqdm[a]                       # previous stage motor rate
-                sqm[a] = rk[RK_QM0 + a] + c * kqm
-                sqdm[a] = rk[RK_QDM0 + a] + c * as_[A.AS_MACC + a]
-        _eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0)
-        if not _finite_forces(qfrc, nq):
-            for i in range(nq):
-                qpos[i] = rk[RK_Q0 + i]
-                qvel[i] = rk[RK_V0 + i]
-            return False
-        if s == 0 and refresh:
+        if not frozen:
+            _forward(pi)
+        elif s == 0 and refresh:
             _forward(pi)                            # q̈_r, and M factorised at this state for mj_solveM
             for i in range(nq):
                 base[i] = qacc[i]
@@ -377,7 +320,7 @@ def _step_rk4_frozen(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.nd
             mjcapi.call_solve(pi[PI_FN_SOLVE], pi[PI_MODEL], pi[PI_DATA], dacc, rhs)
             for i in range(nq):
                 qacc[i] = base[i] + dacc[i]
-        b = _RK_B[s] * dt
+        b = (_RK2_B[s] if rk2 else _RK_B[s]) * dt
         for i in range(nq):
             rk[RK_KV + i] = qvel[i]
             rk[RK_KA + i] = qacc[i]
@@ -427,10 +370,8 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
         for i in range(nq):
             ps[PS_BAK_Q + i] = qpos[i]
             ps[PS_BAK_V + i] = qvel[i]
-        if pi[PI_INTEG] == INTEG_RK4 or pi[PI_INTEG] == INTEG_RK2:
+        if pi[PI_INTEG] == INTEG_RK4 or pi[PI_INTEG] == INTEG_RK2 or pi[PI_INTEG] == INTEG_RK4_FROZEN:
             ok = _step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
-        elif pi[PI_INTEG] == INTEG_RK4_FROZEN:
-            ok = _step_rk4_frozen(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         elif pi[PI_INTEG] == INTEG_SYMPLECTIC:
             ok = _step_symplectic(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
         else:
