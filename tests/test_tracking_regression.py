@@ -19,9 +19,9 @@ SPEED_BAND = 0.05
 
 
 KNOWN_GAP_1P6 = pytest.mark.xfail(
-    strict=False, reason="known gap (issue 7): tracking.json survives 70 s at 1.6 m/s in 9 of 20 unseen noisy seeds "
-    "(eval/results/survival_tracking_70s.json); with this seed the outcome is chaotic (it fell at 15.2 s before a "
-    "rounding-level change of the muscle kernel and survives since)")
+    strict=False, reason="known gap (issue 7): tracking.json survives 70 s at 1.6 m/s in 12 of 20 unseen noisy seeds "
+    "(eval/results/survival_tracking_70s.json); with this seed it runs the 20 s, but the outcome of one noisy seed is "
+    "chaotic (rounding-level changes of the kernel have flipped it before)")
 
 
 @pytest.mark.parametrize("speed", [1.3, pytest.param(1.6, marks=KNOWN_GAP_1P6)])
