@@ -149,13 +149,14 @@ seed and the peak force is +0.07 %; on a running landing (Table I state held by 
 and 1.6 m/s give the same survival, flight ratio (0.31–0.32), stride frequency and speed within the seed spread.
 It costs one MuJoCo forward evaluation per 4 steps plus one ``mj_solveM`` per stage: ≈ 4× faster than full RK4.
 
-Rejected cheaper settings: symplectic Euler at 125 µs passes the stance test (max|Δq| 0.17× the noise-seed gap) but
-not a running landing (peak 1 ms-mean force +53 % to +62 %), and with the paper's controller its feet bounce (≈ 37
-lift-offs per foot in 3 s vs 11 for RK4), raising the flight ratio from 0.30 to 0.42. MuJoCo's Euler at 125 µs
-bounces more (≈ 110 lift-offs). Explicit midpoint (``"rk2"``) at 125 µs matches the landing peak but has no
-stability on the imaginary axis: with the controller it falls within 1.2 s in 2 of 4 seeds. RK4 at 250 µs
-overshoots the landing peak by +51 %, and a linearly implicit Euler step (contact and SEA force Jacobians) by +57 %:
-the landing needs a higher-order step at 125 µs, not only implicit damping.
+Rejected cheaper settings (landing peaks against full RK4 at 31.25 µs, 2640 N): symplectic Euler at 125 µs passes
+the stance test (max|Δq| 0.17× the noise-seed gap) but overshoots the running landing (4586 N, +74 %), and with the
+paper's controller its feet bounce (≈ 37 lift-offs per foot in 3 s vs 11 for RK4), raising the flight ratio from
+0.30 to 0.42. MuJoCo's Euler at 125 µs bounces more (≈ 110 lift-offs). Explicit midpoint (``"rk2"``) at 125 µs
+matches the landing peak (2606 N) but has no stability on the imaginary axis: with the controller it falls within
+1.2 s in 2 of 4 seeds. RK4 at 250 µs overshoots (4275 N, +62 %), and so does a linearly implicit Euler step at
+125 µs with the contact and SEA force Jacobians (4135 N, +57 %): the landing needs a higher-order step at 125 µs,
+not only implicit damping.
 
 fast: one step per tick. MuJoCo's implicit joint damping is needed at 1 ms (``"euler"``/``"symplectic"`` let the
 free toe diverge within a few ms; ``"implicitfast"`` is stable). SEA actuators are kept: they cost little, and with
