@@ -236,17 +236,24 @@ def test_symplectic_meets_the_stance_drop_tolerance_against_rk4() -> None:
     # held hinges, e.g. the stiff shoulder-yaw SEA at ω ≈ 3e3 rad/s, put its peak force at +5.7 % of RK4)
     cheap = P.Physics("paper", integrator="symplectic", timestep=125e-6, weld_held=True)
     ref = P.Physics("paper", integrator="rk4", timestep=125e-6, weld_held=True)
+    integ_gap, noise_gap, peak_cheap, peak_ref = _stance_tolerance(cheap, ref, "symplectic @ 125 us")
+    assert integ_gap < noise_gap
+    assert peak_cheap == pytest.approx(peak_ref, rel=0.05)
+
+
+def _stance_tolerance(cheap: P.Physics, ref: P.Physics, label: str) -> tuple[float, float, float, float]:
+    """The stance-drop tolerance quantities: (max|Δq| cheap vs ref, max|Δq| between two ref noise seeds, peak ground
+    force of cheap, of ref) [rad or m, N]."""
     n0, q_ref, f_ref = stance_run(ref, 0)
     n1, q_ref1, _ = stance_run(ref, 1)
     nd, q_cheap, f_cheap = stance_run(cheap, 0)
     assert n0 == n1 == nd == 2000
-    noise_gap = np.abs(q_ref - q_ref1).max()
-    integ_gap = np.abs(q_cheap - q_ref).max()
-    peak_ref, peak_cheap = f_ref.sum(axis=1).max(), f_cheap.sum(axis=1).max()
-    print(f"\nsymplectic @ 125 us, 2 cm drop: max|dq| vs RK4 {integ_gap:.2e} (seed gap {noise_gap:.2e}); "
+    noise_gap = float(np.abs(q_ref - q_ref1).max())
+    integ_gap = float(np.abs(q_cheap - q_ref).max())
+    peak_ref, peak_cheap = float(f_ref.sum(axis=1).max()), float(f_cheap.sum(axis=1).max())
+    print(f"\n{label}, 2 cm drop: max|dq| vs RK4 {integ_gap:.2e} (seed gap {noise_gap:.2e}); "
           f"peak force {peak_cheap:.0f} N vs {peak_ref:.0f} N")
-    assert integ_gap < noise_gap
-    assert peak_cheap == pytest.approx(peak_ref, rel=0.05)
+    return integ_gap, noise_gap, peak_cheap, peak_ref
 
 
 def _running_landing(phys: P.Physics, n: int = 250) -> tuple[np.ndarray, np.ndarray]:
@@ -302,15 +309,7 @@ def test_paper_default_meets_the_stance_drop_tolerance_against_rk4() -> None:
     ref = P.Physics("paper", integrator="rk4")
     default = P.Physics("paper")
     assert ref.settings["weld_held"] is False and default.settings["weld_held"] is False
-    n0, q_ref, f_ref = stance_run(ref, 0)
-    n1, q_ref1, _ = stance_run(ref, 1)
-    nd, q_def, f_def = stance_run(default, 0)
-    assert n0 == n1 == nd == 2000
-    noise_gap = np.abs(q_ref - q_ref1).max()
-    integ_gap = np.abs(q_def - q_ref).max()
-    peak_ref, peak_def = f_ref.sum(axis=1).max(), f_def.sum(axis=1).max()
-    print(f"\npaper default, 2 cm drop: max|dq| vs RK4 {integ_gap:.2e} (seed gap {noise_gap:.2e}); "
-          f"peak force {peak_def:.0f} N vs {peak_ref:.0f} N")
+    integ_gap, noise_gap, peak_def, peak_ref = _stance_tolerance(default, ref, "paper default")
     assert integ_gap < noise_gap
     assert peak_def == pytest.approx(peak_ref, rel=0.05)
 
