@@ -369,7 +369,7 @@ def _run_script(env_extra: dict[str, str], integrator: str) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("integrator", ["euler", "symplectic", "rk4"])
+@pytest.mark.parametrize("integrator", ["euler", "symplectic", "rk4", "rk4_frozen"])
 def test_pure_python_path_agrees_with_compiled(integrator: str) -> None:
     pure = _run_script({"NUMBA_DISABLE_JIT": "1"}, integrator)
     jit = _run_script({}, integrator)
