@@ -425,6 +425,12 @@ class EvalReport:
         return float(np.mean([not r.fell for r in self.runs])) if self.runs else float("nan")
 
 
+COMMAND_SEED_OFFSET = 1000
+"""``evaluate``'s random command j of seed s is ``piecewise_random(_run_seed(s, 1000 + j))``."""
+RANDOM_RUN_SEED_OFFSET = 2000
+"""... and its run (noise) seed is ``_run_seed(s, 2000 + j)``."""
+
+
 def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.40, 1.45, 1.50, 1.55, 1.60, 1.65, 1.70),
              seeds: Sequence[int] = (0,), duration: float = 70.0, fidelity: str = "paper", torque_noise: bool = True,
              stim_noise: bool = False, training_ground: bool = False, fitness_variant: str = "code",
@@ -473,12 +479,6 @@ def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.
     agg = aggregate([r.fitness for r in runs])
     return EvalReport(fitness=agg.total, components=dict(agg.components), runs=runs,
                       sim_seconds=float(sum(r.sim_seconds for r in runs)), speeds=speeds, seeds=seeds)
-
-
-COMMAND_SEED_OFFSET = 1000
-"""``evaluate``'s random command j of seed s is ``piecewise_random(_run_seed(s, 1000 + j))``."""
-RANDOM_RUN_SEED_OFFSET = 2000
-"""... and its run (noise) seed is ``_run_seed(s, 2000 + j)``."""
 
 
 def _run_seed(seed: int, speed_index: int) -> int:
