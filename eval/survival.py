@@ -4,7 +4,14 @@ Every set runs the same (speed, seed) grid, so the comparison is paired. Seeds d
 optimisation run uses (optimisers derive their evaluation seeds from the run seed, generation and index).
 
 Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--seeds 10] [--duration 30]
-[--workers 2] [--json eval/results/survival.json]`` ("paper" = the paper set).
+[--workers 2] [--json eval/results/survival.json] [--plot eval/results/survival.png]`` ("paper" = the paper set).
+``python -m eval.survival --replot eval/results/survival.json --plot out.png`` redraws (and re-tabulates) a stored
+result without running anything.
+
+Besides the survival count, the table gives the fall hazard: falls per 100 s of running, with every run's time up
+to its end as exposure (the maximum-likelihood rate of a constant hazard). Falls of our controllers are spread over
+the whole run, so the hazard separates two sets with fewer runs than the count of 70 s survivors does. The plot shows
+the fraction of runs still running against time, one panel per speed.
 """
 
 from __future__ import annotations
@@ -43,9 +50,91 @@ def _nanmean(values: list[float]) -> float:
     return float(np.mean(finite)) if finite else float("nan")
 
 
+def hazard_per_100s(runs: list[dict]) -> tuple[float, float, float]:
+    """Constant-hazard fall rate of ``runs`` [falls per 100 s]: (estimate, lower, upper) with an exact 95 % Poisson
+    interval on the fall count over the total running time. NaN for no running time."""
+    from scipy.stats import chi2
+
+    exposure = sum(float(r["t_end"]) for r in runs)
+    k = sum(bool(r["fell"]) for r in runs)
+    if exposure <= 0:
+        return float("nan"), float("nan"), float("nan")
+    lo = 0.5 * chi2.ppf(0.025, 2 * k) if k > 0 else 0.0
+    hi = 0.5 * chi2.ppf(0.975, 2 * k + 2)
+    return 100.0 * k / exposure, 100.0 * lo / exposure, 100.0 * hi / exposure
+
+
+def summarise(res: list[dict], sets: list[str], speeds: list[float], duration: float) -> list[dict]:
+    """One row per (set, speed): survival, median end, mean fitness and speed, hazard, and the issue's bars over the
+    survivors (speed error, flight ratio); prints the table."""
+    summary = []
+    print(f"{'set':40s} {'v_ref':>6s} {'survived':>9s} {'median t_end':>13s} {'mean fitness':>13s} {'speed':>7s} "
+          f"{'falls/100 s (95 % CI)':>22s}")
+    for s in sets:
+        for v in speeds:
+            rs = [r for r in res if r["set"] == s and r["speed"] == v]
+            if not rs:
+                continue
+            h, h_lo, h_hi = hazard_per_100s(rs)
+            row = {"set": s, "speed": v, "survived": sum(not r["fell"] for r in rs), "n": len(rs),
+                   "median_t_end": float(np.median([r["t_end"] for r in rs])),
+                   "mean_fitness": float(np.mean([r["fitness"] for r in rs])),
+                   "mean_speed": _nanmean([r["mean_speed"] for r in rs]),
+                   "hazard_per_100s": h, "hazard_ci95": [h_lo, h_hi]}
+            alive = [r for r in rs if not r["fell"]]
+            # over the runs that survived: the issue's speed-error and flight bars
+            row["mean_speed_survivors"] = float(np.mean([r["mean_speed"] for r in alive])) if alive else None
+            row["max_speed_error_survivors"] = (float(max(abs(r["mean_speed"] - v) for r in alive)) if alive
+                                                else None)
+            row["min_flight_ratio_survivors"] = (float(min(r["flight_ratio"] for r in alive)) if alive else None)
+            summary.append(row)
+            print(f"{s:40s} {v:6.3f} {row['survived']:4d}/{row['n']:<4d} {row['median_t_end']:13.1f} "
+                  f"{row['mean_fitness']:13.1f} {row['mean_speed']:7.3f} "
+                  f"{h:9.2f} ({h_lo:4.2f}-{h_hi:4.2f})")
+    return summary
+
+
+def survival_curve(runs: list[dict], duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """Step curve of the fraction of ``runs`` still running: times [s] (0, each fall, ``duration``) and fractions."""
+    falls = sorted(float(r["t_end"]) for r in runs if r["fell"])
+    n = len(runs)
+    t = np.array([0.0] + falls + [duration])
+    frac = np.array([1.0] + [1.0 - (i + 1) / n for i in range(len(falls))] + [1.0 - len(falls) / n])
+    return t, frac
+
+
+def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duration: float, path: str) -> None:
+    """Fraction of runs still running against time, one panel per speed, one line per set."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(speeds), figsize=(3.2 * len(speeds) + 0.8, 3.2), sharey=True, squeeze=False)
+    for ax, v in zip(axes[0], speeds, strict=True):
+        for s in sets:
+            rs = [r for r in res if r["set"] == s and r["speed"] == v]
+            if rs:
+                t, frac = survival_curve(rs, duration)
+                name = Path(s).parent.name if Path(s).stem == "mean" else Path(s).stem
+                ax.step(t, frac, where="post", label=f"{name} ({sum(not r['fell'] for r in rs)}/{len(rs)})")
+        ax.axhline(0.95, color="0.6", lw=0.8, ls=":")
+        ax.set_title(f"{v:.2f} m/s")
+        ax.set_xlabel("time [s]")
+        ax.set_xlim(0, duration)
+        ax.set_ylim(0, 1.02)
+        ax.legend(fontsize=7, loc="lower left")
+    axes[0][0].set_ylabel("fraction still running")
+    fig.suptitle("Survival under torque noise (dotted: 19/20)", fontsize=10)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.survival", description=__doc__.splitlines()[0])
-    ap.add_argument("sets", nargs="+", help='parameter files, or "paper"')
+    ap.add_argument("sets", nargs="*", help='parameter files, or "paper"')
     ap.add_argument("--speeds", default="1.5", help="comma-separated constant speeds [m/s] (default 1.5)")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--seed-base", type=int, default=SEED_BASE,
@@ -55,7 +144,25 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--json", default=None, help="write the per-run results and the summary here")
+    ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
+    ap.add_argument("--replot", default=None, metavar="JSON",
+                    help="tabulate and plot a stored --json result instead of running")
     a = ap.parse_args(argv)
+    if a.replot:
+        if a.sets:
+            ap.error("--replot takes no parameter sets")
+        if not Path(a.replot).is_file():
+            ap.error(f"result file not found: {a.replot}")
+        d = json.loads(Path(a.replot).read_text())
+        res = d["runs"]
+        sets = list(dict.fromkeys(r["set"] for r in res))
+        speeds = sorted({float(r["speed"]) for r in res})
+        summarise(res, sets, speeds, float(d["duration"]))
+        if a.plot:
+            plot_survival(res, sets, speeds, float(d["duration"]), a.plot)
+        return 0
+    if not a.sets:
+        ap.error("give at least one parameter set (or --replot)")
     for s in a.sets:
         if s != "paper" and not Path(s).is_file():
             ap.error(f"parameter file not found: {s}")
@@ -74,29 +181,14 @@ def main(argv: list[str] | None = None) -> int:
             res.append(r)
             if i % max(1, len(jobs) // 10) == 0 or i == len(jobs):
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
-    summary = []
-    print(f"{'set':40s} {'v_ref':>6s} {'survived':>9s} {'median t_end':>13s} {'mean fitness':>13s} {'speed':>7s}")
-    for s in a.sets:
-        for v in speeds:
-            rs = [r for r in res if r["set"] == s and r["speed"] == v]
-            row = {"set": s, "speed": v, "survived": sum(not r["fell"] for r in rs), "n": len(rs),
-                   "median_t_end": float(np.median([r["t_end"] for r in rs])),
-                   "mean_fitness": float(np.mean([r["fitness"] for r in rs])),
-                   "mean_speed": _nanmean([r["mean_speed"] for r in rs])}
-            alive = [r for r in rs if not r["fell"]]
-            # over the runs that survived: the issue's speed-error and flight bars
-            row["mean_speed_survivors"] = float(np.mean([r["mean_speed"] for r in alive])) if alive else None
-            row["max_speed_error_survivors"] = (float(max(abs(r["mean_speed"] - v) for r in alive)) if alive
-                                                else None)
-            row["min_flight_ratio_survivors"] = (float(min(r["flight_ratio"] for r in alive)) if alive else None)
-            summary.append(row)
-            print(f"{s:40s} {v:6.3f} {row['survived']:4d}/{row['n']:<4d} {row['median_t_end']:13.1f} "
-                  f"{row['mean_fitness']:13.1f} {row['mean_speed']:7.3f}")
+    summary = summarise(res, a.sets, speeds, a.duration)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
                                             "fidelity": a.fidelity}, indent=1))
+    if a.plot:
+        plot_survival(res, a.sets, speeds, a.duration, a.plot)
     return 0
 
 

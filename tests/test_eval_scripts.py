@@ -233,6 +233,30 @@ def test_survival_script_summarises_paired_runs(tmp_path):
     for row in d["summary"]:
         assert row["n"] == 2 and row["survived"] == 2                     # nobody falls in 0.3 s
         assert row["max_speed_error_survivors"] is not None and row["min_flight_ratio_survivors"] is not None
+        assert row["hazard_per_100s"] == 0.0 and row["hazard_ci95"][0] == 0.0
+    png = tmp_path / "survival.png"
+    assert survival.main(["--replot", str(out), "--plot", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+
+
+def test_fall_hazard_is_falls_over_running_time_with_a_poisson_interval():
+    from eval.survival import hazard_per_100s
+
+    runs = [{"fell": True, "t_end": 10.0}, {"fell": False, "t_end": 70.0}, {"fell": True, "t_end": 20.0}]
+    h, lo, hi = hazard_per_100s(runs)
+    assert h == pytest.approx(2.0)                       # 2 falls in 100 s
+    # exact 95 % Poisson limits for k = 2: 0.2422 and 7.2247 events
+    assert lo == pytest.approx(0.2422, abs=1e-4) and hi == pytest.approx(7.2247, abs=1e-4)
+    h0, lo0, hi0 = hazard_per_100s([{"fell": False, "t_end": 50.0}])
+    assert h0 == 0.0 and lo0 == 0.0 and hi0 == pytest.approx(100 * 3.6889 / 50, abs=1e-3)
+
+
+def test_survival_curve_steps_down_at_each_fall():
+    from eval.survival import survival_curve
+
+    t, frac = survival_curve([{"fell": True, "t_end": 30.0}, {"fell": False, "t_end": 70.0},
+                              {"fell": True, "t_end": 5.0}, {"fell": False, "t_end": 70.0}], 70.0)
+    assert t.tolist() == [0.0, 5.0, 30.0, 70.0] and frac.tolist() == [1.0, 0.75, 0.5, 0.5]
 
 
 def _write_evaluations(folder, rows):
