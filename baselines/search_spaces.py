@@ -12,12 +12,18 @@ Spaces (:data:`SPACES`):
   Table I (all of OPTIMIZED_PARAMS.md §5's fields except ẋ_w, which Table I does not list and the paper fixed at
   1.5 m/s). Not searched: β_a..β_c, η_f, η_g (fixed code defaults in the paper-era run, OPTIMIZED_PARAMS.md §3) and
   the dead parameters (no effect, CONTROLLER.md §9.3). Bounds: ``ControllerParams.bounds`` (paper-era code bounds,
-  Table I ranges).
+  Table I ranges), with :data:`~coman_run_env.params.PAPER_ERA_SEARCH_BOUNDS` where this project widened a bound.
 * ``tracking`` -- a list of speeds: the 20 speed-law coefficients (K, L, M of the 8 laws) plus θ_ref, φ_h,ref and
   k_φ,k (23 coordinates), bounds ``ControllerParams.bounds``.
 * ``full`` -- a list of speeds: the coordinates of ``initial`` (every optimised parameter and the initial state),
   scored over several target speeds at once. Not in the paper, which searched the reflex gains at one speed and then
   only the speed laws; it lets a robustness search move the reflex gains while holding every speed of the range.
+* ``robust`` -- a list of speeds: the ``tracking`` coordinates plus the reflexes that decide when a swing leg
+  prepares for stance and when a stance leg starts its swing (:data:`ROBUST_REFLEXES`: d_sp, d_si, the stance-prep
+  VAS knee PD k_p,sp,VAS, k_d,sp,VAS, φ_k,th,sw, and si_VAS), 29 coordinates. Not in the paper. d_sp uses its
+  widened ``ControllerParams`` bound [−0.3, 0.3]: the paper set and every set optimised from it sit at the paper-era
+  bound 0.1, and most falls start with a short swing whose knee never extends because stance preparation waits for
+  the foot to come within d_sp of the COM.
 * ``reduced`` -- one target speed: the 11 key quantities of Fig. 2 / Table I (the 8 speed-law values, θ_ref,
   φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`, OPTIMIZED_PARAMS.md §4). A searched
   speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.
@@ -42,11 +48,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from coman_run_env.params import REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
+from coman_run_env.params import PAPER_ERA_SEARCH_BOUNDS, REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
 
-SPACES: tuple[str, ...] = ("initial", "tracking", "full", "reduced")
+SPACES: tuple[str, ...] = ("initial", "tracking", "full", "reduced", "robust")
 SINGLE_SPEED_SPACES: frozenset[str] = frozenset({"initial", "reduced"})
-MULTI_SPEED_SPACES: frozenset[str] = frozenset({"tracking", "full"})
+MULTI_SPEED_SPACES: frozenset[str] = frozenset({"tracking", "full", "robust"})
 DEFAULT_SPEED = 1.5
 """Target speed of the single-speed spaces when none is given [m/s] (the paper-era v_c and initial speed)."""
 
@@ -61,6 +67,8 @@ INITIAL_EXCLUDED: tuple[str, ...] = ("beta_a", "beta_b", "beta_c", "eta_f", "eta
 """Parameters of the cpg/init groups the ``initial`` space leaves at the base values (see module docstring)."""
 
 CONSTANTS: tuple[str, ...] = ("theta_ref", "phi_h_ref", "k_phi_k")
+ROBUST_REFLEXES: tuple[str, ...] = ("d_sp", "d_si", "k_p_sp_VAS", "k_d_sp_VAS", "phi_k_th_sw", "si_VAS")
+"""Reflex parameters the ``robust`` space adds to the ``tracking`` coordinates (see module docstring)."""
 _LAW_BY_NAME = {law.name: law for law in SPEED_LAWS}
 
 
@@ -186,9 +194,12 @@ class SearchSpace:
         return f"SearchSpace({self.name!r}, dim={self.dim}{where})"
 
 
-def _param_coord(base: ControllerParams, name: str) -> Coordinate:
+def _param_coord(base: ControllerParams, name: str, paper_era: bool = True) -> Coordinate:
+    """The coordinate of parameter ``name``: its ControllerParams bounds, or with ``paper_era`` its
+    PAPER_ERA_SEARCH_BOUNDS entry where it has one."""
     spec = base.spec(name)
-    return Coordinate(name, spec.lower, spec.upper, spec.unit, name)
+    lo, hi = PAPER_ERA_SEARCH_BOUNDS.get(name, (spec.lower, spec.upper)) if paper_era else (spec.lower, spec.upper)
+    return Coordinate(name, lo, hi, spec.unit, name)
 
 
 def initial_names(base: ControllerParams) -> list[str]:
@@ -264,6 +275,9 @@ def make_space(name: str, base: ControllerParams | None = None, speed: float | N
     if name in MULTI_SPEED_SPACES:
         if speed is not None:
             raise ValueError(f"the {name} space is evaluated over a list of speeds; it takes no single speed")
+        if name == "robust":
+            return SearchSpace(name, [_param_coord(base, n, paper_era=False)
+                                      for n in tracking_names(base) + list(ROBUST_REFLEXES)], base, None)
         names = tracking_names(base) if name == "tracking" else initial_names(base)
         return SearchSpace(name, [_param_coord(base, n) for n in names], base, None)
     speed = DEFAULT_SPEED if speed is None else float(speed)

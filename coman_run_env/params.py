@@ -8,6 +8,11 @@ optimisation setup that produced the paper set) where they exist, Table II's (RE
 did not optimise (β_a, β_b, β_c, η_f, η_g); the initial-state fields use Table I's ranges (rates [−5, 5], ż_w
 [−0.5, 0.5]); ẋ_w, which Table I does not list, uses [1.0, 2.0] m/s (this project's choice).
 
+One bound is wider than the paper-era code's (:data:`PAPER_ERA_SEARCH_BOUNDS` keeps the original for the searches
+that follow the paper): the stance-preparation threshold d_sp admits up to 0.3 instead of 0.1. The PAPER set sits at
+that bound (0.0999) and so does every set we optimised from it; beyond it, falls under torque noise at 1.5–1.6 m/s are
+several times rarer (README, "Robust tracking"). Table II gives [−0.3, 0.2].
+
 Hip reference φ_h,ref (CONTROLLER.md §11) is stored as its *effective* value (negative = hip flexed). The paper-era
 code stored P_θhip > 0 and used φ_h,ref = −max(P_θhip, 0.005), so the effective value is clamped at −0.005 when the
 paper-era convention is selected (``hip_ref_convention="paper-era"``, the default); HEAD used φ_h,ref = P_θhip without
@@ -41,7 +46,7 @@ from . import layout as L
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
-    "speed_law_coefficients", "FORMAT",
+    "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
 ]
 
 FORMAT = "coman-run/controller-params"
@@ -206,7 +211,8 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("G_TA_st", "G_TA_st", "G_ta_st", "-", 0.55, 5.0, 1.0222056, "reflex", "TA length feedback gain, stance"),
     _p("l_off_TA_sw", "l_off_TA_sw", "l_off_ta_sw", "-", 0.5, 0.8, 0.54843458, "reflex", "TA l_ce/l_opt offset, swing"),
     _p("l_off_TA_st", "l_off_TA_st", "l_off_ta_st", "-", 0.5, 0.8, 0.60285498, "reflex", "TA length offset, stance"),
-    _p("d_sp", "d_sp", "d_sp", "-", -0.3, 0.1, 0.09988371, "reflex", "stance-prep threshold on d~"),
+    _p("d_sp", "d_sp", "d_sp", "-", -0.3, 0.3, 0.09988371, "reflex",
+       "stance-prep threshold on d~ (upper bound widened from the paper-era code's 0.1, see PAPER_ERA_SEARCH_BOUNDS)"),
     _p("d_si", "d_si", "d_si", "-", 0.2, 0.7, 0.35941048, "reflex", "swing-initiation threshold on d~"),
     _p("si_VAS", "si_VAS", "si_vas", "-", 0.3, 1.0, 0.7820567, "reflex", "VAS stimulation removed at swing initiation"),
     _p("si_RF", "si_RF", "si_rf", "-", 0.0, 1.0, 0.49977394, "reflex", "RF stimulation added at swing initiation"),
@@ -249,6 +255,12 @@ assert all(s.group in GROUPS and s.lower < s.upper for s in SPECS)
 
 
 # ------------------------------------------------------------------------------------------------- hip reference rules
+PAPER_ERA_SEARCH_BOUNDS: dict[str, tuple[float, float]] = {"d_sp": (-0.3, 0.1)}
+"""The paper-era code's optimiser bounds of the parameters whose ``ParamSpec`` bounds this project widened. The
+searches that follow the paper (spaces ``initial``, ``full``) keep these, so their unit coordinates mean what they
+meant in the paper-era setup and in this project's earlier runs."""
+
+
 def stored_hip_ref_to_effective(p_stored: float, convention: str = "paper-era") -> float:
     """Effective hip reference [rad] from an original file's stored P_θhip (CONTROLLER.md §11).
 

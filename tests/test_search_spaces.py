@@ -14,13 +14,14 @@ from baselines.search_spaces import (
     INITIAL_EXCLUDED,
     MULTI_SPEED_SPACES,
     REDUCED_BOUNDS,
+    ROBUST_REFLEXES,
     SPACES,
     make_space,
     reduced_bound_conflicts,
     reduced_zero_conflicts,
 )
 from coman_run_env.layout import INIT_FIELDS, SPEED_LAW_NAMES
-from coman_run_env.params import SPEED_LAWS, ControllerParams
+from coman_run_env.params import PAPER_ERA_SEARCH_BOUNDS, SPEED_LAWS, ControllerParams
 
 
 @pytest.fixture(scope="module")
@@ -54,13 +55,28 @@ def test_unit_corners_map_to_the_coordinate_bounds(spaces, name):
     np.testing.assert_allclose(space.physical_of(space.to_params(np.ones(space.dim))), space.upper, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["initial", "tracking"])
-def test_parameter_spaces_use_controller_params_bounds(spaces, name):
+@pytest.mark.parametrize("name", ["initial", "tracking", "full"])
+def test_paper_spaces_use_controller_params_bounds_or_the_paper_era_ones(spaces, name):
     space = spaces[name]
     base = space.base
     for c in space.coords:
-        assert (c.lower, c.upper) == base.bounds(c.param)
+        assert (c.lower, c.upper) == PAPER_ERA_SEARCH_BOUNDS.get(c.param, base.bounds(c.param))
         assert c.param == c.name
+    if name != "tracking":
+        assert space.coords[space.names.index("d_sp")].upper == 0.1       # the paper-era code bound
+
+
+def test_robust_space_adds_the_stance_preparation_reflexes_with_their_widened_bounds(spaces):
+    space, tracking = spaces["robust"], spaces["tracking"]
+    assert space.names == tracking.names + ROBUST_REFLEXES and space.dim == 29
+    assert space.multi_speed and space.speed is None
+    for c in space.coords:
+        assert (c.lower, c.upper) == space.base.bounds(c.param)
+    assert space.base.bounds("d_sp") == (-0.3, 0.3)
+    p = space.to_params(np.ones(space.dim))
+    assert p["d_sp"] == pytest.approx(0.3, abs=1e-12)
+    with pytest.raises(ValueError, match="list of speeds"):
+        make_space("robust", speed=1.5)
 
 
 def test_tracking_space_holds_the_20_speed_law_coefficients_and_3_constants(spaces):

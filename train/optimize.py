@@ -103,10 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="initial: all optimised parameters + Table I initial state, one speed; tracking: the 20 "
                         "speed-law coefficients + theta_ref, phi_h_ref, k_phi_k over a list of speeds; full: the "
                         "initial space's coordinates over a list of speeds; reduced: the 11 "
-                        "Fig. 2 quantities at one speed")
+                        "Fig. 2 quantities at one speed; robust: the tracking coordinates + 6 stance-preparation / "
+                        "swing-initiation reflexes (d_sp with its widened bound) over a list of speeds")
     g.add_argument("--speeds", default=None,
                    help=f"target speeds [m/s]: START:STOP:STEP (inclusive), a comma list, or one value. Default: "
-                        f"{TRACKING_SPEEDS} for tracking and full, {DEFAULT_SPEED} for the single-speed spaces")
+                        f"{TRACKING_SPEEDS} for tracking, full and robust, {DEFAULT_SPEED} for the single-speed spaces")
     g.add_argument("--duration", type=float, default=70.0, help="simulated seconds per run")
     g.add_argument("--random-commands", type=int, default=0,
                    help="per seed, also run this many seeded piecewise-random commands in [1.25, 1.7] m/s over "
