@@ -7,6 +7,8 @@ Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--se
 [--workers 2] [--json eval/results/survival.json] [--plot eval/results/survival.png]`` ("paper" = the paper set).
 ``python -m eval.survival --replot eval/results/survival.json --plot out.png`` redraws (and re-tabulates) a stored
 result without running anything.
+``--vary NAME=V1,V2,...`` runs every set once per value of one parameter (a one-parameter sweep); the variants are
+labelled ``file[NAME=V]``.
 
 Besides the survival count, the table gives the fall hazard: falls per 100 s of running, with every run's time up
 to its end as exposure (the maximum-likelihood rate of a constant hazard). Falls of our controllers are spread over
@@ -35,7 +37,9 @@ SEED_BASE = 50000
 def _run(job: dict) -> dict:
     from coman_run_env import ControllerParams, simulate
 
-    p = ControllerParams.paper() if job["set"] == "paper" else ControllerParams.load(job["set"])
+    p = ControllerParams.paper() if job["file"] == "paper" else ControllerParams.load(job["file"])
+    if job.get("vary"):
+        p = p.replace(**job["vary"])
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
                  torque_noise=True)
     tr = r.trace
@@ -116,7 +120,9 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
             rs = [r for r in res if r["set"] == s and r["speed"] == v]
             if rs:
                 t, frac = survival_curve(rs, duration)
-                name = Path(s).parent.name if Path(s).stem == "mean" else Path(s).stem
+                base, _, vary = s.partition("[")
+                name = (Path(base).parent.name if Path(base).stem == "mean" else Path(base).stem) + (
+                    f" [{vary}" if vary else "")
                 ax.step(t, frac, where="post", label=f"{name} ({sum(not r['fell'] for r in rs)}/{len(rs)})")
         ax.axhline(0.95, color="0.6", lw=0.8, ls=":")
         ax.set_title(f"{v:.2f} m/s")
@@ -145,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--json", default=None, help="write the per-run results and the summary here")
     ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
+    ap.add_argument("--vary", default=None, metavar="NAME=V1,V2,...",
+                    help="run each set once per value of this controller parameter (a one-parameter sweep)")
     ap.add_argument("--replot", default=None, metavar="JSON",
                     help="tabulate and plot a stored --json result instead of running")
     a = ap.parse_args(argv)
@@ -172,8 +180,28 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(exc))
     if a.seeds <= 0 or a.duration <= 0:
         ap.error("need --seeds > 0 and --duration > 0")
-    jobs = [{"set": s, "speed": v, "seed": a.seed_base + k, "duration": a.duration, "fidelity": a.fidelity}
-            for s in a.sets for v in speeds for k in range(a.seeds)]
+    variants = [(s, s, None) for s in a.sets]
+    if a.vary:
+        from coman_run_env import ControllerParams
+
+        name, _, values = a.vary.partition("=")
+        name = name.strip()
+        if name not in ControllerParams.paper():
+            ap.error(f"--vary: unknown controller parameter {name!r}")
+        try:
+            vals = [float(x) for x in values.split(",") if x.strip()]
+        except ValueError:
+            ap.error(f"--vary needs NAME=V1,V2,... with numbers, got {a.vary!r}")
+        if not vals:
+            ap.error(f"--vary needs at least one value, got {a.vary!r}")
+        lo, hi = ControllerParams.paper().bounds(name)
+        bad = [v for v in vals if not lo <= v <= hi]
+        if bad:
+            ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
+        variants = [(f"{s}[{name}={v:g}]", s, {name: v}) for s in a.sets for v in vals]
+    jobs = [{"set": label, "file": f, "vary": vary, "speed": v, "seed": a.seed_base + k, "duration": a.duration,
+             "fidelity": a.fidelity}
+            for label, f, vary in variants for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
     res = []
     with ProcessPoolExecutor(max_workers=a.workers, mp_context=get_context("spawn")) as ex:
@@ -181,14 +209,15 @@ def main(argv: list[str] | None = None) -> int:
             res.append(r)
             if i % max(1, len(jobs) // 10) == 0 or i == len(jobs):
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
-    summary = summarise(res, a.sets, speeds, a.duration)
+    labels = [label for label, _, _ in variants]
+    summary = summarise(res, labels, speeds, a.duration)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
                                             "fidelity": a.fidelity}, indent=1))
     if a.plot:
-        plot_survival(res, a.sets, speeds, a.duration, a.plot)
+        plot_survival(res, labels, speeds, a.duration, a.plot)
     return 0
 
 
