@@ -3,6 +3,12 @@
 ``assets/params/tracking.json`` must run 20 s at the ends of the acceptance range with torque noise on, without a
 fall and at the commanded speed, so that a later change to the body, the controller or the task that breaks the
 gait fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
+
+Both speeds are strict. At 1.6 m/s the set falls at about 0.23 per 100 s of running (17 of 20 unseen seeds survive
+70 s, eval/results/survival_tracking_70s.json), so one noisy seed survives 20 s with a probability of about 95 %:
+a change that only perturbs the chaotic trajectory can flip it. If that happens, check the survival statistics
+(``python -m eval.survival assets/params/tracking.json --speeds 1.3,1.6 --seeds 20 --duration 20``) before
+blaming or excusing the change.
 """
 
 from __future__ import annotations
@@ -18,13 +24,7 @@ SPEED_BAND = 0.05
 """m/s: the issue's speed-error bar, on the mean waist speed from 5 s to the end."""
 
 
-KNOWN_GAP_1P6 = pytest.mark.xfail(
-    strict=False, reason="known gap (issue 7): tracking.json survives 70 s at 1.6 m/s in 12 of 20 unseen noisy seeds "
-    "(eval/results/survival_tracking_70s.json); with this seed it runs the 20 s, but the outcome of one noisy seed is "
-    "chaotic (rounding-level changes of the kernel have flipped it before)")
-
-
-@pytest.mark.parametrize("speed", [1.3, pytest.param(1.6, marks=KNOWN_GAP_1P6)])
+@pytest.mark.parametrize("speed", [1.3, 1.6])
 def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: float) -> None:
     params = ControllerParams.load(TRACKING)
     r = simulate(params, speed, duration=20.0, seed=SEED, torque_noise=True)
