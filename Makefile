@@ -20,7 +20,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check .
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -x -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -x
 
 bench: $(STAMP)
 	$(BIN)/python -m eval.bench
