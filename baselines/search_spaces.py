@@ -22,8 +22,8 @@ Spaces (:data:`SPACES`):
   prepares for stance and when a stance leg starts its swing (:data:`ROBUST_REFLEXES`: d_sp, d_si, the stance-prep
   VAS knee PD k_p,sp,VAS, k_d,sp,VAS, φ_k,th,sw, and si_VAS), 29 coordinates. Not in the paper. d_sp uses its
   widened ``ControllerParams`` bound [−0.3, 0.3]: the paper set and every set optimised from it sit at the paper-era
-  bound 0.1, and most falls start with a short swing whose knee never extends because stance preparation waits for
-  the foot to come within d_sp of the COM.
+  bound 0.1, and the falls we traced start with a short swing whose knee never extends because stance preparation
+  waits for the foot to come within d_sp of the COM.
 * ``reduced`` -- one target speed: the 11 key quantities of Fig. 2 / Table I (the 8 speed-law values, θ_ref,
   φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`, OPTIMIZED_PARAMS.md §4). A searched
   speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.

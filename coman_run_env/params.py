@@ -11,7 +11,7 @@ did not optimise (β_a, β_b, β_c, η_f, η_g); the initial-state fields use Ta
 One bound is wider than the paper-era code's (:data:`PAPER_ERA_SEARCH_BOUNDS` keeps the original for the searches
 that follow the paper): the stance-preparation threshold d_sp admits up to 0.3 instead of 0.1. The PAPER set sits at
 that bound (0.0999) and so does every set we optimised from it; beyond it, falls under torque noise at 1.5–1.6 m/s are
-several times rarer (README, "Robust tracking"). Table II gives [−0.3, 0.2].
+several times rarer (README, "Why the stage-2 sets fall, and the fix"). Table II gives [−0.3, 0.2].
 
 Hip reference φ_h,ref (CONTROLLER.md §11) is stored as its *effective* value (negative = hip flexed). The paper-era
 code stored P_θhip > 0 and used φ_h,ref = −max(P_θhip, 0.005), so the effective value is clamped at −0.005 when the
@@ -254,13 +254,13 @@ assert tuple(s.name for s in SPECS if s.group == "init") == L.INIT_FIELDS
 assert all(s.group in GROUPS and s.lower < s.upper for s in SPECS)
 
 
-# ------------------------------------------------------------------------------------------------- hip reference rules
 PAPER_ERA_SEARCH_BOUNDS: dict[str, tuple[float, float]] = {"d_sp": (-0.3, 0.1)}
 """The paper-era code's optimiser bounds of the parameters whose ``ParamSpec`` bounds this project widened. The
 searches that follow the paper (spaces ``initial``, ``full``) keep these, so their unit coordinates mean what they
 meant in the paper-era setup and in this project's earlier runs."""
 
 
+# ------------------------------------------------------------------------------------------------- hip reference rules
 def stored_hip_ref_to_effective(p_stored: float, convention: str = "paper-era") -> float:
     """Effective hip reference [rad] from an original file's stored P_θhip (CONTROLLER.md §11).
 
