@@ -68,7 +68,7 @@ def hazard_per_100s(runs: list[dict]) -> tuple[float, float, float]:
     return 100.0 * k / exposure, 100.0 * lo / exposure, 100.0 * hi / exposure
 
 
-def summarise(res: list[dict], sets: list[str], speeds: list[float], duration: float) -> list[dict]:
+def summarise(res: list[dict], sets: list[str], speeds: list[float]) -> list[dict]:
     """One row per (set, speed): survival, median end, mean fitness and speed, hazard, and the issue's bars over the
     survivors (speed error, flight ratio); prints the table."""
     summary = []
@@ -165,7 +165,7 @@ def main(argv: list[str] | None = None) -> int:
         res = d["runs"]
         sets = list(dict.fromkeys(r["set"] for r in res))
         speeds = sorted({float(r["speed"]) for r in res})
-        summarise(res, sets, speeds, float(d["duration"]))
+        summarise(res, sets, speeds)
         if a.plot:
             plot_survival(res, sets, speeds, float(d["duration"]), a.plot)
         return 0
@@ -210,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
             if i % max(1, len(jobs) // 10) == 0 or i == len(jobs):
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     labels = [label for label, _, _ in variants]
-    summary = summarise(res, labels, speeds, a.duration)
+    summary = summarise(res, labels, speeds)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)

@@ -249,8 +249,10 @@ def test_survival_vary_runs_one_labelled_variant_per_value(tmp_path, monkeypatch
         seen.append(job["vary"])
         return real_run(job)
 
-    # workers=1 still goes through a process pool, so check the jobs' parameters in this process instead
-    monkeypatch.setattr(survival, "ProcessPoolExecutor", _InlineExecutor)
+    # workers=1 still goes through a process pool, so run the jobs in this process to see their parameters
+    from baselines.executors import SerialExecutor
+
+    monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
     monkeypatch.setattr(survival, "_run", spy)
     out = tmp_path / "vary.json"
     assert survival.main(["paper", "--vary", "d_sp=0.1,0.25", "--speeds", "1.5", "--seeds", "1", "--duration", "0.05",
@@ -262,22 +264,6 @@ def test_survival_vary_runs_one_labelled_variant_per_value(tmp_path, monkeypatch
         survival.main(["paper", "--vary", "d_sp=0.5", "--seeds", "1"])      # outside the bounds
     with pytest.raises(SystemExit):
         survival.main(["paper", "--vary", "no_such=1", "--seeds", "1"])
-
-
-class _InlineExecutor:
-    """A stand-in for ProcessPoolExecutor that maps in this process."""
-
-    def __init__(self, *args, **kwargs):
-        pass
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
-
-    def map(self, fn, jobs):
-        return map(fn, jobs)
 
 
 def test_fall_hazard_is_falls_over_running_time_with_a_poisson_interval():
