@@ -366,13 +366,17 @@ class Simulation:
 def simulate(params: ControllerParams | None = None, speed_profile: Callable | float = 1.5, duration: float = 70.0,
              seed: int | None = 0, fidelity: str = "paper", torque_noise: bool = True, stim_noise: bool = False,
              training_ground: bool = False, fitness_variant: str = "code", chunk_s: float = 10.0,
-             progress: Callable[[float], None] | None = None, **physics_kwargs) -> SimResult:
+             progress: Callable[[float], None] | None = None, reference: Callable | None = None,
+             **physics_kwargs) -> SimResult:
     """Run one episode and return its :class:`SimResult`.
 
     Args:
         params: controller parameters (default: the paper set).
         speed_profile: a number (constant target speed [m/s]) or any callable t [s] -> v_ref [m/s], sampled at every
             1 ms controller tick. The same profile is the scored command.
+        reference: optional callable t [s] -> v_ref [m/s] fed to the controller instead of ``speed_profile``, which
+            then is only the scored command (trace "v_cmd"); e.g. ``lead_compensated(profile, lead=1.0)``. Default:
+            the controller gets the command itself (the paper).
         duration: horizon [s] (70 s in the paper).
         seed: master seed (torque noise, stimulation noise, command and reset streams).
         fidelity, torque_noise, stim_noise, training_ground, fitness_variant: see :class:`Simulation`.
@@ -393,7 +397,10 @@ def simulate(params: ControllerParams | None = None, speed_profile: Callable | f
         # the controller tick of step k happens at t = (ticks + k + 1) ms
         t = (sim.ticks + 1 + np.arange(n)) * TICK
         v = sample_profile(profile, t)
-        sim.advance(v, n)
+        if reference is None:
+            sim.advance(v, n)
+        else:
+            sim.advance(sample_profile(reference, t), n, v_cmd=v)
         done += n
         if progress is not None:
             progress(sim.t)

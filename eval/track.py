@@ -13,7 +13,13 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
 * speed floor [m/s]: mean ``v_mean_1s`` while the command sits at its minimum over the run for ≥ 2 s, leaving out the
   first 1 s of each such hold (the trailing mean still contains the approach); for ``fig3_like`` that is the 1.25 m/s
   segment (≈ 8.6–18 s);
-* the 5th–95th percentile of ``v_mean_1s`` from t ≥ 5 s (the speed range actually run).
+* the 5th–95th percentile of ``v_mean_1s`` from t ≥ 5 s (the speed range actually run);
+* a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
+  later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
+
+``--lead T`` feeds the controller ``lead_compensated(command, lead=T)`` instead of the command (a causal reference
+shaper that adds T × the command's slope, within [1.25, 1.70] m/s; not in the paper). Every metric is still computed
+against the command itself. The default 0 is the paper's controller.
 
 Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
 1.25 command, stable tracking 1.3–1.6 m/s.
@@ -45,6 +51,8 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+
+from coman_run_env.task.speed_profiles import LEAD_SHAPING
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -96,6 +104,20 @@ def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: f
     if not m.any():
         return float("nan")
     return float(np.sqrt(np.mean((vm[m] - vc[m]) ** 2)))
+
+
+def centred_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: float = ANALYSIS.t_from,
+                span: float = ANALYSIS.slope_window) -> float:
+    """:func:`tracking_rms` with the centred ``span`` mean instead of the trailing one: the trailing mean at t + span/2
+    compared with the command at t (samples whose shifted partner lies beyond the trace are dropped)."""
+    t, vm, vc = (np.asarray(a, dtype=np.float64) for a in (t, v_mean, v_cmd))
+    if len(t) < 2:
+        return float("nan")
+    shift = int(round(0.5 * span / float(np.median(np.diff(t)))))
+    if shift >= len(t):
+        return float("nan")
+    n = len(t) - shift
+    return tracking_rms(t[:n], vm[shift:], vc[:n], t_from)
 
 
 def sliding_slopes(t: np.ndarray, y: np.ndarray,
@@ -261,6 +283,17 @@ def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
 
 
+def nonneg_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds >= 0."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}")
+    return v
+
+
 def positive_seconds(text: str) -> float:
     """argparse type: a finite number of seconds > 0."""
     try:
@@ -345,20 +378,23 @@ def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float 
     acc, dec = sustained_accelerations(t, vm, t_fall)
     floor, c_min, floor_s = speed_floor(t, vm, vc, c_min=c_min, t_fall=t_fall)
     p5, p95 = speed_percentiles(t, vm)
-    return {"rms": tracking_rms(t, vm, vc), "acc_max": acc, "dec_min": dec, "floor": floor, "cmd_min": c_min,
+    return {"rms": tracking_rms(t, vm, vc), "rms_centred": centred_rms(t, vm, vc), "acc_max": acc, "dec_min": dec,
+            "floor": floor, "cmd_min": c_min,
             "floor_seconds": floor_s, "v_p5": p5, "v_p95": p95}
 
 
 def _run(job: dict) -> dict:
-    from coman_run_env import simulate
+    from coman_run_env import lead_compensated, simulate
 
     p = load_params(job["params"], job["fidelity"])
     cmd = make_command(job)
-    r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True)
+    ref = lead_compensated(cmd, job["lead"], job["lead_window"]) if job.get("lead", 0.0) > 0 else None
+    r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
+                 reference=ref)
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
            "unstable": bool(r.unstable), **analyse_trace(r.trace, r.t_fall, profile_minimum(cmd, job["duration"]))}
     if job["command"] == "fig3":
-        out["trace"] = {k: r.trace[k] for k in ("t", "v", "v_mean_1s", "v_cmd")}
+        out["trace"] = {k: r.trace[k] for k in ("t", "v", "v_mean_1s", "v_cmd", "v_ref")}
     return out
 
 
@@ -366,7 +402,8 @@ def summarise(runs: list[dict], duration: float) -> dict:
     """Per-group statistics of a list of per-run results."""
     return {"n": len(runs), "survived": sum(not r["fell"] for r in runs),
             "median_t_end": float(np.median([r["t_end"] for r in runs])) if runs else float("nan"),
-            **{k: nan_stats(r[k] for r in runs) for k in ("rms", "acc_max", "dec_min", "floor", "v_p5", "v_p95")},
+            **{k: nan_stats(r.get(k, float("nan")) for r in runs)
+               for k in ("rms", "rms_centred", "acc_max", "dec_min", "floor", "v_p5", "v_p95")},
             "duration": duration}
 
 
@@ -379,15 +416,17 @@ def _fmt(s: dict, key: str, digits: int = 3) -> str:
 
 def print_table(summary: dict[str, dict], overall: dict) -> None:
     """Per-command and overall table, paper values in the last line."""
-    head = (f"{'command':>10s} {'survived':>9s} {'RMS [m/s]':>12s} {'acc [m/s²]':>12s} {'dec [m/s²]':>13s} "
+    head = (f"{'command':>10s} {'survived':>9s} {'RMS [m/s]':>12s} {'RMS centred':>12s} {'acc [m/s²]':>12s} "
+            f"{'dec [m/s²]':>13s} "
             f"{'floor [m/s]':>12s} {'v p5–p95 [m/s]':>15s}")
     print(head)
     for name, s in [*summary.items(), ("overall", overall)]:
         rng = (f"{s['v_p5']['mean']:.2f}–{s['v_p95']['mean']:.2f}" if math.isfinite(s["v_p5"]["mean"]) else "n/a")
-        print(f"{name:>10s} {s['survived']:4d}/{s['n']:<4d} {_fmt(s, 'rms'):>12s} {_fmt(s, 'acc_max'):>12s} "
+        print(f"{name:>10s} {s['survived']:4d}/{s['n']:<4d} {_fmt(s, 'rms'):>12s} {_fmt(s, 'rms_centred'):>12s} "
+              f"{_fmt(s, 'acc_max'):>12s} "
               f"{_fmt(s, 'dec_min'):>13s} {_fmt(s, 'floor'):>12s} {rng:>15s}")
     p = PAPER_TRACKING
-    print(f"{'paper':>10s} {'(70 s)':>9s} {'':>12s} {p.acceleration:>12.3f} {-p.acceleration:>13.3f} "
+    print(f"{'paper':>10s} {'(70 s)':>9s} {'':>12s} {'':>12s} {p.acceleration:>12.3f} {-p.acceleration:>13.3f} "
           f"{'>' + format(p.floor, '.2f'):>12s} {f'{p.stable_min:.2f}–{p.stable_max:.2f}':>15s}"
           "   (REFERENCE_RESULTS.md §1)")
 
@@ -399,6 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--commands", type=nonneg_int, default=20,
                     help="piecewise-random commands besides fig3_like (default 20)")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
+    ap.add_argument("--lead", type=nonneg_seconds, default=0.0,
+                    help="feed the controller lead_compensated(command, lead=T) [s] (default 0: the command itself)")
+    ap.add_argument("--lead-window", type=positive_seconds, default=LEAD_SHAPING.slope_window,
+                    help=f"slope span of --lead [s] (default {LEAD_SHAPING.slope_window:g})")
     add_run_arguments(ap)
     return ap
 
@@ -412,7 +455,8 @@ def main(argv: list[str] | None = None) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
-    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity}
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "lead": a.lead,
+            "lead_window": a.lead_window}
     commands = [("fig3", None)] + [(f"rand{j:02d}", SEEDS.track_command + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": SEEDS.track_run + k}
             for name, cs in commands for k in range(a.seeds)]
@@ -478,7 +522,9 @@ def plot_fig3(tr: dict, r: dict, path: Path) -> None:
     ax.axhspan(p.stable_min, p.stable_max, color="C2", alpha=0.08, label="paper: stable 1.3–1.6 m/s")
     ax.plot(t, tr["v"], lw=0.4, color="0.65", label="waist forward speed")
     ax.plot(t - ANALYSIS.slope_window / 2, tr["v_mean_1s"], lw=1.6, color="C0", label="1 s running mean (centred)")
-    ax.plot(t, tr["v_cmd"], ls="--", lw=1.2, color="k", label="command v_ref")
+    ax.plot(t, tr["v_cmd"], ls="--", lw=1.2, color="k", label="command")
+    if "v_ref" in tr and not np.array_equal(np.asarray(tr["v_ref"]), np.asarray(tr["v_cmd"])):
+        ax.plot(t, tr["v_ref"], ls=":", lw=1.0, color="C3", label="controller reference (lead-compensated)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("speed [m/s]")
     ax.set_xlim(0, max(float(t[-1]) if len(t) else 0.0, r["duration"]))

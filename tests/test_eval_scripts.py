@@ -33,6 +33,20 @@ def test_tracking_rms_of_a_constant_offset_is_the_offset_and_ignores_early_and_n
     assert T.tracking_rms(t, vm, vc) == pytest.approx(0.05)
 
 
+def test_centred_rms_removes_the_half_span_lag_of_a_trailing_mean_on_a_ramp():
+    t = np.arange(0.0, 20.0, 0.01)
+    vc = 1.3 + 0.1 * t                        # command ramp, 0.1 m/s²
+    vm = np.full_like(t, np.nan)
+    vm[100:] = 1.3 + 0.1 * (t[100:] - 0.5)    # trailing 1 s mean of a perfect tracker: 0.05 m/s behind
+    assert T.tracking_rms(t, vm, vc) == pytest.approx(0.05)
+    assert T.centred_rms(t, vm, vc) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("argv", [["--lead", "-1"], ["--lead", "x"], ["--lead-window", "0"]])
+def test_track_bad_lead_arguments_exit_2(argv, tmp_path):
+    assert _exit_code(T.main, [*argv, "--out", str(tmp_path)]) == 2
+
+
 def test_tracking_rms_is_nan_when_no_sample_is_after_t_from():
     t = np.arange(0, 4, DT)
     assert math.isnan(T.tracking_rms(t, np.ones_like(t), np.ones_like(t)))
@@ -204,7 +218,22 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
     assert d["fig3_plotted_seed"] == 70000
     assert (tmp_path / "track_fig3.png").stat().st_size > 10_000
     tr = np.load(tmp_path / "track_fig3_trace.npz")
-    assert set(tr.files) == {"t", "v", "v_mean_1s", "v_cmd"} and tr["v_cmd"][0] == 1.5
+    assert set(tr.files) == {"t", "v", "v_mean_1s", "v_cmd", "v_ref"} and tr["v_cmd"][0] == 1.5
+    np.testing.assert_array_equal(tr["v_ref"], tr["v_cmd"])          # no --lead: the controller gets the command
+
+
+def test_track_lead_feeds_the_shaped_reference_but_scores_the_command(tmp_path):
+    rc = T.main(["--duration", "4", "--seeds", "1", "--commands", "0", "--workers", "1", "--lead", "1.0",
+                 "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "track.json").read_text())
+    assert d["config"]["lead"] == 1.0 and d["config"]["lead_window"] == T.LEAD_SHAPING.slope_window
+    tr = np.load(tmp_path / "track_fig3_trace.npz")
+    up = (tr["t"] > 1.6) & (tr["t"] < 1.7)          # fig3_like rises from 1.5 at 1.3 s to 1.6 at 1.75 s (0.25 m/s²)
+    np.testing.assert_allclose(tr["v_ref"][up], T.LEAD_SHAPING.v_max)  # 1.58 + 1 s × 0.25 m/s², capped at 1.70
+    assert np.all(tr["v_cmd"][up] < 1.6)
+    still = (tr["t"] < 1.2) | (tr["t"] > 2.1)       # the command has been still for longer than the slope window
+    np.testing.assert_array_equal(tr["v_ref"][still], tr["v_cmd"][still])
 
 
 def test_features_main_tiny_run_writes_json_markdown_and_plot(tmp_path):

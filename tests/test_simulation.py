@@ -103,6 +103,18 @@ def test_time_varying_profile_is_scored_against_the_command():
     assert r.trace["v_ref"][0] == pytest.approx(1.5)
 
 
+def test_reference_is_fed_to_the_controller_while_the_command_is_scored():
+    cmd = steps([0.0, 2.0], [1.5, 1.4])
+    ref = steps([0.0, 2.0], [1.5, 1.6])
+    r = simulate(None, cmd, duration=3.0, seed=3, reference=ref)
+    base = simulate(None, cmd, duration=3.0, seed=3)
+    t = r.trace["t"]
+    np.testing.assert_array_equal(r.trace["v_cmd"], cmd(t))
+    np.testing.assert_array_equal(r.trace["v_ref"], ref(t))
+    np.testing.assert_array_equal(base.trace["v_ref"], cmd(t))
+    np.testing.assert_array_equal(r.trace["x"][t < 2.0], base.trace["x"][t < 2.0])   # same run until they differ
+
+
 @pytest.mark.parametrize("kwargs, match", [({"fidelity": "exact"}, "fidelity"), ({"duration": -1.0}, "duration")])
 def test_bad_simulation_arguments_raise_clear_errors(kwargs, match):
     with pytest.raises(ValueError, match=match):
