@@ -79,7 +79,7 @@ _LAZY = {
     "ramp": ("coman_run_env.task.speed_profiles", "ramp"),
     "piecewise_random": ("coman_run_env.task.speed_profiles", "piecewise_random"),
     "fig3_like": ("coman_run_env.task.speed_profiles", "fig3_like"),
-    "lead_compensated": ("coman_run_env.task.speed_profiles", "lead_compensated"),
+    "shaped_reference": ("coman_run_env.task.speed_profiles", "shaped_reference"),
 }
 
 __all__ = ["assets_dir", "MAX_EPISODE_STEPS", *_LAZY]

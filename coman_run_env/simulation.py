@@ -375,8 +375,8 @@ def simulate(params: ControllerParams | None = None, speed_profile: Callable | f
         speed_profile: a number (constant target speed [m/s]) or any callable t [s] -> v_ref [m/s], sampled at every
             1 ms controller tick. The same profile is the scored command.
         reference: optional callable t [s] -> v_ref [m/s] fed to the controller instead of ``speed_profile``, which
-            then is only the scored command (trace "v_cmd"); e.g. ``lead_compensated(profile, lead=1.0)``. Default:
-            the controller gets the command itself (the paper).
+            then is only the scored command (trace "v_cmd"); e.g. ``shaped_reference(profile, lead=1.0, v_max=1.6)``.
+            Default: the controller gets the command itself (the paper).
         duration: horizon [s] (70 s in the paper).
         seed: master seed (torque noise, stimulation noise, command and reset streams).
         fidelity, torque_noise, stim_noise, training_ground, fitness_variant: see :class:`Simulation`.

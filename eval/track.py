@@ -17,9 +17,9 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
-``--lead T`` feeds the controller ``lead_compensated(command, lead=T)`` instead of the command (a causal reference
-shaper that adds T × the command's slope, within [1.25, 1.70] m/s; not in the paper). Every metric is still computed
-against the command itself. The default 0 is the paper's controller.
+``--lead T`` and ``--ref-max V`` feed the controller ``shaped_reference(command, lead=T, v_max=V)`` instead of the
+command (a causal reference shaper: T × the command's slope added, the result capped at V; not in the paper). Every
+metric is still computed against the command itself. The defaults (no lead, no cap) are the paper's controller.
 
 Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
 1.25 command, stable tracking 1.3–1.6 m/s.
@@ -52,7 +52,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from coman_run_env.task.speed_profiles import LEAD_SHAPING
+from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -283,6 +283,17 @@ def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
 
 
+def positive_speed(text: str) -> float:
+    """argparse type: a finite speed > 0 [m/s]."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a speed > 0 m/s, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a speed > 0 m/s, got {text!r}")
+    return v
+
+
 def nonneg_seconds(text: str) -> float:
     """argparse type: a finite number of seconds >= 0."""
     try:
@@ -384,11 +395,12 @@ def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float 
 
 
 def _run(job: dict) -> dict:
-    from coman_run_env import lead_compensated, simulate
+    from coman_run_env import shaped_reference, simulate
 
     p = load_params(job["params"], job["fidelity"])
     cmd = make_command(job)
-    ref = lead_compensated(cmd, job["lead"], job["lead_window"]) if job.get("lead", 0.0) > 0 else None
+    lead, cap = job.get("lead", 0.0), job.get("ref_max")
+    ref = shaped_reference(cmd, lead, job["lead_window"], v_max=cap) if lead > 0 or cap is not None else None
     r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
                  reference=ref)
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
@@ -439,9 +451,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="piecewise-random commands besides fig3_like (default 20)")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
     ap.add_argument("--lead", type=nonneg_seconds, default=0.0,
-                    help="feed the controller lead_compensated(command, lead=T) [s] (default 0: the command itself)")
-    ap.add_argument("--lead-window", type=positive_seconds, default=LEAD_SHAPING.slope_window,
-                    help=f"slope span of --lead [s] (default {LEAD_SHAPING.slope_window:g})")
+                    help="feed the controller shaped_reference(command, lead=T) [s] (default 0: no lead)")
+    ap.add_argument("--lead-window", type=positive_seconds, default=REFERENCE_SHAPING.slope_window,
+                    help=f"slope span of --lead [s] (default {REFERENCE_SHAPING.slope_window:g})")
+    ap.add_argument("--ref-max", type=positive_speed, default=None,
+                    help="cap the speed fed to the controller at this value [m/s] (default: no cap)")
     add_run_arguments(ap)
     return ap
 
@@ -456,7 +470,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "lead": a.lead,
-            "lead_window": a.lead_window}
+            "lead_window": a.lead_window, "ref_max": a.ref_max}
     commands = [("fig3", None)] + [(f"rand{j:02d}", SEEDS.track_command + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": SEEDS.track_run + k}
             for name, cs in commands for k in range(a.seeds)]
@@ -524,7 +538,7 @@ def plot_fig3(tr: dict, r: dict, path: Path) -> None:
     ax.plot(t - ANALYSIS.slope_window / 2, tr["v_mean_1s"], lw=1.6, color="C0", label="1 s running mean (centred)")
     ax.plot(t, tr["v_cmd"], ls="--", lw=1.2, color="k", label="command")
     if "v_ref" in tr and not np.array_equal(np.asarray(tr["v_ref"]), np.asarray(tr["v_cmd"])):
-        ax.plot(t, tr["v_ref"], ls=":", lw=1.0, color="C3", label="controller reference (lead-compensated)")
+        ax.plot(t, tr["v_ref"], ls=":", lw=1.0, color="C3", label="controller reference (shaped)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("speed [m/s]")
     ax.set_xlim(0, max(float(t[-1]) if len(t) else 0.0, r["duration"]))

@@ -42,7 +42,8 @@ def test_centred_rms_removes_the_half_span_lag_of_a_trailing_mean_on_a_ramp():
     assert T.centred_rms(t, vm, vc) == pytest.approx(0.0, abs=1e-12)
 
 
-@pytest.mark.parametrize("argv", [["--lead", "-1"], ["--lead", "x"], ["--lead-window", "0"]])
+@pytest.mark.parametrize("argv", [["--lead", "-1"], ["--lead", "x"], ["--lead-window", "0"], ["--ref-max", "0"],
+                                  ["--ref-max", "fast"]])
 def test_track_bad_lead_arguments_exit_2(argv, tmp_path):
     assert _exit_code(T.main, [*argv, "--out", str(tmp_path)]) == 2
 
@@ -224,13 +225,14 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
 
 def test_track_lead_feeds_the_shaped_reference_but_scores_the_command(tmp_path):
     rc = T.main(["--duration", "4", "--seeds", "1", "--commands", "0", "--workers", "1", "--lead", "1.0",
-                 "--out", str(tmp_path)])
+                 "--ref-max", "1.7", "--out", str(tmp_path)])
     assert rc == 0
     d = json.loads((tmp_path / "track.json").read_text())
-    assert d["config"]["lead"] == 1.0 and d["config"]["lead_window"] == T.LEAD_SHAPING.slope_window
+    assert d["config"]["lead"] == 1.0 and d["config"]["lead_window"] == T.REFERENCE_SHAPING.slope_window
+    assert d["config"]["ref_max"] == 1.7
     tr = np.load(tmp_path / "track_fig3_trace.npz")
     up = (tr["t"] > 1.6) & (tr["t"] < 1.7)          # fig3_like rises from 1.5 at 1.3 s to 1.6 at 1.75 s (0.25 m/s²)
-    np.testing.assert_allclose(tr["v_ref"][up], T.LEAD_SHAPING.v_max)  # 1.58 + 1 s × 0.25 m/s², capped at 1.70
+    np.testing.assert_allclose(tr["v_ref"][up], 1.7)     # 1.58 + 1 s × 0.25 m/s², capped at --ref-max 1.70
     assert np.all(tr["v_cmd"][up] < 1.6)
     still = (tr["t"] < 1.2) | (tr["t"] > 2.1)       # the command has been still for longer than the slope window
     np.testing.assert_array_equal(tr["v_ref"][still], tr["v_cmd"][still])

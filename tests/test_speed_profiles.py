@@ -133,10 +133,10 @@ def test_bad_arguments_raise_value_error(factory):
         factory()
 
 
-# --- lead-compensated reference ----------------------------------------------------------------------------------
-def test_lead_compensated_leads_a_ramp_by_lead_times_slope():
+# --- shaped reference -------------------------------------------------------------------------------------------
+def test_shaped_reference_leads_a_ramp_by_lead_times_slope():
     cmd = sp.ramp(1.0, 3.0, 1.3, 1.5)                         # 0.1 m/s² between 1 s and 3 s
-    ref = sp.lead_compensated(cmd, lead=1.5, slope_window=0.25)
+    ref = sp.shaped_reference(cmd, lead=1.5, slope_window=0.25)
     t = np.array([0.5, 2.0, 2.9, 3.1, 3.3])
     # before the ramp: unchanged; on it: c + 1.5 s × 0.1 m/s²; 0.1 s after it the window still sees 0.15 s of ramp
     want = np.array([1.3, 1.4 + 0.15, 1.49 + 0.15, 1.5 + 1.5 * (1.5 - (1.3 + 0.1 * 1.85)) / 0.25, 1.5])
@@ -144,43 +144,45 @@ def test_lead_compensated_leads_a_ramp_by_lead_times_slope():
     assert ref(2.0) == pytest.approx(1.55)
 
 
-def test_lead_compensated_is_clipped_to_the_tracking_range_by_default():
-    ref = sp.lead_compensated(sp.ramp(0.0, 1.0, 1.3, 1.7), lead=3.0)
-    assert ref(0.9) == pytest.approx(sp.TRACKING_RANGE.v_max)        # 1.66 + 3 × 0.4 capped at 1.70
-    down = sp.lead_compensated(sp.ramp(0.0, 1.0, 1.7, 1.3), lead=3.0)
-    assert down(0.9) == pytest.approx(sp.TRACKING_RANGE.v_min)
+def test_shaped_reference_bounds_clip_the_lead_and_cap_the_command():
+    ref = sp.shaped_reference(sp.ramp(0.0, 1.0, 1.3, 1.7), lead=3.0, v_max=1.7)
+    assert ref(0.9) == pytest.approx(1.7)                     # 1.66 + 3 × 0.4 capped
+    down = sp.shaped_reference(sp.ramp(0.0, 1.0, 1.7, 1.3), lead=3.0, v_min=1.25)
+    assert down(0.9) == pytest.approx(1.25)
+    cap = sp.shaped_reference(sp.steps([0.0, 5.0], [1.5, 1.7]), v_max=1.6)    # no lead: a pure speed limit
+    np.testing.assert_allclose(cap(np.array([1.0, 6.0])), [1.5, 1.6])
 
 
 @settings(max_examples=40, deadline=None)
 @given(v=st.floats(1.25, 1.7), lead=st.floats(0.0, 5.0), window=st.floats(0.01, 2.0),
        t=st.floats(0.0, 100.0))
-def test_lead_compensated_passes_a_constant_command_unchanged(v, lead, window, t):
-    ref = sp.lead_compensated(sp.constant(v), lead=lead, slope_window=window)
+def test_shaped_reference_passes_a_constant_command_within_its_bounds_unchanged(v, lead, window, t):
+    ref = sp.shaped_reference(sp.constant(v), lead=lead, slope_window=window, v_min=1.2, v_max=1.8)
     assert ref.is_constant
     assert ref(t) == pytest.approx(v, abs=1e-12)
 
 
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), t=st.floats(0.5, 60.0))
-def test_lead_compensated_is_causal(seed, t):
+def test_shaped_reference_is_causal(seed, t):
     """v_ref(t) depends only on the command at t and t − h: changing the command after t changes nothing."""
     cmd = sp.piecewise_random(seed, duration=70.0)
     cut = sp.PiecewiseLinear([0.0, t, t + 1.0], [float(cmd(0.0)), float(cmd(t)), 1.7])
     spliced = lambda x: np.where(np.asarray(x) <= t, cmd(x), cut(x))  # noqa: E731 - same past, another future
-    a = sp.lead_compensated(cmd, lead=1.2)
-    b = sp.lead_compensated(spliced, lead=1.2)
+    a = sp.shaped_reference(cmd, lead=1.2, v_max=1.65)
+    b = sp.shaped_reference(spliced, lead=1.2, v_max=1.65)
     assert a(t) == pytest.approx(b(t), abs=1e-12)
 
 
-def test_lead_compensated_with_zero_lead_is_the_command():
+def test_shaped_reference_without_lead_or_bounds_is_the_command():
     cmd = sp.fig3_like()
     t = np.linspace(0.0, 70.0, 7001)
-    np.testing.assert_array_equal(sp.lead_compensated(cmd, lead=0.0)(t), cmd(t))
+    np.testing.assert_array_equal(sp.shaped_reference(cmd)(t), cmd(t))
 
 
 @pytest.mark.parametrize("kwargs", [{"lead": -0.1}, {"lead": float("nan")}, {"slope_window": 0.0},
-                                    {"v_min": 1.7, "v_max": 1.3}, {"command": 1.5}])
-def test_lead_compensated_bad_arguments_raise_value_error(kwargs):
+                                    {"v_min": 1.7, "v_max": 1.3}, {"v_max": -1.0}, {"command": 1.5}])
+def test_shaped_reference_bad_arguments_raise_value_error(kwargs):
     args = {"command": sp.constant(1.5), "lead": 1.0, **kwargs}
     with pytest.raises(ValueError):
-        sp.lead_compensated(**args)
+        sp.shaped_reference(**args)

@@ -9,8 +9,8 @@ original constant-command speed formula). Any other callable t → v_ref is acce
 * :func:`ramp` — v0, linear change between t0 and t1, then v1.
 * :func:`piecewise_random` — seeded random holds and acceleration-limited ramps within [v_min, v_max].
 * :func:`fig3_like` — a reconstruction of the operator command of the paper's Fig. 3 (REFERENCE_RESULTS.md §1, §2.3).
-* :func:`lead_compensated` — not a command but a reference shaper: the speed fed to the controller, leading a changing
-  command by its current slope (not in the paper; off unless asked for).
+* :func:`shaped_reference` — not a command but the speed fed to the controller in its place: a lead on the command's
+  slope and/or a speed cap (not in the paper; off unless asked for).
 
 Bad arguments raise ``ValueError`` with a message naming the argument.
 """
@@ -310,21 +310,20 @@ def fig3_like() -> Steps:
     return _Fig3(times, values)
 
 
-class LeadShaping(NamedTuple):
-    """Defaults of :func:`lead_compensated` (my choices, measured in the README's tracking section)."""
+class ReferenceShaping(NamedTuple):
+    """Defaults of :func:`shaped_reference` (my choices; measured in the README's tracking section)."""
 
     slope_window: float = 0.25          # backward-difference span of the command slope estimate [s]
-    v_min: float = TRACKING_RANGE.v_min  # the shaped reference never leaves the command range [m/s]
-    v_max: float = TRACKING_RANGE.v_max
 
 
-LEAD_SHAPING = LeadShaping()
+REFERENCE_SHAPING = ReferenceShaping()
 
 
-class LeadCompensated(SpeedProfile):
-    """v_ref(t) = clip(c(t) + T·(c(t) − c(t − h))/h, v_min, v_max) for a command c; see :func:`lead_compensated`."""
+class ShapedReference(SpeedProfile):
+    """v_ref(t) = clip(c(t) + T·(c(t) − c(t − h))/h, v_min, v_max) for a command c; see :func:`shaped_reference`."""
 
-    def __init__(self, command: Any, lead: float, slope_window: float, v_min: float, v_max: float) -> None:
+    def __init__(self, command: Any, lead: float, slope_window: float, v_min: float | None,
+                 v_max: float | None) -> None:
         if not callable(command):
             raise ValueError(f"command must be a speed profile (a callable t -> v), got {command!r}")
         self.command = command
@@ -334,46 +333,50 @@ class LeadCompensated(SpeedProfile):
         self.slope_window = _check_time("slope_window", slope_window)
         if not self.slope_window > 0:
             raise ValueError(f"slope_window must be > 0 s, got {slope_window!r}")
-        self.v_min, self.v_max = _check_speed("v_min", v_min), _check_speed("v_max", v_max)
-        if not self.v_min <= self.v_max:
-            raise ValueError(f"lead_compensated needs v_min <= v_max, got {v_min!r} > {v_max!r}")
-        self.is_constant = bool(getattr(command, "is_constant", False))
+        self.v_min = None if v_min is None else _check_speed("v_min", v_min)
+        self.v_max = None if v_max is None else _check_speed("v_max", v_max)
+        if self.v_min is not None and self.v_max is not None and not self.v_min <= self.v_max:
+            raise ValueError(f"shaped_reference needs v_min <= v_max, got {v_min!r} > {v_max!r}")
+        base_constant = bool(getattr(command, "is_constant", False))
+        self.is_constant = base_constant
 
     def _eval(self, t: np.ndarray) -> np.ndarray:
-        c = np.asarray(self.command(t), dtype=np.float64)
-        if self.lead == 0.0:
-            return np.broadcast_to(c, t.shape).astype(np.float64)
-        c_past = np.asarray(self.command(t - self.slope_window), dtype=np.float64)
-        slope = (c - c_past) / self.slope_window
-        return np.clip(c + self.lead * slope, self.v_min, self.v_max)
+        c = np.broadcast_to(np.asarray(self.command(t), dtype=np.float64), t.shape).astype(np.float64)
+        if self.lead > 0.0:
+            c_past = np.asarray(self.command(t - self.slope_window), dtype=np.float64)
+            c = c + self.lead * (c - c_past) / self.slope_window
+        if self.v_min is not None or self.v_max is not None:
+            c = np.clip(c, -np.inf if self.v_min is None else self.v_min, np.inf if self.v_max is None else self.v_max)
+        return c
 
     def __repr__(self) -> str:
-        return (f"lead_compensated({self.command!r}, lead={self.lead:g}, slope_window={self.slope_window:g}, "
-                f"v_min={self.v_min:g}, v_max={self.v_max:g})")
+        return (f"shaped_reference({self.command!r}, lead={self.lead:g}, slope_window={self.slope_window:g}, "
+                f"v_min={self.v_min!r}, v_max={self.v_max!r})")
 
 
-def lead_compensated(command: Any, lead: float, slope_window: float = LEAD_SHAPING.slope_window,
-                     v_min: float = LEAD_SHAPING.v_min, v_max: float = LEAD_SHAPING.v_max) -> LeadCompensated:
-    """The reference fed to the controller so that the gait follows a changing command with less lag.
+def shaped_reference(command: Any, lead: float = 0.0, slope_window: float = REFERENCE_SHAPING.slope_window,
+                     v_min: float | None = None, v_max: float | None = None) -> ShapedReference:
+    """The reference fed to the controller in place of the operator's command: a lead on its slope and/or bounds.
 
-    The speed laws set the gait parameters of a speed, but the body needs about a second to reach that speed: the
-    1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s (README, "Speed tracking"). This shaper
-    adds the command's current slope times ``lead``:
+    The speed laws set the gait parameters of a speed at once, but the body needs about a second to reach that speed:
+    the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s. And the fall hazard of the optimised
+    sets grows about 3–4× per 0.05 m/s above 1.5 m/s (README, "Speed tracking"). This shaper offers both remedies:
 
         v_ref(t) = clip(c(t) + lead · (c(t) − c(t − h)) / h, v_min, v_max),   h = ``slope_window``.
 
-    It is causal: v_ref(t) uses the command at t and at t − h only, as an operator's input would allow. A constant
-    command passes unchanged, and so does any command once it has been still for h. Not in the paper; the paper's
-    controller is ``lead = 0`` (v_ref = c), the default everywhere.
+    It is causal: v_ref(t) uses the command at t and at t − h only, as an operator's input would allow. With
+    ``lead = 0`` and no bounds it is the command itself; a constant command within the bounds passes unchanged, and a
+    lead acts only while the command has changed within the last h. Not in the paper: the paper's controller gets the
+    command (the default of ``simulate``, the env and every eval script).
 
     Args:
         command: the operator's command, a speed profile t [s] → c [m/s] (any callable).
-        lead: T [s], the slope gain (≥ 0); 0 returns the command unchanged.
-        slope_window: h [s] (> 0); longer spans turn the reference's jump at the start of a ramp into a ramp over h.
-        v_min, v_max: bounds of v_ref [m/s]; by default the tracking command range [1.25, 1.70], so the speed laws
-            are never evaluated outside the range they were optimised for.
+        lead: T [s] (≥ 0), the gain on the command's slope; 0 = no lead.
+        slope_window: h [s] (> 0); a longer span turns the reference's jump at the start of a ramp into a ramp over h.
+        v_min, v_max: bounds of v_ref [m/s], ``None`` = unbounded. ``v_max`` caps the speed the laws are asked for
+            (a speed limit: the robot then runs at the cap's speed when the command is above it).
     """
-    return LeadCompensated(command, lead, slope_window, v_min, v_max)
+    return ShapedReference(command, lead, slope_window, v_min, v_max)
 
 
 def parse_speeds(text: str) -> tuple[float, ...]:
