@@ -9,6 +9,10 @@ Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--se
 result without running anything.
 ``--vary NAME=V1,V2,...`` runs every set once per value of one parameter (a one-parameter sweep); the variants are
 labelled ``file[NAME=V]``.
+``--screen GROUPS [--rel 0.1]`` is a one-at-a-time sensitivity screen: every parameter of the given groups
+(``ControllerParams.spec(name).group``: cpg, speed_law, constant, reflex, ...) is moved down and up by ``rel`` of its
+value (by 2 % of its bound range where the value is within 2 % of the range from 0), clipped to its bounds, and every
+variant runs the same seeds as the set itself; the table ends with the variants ranked by hazard.
 
 Besides the survival count, the table gives the fall hazard: falls per 100 s of running, with every run's time up
 to its end as exposure (the maximum-likelihood rate of a constant hazard). Falls of our controllers are spread over
@@ -66,6 +70,35 @@ def hazard_per_100s(runs: list[dict]) -> tuple[float, float, float]:
     lo = 0.5 * chi2.ppf(0.025, 2 * k) if k > 0 else 0.0
     hi = 0.5 * chi2.ppf(0.975, 2 * k + 2)
     return 100.0 * k / exposure, 100.0 * lo / exposure, 100.0 * hi / exposure
+
+
+def screen_variants(params, groups: list[str], rel: float) -> list[tuple[str, float]]:
+    """The (name, value) pairs of a one-at-a-time screen of ``params`` over the parameter ``groups``: each parameter
+    at x − δ and x + δ, δ = rel·|x| (2 % of the bound range where |x| is below that), clipped to its bounds; values
+    that clipping makes equal to x are dropped."""
+    out: list[tuple[str, float]] = []
+    for name in params.names():
+        if params.spec(name).group not in groups:
+            continue
+        x = params[name]
+        lo, hi = params.bounds(name)
+        floor = 0.02 * (hi - lo)
+        d = rel * abs(x) if abs(x) > floor else floor
+        for v in (x - d, x + d):
+            v = float(min(max(v, lo), hi))
+            if v != x:
+                out.append((name, v))
+    return out
+
+
+def print_ranking(summary: list[dict], top: int) -> None:
+    """The ``top`` (set, speed) rows by hazard, lowest first, with their mean speed."""
+    rows = sorted(summary, key=lambda r: (r["hazard_per_100s"], -r["mean_speed"]))
+    print(f"\nlowest hazard first ({min(top, len(rows))} of {len(rows)}):")
+    for r in rows[:top]:
+        lo, hi = r["hazard_ci95"]
+        print(f"{r['set']:48s} {r['speed']:6.3f} {r['survived']:4d}/{r['n']:<4d} speed {r['mean_speed']:6.3f} "
+              f"falls/100 s {r['hazard_per_100s']:5.2f} ({lo:4.2f}-{hi:4.2f})")
 
 
 def summarise(res: list[dict], sets: list[str], speeds: list[float]) -> list[dict]:
@@ -153,6 +186,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
     ap.add_argument("--vary", default=None, metavar="NAME=V1,V2,...",
                     help="run each set once per value of this controller parameter (a one-parameter sweep)")
+    ap.add_argument("--screen", default=None, metavar="GROUP1,GROUP2",
+                    help="one-at-a-time screen of every parameter in these groups (e.g. cpg,speed_law,constant,reflex)")
+    ap.add_argument("--rel", type=float, default=0.1, help="--screen step, relative to each value (default 0.1)")
     ap.add_argument("--replot", default=None, metavar="JSON",
                     help="tabulate and plot a stored --json result instead of running")
     a = ap.parse_args(argv)
@@ -181,6 +217,20 @@ def main(argv: list[str] | None = None) -> int:
     if a.seeds <= 0 or a.duration <= 0:
         ap.error("need --seeds > 0 and --duration > 0")
     variants = [(s, s, None) for s in a.sets]
+    if a.vary and a.screen:
+        ap.error("--vary and --screen are exclusive")
+    if a.screen:
+        from coman_run_env import ControllerParams
+
+        groups = [g.strip() for g in a.screen.split(",") if g.strip()]
+        known = {ControllerParams.spec(n).group for n in ControllerParams.paper().names()}
+        if not groups or set(groups) - known:
+            ap.error(f"--screen: unknown groups {sorted(set(groups) - known)}; expected some of {sorted(known)}")
+        if not (np.isfinite(a.rel) and a.rel > 0):
+            ap.error(f"--rel must be > 0, got {a.rel}")
+        for s in a.sets:
+            p = ControllerParams.paper() if s == "paper" else ControllerParams.load(s)
+            variants += [(f"{s}[{n}={v:.6g}]", s, {n: v}) for n, v in screen_variants(p, groups, a.rel)]
     if a.vary:
         from coman_run_env import ControllerParams
 
@@ -211,6 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     labels = [label for label, _, _ in variants]
     summary = summarise(res, labels, speeds)
+    if a.screen:
+        print_ranking(summary, 30)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)

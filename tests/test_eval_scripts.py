@@ -297,6 +297,42 @@ def test_survival_vary_runs_one_labelled_variant_per_value(tmp_path, monkeypatch
         survival.main(["paper", "--vary", "no_such=1", "--seeds", "1"])
 
 
+def test_screen_variants_step_each_parameter_down_and_up_within_its_bounds():
+    from coman_run_env import ControllerParams
+    from eval.survival import screen_variants
+
+    p = ControllerParams.paper()
+    got = screen_variants(p, ["constant"], 0.1)
+    assert [n for n, _ in got] == ["theta_ref", "theta_ref", "phi_h_ref", "phi_h_ref", "k_phi_k", "k_phi_k"]
+    x = p["k_phi_k"]
+    assert got[4][1] == pytest.approx(0.9 * x) and got[5][1] == pytest.approx(1.1 * x)
+    lo, hi = p.bounds("d_sp")
+    at_top = p.replace(d_sp=hi)                                   # the up step is clipped away
+    assert [v for n, v in screen_variants(at_top, ["reflex"], 0.1) if n == "d_sp"] == [pytest.approx(0.9 * hi)]
+    near0 = p.replace(d_sp=0.0)                                   # below 2 % of the range: step = 2 % of the range
+    assert [v for n, v in screen_variants(near0, ["reflex"], 0.1) if n == "d_sp"] == [
+        pytest.approx(-0.02 * (hi - lo)), pytest.approx(0.02 * (hi - lo))]
+
+
+def test_survival_screen_runs_the_set_and_every_variant_on_the_same_seeds(tmp_path, monkeypatch):
+    from baselines.executors import SerialExecutor
+    from eval import survival
+
+    monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
+    out = tmp_path / "screen.json"
+    assert survival.main(["paper", "--screen", "constant", "--speeds", "1.5", "--seeds", "2", "--duration", "0.05",
+                          "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    sets = [row["set"] for row in d["summary"]]
+    assert sets[0] == "paper" and len(sets) == 7 and all(s.startswith("paper[") for s in sets[1:])
+    seeds = {name: {r["seed"] for r in d["runs"] if r["set"] == name} for name in sets}
+    assert all(v == seeds["paper"] for v in seeds.values()) and len(seeds["paper"]) == 2
+    for argv in (["--screen", "no_group"], ["--screen", "constant", "--vary", "d_sp=0.2"],
+                 ["--screen", "constant", "--rel", "0"]):
+        with pytest.raises(SystemExit):
+            survival.main(["paper", *argv, "--seeds", "1"])
+
+
 def test_fall_hazard_is_falls_over_running_time_with_a_poisson_interval():
     from eval.survival import hazard_per_100s
 
