@@ -283,37 +283,30 @@ def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
 
 
-def positive_speed(text: str) -> float:
-    """argparse type: a finite speed > 0 [m/s]."""
+def _finite_number(text: str, what: str, allow_zero: bool) -> float:
+    """Parse ``text`` as a finite number > 0 (or ≥ 0 with ``allow_zero``) for argparse; ``what`` names it."""
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a speed > 0 m/s, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a speed > 0 m/s, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(v) and (v >= 0 if allow_zero else v > 0)):
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return v
+
+
+def positive_speed(text: str) -> float:
+    """argparse type: a finite speed > 0 [m/s]."""
+    return _finite_number(text, "a speed > 0 m/s", allow_zero=False)
 
 
 def nonneg_seconds(text: str) -> float:
     """argparse type: a finite number of seconds >= 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"expected a number of seconds >= 0, got {text!r}")
-    return v
+    return _finite_number(text, "a number of seconds >= 0", allow_zero=True)
 
 
 def positive_seconds(text: str) -> float:
     """argparse type: a finite number of seconds > 0."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"expected a number of seconds > 0, got {text!r}")
-    return v
+    return _finite_number(text, "a number of seconds > 0", allow_zero=False)
 
 
 def write_json(path: Path, data: dict) -> None:
