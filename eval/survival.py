@@ -171,6 +171,55 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
     plt.close(fig)
 
 
+def _reference_rows(ap: argparse.ArgumentParser, path: str | None) -> list[dict] | None:
+    """The summary rows of a stored ``--json`` result (``--reference``), or None."""
+    if path is None:
+        return None
+    if not Path(path).is_file():
+        ap.error(f"--reference: result file not found: {path}")
+    return json.loads(Path(path).read_text())["summary"]
+
+
+def plot_hazard_vs_speed(summary: list[dict], path: str, reference: list[dict] | None = None) -> None:
+    """Screen plot: fall hazard against mean running speed, one point per variant, the unmodified set(s) as stars;
+    ``reference`` rows (e.g. the unmodified set at several commands, from another ``--json``) as a line. Runs with no
+    fall are drawn at a tenth of the lowest non-zero hazard, with an open marker."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in summary if np.isfinite(r["mean_speed"])]
+    ref = sorted((r for r in reference or [] if np.isfinite(r["mean_speed"])), key=lambda r: r["mean_speed"])
+    nonzero = [r["hazard_per_100s"] for r in rows + ref if r["hazard_per_100s"] > 0]
+    floor = 0.1 * min(nonzero) if nonzero else 0.01
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    var = [r for r in rows if "[" in r["set"]]
+    for zero in (False, True):
+        sel = [r for r in var if (r["hazard_per_100s"] == 0) == zero]
+        ax.scatter([r["mean_speed"] for r in sel], [max(r["hazard_per_100s"], floor) for r in sel], s=14,
+                   facecolors="none" if zero else "C0", edgecolors="C0", alpha=0.7,
+                   label=("variants without a fall" if zero else "one-at-a-time variants"))
+    base = [r for r in rows if "[" not in r["set"]]
+    ax.scatter([r["mean_speed"] for r in base], [max(r["hazard_per_100s"], floor) for r in base], marker="*", s=160,
+               color="C3", zorder=3, label="unmodified set")
+    if ref:
+        ax.plot([r["mean_speed"] for r in ref], [max(r["hazard_per_100s"], floor) for r in ref], "k.-", lw=1,
+                label="unmodified set at other commands")
+    if rows or ref:
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no run lasted past 5 s", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("mean running speed from 5 s [m/s]")
+    ax.set_ylabel("falls per 100 s")
+    ax.set_title("Fall hazard against the speed actually run", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.survival", description=__doc__.splitlines()[0])
     ap.add_argument("sets", nargs="*", help='parameter files, or "paper"')
@@ -189,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--screen", default=None, metavar="GROUP1,GROUP2",
                     help="one-at-a-time screen of every parameter in these groups (e.g. cpg,speed_law,constant,reflex)")
     ap.add_argument("--rel", type=float, default=0.1, help="--screen step, relative to each value (default 0.1)")
+    ap.add_argument("--reference", default=None, metavar="JSON",
+                    help="with --screen (or --replot of a screen): draw a stored result's rows as a hazard-speed line")
     ap.add_argument("--replot", default=None, metavar="JSON",
                     help="tabulate and plot a stored --json result instead of running")
     a = ap.parse_args(argv)
@@ -201,9 +252,14 @@ def main(argv: list[str] | None = None) -> int:
         res = d["runs"]
         sets = list(dict.fromkeys(r["set"] for r in res))
         speeds = sorted({float(r["speed"]) for r in res})
-        summarise(res, sets, speeds)
+        summary = summarise(res, sets, speeds)
+        if d.get("screen"):
+            print_ranking(summary, 30)
         if a.plot:
-            plot_survival(res, sets, speeds, float(d["duration"]), a.plot)
+            if d.get("screen"):
+                plot_hazard_vs_speed(summary, a.plot, _reference_rows(ap, a.reference))
+            else:
+                plot_survival(res, sets, speeds, float(d["duration"]), a.plot)
         return 0
     if not a.sets:
         ap.error("give at least one parameter set (or --replot)")
@@ -267,9 +323,12 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
-                                            "fidelity": a.fidelity}, indent=1))
+                                            "fidelity": a.fidelity, "screen": a.screen, "rel": a.rel}, indent=1))
     if a.plot:
-        plot_survival(res, labels, speeds, a.duration, a.plot)
+        if a.screen:
+            plot_hazard_vs_speed(summary, a.plot, _reference_rows(ap, a.reference))
+        else:
+            plot_survival(res, labels, speeds, a.duration, a.plot)
     return 0
 
 

@@ -327,6 +327,10 @@ def test_survival_screen_runs_the_set_and_every_variant_on_the_same_seeds(tmp_pa
     assert sets[0] == "paper" and len(sets) == 7 and all(s.startswith("paper[") for s in sets[1:])
     seeds = {name: {r["seed"] for r in d["runs"] if r["set"] == name} for name in sets}
     assert all(v == seeds["paper"] for v in seeds.values()) and len(seeds["paper"]) == 2
+    assert d["screen"] == "constant" and d["rel"] == 0.1
+    png = tmp_path / "screen.png"
+    assert survival.main(["--replot", str(out), "--plot", str(png), "--reference", str(out)]) == 0
+    assert png.stat().st_size > 5_000          # 0.05 s runs: no mean speed, so an annotated empty plot
     for argv in (["--screen", "no_group"], ["--screen", "constant", "--vary", "d_sp=0.2"],
                  ["--screen", "constant", "--rel", "0"]):
         with pytest.raises(SystemExit):
