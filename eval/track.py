@@ -17,8 +17,9 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
-``--lead T`` and ``--ref-max V`` feed the controller ``shaped_reference(command, lead=T, v_max=V)`` instead of the
-command (a causal reference shaper: T × the command's slope added, the result capped at V; not in the paper). Every
+``--lead T``, ``--ref-min U`` and ``--ref-max V`` feed the controller ``shaped_reference(command, lead=T, v_min=U,
+v_max=V)`` instead of the command (a causal reference shaper: T × the command's slope added, the result clipped to
+[U, V]; not in the paper). Every
 metric is still computed against the command itself. The defaults (no lead, no cap) are the paper's controller.
 
 Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
@@ -392,8 +393,9 @@ def _run(job: dict) -> dict:
 
     p = load_params(job["params"], job["fidelity"])
     cmd = make_command(job)
-    lead, cap = job.get("lead", 0.0), job.get("ref_max")
-    ref = shaped_reference(cmd, lead, job["lead_window"], v_max=cap) if lead > 0 or cap is not None else None
+    lead, floor, cap = job.get("lead", 0.0), job.get("ref_min"), job.get("ref_max")
+    shaped = lead > 0 or floor is not None or cap is not None
+    ref = shaped_reference(cmd, lead, job["lead_window"], v_min=floor, v_max=cap) if shaped else None
     r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
                  reference=ref)
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
@@ -447,6 +449,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="feed the controller shaped_reference(command, lead=T) [s] (default 0: no lead)")
     ap.add_argument("--lead-window", type=positive_seconds, default=REFERENCE_SHAPING.slope_window,
                     help=f"slope span of --lead [s] (default {REFERENCE_SHAPING.slope_window:g})")
+    ap.add_argument("--ref-min", type=positive_speed, default=None,
+                    help="floor of the speed fed to the controller [m/s] (default: no floor)")
     ap.add_argument("--ref-max", type=positive_speed, default=None,
                     help="cap the speed fed to the controller at this value [m/s] (default: no cap)")
     add_run_arguments(ap)
@@ -463,7 +467,7 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "lead": a.lead,
-            "lead_window": a.lead_window, "ref_max": a.ref_max}
+            "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max}
     commands = [("fig3", None)] + [(f"rand{j:02d}", SEEDS.track_command + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": SEEDS.track_run + k}
             for name, cs in commands for k in range(a.seeds)]

@@ -43,7 +43,7 @@ def test_centred_rms_removes_the_half_span_lag_of_a_trailing_mean_on_a_ramp():
 
 
 @pytest.mark.parametrize("argv", [["--lead", "-1"], ["--lead", "x"], ["--lead-window", "0"], ["--ref-max", "0"],
-                                  ["--ref-max", "fast"]])
+                                  ["--ref-min", "-1"], ["--ref-max", "fast"]])
 def test_track_bad_lead_arguments_exit_2(argv, tmp_path):
     assert _exit_code(T.main, [*argv, "--out", str(tmp_path)]) == 2
 
@@ -225,11 +225,11 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
 
 def test_track_lead_feeds_the_shaped_reference_but_scores_the_command(tmp_path):
     rc = T.main(["--duration", "4", "--seeds", "1", "--commands", "0", "--workers", "1", "--lead", "1.0",
-                 "--ref-max", "1.7", "--out", str(tmp_path)])
+                 "--ref-min", "1.25", "--ref-max", "1.7", "--out", str(tmp_path)])
     assert rc == 0
     d = json.loads((tmp_path / "track.json").read_text())
     assert d["config"]["lead"] == 1.0 and d["config"]["lead_window"] == T.REFERENCE_SHAPING.slope_window
-    assert d["config"]["ref_max"] == 1.7
+    assert d["config"]["ref_max"] == 1.7 and d["config"]["ref_min"] == 1.25
     tr = np.load(tmp_path / "track_fig3_trace.npz")
     up = (tr["t"] > 1.6) & (tr["t"] < 1.7)          # fig3_like rises from 1.5 at 1.3 s to 1.6 at 1.75 s (0.25 m/s²)
     np.testing.assert_allclose(tr["v_ref"][up], 1.7)     # 1.58 + 1 s × 0.25 m/s², capped at --ref-max 1.70
