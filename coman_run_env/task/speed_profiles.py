@@ -337,8 +337,7 @@ class ShapedReference(SpeedProfile):
         self.v_max = None if v_max is None else _check_speed("v_max", v_max)
         if self.v_min is not None and self.v_max is not None and not self.v_min <= self.v_max:
             raise ValueError(f"shaped_reference needs v_min <= v_max, got {v_min!r} > {v_max!r}")
-        base_constant = bool(getattr(command, "is_constant", False))
-        self.is_constant = base_constant
+        self.is_constant = bool(getattr(command, "is_constant", False))
 
     def _eval(self, t: np.ndarray) -> np.ndarray:
         c = np.broadcast_to(np.asarray(self.command(t), dtype=np.float64), t.shape).astype(np.float64)
@@ -359,8 +358,9 @@ def shaped_reference(command: Any, lead: float = 0.0, slope_window: float = REFE
     """The reference fed to the controller in place of the operator's command: a lead on its slope and/or bounds.
 
     The speed laws set the gait parameters of a speed at once, but the body needs about a second to reach that speed:
-    the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s. And the fall hazard of the optimised
-    sets grows about 3–4× per 0.05 m/s above 1.5 m/s (README, "Speed tracking"). This shaper offers both remedies:
+    the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s. And the fall hazard of
+    ``tracking.json`` rises more than tenfold between 1.6 and 1.65 m/s (README, "What limits survival above 1.5 m/s").
+    This shaper offers a remedy for each:
 
         v_ref(t) = clip(c(t) + lead · (c(t) − c(t − h)) / h, v_min, v_max),   h = ``slope_window``.
 
