@@ -171,6 +171,18 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
     plt.close(fig)
 
 
+def _rank_and_plot(res: list[dict], summary: list[dict], sets: list[str], speeds: list[float], duration: float,
+                   screen: bool, plot: str | None, reference: list[dict] | None) -> None:
+    """After the table: a screen's ranking, and the plot (a screen's hazard against speed, else survival curves)."""
+    if screen:
+        print_ranking(summary, 30)
+    if plot:
+        if screen:
+            plot_hazard_vs_speed(summary, plot, reference)
+        else:
+            plot_survival(res, sets, speeds, duration, plot)
+
+
 def _reference_rows(ap: argparse.ArgumentParser, path: str | None) -> list[dict] | None:
     """The summary rows of a stored ``--json`` result (``--reference``), or None."""
     if path is None:
@@ -243,6 +255,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--replot", default=None, metavar="JSON",
                     help="tabulate and plot a stored --json result instead of running")
     a = ap.parse_args(argv)
+    ref_rows = _reference_rows(ap, a.reference)         # checked before any run, not after a long screen
     if a.replot:
         if a.sets:
             ap.error("--replot takes no parameter sets")
@@ -253,13 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         sets = list(dict.fromkeys(r["set"] for r in res))
         speeds = sorted({float(r["speed"]) for r in res})
         summary = summarise(res, sets, speeds)
-        if d.get("screen"):
-            print_ranking(summary, 30)
-        if a.plot:
-            if d.get("screen"):
-                plot_hazard_vs_speed(summary, a.plot, _reference_rows(ap, a.reference))
-            else:
-                plot_survival(res, sets, speeds, float(d["duration"]), a.plot)
+        _rank_and_plot(res, summary, sets, speeds, float(d["duration"]), bool(d.get("screen")), a.plot, ref_rows)
         return 0
     if not a.sets:
         ap.error("give at least one parameter set (or --replot)")
@@ -317,18 +324,12 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     labels = [label for label, _, _ in variants]
     summary = summarise(res, labels, speeds)
-    if a.screen:
-        print_ranking(summary, 30)
+    _rank_and_plot(res, summary, labels, speeds, a.duration, bool(a.screen), a.plot, ref_rows)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
                                             "fidelity": a.fidelity, "screen": a.screen, "rel": a.rel}, indent=1))
-    if a.plot:
-        if a.screen:
-            plot_hazard_vs_speed(summary, a.plot, _reference_rows(ap, a.reference))
-        else:
-            plot_survival(res, labels, speeds, a.duration, a.plot)
     return 0
 
 
