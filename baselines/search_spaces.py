@@ -275,11 +275,10 @@ def make_space(name: str, base: ControllerParams | None = None, speed: float | N
     if name in MULTI_SPEED_SPACES:
         if speed is not None:
             raise ValueError(f"the {name} space is evaluated over a list of speeds; it takes no single speed")
-        if name == "robust":
-            return SearchSpace(name, [_param_coord(base, n, paper_era=False)
-                                      for n in tracking_names(base) + list(ROBUST_REFLEXES)], base, None)
-        names = tracking_names(base) if name == "tracking" else initial_names(base)
-        return SearchSpace(name, [_param_coord(base, n) for n in names], base, None)
+        names = {"tracking": tracking_names, "full": initial_names,
+                 "robust": lambda b: tracking_names(b) + list(ROBUST_REFLEXES)}[name](base)
+        # only "robust" searches the widened d_sp bound; the paper's spaces keep the paper-era bounds
+        return SearchSpace(name, [_param_coord(base, n, paper_era=name != "robust") for n in names], base, None)
     speed = DEFAULT_SPEED if speed is None else float(speed)
     if not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"target speed must be a positive finite number [m/s], got {speed!r}")

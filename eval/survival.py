@@ -38,10 +38,17 @@ from coman_run_env.task.speed_profiles import parse_speeds
 SEED_BASE = 50000
 
 
-def _run(job: dict) -> dict:
-    from coman_run_env import ControllerParams, simulate
+def load_set(spec: str):
+    """The parameter set named on the command line: "paper" or a parameter file (its own fidelity option)."""
+    from coman_run_env import ControllerParams
 
-    p = ControllerParams.paper() if job["file"] == "paper" else ControllerParams.load(job["file"])
+    return ControllerParams.paper() if spec == "paper" else ControllerParams.load(spec)
+
+
+def _run(job: dict) -> dict:
+    from coman_run_env import simulate
+
+    p = load_set(job["file"])
     if job.get("vary"):
         p = p.replace(**job["vary"])
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
@@ -292,8 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         if not (np.isfinite(a.rel) and a.rel > 0):
             ap.error(f"--rel must be > 0, got {a.rel}")
         for s in a.sets:
-            p = ControllerParams.paper() if s == "paper" else ControllerParams.load(s)
-            variants += [(f"{s}[{n}={v:.6g}]", s, {n: v}) for n, v in screen_variants(p, groups, a.rel)]
+            variants += [(f"{s}[{n}={v:.6g}]", s, {n: v}) for n, v in screen_variants(load_set(s), groups, a.rel)]
     if a.vary:
         from coman_run_env import ControllerParams
 
