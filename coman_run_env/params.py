@@ -22,6 +22,10 @@ clamp (``"head"``). The paper-era code bounds P_θhip ∈ [0, 0.3] become φ_h,r
 The three paper-era/HEAD differences (CONTROLLER.md §13 items 1, 3, 4) are options of a parameter set: ``v_c`` (1.5
 paper-era, 1.6 HEAD), ``hip_ref_convention`` and ``cpg_input_variant`` ("paper-era" default, "head" named option).
 
+A fourth option is ours, not the paper's: ``v_ref_max``, a speed limit. The controller then feeds
+min(v_ref, v_ref_max) to the speed laws. It is off (∞) by default and in every paper-era file. A set carries it in
+its file, so every tool that loads the set (``simulate``, the env, the eval scripts) runs the same controller.
+
 Speed laws (CONTROLLER.md §11): the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) are polynomials of
 v* = v_ref − v_c; until the 6th controller-detected strike v_ref is replaced by v_c (constant terms only); every law is
 clamped at ≥ 0.
@@ -286,6 +290,16 @@ def effective_hip_ref(phi_param: float, convention: str = "paper-era") -> float:
     return float(phi_param)
 
 
+def _checked_speed_limit(v: Any) -> float:
+    """A valid ``v_ref_max``: a positive speed [m/s] or ∞ (no limit)."""
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)):
+        raise ValueError(f"v_ref_max must be a positive speed [m/s] or math.inf, got {v!r}")
+    v = float(v)
+    if math.isnan(v) or v <= 0.0:
+        raise ValueError(f"v_ref_max must be a positive speed [m/s] or math.inf, got {v!r}")
+    return v
+
+
 def _check_convention(value: str, what: str) -> None:
     if value not in CONVENTIONS:
         raise ValueError(f"{what} must be one of {CONVENTIONS}, got {value!r}")
@@ -331,15 +345,18 @@ class ControllerParams:
         v_c: speed-law centre [m/s] (1.5 paper-era, 1.6 HEAD).
         hip_ref_convention: "paper-era" (φ_h,ref clamped at ≤ −0.005) or "head" (no clamp).
         cpg_input_variant: "paper-era" or "head" CPG support attenuation (CONTROLLER.md §8.3).
+        v_ref_max: speed limit [m/s]: the speed laws see min(v_ref, v_ref_max) (∞ = no limit, the paper's
+            controller). It does not act before the 6th strike, when the laws use v_c.
         provenance: free-form dict describing where the values come from.
     """
 
     SPECS: tuple[ParamSpec, ...] = SPECS
-    __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant", "provenance")
+    __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant", "v_ref_max", "provenance")
 
     def __init__(self, values: Mapping[str, float] | None = None, *, fidelity: str = "paper",
                  v_c: float = SPEED.v_c_paper_era, hip_ref_convention: str = "paper-era",
-                 cpg_input_variant: str = "paper-era", provenance: Mapping[str, Any] | None = None) -> None:
+                 cpg_input_variant: str = "paper-era", v_ref_max: float = math.inf,
+                 provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
         if values:
@@ -355,6 +372,7 @@ class ControllerParams:
         v_c = float(v_c)
         if not math.isfinite(v_c) or v_c <= 0.0:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
+        v_ref_max = _checked_speed_limit(v_ref_max)
         vals.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_values", vals)
@@ -362,6 +380,7 @@ class ControllerParams:
         setter(self, "v_c", v_c)
         setter(self, "hip_ref_convention", hip_ref_convention)
         setter(self, "cpg_input_variant", cpg_input_variant)
+        setter(self, "v_ref_max", v_ref_max)
         setter(self, "provenance", dict(provenance or {}))
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -391,10 +410,10 @@ class ControllerParams:
     def __repr__(self) -> str:
         return (f"ControllerParams(fidelity={self.fidelity!r}, v_c={self.v_c}, hip_ref_convention="
                 f"{self.hip_ref_convention!r}, cpg_input_variant={self.cpg_input_variant!r}, "
-                f"{len(SPECS)} values)")
+                f"v_ref_max={self.v_ref_max}, {len(SPECS)} values)")
 
     def _options(self) -> tuple:
-        return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant)
+        return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant, self.v_ref_max)
 
     def values(self) -> dict[str, float]:
         """All values, name → value, in declaration order."""
@@ -431,19 +450,22 @@ class ControllerParams:
 
     def with_options(self, *, fidelity: str | None = None, v_c: float | None = None,
                      hip_ref_convention: str | None = None, cpg_input_variant: str | None = None,
+                     v_ref_max: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
-        cpg_input_variant="head")`` for the HEAD behaviour)."""
+        cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit)."""
         kw = self._option_kwargs()
         for k, v in (("fidelity", fidelity), ("v_c", v_c), ("hip_ref_convention", hip_ref_convention),
-                     ("cpg_input_variant", cpg_input_variant), ("provenance", provenance)):
+                     ("cpg_input_variant", cpg_input_variant), ("v_ref_max", v_ref_max),
+                     ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)
 
     def _option_kwargs(self) -> dict[str, Any]:
         return {"fidelity": self.fidelity, "v_c": self.v_c, "hip_ref_convention": self.hip_ref_convention,
-                "cpg_input_variant": self.cpg_input_variant, "provenance": self.provenance}
+                "cpg_input_variant": self.cpg_input_variant, "v_ref_max": self.v_ref_max,
+                "provenance": self.provenance}
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
@@ -475,11 +497,13 @@ class ControllerParams:
     def speed_laws(self, v_ref: float, n_strikes: int = SPEED.switch_after_strikes) -> np.ndarray:
         """The 8 speed-law values (layout.SPEED_LAW_NAMES order) at target speed ``v_ref`` [m/s], clamps applied.
 
-        Before the 6th strike (``n_strikes < 6``) v_ref is replaced by v_c, i.e. the constant terms are returned.
+        Before the 6th strike (``n_strikes < 6``) v_ref is replaced by v_c, i.e. the constant terms are returned;
+        from it on, by min(v_ref, v_ref_max).
         """
         v_ref = float(v_ref)
         if not math.isfinite(v_ref):
             raise ValueError(f"v_ref must be finite, got {v_ref!r}")
+        v_ref = min(v_ref, self.v_ref_max)
         v_eff = v_ref if n_strikes >= SPEED.switch_after_strikes else self.v_c
         out = np.zeros(L.N_LAWS)
         eval_speed_laws(self.speed_law_coefficients(), v_eff - self.v_c, out)
@@ -503,10 +527,13 @@ class ControllerParams:
 
     # --- serialisation
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (see :meth:`from_dict` for the format)."""
-        return {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
-                "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant,
-                "provenance": dict(self.provenance), "values": self.values()}
+        """JSON-ready dict (see :meth:`from_dict` for the format; "v_ref_max" only when a limit is set)."""
+        d = {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
+             "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant}
+        if math.isfinite(self.v_ref_max):
+            d["v_ref_max"] = self.v_ref_max
+        d.update(provenance=dict(self.provenance), values=self.values())
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], fidelity: str | None = None) -> ControllerParams:
@@ -514,14 +541,15 @@ class ControllerParams:
 
         Keys: "fidelity" (required: "paper" | "fast"), "values" (required: name → value for every non-dead
         parameter; dead ones optional), optional "v_c" (default 1.5), "hip_ref_convention", "cpg_input_variant"
-        (default "paper-era"), "provenance", "format", "format_version". Unknown, missing, non-finite or
+        (default "paper-era"), "v_ref_max" (a speed limit [m/s]; absent = none), "provenance", "format",
+        "format_version". Unknown, missing, non-finite or
         out-of-bounds values raise ValueError naming the field. If ``fidelity`` is given and differs from the
         file's, a UserWarning is issued (the set is still loaded, keeping its own fidelity).
         """
         if not isinstance(d, Mapping):
             raise ValueError("controller parameter file must hold a JSON object")
         allowed = {"format", "format_version", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                   "provenance", "values"}
+                   "v_ref_max", "provenance", "values"}
         extra = sorted(set(d) - allowed)
         if extra:
             raise ValueError(f"unknown top-level field(s) {extra} in controller parameter file")
@@ -550,11 +578,15 @@ class ControllerParams:
         v_c = d.get("v_c", SPEED.v_c_paper_era)
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float)) or not math.isfinite(v_c):
             raise ValueError(f"field 'v_c' must be a finite number, got {v_c!r}")
+        v_ref_max = d.get("v_ref_max", math.inf)
+        if isinstance(v_ref_max, bool) or not isinstance(v_ref_max, (int, float)):
+            raise ValueError(f"field 'v_ref_max' must be a number [m/s], got {v_ref_max!r}")
         prov = d.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")
         return cls(values, fidelity=fid, v_c=v_c, hip_ref_convention=d.get("hip_ref_convention", "paper-era"),
-                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), provenance=prov)
+                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), v_ref_max=v_ref_max,
+                   provenance=prov)
 
     @classmethod
     def load(cls, path: str | Path, fidelity: str | None = None) -> ControllerParams:

@@ -185,6 +185,20 @@ def test_speed_laws_switch_on_at_the_sixth_strike():
     np.testing.assert_allclose(log[after][0, L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.4, n_strikes=6))
 
 
+def test_speed_limit_caps_the_target_speed_after_the_switch_only():
+    limited = P.with_options(v_ref_max=1.45)
+    log, _ = _open_loop(limited, n=2000, v_ref=1.6)
+    n_s = log[:, L.C_N_STRIKES]
+    before, after = n_s < 6, n_s >= 6
+    assert before.any() and after.any()
+    assert np.all(log[before, L.C_V_REF_EFF] == 1.5)             # v_c, even though it exceeds the limit
+    assert np.all(log[after, L.C_V_REF_EFF] == 1.45)
+    np.testing.assert_allclose(log[after][0, L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.45, n_strikes=6))
+    np.testing.assert_allclose(limited.speed_laws(1.6), P.speed_laws(1.45))
+    below, _ = _open_loop(limited, n=2000, v_ref=1.4)              # under the limit nothing changes
+    np.testing.assert_array_equal(below, _open_loop(n=2000, v_ref=1.4)[0])
+
+
 def test_two_controllers_do_not_interfere():
     trace_a = synthetic_sensor_trace(400)
     trace_b = synthetic_sensor_trace(400, stride_hz=2.5)

@@ -184,6 +184,28 @@ def test_json_round_trip(tmp_path):
     assert q.fidelity == "fast" and q.v_c == 1.6 and q.cpg_input_variant == "head"
 
 
+def test_speed_limit_round_trips_and_is_absent_from_files_without_one(tmp_path):
+    assert PAPER.v_ref_max == math.inf and "v_ref_max" not in PAPER.to_dict()
+    p = PAPER.with_options(v_ref_max=1.575)
+    assert p != PAPER and p.to_dict()["v_ref_max"] == 1.575
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q.v_ref_max == 1.575 and q == p.with_options(provenance=q.provenance)
+    assert q.replace(K_HAM=4.0).v_ref_max == 1.575                 # replace() keeps the options
+    assert q.with_options(v_ref_max=math.inf).to_dict().keys() == PAPER.to_dict().keys()
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, "1.6", True])
+def test_speed_limit_must_be_a_positive_speed(bad, tmp_path):
+    with pytest.raises(ValueError, match="v_ref_max"):
+        PAPER.with_options(v_ref_max=bad)
+    d = PAPER.to_dict()
+    d["v_ref_max"] = bad
+    with pytest.raises(ValueError, match="v_ref_max"):
+        ControllerParams.load(_write(tmp_path, d))
+
+
 def _write(tmp_path, d):
     f = tmp_path / "p.json"
     f.write_text(json.dumps(d))
