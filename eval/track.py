@@ -535,7 +535,7 @@ def plot_fig3(tr: dict, r: dict, path: Path) -> None:
     ax.plot(t - ANALYSIS.slope_window / 2, tr["v_mean_1s"], lw=1.6, color="C0", label="1 s running mean (centred)")
     ax.plot(t, tr["v_cmd"], ls="--", lw=1.2, color="k", label="command")
     if "v_ref" in tr and not np.array_equal(np.asarray(tr["v_ref"]), np.asarray(tr["v_cmd"])):
-        ax.plot(t, tr["v_ref"], ls=":", lw=1.0, color="C3", label="controller reference (shaped)")
+        ax.plot(t, tr["v_ref"], ls=":", lw=1.0, color="C3", label="controller reference (shaped or limited)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("speed [m/s]")
     ax.set_xlim(0, max(float(t[-1]) if len(t) else 0.0, r["duration"]))

@@ -38,6 +38,19 @@ def test_trace_is_sampled_every_10_ms_with_equal_lengths():
     assert r.trace["strike_r"].sum() >= 1          # the run starts in flight and lands on the right heel at 78 ms
 
 
+def test_a_speed_limit_shows_in_the_trace_and_changes_the_run_only_above_it():
+    p = ControllerParams.paper()
+    limited = p.with_options(v_ref_max=1.45)
+    r = simulate(limited, 1.6, duration=1.6, seed=0)
+    np.testing.assert_array_equal(r.trace["v_ref"], 1.45)
+    np.testing.assert_array_equal(r.trace["v_cmd"], 1.6)
+    assert not np.array_equal(r.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
+    below = simulate(limited, 1.4, duration=1.6, seed=0)
+    np.testing.assert_array_equal(below.trace["v"], simulate(p, 1.4, duration=1.6, seed=0).trace["v"])
+    same_law = simulate(p, constant(1.6), duration=1.6, seed=0, reference=constant(1.45))
+    np.testing.assert_array_equal(r.trace["v"], same_law.trace["v"])   # the limit is the reference min(v, 1.45)
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)

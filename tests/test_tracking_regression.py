@@ -4,9 +4,10 @@
 fall and at the commanded speed, so that a later change to the body, the controller or the task that breaks the
 gait fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
 
-Both speeds are strict. At 1.6 m/s the set falls at about 0.23 per 100 s of running (17 of 20 unseen seeds survive
-70 s, eval/results/survival_tracking_70s.json), so one noisy seed survives 20 s with a probability of about 95 %:
-a change that only perturbs the chaotic trajectory can flip it. If that happens, check the survival statistics
+Both speeds are strict. At 1.6 m/s the set runs at its speed limit (v_ref_max = 1.575 m/s, about 1.585 m/s of
+running speed): 20 of 20 unseen seeds survive 70 s (eval/results/survival_tracking_limit_70s.json), and 60
+screening runs of 70 s at that speed fell twice (about 0.05 per 100 s). A change that only perturbs the chaotic
+trajectory can still flip one seed, rarely. If that happens, check the survival statistics
 (``python -m eval.survival assets/params/tracking.json --speeds 1.3,1.6 --seeds 20 --duration 20``) before
 blaming or excusing the change.
 """
