@@ -29,7 +29,7 @@ from .body.actuators import N_NOISY, noise_at, torque_noise_nodes
 from .body.contact import N_CS, TRAINING_GROUND, ground_update
 from .body.physics import PS_CONTACT, Physics, physics_tick
 from .control.controller import (
-    CP_V_REF_MAX,
+    CS_VREF,
     NeuromuscularController,
     controller_tick,
     stim_noise_at,
@@ -98,7 +98,7 @@ def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp,
                 trace[r, _TR_T] = sensors[L.S_T]
                 trace[r, _TR_X] = sensors[L.S_WAIST_X]
                 trace[r, _TR_V] = sensors[L.S_WAIST_VX]
-                trace[r, _TR_VREF] = min(v_ref[k], cp[CP_V_REF_MAX])
+                trace[r, _TR_VREF] = cs[CS_VREF]
                 trace[r, _TR_VCMD] = v_cmd[k]
                 trace_row[0] = r + 1
         if status != L.ST_OK:
@@ -121,8 +121,8 @@ class SimResult:
             energy [J/(kg·m)], speed [m/s]).
         trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
             forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller
-            after the set's speed limit (``ControllerParams.v_ref_max``), "v_cmd" the scored command [m/s],
-            "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
+            after the set's limits (``ControllerParams.v_ref_max``, ``v_ref_rise_rate``), "v_cmd" the scored
+            command [m/s], "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
         sim_seconds: simulated time [s].
     """
 

@@ -196,14 +196,24 @@ def test_speed_limit_round_trips_and_is_absent_from_files_without_one(tmp_path):
     assert q.with_options(v_ref_max=math.inf).to_dict().keys() == PAPER.to_dict().keys()
 
 
+@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, "1.6", True])
-def test_speed_limit_must_be_a_positive_speed(bad, tmp_path):
-    with pytest.raises(ValueError, match="v_ref_max"):
-        PAPER.with_options(v_ref_max=bad)
+def test_reference_limits_must_be_positive_numbers(option, bad, tmp_path):
+    with pytest.raises(ValueError, match=option):
+        PAPER.with_options(**{option: bad})
     d = PAPER.to_dict()
-    d["v_ref_max"] = bad
-    with pytest.raises(ValueError, match="v_ref_max"):
+    d[option] = bad
+    with pytest.raises(ValueError, match=option):
         ControllerParams.load(_write(tmp_path, d))
+
+
+def test_rise_rate_limit_round_trips_with_the_speed_limit(tmp_path):
+    p = PAPER.with_options(v_ref_max=1.575, v_ref_rise_rate=0.04)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert (q.v_ref_max, q.v_ref_rise_rate) == (1.575, 0.04) and q != PAPER.with_options(v_ref_max=1.575)
+    assert "v_ref_rise_rate" not in PAPER.to_dict()
 
 
 def _write(tmp_path, d):

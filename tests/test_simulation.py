@@ -51,6 +51,19 @@ def test_a_speed_limit_shows_in_the_trace_and_changes_the_run_only_above_it():
     np.testing.assert_array_equal(r.trace["v"], same_law.trace["v"])   # the limit is the reference min(v, 1.45)
 
 
+def test_a_rise_rate_limit_ramps_the_reference_up_but_not_down_and_leaves_constant_commands_alone():
+    p = ControllerParams.paper()
+    slow = p.with_options(v_ref_rise_rate=0.5)
+    up = simulate(slow, steps([0.0, 0.5], [1.3, 1.6]), duration=1.2, seed=0)
+    t, ref = up.trace["t"], up.trace["v_ref"]
+    expect = np.minimum(1.6, 1.3 + 0.5 * np.clip(t - 0.5, 0.0, None))
+    np.testing.assert_allclose(ref, expect, atol=0.5 * 1e-3 + 1e-9)       # one tick of slope
+    down = simulate(slow, steps([0.0, 0.5], [1.6, 1.3]), duration=1.2, seed=0)
+    np.testing.assert_array_equal(down.trace["v_ref"], down.trace["v_cmd"])
+    same = simulate(slow, 1.6, duration=1.6, seed=0)
+    np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)
