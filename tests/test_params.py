@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coman_run_env import assets_dir
 from coman_run_env import layout as L
 from coman_run_env.params import (
     GROUPS,
@@ -214,6 +215,16 @@ def test_rise_rate_limit_round_trips_with_the_speed_limit(tmp_path):
     q = ControllerParams.load(f)
     assert (q.v_ref_max, q.v_ref_rise_rate) == (1.575, 0.04) and q != PAPER.with_options(v_ref_max=1.575)
     assert "v_ref_rise_rate" not in PAPER.to_dict()
+
+
+def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
+    d = assets_dir() / "params"
+    robust, tracking, gentle = (ControllerParams.load(d / f) for f in
+                                ("tracking_robust.json", "tracking.json", "tracking_gentle.json"))
+    assert robust.values() == tracking.values() == gentle.values()
+    assert (robust.v_ref_max, robust.v_ref_rise_rate) == (math.inf, math.inf)
+    assert (tracking.v_ref_max, tracking.v_ref_rise_rate) == (1.575, math.inf)
+    assert (gentle.v_ref_max, gentle.v_ref_rise_rate) == (1.575, 0.04)
 
 
 def _write(tmp_path, d):
