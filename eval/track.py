@@ -453,6 +453,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="floor of the speed fed to the controller [m/s] (default: no floor)")
     ap.add_argument("--ref-max", type=positive_speed, default=None,
                     help="cap the speed fed to the controller at this value [m/s] (default: no cap)")
+    ap.add_argument("--seed-base", type=int, default=SEEDS.track_run,
+                    help=f"run (noise) seeds are SEED_BASE + k (default {SEEDS.track_run}); another base screens "
+                         "candidates on seeds that the final evaluation does not use")
+    ap.add_argument("--command-seed-base", type=int, default=SEEDS.track_command,
+                    help=f"random command j uses seed COMMAND_SEED_BASE + j (default {SEEDS.track_command})")
     add_run_arguments(ap)
     return ap
 
@@ -468,11 +473,11 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--out: cannot create {out_dir}: {e}")
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "lead": a.lead,
             "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max}
-    commands = [("fig3", None)] + [(f"rand{j:02d}", SEEDS.track_command + j) for j in range(a.commands)]
-    jobs = [{**base, "command": name, "command_seed": cs, "seed": SEEDS.track_run + k}
+    commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]
+    jobs = [{**base, "command": name, "command_seed": cs, "seed": a.seed_base + k}
             for name, cs in commands for k in range(a.seeds)]
     config = {**base, "params_arg": a.params, "seeds": a.seeds, "commands": a.commands,
-              "run_seeds": [SEEDS.track_run + k for k in range(a.seeds)],
+              "run_seeds": [a.seed_base + k for k in range(a.seeds)],
               "command_seeds": {name: cs for name, cs in commands}, "analysis": ANALYSIS._asdict(),
               "paper": PAPER_TRACKING._asdict(), "torque_noise": True}
     runs: list[dict] = []

@@ -223,6 +223,17 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
     np.testing.assert_array_equal(tr["v_ref"], tr["v_cmd"])          # no --lead: the controller gets the command
 
 
+def test_track_seed_bases_choose_the_run_and_command_seeds(tmp_path):
+    rc = T.main(["--duration", "2", "--seeds", "1", "--commands", "1", "--workers", "1", "--seed-base", "63000",
+                 "--command-seed-base", "85000", "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "track.json").read_text())
+    assert d["config"]["run_seeds"] == [63000]
+    assert d["config"]["command_seeds"] == {"fig3": None, "rand00": 85000}
+    assert sorted((r["command"], r["command_seed"], r["seed"]) for r in d["runs"]) == [
+        ("fig3", None, 63000), ("rand00", 85000, 63000)]
+
+
 def test_track_lead_feeds_the_shaped_reference_but_scores_the_command(tmp_path):
     rc = T.main(["--duration", "4", "--seeds", "1", "--commands", "0", "--workers", "1", "--lead", "1.0",
                  "--ref-min", "1.25", "--ref-max", "1.7", "--out", str(tmp_path)])
