@@ -588,12 +588,7 @@ class ControllerParams:
         v_c = d.get("v_c", SPEED.v_c_paper_era)
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float)) or not math.isfinite(v_c):
             raise ValueError(f"field 'v_c' must be a finite number, got {v_c!r}")
-        limits = {}
-        for key, unit in (("v_ref_max", "m/s"), ("v_ref_rise_rate", "m/s²")):
-            v = d.get(key, math.inf)
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise ValueError(f"field {key!r} must be a number [{unit}], got {v!r}")
-            limits[key] = v
+        limits = {key: d.get(key, math.inf) for key in ("v_ref_max", "v_ref_rise_rate")}  # checked by __init__
         prov = d.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")
