@@ -197,7 +197,7 @@ def test_speed_limit_round_trips_and_is_absent_from_files_without_one(tmp_path):
     assert q.with_options(v_ref_max=math.inf).to_dict().keys() == PAPER.to_dict().keys()
 
 
-@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate"])
+@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, "1.6", True])
 def test_reference_limits_must_be_positive_numbers(option, bad, tmp_path):
     with pytest.raises(ValueError, match=option):
@@ -215,6 +215,17 @@ def test_rise_rate_limit_round_trips_with_the_speed_limit(tmp_path):
     q = ControllerParams.load(f)
     assert (q.v_ref_max, q.v_ref_rise_rate) == (1.575, 0.04) and q != PAPER.with_options(v_ref_max=1.575)
     assert "v_ref_rise_rate" not in PAPER.to_dict()
+
+
+def test_fall_rate_limit_round_trips_and_is_part_of_equality(tmp_path):
+    p = PAPER.with_options(v_ref_rise_rate=0.04, v_ref_fall_rate=0.05)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert (q.v_ref_rise_rate, q.v_ref_fall_rate) == (0.04, 0.05)
+    assert q == p and q != PAPER.with_options(v_ref_rise_rate=0.04) and hash(q) == hash(p)
+    assert q.replace(K_HAM=4.0).v_ref_fall_rate == 0.05                 # replace() keeps it
+    assert "v_ref_fall_rate" not in PAPER.to_dict() and PAPER.v_ref_fall_rate == math.inf
 
 
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():

@@ -64,6 +64,26 @@ def test_a_rise_rate_limit_ramps_the_reference_up_but_not_down_and_leaves_consta
     np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
 
 
+def test_a_fall_rate_limit_ramps_the_reference_down_but_not_up_and_leaves_constant_commands_alone():
+    p = ControllerParams.paper()
+    slow = p.with_options(v_ref_fall_rate=0.5)
+    down = simulate(slow, steps([0.0, 0.5], [1.6, 1.3]), duration=1.2, seed=0)
+    t, ref = down.trace["t"], down.trace["v_ref"]
+    expect = np.maximum(1.3, 1.6 - 0.5 * np.clip(t - 0.5, 0.0, None))
+    np.testing.assert_allclose(ref, expect, atol=0.5 * 1e-3 + 1e-9)       # one tick of slope
+    up = simulate(slow, steps([0.0, 0.5], [1.3, 1.6]), duration=1.2, seed=0)
+    np.testing.assert_array_equal(up.trace["v_ref"], up.trace["v_cmd"])
+    both = simulate(slow.with_options(v_ref_rise_rate=0.5), steps([0.0, 0.3, 0.8], [1.3, 1.6, 1.3]), duration=1.2,
+                    seed=0)
+    t, ref = both.trace["t"], both.trace["v_ref"]
+    peak = 1.3 + 0.5 * 0.5                                                # rose for 0.5 s at 0.5 m/s² before the drop
+    expect = np.where(t < 0.8, np.minimum(1.6, 1.3 + 0.5 * np.clip(t - 0.3, 0.0, None)),
+                      np.maximum(1.3, peak - 0.5 * (t - 0.8)))
+    np.testing.assert_allclose(ref, expect, atol=1e-3)
+    same = simulate(slow, 1.6, duration=1.6, seed=0)
+    np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)

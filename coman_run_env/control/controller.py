@@ -62,7 +62,8 @@ CP_N_SWITCH = CP_CPG_HEAD + 1                 # strikes before the speed laws us
 CP_LAW_OVERRIDE = CP_N_SWITCH + 1             # law override mode: LAW_OVERRIDE_* (env action_mode="params")
 CP_V_REF_MAX = CP_LAW_OVERRIDE + 1            # speed limit on v_ref (ControllerParams.v_ref_max; inf = none) [m/s]
 CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (ControllerParams.v_ref_rise_rate) [m/s²]
-CP_LAWS_OVERRIDE = CP_V_REF_RISE + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
+CP_LAWS_OVERRIDE = CP_V_REF_FALL + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -82,7 +83,7 @@ CS_DM = CS_DL + DL_N * len(D.L_SIGNALS)
 CS_DS = CS_DM + DM_N * len(D.M_SIGNALS)
 CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (muscles.ST_*)
 CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
-CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rise-rate limited [m/s]
+CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rate limited [m/s]
 CS_SCRATCH = CS_VREF + 1                               # kinematics work space
 CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
 CS_SIZE = CS_MWORK + M.MW_SIZE
@@ -100,7 +101,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
     return {"laws": (CP_LAWS, 3 * L.N_LAWS), "theta_ref": (CP_THETA_REF, 1), "phi_h_ref": (CP_PHI_H_REF, 1),
             "k_phi_k": (CP_K_PHI_K, 1), "v_c": (CP_V_C, 1), "cpg_head": (CP_CPG_HEAD, 1),
             "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
-            "v_ref_rise_rate": (CP_V_REF_RISE, 1),
+            "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -127,6 +128,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_N_SWITCH] = SPEED.switch_after_strikes
     cp[CP_V_REF_MAX] = params.v_ref_max
     cp[CP_V_REF_RISE] = params.v_ref_rise_rate
+    cp[CP_V_REF_FALL] = params.v_ref_fall_rate
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -153,8 +155,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     Args:
         cp: constants from :func:`build_kernel_params`; cs: state (updated in place).
         sensors: float64[layout.N_SENSORS], true model state at this tick's time t = sensors[S_T].
-        v_ref: target speed [m/s] for this tick. The set's v_ref_max and v_ref_rise_rate shape it (from the
-            first tick, state cs[CS_VREF]); the laws use v_c instead until the 6th strike.
+        v_ref: target speed [m/s] for this tick. The set's v_ref_max, v_ref_rise_rate and v_ref_fall_rate shape it
+            (from the first tick, state cs[CS_VREF]); the laws use v_c instead until the 6th strike.
         stim_noise: float64[24] multiplicative noise n (zeros when off), layout.MUSCLE_NAMES order.
         cout: float64[layout.N_COUT], written fully.
     """
@@ -229,7 +231,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     switched = n_s >= cp[CP_N_SWITCH] - 0.5
     v_in = min(v_ref, cp[CP_V_REF_MAX])
     if k > 0:
-        v_in = min(v_in, cs[CS_VREF] + cp[CP_V_REF_RISE] * DT)
+        v_in = max(min(v_in, cs[CS_VREF] + cp[CP_V_REF_RISE] * DT), cs[CS_VREF] - cp[CP_V_REF_FALL] * DT)
     cs[CS_VREF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
