@@ -230,12 +230,18 @@ def test_fall_rate_limit_round_trips_and_is_part_of_equality(tmp_path):
 
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
     d = assets_dir() / "params"
-    robust, tracking, gentle = (ControllerParams.load(d / f) for f in
-                                ("tracking_robust.json", "tracking.json", "tracking_gentle.json"))
-    assert robust.values() == tracking.values() == gentle.values()
-    assert (robust.v_ref_max, robust.v_ref_rise_rate) == (math.inf, math.inf)
-    assert (tracking.v_ref_max, tracking.v_ref_rise_rate) == (1.575, math.inf)
-    assert (gentle.v_ref_max, gentle.v_ref_rise_rate) == (1.575, 0.04)
+    robust, tracking, gentle, smooth = (ControllerParams.load(d / f) for f in
+                                        ("tracking_robust.json", "tracking.json", "tracking_gentle.json",
+                                         "tracking_smooth.json"))
+    assert robust.values() == tracking.values() == gentle.values() == smooth.values()
+
+    def limits(p):
+        return (p.v_ref_max, p.v_ref_rise_rate, p.v_ref_fall_rate)
+
+    assert limits(robust) == (math.inf, math.inf, math.inf)
+    assert limits(tracking) == (1.575, math.inf, math.inf)
+    assert limits(gentle) == (1.575, 0.04, math.inf)
+    assert limits(smooth) == (1.575, 0.04, 0.04)
 
 
 def _write(tmp_path, d):
