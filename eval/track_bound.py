@@ -1,7 +1,8 @@
 """What the tracking RMS of ``eval.track`` would be for an idealised body, to read the 0.06 m/s bar against.
 
-The idealised body runs at exactly v(t) = a first-order lag, time constant τ [s], of min(c(t), v_cap), where c is the
-operator's command and v_cap [m/s] the fastest speed it can run (τ = 0: no lag; no cap: ∞). It has no stride
+The idealised body runs at exactly v(t) = a first-order lag, time constant τ [s], of min(c(t − d), v_cap), where c is
+the operator's command, d ≥ 0 a dead time [s] (0 in the table) and v_cap [m/s] the fastest speed it can run (τ = 0: no
+lag; no cap: ∞). It has no stride
 oscillation, no noise and no offset. Its speed is scored as ``eval.track`` scores a run: the RMS of (trailing 1 s
 mean of v − c) over t ≥ 5 s (``tracking_rms``), on the same 20 piecewise-random commands (seeds 80000 + j, [1.25,
 1.70] m/s, 70 s). So each entry is a lower bound for a real body with that response time and top speed: the bar can
@@ -9,7 +10,7 @@ only be met if the entry is well below 0.06.
 
 The body's own response is measured with ``--step-json`` (not in CI): a 10-seed step response of a parameter set,
 1.35 → 1.55 m/s at 15 s and back at 30 s, fitted by v0 + Δ·(1 − exp(−(t − t_step − d)/τ)) on the seed-mean of the
-centred 1 s mean speed.
+centred 1 s mean speed. The idealised body with the measured d and τ (the mean of the two steps) is then scored too.
 
 Usage: ``python -m eval.track_bound [--out eval/results/track_bound.json]``; ``--step PARAMS`` adds the step response
 of a parameter set (about 3 min on 2 cores). Exit status 0, 2 for bad arguments.
@@ -57,11 +58,14 @@ def trailing_mean(v: np.ndarray, n: int) -> np.ndarray:
     return (c[k] - c[lo]) / (k - lo)
 
 
-def ideal_rms(command, tau: float, v_cap: float = math.inf, duration: float = 70.0) -> float:
+def ideal_rms(command, tau: float, v_cap: float = math.inf, duration: float = 70.0, dead_time: float = 0.0) -> float:
     """``tracking_rms`` of the idealised body (module docstring) under ``command`` (a speed profile) [m/s]."""
+    if not (dead_time >= 0.0 and math.isfinite(dead_time)):
+        raise ValueError(f"dead_time must be a finite number >= 0 s, got {dead_time!r}")
     t = np.arange(int(round(duration / TICK))) * TICK + TICK
     c = np.asarray(command(t), dtype=np.float64)
-    v = first_order_lag(np.minimum(c, v_cap), tau)
+    c_late = np.asarray(command(np.maximum(t - dead_time, 0.0)), dtype=np.float64)
+    v = first_order_lag(np.minimum(c_late, v_cap), tau)
     vm = trailing_mean(v, int(round(1.0 / TICK)))
     s = slice(TRACE_EVERY - 1, None, TRACE_EVERY)
     return tracking_rms(t[s], vm[s], c[s], t_from=ANALYSIS.t_from)
@@ -147,9 +151,21 @@ def main(argv: list[str] | None = None) -> int:
                   "table": rows}
     if args.step is not None:
         data["step_response"] = step_response(args.step, workers=args.workers)
-        for s in data["step_response"].get("steps", []):
+        sr = data["step_response"]
+        for s in sr.get("steps", []):
+            t50, t90 = (f"{x:.2f} s" if x is not None else "never" for x in (s["t50"], s["t90"]))
             print(f"step {s['from']} -> {s['to']} m/s at {s['t_step']} s: dead time {s['dead_time']:.2f} s, "
-                  f"tau {s['tau']:.2f} s, 50 % after {s['t50']} s, 90 % after {s['t90']} s")
+                  f"tau {s['tau']:.2f} s, 50 % after {t50}, 90 % after {t90}")
+        if sr.get("steps"):
+            d = float(np.mean([s["dead_time"] for s in sr["steps"]]))
+            tau = float(np.mean([s["tau"] for s in sr["steps"]]))
+            body = {"dead_time": d, "tau": tau}
+            for cap in CAPS:
+                r = [ideal_rms(c, tau, cap, dead_time=d) for c in commands]
+                body[f"rms_mean_cap_{cap}"] = float(np.mean(r))
+                print(f"idealised body with the measured response (d {d:.2f} s, tau {tau:.2f} s), top speed {cap}: "
+                      f"RMS {np.mean(r):.3f} m/s (largest {np.max(r):.3f})")
+            sr["idealised_body"] = body
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(data, indent=1) + "\n")
     print(f"wrote {args.out}")

@@ -21,6 +21,15 @@ def test_first_order_lag_follows_the_exponential_step_response():
         first_order_lag(u, -1.0)
 
 
+def test_a_dead_time_adds_to_the_trailing_means_half_second_on_a_ramp():
+    # over a ramp spanning the whole run, the trailing 1 s mean of a body d seconds late trails by slope·(0.5 + d)
+    cmd = ramp(0.0, 70.0, 1.3, 1.65)                                    # 0.005 m/s²
+    for d in (0.0, 0.3, 1.0):
+        assert ideal_rms(cmd, 0.0, dead_time=d) == pytest.approx(0.005 * (0.5 + d), rel=1e-3)
+    with pytest.raises(ValueError, match="dead_time"):
+        ideal_rms(cmd, 0.0, dead_time=-0.1)
+
+
 def test_trailing_mean_averages_the_last_n_samples():
     v = np.arange(10.0)
     np.testing.assert_allclose(trailing_mean(v, 3), [0, 0.5, 1, 2, 3, 4, 5, 6, 7, 8])
