@@ -230,10 +230,10 @@ def test_fall_rate_limit_round_trips_and_is_part_of_equality(tmp_path):
 
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
     d = assets_dir() / "params"
-    robust, tracking, gentle, smooth = (ControllerParams.load(d / f) for f in
-                                        ("tracking_robust.json", "tracking.json", "tracking_gentle.json",
-                                         "tracking_smooth.json"))
-    assert robust.values() == tracking.values() == gentle.values() == smooth.values()
+    robust, tracking, gentle, smooth, slow = (ControllerParams.load(d / f) for f in
+                                              ("tracking_robust.json", "tracking.json", "tracking_gentle.json",
+                                               "tracking_smooth.json", "tracking_slow.json"))
+    assert robust.values() == tracking.values() == gentle.values() == smooth.values() == slow.values()
 
     def limits(p):
         return (p.v_ref_max, p.v_ref_rise_rate, p.v_ref_fall_rate)
@@ -242,6 +242,7 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert limits(tracking) == (1.575, math.inf, math.inf)
     assert limits(gentle) == (1.575, 0.04, math.inf)
     assert limits(smooth) == (1.575, 0.04, 0.04)
+    assert limits(slow) == (1.575, 0.025, math.inf)
 
 
 def _write(tmp_path, d):
