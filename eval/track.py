@@ -14,6 +14,8 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
   first 1 s of each such hold (the trailing mean still contains the approach); for ``fig3_like`` that is the 1.25 m/s
   segment (≈ 8.6–18 s);
 * the 5th–95th percentile of ``v_mean_1s`` from t ≥ 5 s (the speed range actually run);
+* how many random commands reach the survival bar, ≥ 95 % of their seeds surviving (19 of 20; JSON
+  ``random_commands_at_bar``);
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
@@ -81,6 +83,7 @@ class TrackAnalysis(NamedTuple):
     floor_min_hold: float = 2.0            # a minimum-command hold must last at least this long [s]
     floor_settle: float = 1.0              # first part of a hold left out of the floor mean [s]
     cmd_tol: float = 1e-9                  # "command at its minimum" tolerance [m/s]
+    survival_bar: float = 0.95             # a command passes when this share of its seeds survives (19 of 20)
 
 
 ANALYSIS = TrackAnalysis()
@@ -414,6 +417,15 @@ def summarise(runs: list[dict], duration: float) -> dict:
             "duration": duration}
 
 
+def commands_at_bar(summary: dict[str, dict], bar: float = ANALYSIS.survival_bar) -> dict:
+    """Which random commands (names ``rand*``) reach the survival bar: {"bar", "passed": [names], "below": {name:
+    "survived/n"}}."""
+    rand = {k: v for k, v in summary.items() if k.startswith("rand")}
+    passed = [k for k, v in rand.items() if v["n"] and v["survived"] >= bar * v["n"] - 1e-9]
+    return {"bar": bar, "passed": passed,
+            "below": {k: f"{v['survived']}/{v['n']}" for k, v in rand.items() if k not in passed}}
+
+
 def _fmt(s: dict, key: str, digits: int = 3) -> str:
     m, sd = s[key]["mean"], s[key]["std"]
     if not math.isfinite(m):
@@ -510,6 +522,12 @@ def main(argv: list[str] | None = None) -> int:
     summary = {name: summarise([r for r in runs if r["command"] == name], a.duration) for name, _ in commands}
     overall = summarise(runs, a.duration)
     print_table(summary, overall)
+    at_bar = commands_at_bar(summary)
+    if summary and any(k.startswith("rand") for k in summary):
+        n_rand = len(at_bar["passed"]) + len(at_bar["below"])
+        below = ", ".join(f"{k} {v}" for k, v in at_bar["below"].items())
+        print(f"random commands with >= {at_bar['bar']:.0%} of their seeds surviving: {len(at_bar['passed'])} of "
+              f"{n_rand}" + (f" (below: {below})" if below else ""))
     best = None
     if fig3_traces:
         fig3_runs = [r for r in runs if r["command"] == "fig3"]
@@ -517,7 +535,7 @@ def main(argv: list[str] | None = None) -> int:
         tr = fig3_traces[best["seed"]]
         np.savez_compressed(out_dir / "track_fig3_trace.npz", **tr)
         plot_fig3(tr, best, out_dir / "track_fig3.png")
-    save(True, {"summary": summary, "overall": overall,
+    save(True, {"summary": summary, "overall": overall, "random_commands_at_bar": at_bar,
                 "fig3_plotted_seed": best["seed"] if best else None})
     print(f"wrote {json_path}" + (f" and {out_dir / 'track_fig3.png'}" if best else "")
           + f" in {time.perf_counter() - t0:.0f} s ({len(failed)} failed runs)")

@@ -214,6 +214,8 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
     assert d["config"]["command_seeds"] == {"fig3": None, "rand00": 80000}
     assert d["config"]["run_seeds"] == [70000]
     assert set(d["summary"]) == {"fig3", "rand00"} and d["overall"]["n"] == 2
+    bar = d["random_commands_at_bar"]
+    assert bar["bar"] == 0.95 and set(bar["passed"]) | set(bar["below"]) == {"rand00"}
     for r in d["runs"]:
         assert 0 < r["t_end"] <= 7.0 + 1e-9 and r["fell"] == (r["t_end"] < 7.0 - 1e-6)
     assert d["fig3_plotted_seed"] == 70000
@@ -221,6 +223,16 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
     tr = np.load(tmp_path / "track_fig3_trace.npz")
     assert set(tr.files) == {"t", "v", "v_mean_1s", "v_cmd", "v_ref"} and tr["v_cmd"][0] == 1.5
     np.testing.assert_array_equal(tr["v_ref"], tr["v_cmd"])          # no --lead: the controller gets the command
+
+
+def test_commands_at_bar_counts_random_commands_with_19_of_20_survivors():
+    summary = {"fig3": {"n": 20, "survived": 10}, "rand00": {"n": 20, "survived": 19},
+               "rand01": {"n": 20, "survived": 18}, "rand02": {"n": 20, "survived": 20},
+               "rand03": {"n": 0, "survived": 0}}
+    got = T.commands_at_bar(summary)
+    assert got["passed"] == ["rand00", "rand02"]                   # fig3 is not a random command
+    assert got["below"] == {"rand01": "18/20", "rand03": "0/0"}
+    assert T.commands_at_bar(summary, bar=1.0)["passed"] == ["rand02"]
 
 
 def test_track_seed_bases_choose_the_run_and_command_seeds(tmp_path):
