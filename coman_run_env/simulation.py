@@ -344,6 +344,16 @@ class Simulation:
         self.status = int(status)
         return self._state()
 
+    def advance_profile(self, command: Callable, n_ticks: int, reference: Callable | None = None) -> SimState:
+        """Advance ``n_ticks`` ticks under a speed profile: ``command`` (t [s] -> v [m/s]) and, if given,
+        ``reference`` (fed to the controller while ``command`` is scored; see :func:`simulate`) are sampled at the
+        ticks' own times, t = (ticks done + k + 1) ms for the k-th tick of the call."""
+        t = (self.ticks + 1 + np.arange(int(n_ticks))) * TICK
+        v = sample_profile(command, t)
+        if reference is None:
+            return self.advance(v, n_ticks)
+        return self.advance(sample_profile(reference, t), n_ticks, v_cmd=v)
+
     def _state(self) -> SimState:
         return SimState(t=self.t, ticks=self.ticks, status=self.status, done=self.done,
                         fell=self.status != L.ST_OK, unstable=self.status == L.ST_UNSTABLE)
@@ -401,13 +411,7 @@ def simulate(params: ControllerParams | None = None, speed_profile: Callable | f
     done = 0
     while done < n_total and not sim.done:
         n = min(chunk, n_total - done)
-        # the controller tick of step k happens at t = (ticks + k + 1) ms
-        t = (sim.ticks + 1 + np.arange(n)) * TICK
-        v = sample_profile(profile, t)
-        if reference is None:
-            sim.advance(v, n)
-        else:
-            sim.advance(sample_profile(reference, t), n, v_cmd=v)
+        sim.advance_profile(profile, n, reference)
         done += n
         if progress is not None:
             progress(sim.t)

@@ -40,20 +40,14 @@ def replay(params: Any, command: Any, duration: float, seed: int, fidelity: str 
     """Run one episode as ``simulate`` does (torque noise on) and return the :data:`COLUMNS` sampled every 10 ms,
     plus "fell" (bool) and "t_end" [s]."""
     from coman_run_env import layout as L
-    from coman_run_env.simulation import TICK, Simulation, sample_profile
+    from coman_run_env.simulation import TICK, Simulation
 
     sim = Simulation(params, fidelity=fidelity, seed=seed, duration=duration, torque_noise=True,
                      constant_command=bool(getattr(command, "is_constant", False)))
     n_total = int(round(duration / TICK))
     rows = []
     while sim.ticks < n_total and not sim.done:
-        n = min(SAMPLE_TICKS, n_total - sim.ticks)
-        t = (sim.ticks + 1 + np.arange(n)) * TICK
-        v = sample_profile(command, t)
-        if reference is None:
-            sim.advance(v, n)
-        else:
-            sim.advance(sample_profile(reference, t), n, v_cmd=v)
+        sim.advance_profile(command, min(SAMPLE_TICKS, n_total - sim.ticks), reference)
         s, c = sim.sensors, sim.cout
         rows.append((sim.t, s[L.S_WAIST_Z], s[L.S_WAIST_VX], s[L.S_TORSO_PITCH], s[L.S_Q + L.J_KNEE_R],
                      s[L.S_Q + L.J_KNEE_L], s[L.S_F_SOLE_R] + s[L.S_F_TOE_R], s[L.S_F_SOLE_L] + s[L.S_F_TOE_L],

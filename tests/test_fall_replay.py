@@ -17,6 +17,8 @@ def test_a_replay_ends_where_simulate_ends():
     assert (rec["fell"], rec["t_end"]) == (bool(r.fell), float(r.t_end))
     assert len(rec["t"]) == int(np.ceil(r.t_end / 0.01 - 1e-9))
     np.testing.assert_allclose(rec["t"][-1], r.t_end)
+    np.testing.assert_array_equal(rec["t"], r.trace["t"])
+    np.testing.assert_array_equal(rec["waist_vx"], r.trace["v"])      # the same run, sample for sample
 
 
 def test_landings_start_with_the_right_foot_and_alternate_once_running():
