@@ -13,7 +13,7 @@ The body's own response is measured with ``--step-json`` (not in CI): a 10-seed 
 centred 1 s mean speed. The idealised body with the measured d and τ (the mean of the two steps) is then scored too.
 
 Usage: ``python -m eval.track_bound [--out eval/results/track_bound.json]``; ``--step PARAMS`` adds the step response
-of a parameter set (about 3 min on 2 cores). Exit status 0, 2 for bad arguments.
+of a parameter set (about 30 s on 2 cores). Exit status 0, 2 for bad arguments.
 """
 
 from __future__ import annotations
