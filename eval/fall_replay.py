@@ -145,16 +145,13 @@ def main(argv: list[str] | None = None) -> int:
     if not params_file or not Path(params_file).is_file():
         ap.error(f"parameter file {params_file!r} not found: pass --params")
 
-    from coman_run_env import shaped_reference
     from coman_run_env.params import ControllerParams
-    from eval.track import make_command
+    from eval.track import make_command, make_reference
 
     params = ControllerParams.load(params_file, fidelity=cfg["fidelity"])
-    job = {**run, "duration": cfg["duration"]}
+    job = {"lead_window": cfg.get("lead_window"), **run, "duration": cfg["duration"]}
     command = make_command(job)
-    lead, floor, cap = run.get("lead", 0.0), run.get("ref_min"), run.get("ref_max")
-    reference = (shaped_reference(command, lead, run.get("lead_window", cfg.get("lead_window", 0.25)), v_min=floor,
-                                  v_max=cap) if lead > 0 or floor is not None or cap is not None else None)
+    reference = make_reference(job, command)
     rec = replay(params, command, cfg["duration"], run["seed"], cfg["fidelity"], reference)
     end = f"fell at {rec['t_end']:.3f} s" if rec["fell"] else f"survived {rec['t_end']:.1f} s"
     was = f"fell at {run['t_fall']:.3f} s" if run.get("fell") else "survived"

@@ -380,6 +380,17 @@ def make_command(job: dict) -> Any:
                             v_max=PAPER_TRACKING.command_max, duration=job["duration"])
 
 
+def make_reference(job: dict, command: Any) -> Any:
+    """The reference fed to the controller for a job: ``shaped_reference`` of the command when the job has a lead,
+    a floor or a cap (``lead``, ``ref_min``, ``ref_max``), else None (the controller gets the command)."""
+    from coman_run_env import shaped_reference
+
+    lead, floor, cap = job.get("lead", 0.0), job.get("ref_min"), job.get("ref_max")
+    if lead > 0 or floor is not None or cap is not None:
+        return shaped_reference(command, lead, job["lead_window"], v_min=floor, v_max=cap)
+    return None
+
+
 def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float | None = None) -> dict[str, float]:
     """All per-run tracking metrics of one trace (see the module docstring); ``c_min`` = the command's minimum."""
     t, vm, vc = tr["t"], tr["v_mean_1s"], tr["v_cmd"]
@@ -392,13 +403,11 @@ def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float 
 
 
 def _run(job: dict) -> dict:
-    from coman_run_env import shaped_reference, simulate
+    from coman_run_env import simulate
 
     p = load_params(job["params"], job["fidelity"])
     cmd = make_command(job)
-    lead, floor, cap = job.get("lead", 0.0), job.get("ref_min"), job.get("ref_max")
-    shaped = lead > 0 or floor is not None or cap is not None
-    ref = shaped_reference(cmd, lead, job["lead_window"], v_min=floor, v_max=cap) if shaped else None
+    ref = make_reference(job, cmd)
     r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
                  reference=ref)
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
@@ -523,8 +532,8 @@ def main(argv: list[str] | None = None) -> int:
     overall = summarise(runs, a.duration)
     print_table(summary, overall)
     at_bar = commands_at_bar(summary)
-    if summary and any(k.startswith("rand") for k in summary):
-        n_rand = len(at_bar["passed"]) + len(at_bar["below"])
+    n_rand = len(at_bar["passed"]) + len(at_bar["below"])
+    if n_rand:
         below = ", ".join(f"{k} {v}" for k, v in at_bar["below"].items())
         print(f"random commands with >= {at_bar['bar']:.0%} of their seeds surviving: {len(at_bar['passed'])} of "
               f"{n_rand}" + (f" (below: {below})" if below else ""))
