@@ -84,6 +84,38 @@ def test_a_fall_rate_limit_ramps_the_reference_down_but_not_up_and_leaves_consta
     np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
 
 
+def _waist_speed_estimate(t_trace, v_trace, tau):
+    """The kernel's v̂ rebuilt from the 10 ms trace: a first-order low pass of the waist speed (time constant tau)."""
+    out = np.empty_like(v_trace)
+    out[0] = v_trace[0]
+    a = 1.0 - np.exp(-np.diff(t_trace) / tau)
+    for i in range(1, len(v_trace)):
+        out[i] = out[i - 1] + a[i - 1] * (v_trace[i] - out[i - 1])
+    return out
+
+
+def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
+    from coman_run_env.params import SPEED
+
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    lead = 0.05
+    command = steps([0.0, 3.0], [1.3, 1.7])
+    r = simulate(p.with_options(v_ref_lead_max=lead), command, duration=5.0, seed=0)
+    t, ref, cmd = r.trace["t"], r.trace["v_ref"], r.trace["v_cmd"]
+    assert np.all(ref <= cmd + 1e-12)
+    after = t > 3.05
+    v_hat = _waist_speed_estimate(t, r.trace["v"], SPEED.speed_estimate_tau)
+    # the 10 ms rebuild of v̂ differs from the 1 kHz one by the waist's speed swings within a sample (≤ 1 cm/s)
+    np.testing.assert_array_less(ref[after], v_hat[after] + lead + 0.01)
+    assert np.abs(ref[after] - (v_hat[after] + lead)).min() < 0.01      # the bound, not the command, holds it
+    just_after = (t > 3.05) & (t < 3.3)
+    assert ref[just_after].max() < 1.5                                   # the body cannot follow a 0.4 m/s step ...
+    assert ref[t > 4.5].mean() > ref[just_after].mean() + 0.015          # ... but the reference rises with it
+    plain = simulate(p, command, duration=5.0, seed=0)
+    far = simulate(p.with_options(v_ref_lead_max=10.0), command, duration=5.0, seed=0)
+    np.testing.assert_array_equal(far.trace["v"], plain.trace["v"])      # a bound that never acts changes nothing
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)

@@ -63,7 +63,8 @@ CP_LAW_OVERRIDE = CP_N_SWITCH + 1             # law override mode: LAW_OVERRIDE_
 CP_V_REF_MAX = CP_LAW_OVERRIDE + 1            # speed limit on v_ref (ControllerParams.v_ref_max; inf = none) [m/s]
 CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (ControllerParams.v_ref_rise_rate) [m/s²]
 CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
-CP_LAWS_OVERRIDE = CP_V_REF_FALL + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
+CP_LAWS_OVERRIDE = CP_V_REF_LEAD + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -84,7 +85,8 @@ CS_DS = CS_DM + DM_N * len(D.M_SIGNALS)
 CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (muscles.ST_*)
 CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
 CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rate limited [m/s]
-CS_SCRATCH = CS_VREF + 1                               # kinematics work space
+CS_VHAT = CS_VREF + 1                                  # speed estimate v̂: waist forward speed, low-passed [m/s]
+CS_SCRATCH = CS_VHAT + 1                               # kinematics work space
 CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
 CS_SIZE = CS_MWORK + M.MW_SIZE
 
@@ -94,6 +96,7 @@ _LOPT_TA = M.LEG_MUSCLE_TABLE[L.TA].l_opt
 _INV_F = tuple(1.0 / m.F_max for m in M.LEG_MUSCLE_TABLE)
 _INV_F_SOL, _INV_F_TA, _INV_F_GAS, _INV_F_VAS, _INV_F_HAM, _INV_F_GLU, _INV_F_HFL, _INV_F_RF = _INV_F
 _NOISE_PERIOD = STIM_NOISE.node_period
+_VHAT_F = DT / SPEED.speed_estimate_tau
 
 
 def cp_layout() -> dict[str, tuple[int, int]]:
@@ -102,6 +105,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "k_phi_k": (CP_K_PHI_K, 1), "v_c": (CP_V_C, 1), "cpg_head": (CP_CPG_HEAD, 1),
             "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
             "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
+            "v_ref_lead_max": (CP_V_REF_LEAD, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -112,6 +116,7 @@ def cs_layout() -> dict[str, tuple[int, int]]:
     return {"tick": (CS_TICK, 1), "gait": (CS_GAIT, G.GS_SIZE), "cpg": (CS_CPG, C.CPG_SIZE),
             "delay_L": (CS_DL, CS_DM - CS_DL), "delay_M": (CS_DM, CS_DS - CS_DM), "delay_S": (CS_DS, CS_MUS - CS_DS),
             "muscles": (CS_MUS, M.STATE_SIZE), "soft_limits": (CS_SOFT, L.N_JOINTS), "v_ref": (CS_VREF, 1),
+            "v_hat": (CS_VHAT, 1),
             "scratch": (CS_SCRATCH, CS_SIZE - CS_SCRATCH)}  # kinematics + muscle work space (no state)
 
 
@@ -129,6 +134,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_V_REF_MAX] = params.v_ref_max
     cp[CP_V_REF_RISE] = params.v_ref_rise_rate
     cp[CP_V_REF_FALL] = params.v_ref_fall_rate
+    cp[CP_V_REF_LEAD] = params.v_ref_lead_max
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -155,8 +161,9 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     Args:
         cp: constants from :func:`build_kernel_params`; cs: state (updated in place).
         sensors: float64[layout.N_SENSORS], true model state at this tick's time t = sensors[S_T].
-        v_ref: target speed [m/s] for this tick. The set's v_ref_max, v_ref_rise_rate and v_ref_fall_rate shape it
-            (from the first tick, state cs[CS_VREF]); the laws use v_c instead until the 6th strike.
+        v_ref: target speed [m/s] for this tick. The set's v_ref_max, v_ref_rise_rate, v_ref_fall_rate and
+            v_ref_lead_max shape it (from the first tick, state cs[CS_VREF], speed estimate cs[CS_VHAT]); the laws
+            use v_c instead until the 6th strike.
         stim_noise: float64[24] multiplicative noise n (zeros when off), layout.MUSCLE_NAMES order.
         cout: float64[layout.N_COUT], written fully.
     """
@@ -230,8 +237,13 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     v_c = cp[CP_V_C]
     switched = n_s >= cp[CP_N_SWITCH] - 0.5
     v_in = min(v_ref, cp[CP_V_REF_MAX])
+    vx = sensors[L.S_WAIST_VX]
     if k > 0:
         v_in = max(min(v_in, cs[CS_VREF] + cp[CP_V_REF_RISE] * DT), cs[CS_VREF] - cp[CP_V_REF_FALL] * DT)
+        cs[CS_VHAT] += _VHAT_F * (vx - cs[CS_VHAT])
+    else:
+        cs[CS_VHAT] = vx
+    v_in = min(v_in, cs[CS_VHAT] + cp[CP_V_REF_LEAD])
     cs[CS_VREF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
