@@ -22,12 +22,14 @@ clamp (``"head"``). The paper-era code bounds P_θhip ∈ [0, 0.3] become φ_h,r
 The three paper-era/HEAD differences (CONTROLLER.md §13 items 1, 3, 4) are options of a parameter set: ``v_c`` (1.5
 paper-era, 1.6 HEAD), ``hip_ref_convention`` and ``cpg_input_variant`` ("paper-era" default, "head" named option).
 
-Four more options are ours, not the paper's, and shape the target speed before the speed laws see it:
+Five more options are ours, not the paper's, and shape the target speed before the speed laws see it:
 ``v_ref_max``, a speed limit (the reference becomes min(v_ref, v_ref_max)); ``v_ref_rise_rate``, the largest rate
 at which that reference may rise [m/s²] (a causal slew limit on increases); ``v_ref_fall_rate``, the same for
-decreases [m/s²]; and ``v_ref_lead_max``, the most the reference may lead the body's own speed [m/s] (the
+decreases [m/s²]; ``v_ref_lead_max``, the most the reference may lead the body's own speed [m/s] (the
 reference becomes at most v̂ + v_ref_lead_max, v̂ being the waist's forward speed low-passed with time constant
-``SPEED.speed_estimate_tau``). All four are off (∞) by default and in every paper-era file. A set carries them in
+``SPEED.speed_estimate_tau``); and ``v_ref_rise_lead_max`` [m/s], a gate on rises only: the reference may rise
+while it is below v̂ + v_ref_rise_lead_max and otherwise holds, so it is never pulled down and a constant command is
+never changed. All five are off (∞) by default and in every paper-era file. A set carries them in
 its file, so every tool that loads the set (``simulate``, the env, the eval scripts) runs the same controller.
 
 Speed laws (CONTROLLER.md §11): the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) are polynomials of
@@ -74,7 +76,7 @@ class SpeedAdaptation(NamedTuple):
     theta_ref_min: float = 0.005        # θ_ref ≥ 0.005 rad
     hip_ref_min_stored: float = 0.005   # paper-era: φ_h,ref = −max(P_θhip, 0.005) [rad]
     law_min: float = 0.0                # every speed law and k_φ,k clamped at ≥ 0
-    speed_estimate_tau: float = 0.5     # low-pass time constant of the speed estimate v̂ of v_ref_lead_max [s]
+    speed_estimate_tau: float = 0.5     # low-pass time constant of the speed estimate v̂ of v_ref_*lead_max [s]
                                         # (ours, not the paper's: about one stride)
 
 
@@ -297,8 +299,8 @@ def effective_hip_ref(phi_param: float, convention: str = "paper-era") -> float:
 
 
 def _checked_positive_limit(v: Any, name: str, unit: str) -> float:
-    """A valid limit option (``v_ref_max``, ``v_ref_rise_rate``, ``v_ref_fall_rate``, ``v_ref_lead_max``): a positive
-    number [unit] or ∞ (no limit)."""
+    """A valid limit option (``v_ref_max``, ``v_ref_rise_rate``, ``v_ref_fall_rate``, ``v_ref_lead_max``,
+    ``v_ref_rise_lead_max``): a positive number [unit] or ∞ (no limit)."""
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or math.isnan(v) or v <= 0:
         raise ValueError(f"{name} must be a positive number [{unit}] or math.inf, got {v!r}")
     return float(v)
@@ -360,18 +362,24 @@ class ControllerParams:
             with time constant SPEED.speed_estimate_tau (0.5 s) from the first tick. A rise then goes as fast as the
             body follows; a body that slows under a constant command is given a lower reference too. Not in the
             paper.
+        v_ref_rise_lead_max: a gate on rises of that reference [m/s] (∞ = none): from the second tick on, the
+            reference becomes min(reference, max(previous reference, v̂ + v_ref_rise_lead_max)). It rises while it
+            leads v̂ by less than the gate, otherwise holds; decreases pass. Unlike v_ref_lead_max it never pulls
+            the reference down, so a constant command is never changed. Not in the paper.
         provenance: free-form dict describing where the values come from.
     """
 
     SPECS: tuple[ParamSpec, ...] = SPECS
     __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant", "v_ref_max",
-                 "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max", "provenance")
+                 "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
+                 "v_ref_rise_lead_max", "provenance")
 
     def __init__(self, values: Mapping[str, float] | None = None, *, fidelity: str = "paper",
                  v_c: float = SPEED.v_c_paper_era, hip_ref_convention: str = "paper-era",
                  cpg_input_variant: str = "paper-era", v_ref_max: float = math.inf,
                  v_ref_rise_rate: float = math.inf, v_ref_fall_rate: float = math.inf,
-                 v_ref_lead_max: float = math.inf, provenance: Mapping[str, Any] | None = None) -> None:
+                 v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
+                 provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
         if values:
@@ -391,6 +399,7 @@ class ControllerParams:
         v_ref_rise_rate = _checked_positive_limit(v_ref_rise_rate, "v_ref_rise_rate", "m/s²")
         v_ref_fall_rate = _checked_positive_limit(v_ref_fall_rate, "v_ref_fall_rate", "m/s²")
         v_ref_lead_max = _checked_positive_limit(v_ref_lead_max, "v_ref_lead_max", "m/s")
+        v_ref_rise_lead_max = _checked_positive_limit(v_ref_rise_lead_max, "v_ref_rise_lead_max", "m/s")
         vals.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_values", vals)
@@ -402,6 +411,7 @@ class ControllerParams:
         setter(self, "v_ref_rise_rate", v_ref_rise_rate)
         setter(self, "v_ref_fall_rate", v_ref_fall_rate)
         setter(self, "v_ref_lead_max", v_ref_lead_max)
+        setter(self, "v_ref_rise_lead_max", v_ref_rise_lead_max)
         setter(self, "provenance", dict(provenance or {}))
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -433,11 +443,12 @@ class ControllerParams:
                 f"{self.hip_ref_convention!r}, cpg_input_variant={self.cpg_input_variant!r}, "
                 f"v_ref_max={self.v_ref_max}, v_ref_rise_rate={self.v_ref_rise_rate}, "
                 f"v_ref_fall_rate={self.v_ref_fall_rate}, v_ref_lead_max={self.v_ref_lead_max}, "
+                f"v_ref_rise_lead_max={self.v_ref_rise_lead_max}, "
                 f"{len(SPECS)} values)")
 
     def _options(self) -> tuple:
         return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant, self.v_ref_max,
-                self.v_ref_rise_rate, self.v_ref_fall_rate, self.v_ref_lead_max)
+                self.v_ref_rise_rate, self.v_ref_fall_rate, self.v_ref_lead_max, self.v_ref_rise_lead_max)
 
     def values(self) -> dict[str, float]:
         """All values, name → value, in declaration order."""
@@ -476,16 +487,17 @@ class ControllerParams:
                      hip_ref_convention: str | None = None, cpg_input_variant: str | None = None,
                      v_ref_max: float | None = None, v_ref_rise_rate: float | None = None,
                      v_ref_fall_rate: float | None = None, v_ref_lead_max: float | None = None,
+                     v_ref_rise_lead_max: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
         ``v_ref_rise_rate=math.inf`` / ``v_ref_fall_rate=math.inf`` a rate limit, ``v_ref_lead_max=math.inf`` the
-        lead bound)."""
+        lead bound, ``v_ref_rise_lead_max=math.inf`` the rise gate)."""
         kw = self._option_kwargs()
         for k, v in (("fidelity", fidelity), ("v_c", v_c), ("hip_ref_convention", hip_ref_convention),
                      ("cpg_input_variant", cpg_input_variant), ("v_ref_max", v_ref_max),
                      ("v_ref_rise_rate", v_ref_rise_rate), ("v_ref_fall_rate", v_ref_fall_rate),
-                     ("v_ref_lead_max", v_ref_lead_max),
+                     ("v_ref_lead_max", v_ref_lead_max), ("v_ref_rise_lead_max", v_ref_rise_lead_max),
                      ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
@@ -495,7 +507,8 @@ class ControllerParams:
         return {"fidelity": self.fidelity, "v_c": self.v_c, "hip_ref_convention": self.hip_ref_convention,
                 "cpg_input_variant": self.cpg_input_variant, "v_ref_max": self.v_ref_max,
                 "v_ref_rise_rate": self.v_ref_rise_rate, "v_ref_fall_rate": self.v_ref_fall_rate,
-                "v_ref_lead_max": self.v_ref_lead_max, "provenance": self.provenance}
+                "v_ref_lead_max": self.v_ref_lead_max, "v_ref_rise_lead_max": self.v_ref_rise_lead_max,
+                "provenance": self.provenance}
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
@@ -528,7 +541,7 @@ class ControllerParams:
         """The 8 speed-law values (layout.SPEED_LAW_NAMES order) at target speed ``v_ref`` [m/s], clamps applied.
 
         Before the 6th strike (``n_strikes < 6``) v_ref is replaced by v_c, i.e. the constant terms are returned;
-        from it on, by min(v_ref, v_ref_max). (``v_ref_rise_rate``, ``v_ref_fall_rate`` and ``v_ref_lead_max`` need
+        from it on, by min(v_ref, v_ref_max). (``v_ref_rise_rate``, ``v_ref_fall_rate`` and the lead options need
         the past of v_ref or the body's speed; they act only in the controller.)
         """
         v_ref = float(v_ref)
@@ -559,7 +572,7 @@ class ControllerParams:
     # --- serialisation
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (see :meth:`from_dict` for the format; "v_ref_max", "v_ref_rise_rate",
-        "v_ref_fall_rate" and "v_ref_lead_max" only when set)."""
+        "v_ref_fall_rate", "v_ref_lead_max" and "v_ref_rise_lead_max" only when set)."""
         d = {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
              "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant}
         if math.isfinite(self.v_ref_max):
@@ -570,6 +583,8 @@ class ControllerParams:
             d["v_ref_fall_rate"] = self.v_ref_fall_rate
         if math.isfinite(self.v_ref_lead_max):
             d["v_ref_lead_max"] = self.v_ref_lead_max
+        if math.isfinite(self.v_ref_rise_lead_max):
+            d["v_ref_rise_lead_max"] = self.v_ref_rise_lead_max
         d.update(provenance=dict(self.provenance), values=self.values())
         return d
 
@@ -580,7 +595,8 @@ class ControllerParams:
         Keys: "fidelity" (required: "paper" | "fast"), "values" (required: name → value for every non-dead
         parameter; dead ones optional), optional "v_c" (default 1.5), "hip_ref_convention", "cpg_input_variant"
         (default "paper-era"), "v_ref_max" (a speed limit [m/s]; absent = none), "v_ref_rise_rate" and
-        "v_ref_fall_rate" (rate limits [m/s²]; absent = none), "v_ref_lead_max" (a lead bound [m/s]; absent = none),
+        "v_ref_fall_rate" (rate limits [m/s²]; absent = none), "v_ref_lead_max" and
+        "v_ref_rise_lead_max" (lead bounds [m/s]; absent = none),
         "provenance", "format", "format_version". Unknown,
         missing, non-finite or out-of-bounds values raise ValueError naming the field. If ``fidelity`` is given and
         differs from the file's, a UserWarning is issued (the set is still loaded, keeping its own fidelity).
@@ -588,7 +604,8 @@ class ControllerParams:
         if not isinstance(d, Mapping):
             raise ValueError("controller parameter file must hold a JSON object")
         allowed = {"format", "format_version", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                   "v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max", "provenance", "values"}
+                   "v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
+                   "v_ref_rise_lead_max", "provenance", "values"}
         extra = sorted(set(d) - allowed)
         if extra:
             raise ValueError(f"unknown top-level field(s) {extra} in controller parameter file")
@@ -618,7 +635,8 @@ class ControllerParams:
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float)) or not math.isfinite(v_c):
             raise ValueError(f"field 'v_c' must be a finite number, got {v_c!r}")
         limits = {key: d.get(key, math.inf)                                              # checked by __init__
-                  for key in ("v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max")}
+                  for key in ("v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
+                              "v_ref_rise_lead_max")}
         prov = d.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")

@@ -121,7 +121,7 @@ class SimResult:
             energy [J/(kg·m)], speed [m/s]).
         trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
             forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller
-            after the set's limits (``ControllerParams.v_ref_max``, ``v_ref_*_rate``, ``v_ref_lead_max``), "v_cmd"
+            after the set's limits (``ControllerParams.v_ref_max``, ``v_ref_*_rate``, ``v_ref_*lead_max``), "v_cmd"
             the scored command [m/s], "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
         sim_seconds: simulated time [s].
     """

@@ -197,7 +197,8 @@ def test_speed_limit_round_trips_and_is_absent_from_files_without_one(tmp_path):
     assert q.with_options(v_ref_max=math.inf).to_dict().keys() == PAPER.to_dict().keys()
 
 
-@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max"])
+@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
+                                    "v_ref_rise_lead_max"])
 @pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, "1.6", True])
 def test_reference_limits_must_be_positive_numbers(option, bad, tmp_path):
     with pytest.raises(ValueError, match=option):
@@ -240,26 +241,38 @@ def test_lead_bound_round_trips_and_is_part_of_equality(tmp_path):
     assert "v_ref_lead_max" not in PAPER.to_dict() and PAPER.v_ref_lead_max == math.inf
 
 
+def test_rise_gate_round_trips_and_is_part_of_equality(tmp_path):
+    p = PAPER.with_options(v_ref_lead_max=0.1, v_ref_rise_lead_max=0.05)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert (q.v_ref_lead_max, q.v_ref_rise_lead_max) == (0.1, 0.05)
+    assert q == p and q != PAPER.with_options(v_ref_lead_max=0.1) and hash(q) == hash(p)
+    assert q.replace(K_HAM=4.0).v_ref_rise_lead_max == 0.05
+    assert "v_ref_rise_lead_max" not in PAPER.to_dict() and PAPER.v_ref_rise_lead_max == math.inf
+
+
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
     d = assets_dir() / "params"
-    robust, tracking, gentle, smooth, slow, lead05, lead03 = (
+    robust, tracking, gentle, smooth, slow, lead05, lead03, gate05 = (
         ControllerParams.load(d / f) for f in ("tracking_robust.json", "tracking.json", "tracking_gentle.json",
                                                "tracking_smooth.json", "tracking_slow.json", "tracking_lead05.json",
-                                               "tracking_lead03.json"))
+                                               "tracking_lead03.json", "tracking_gate05.json"))
     assert (robust.values() == tracking.values() == gentle.values() == smooth.values() == slow.values()
-            == lead05.values() == lead03.values())
+            == lead05.values() == lead03.values() == gate05.values())
 
     def limits(p):
-        return (p.v_ref_max, p.v_ref_rise_rate, p.v_ref_fall_rate, p.v_ref_lead_max)
+        return (p.v_ref_max, p.v_ref_rise_rate, p.v_ref_fall_rate, p.v_ref_lead_max, p.v_ref_rise_lead_max)
 
     inf = math.inf
-    assert limits(robust) == (inf, inf, inf, inf)
-    assert limits(tracking) == (1.575, inf, inf, inf)
-    assert limits(gentle) == (1.575, 0.04, inf, inf)
-    assert limits(smooth) == (1.575, 0.04, 0.04, inf)
-    assert limits(slow) == (1.575, 0.025, inf, inf)
-    assert limits(lead05) == (1.575, inf, inf, 0.05)
-    assert limits(lead03) == (1.575, inf, inf, 0.03)
+    assert limits(robust) == (inf, inf, inf, inf, inf)
+    assert limits(tracking) == (1.575, inf, inf, inf, inf)
+    assert limits(gentle) == (1.575, 0.04, inf, inf, inf)
+    assert limits(smooth) == (1.575, 0.04, 0.04, inf, inf)
+    assert limits(slow) == (1.575, 0.025, inf, inf, inf)
+    assert limits(lead05) == (1.575, inf, inf, 0.05, inf)
+    assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
+    assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
 
 
 def _write(tmp_path, d):

@@ -116,6 +116,26 @@ def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
     np.testing.assert_array_equal(far.trace["v"], plain.trace["v"])      # a bound that never acts changes nothing
 
 
+def test_a_rise_gate_lets_the_reference_rise_only_with_the_body_and_never_pulls_it_down():
+    from coman_run_env.params import SPEED
+
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    gate = 0.05
+    gated = p.with_options(v_ref_rise_lead_max=gate)
+    r = simulate(gated, steps([0.0, 3.0, 4.5], [1.3, 1.7, 1.35]), duration=5.0, seed=0)
+    t, ref = r.trace["t"], r.trace["v_ref"]
+    np.testing.assert_array_equal(ref[t < 3.0], 1.3)                    # holds before the rise
+    rising = (t > 3.0) & (t < 4.5)
+    assert np.all(np.diff(ref[rising]) >= 0.0)                          # the gate holds, never lowers
+    assert ref[rising].max() < 1.5                                      # the body lags the 0.4 m/s step
+    v_hat = _waist_speed_estimate(t, r.trace["v"], SPEED.speed_estimate_tau)
+    assert np.all(ref[rising][1:] <= np.maximum(ref[rising][:-1], v_hat[rising][1:] + gate + 0.01))
+    np.testing.assert_array_equal(ref[t > 4.5], 1.35)                   # a decrease passes at once
+    for v in (1.3, 1.6):                                                # a constant command is never changed
+        np.testing.assert_array_equal(simulate(gated, v, duration=2.0, seed=1).trace["v"],
+                                      simulate(p, v, duration=2.0, seed=1).trace["v"])
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)

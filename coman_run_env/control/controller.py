@@ -64,7 +64,8 @@ CP_V_REF_MAX = CP_LAW_OVERRIDE + 1            # speed limit on v_ref (Controller
 CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (ControllerParams.v_ref_rise_rate) [m/s²]
 CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
 CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
-CP_LAWS_OVERRIDE = CP_V_REF_LEAD + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_V_REF_RISE_LEAD = CP_V_REF_LEAD + 1        # rise gate on v_ref (ControllerParams.v_ref_rise_lead_max) [m/s]
+CP_LAWS_OVERRIDE = CP_V_REF_RISE_LEAD + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -105,7 +106,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "k_phi_k": (CP_K_PHI_K, 1), "v_c": (CP_V_C, 1), "cpg_head": (CP_CPG_HEAD, 1),
             "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
             "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
-            "v_ref_lead_max": (CP_V_REF_LEAD, 1),
+            "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -135,6 +136,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_V_REF_RISE] = params.v_ref_rise_rate
     cp[CP_V_REF_FALL] = params.v_ref_fall_rate
     cp[CP_V_REF_LEAD] = params.v_ref_lead_max
+    cp[CP_V_REF_RISE_LEAD] = params.v_ref_rise_lead_max
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -162,7 +164,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
         cp: constants from :func:`build_kernel_params`; cs: state (updated in place).
         sensors: float64[layout.N_SENSORS], true model state at this tick's time t = sensors[S_T].
         v_ref: target speed [m/s] for this tick. The set's v_ref_max, v_ref_rise_rate, v_ref_fall_rate and
-            v_ref_lead_max shape it (from the first tick, state cs[CS_VREF], speed estimate cs[CS_VHAT]); the laws
+            the lead options shape it (from the first tick, state cs[CS_VREF], speed estimate cs[CS_VHAT]); the laws
             use v_c instead until the 6th strike.
         stim_noise: float64[24] multiplicative noise n (zeros when off), layout.MUSCLE_NAMES order.
         cout: float64[layout.N_COUT], written fully.
@@ -244,6 +246,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     else:
         cs[CS_VHAT] = vx
     v_in = min(v_in, cs[CS_VHAT] + cp[CP_V_REF_LEAD])
+    if k > 0:
+        v_in = min(v_in, max(cs[CS_VREF], cs[CS_VHAT] + cp[CP_V_REF_RISE_LEAD]))
     cs[CS_VREF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
