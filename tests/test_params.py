@@ -209,47 +209,22 @@ def test_reference_limits_must_be_positive_numbers(option, bad, tmp_path):
         ControllerParams.load(_write(tmp_path, d))
 
 
-def test_rise_rate_limit_round_trips_with_the_speed_limit(tmp_path):
-    p = PAPER.with_options(v_ref_max=1.575, v_ref_rise_rate=0.04)
+@pytest.mark.parametrize("base, option, value", [
+    ({"v_ref_max": 1.575}, "v_ref_rise_rate", 0.04),
+    ({"v_ref_rise_rate": 0.04}, "v_ref_fall_rate", 0.05),
+    ({"v_ref_max": 1.575}, "v_ref_lead_max", 0.05),
+    ({"v_ref_lead_max": 0.1}, "v_ref_rise_lead_max", 0.05),
+])
+def test_a_reference_option_round_trips_and_is_part_of_equality(base, option, value, tmp_path):
+    p = PAPER.with_options(**base, **{option: value})
     f = tmp_path / "x.json"
     p.save(f)
     q = ControllerParams.load(f)
-    assert (q.v_ref_max, q.v_ref_rise_rate) == (1.575, 0.04) and q != PAPER.with_options(v_ref_max=1.575)
-    assert "v_ref_rise_rate" not in PAPER.to_dict()
-
-
-def test_fall_rate_limit_round_trips_and_is_part_of_equality(tmp_path):
-    p = PAPER.with_options(v_ref_rise_rate=0.04, v_ref_fall_rate=0.05)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert (q.v_ref_rise_rate, q.v_ref_fall_rate) == (0.04, 0.05)
-    assert q == p and q != PAPER.with_options(v_ref_rise_rate=0.04) and hash(q) == hash(p)
-    assert q.replace(K_HAM=4.0).v_ref_fall_rate == 0.05                 # replace() keeps it
-    assert "v_ref_fall_rate" not in PAPER.to_dict() and PAPER.v_ref_fall_rate == math.inf
-
-
-def test_lead_bound_round_trips_and_is_part_of_equality(tmp_path):
-    p = PAPER.with_options(v_ref_max=1.575, v_ref_lead_max=0.05)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert (q.v_ref_max, q.v_ref_lead_max) == (1.575, 0.05)
-    assert q == p and q != PAPER.with_options(v_ref_max=1.575) and hash(q) == hash(p)
-    assert q.replace(K_HAM=4.0).v_ref_lead_max == 0.05                   # replace() keeps it
-    assert q.with_options(v_ref_lead_max=math.inf) == PAPER.with_options(v_ref_max=1.575)
-    assert "v_ref_lead_max" not in PAPER.to_dict() and PAPER.v_ref_lead_max == math.inf
-
-
-def test_rise_gate_round_trips_and_is_part_of_equality(tmp_path):
-    p = PAPER.with_options(v_ref_lead_max=0.1, v_ref_rise_lead_max=0.05)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert (q.v_ref_lead_max, q.v_ref_rise_lead_max) == (0.1, 0.05)
-    assert q == p and q != PAPER.with_options(v_ref_lead_max=0.1) and hash(q) == hash(p)
-    assert q.replace(K_HAM=4.0).v_ref_rise_lead_max == 0.05
-    assert "v_ref_rise_lead_max" not in PAPER.to_dict() and PAPER.v_ref_rise_lead_max == math.inf
+    assert getattr(q, option) == value and all(getattr(q, k) == v for k, v in base.items())
+    assert q == p and q != PAPER.with_options(**base) and hash(q) == hash(p)
+    assert getattr(q.replace(K_HAM=4.0), option) == value                # replace() keeps it
+    assert q.with_options(**{option: math.inf}) == PAPER.with_options(**base)
+    assert option not in PAPER.to_dict() and getattr(PAPER, option) == math.inf
 
 
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
