@@ -65,7 +65,7 @@ CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (Contro
 CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
 CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
 CP_V_REF_RISE_LEAD = CP_V_REF_LEAD + 1        # rise gate on v_ref (ControllerParams.v_ref_rise_lead_max) [m/s]
-CP_LAWS_OVERRIDE = CP_V_REF_RISE_LEAD + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_LAWS_OVERRIDE = CP_V_REF_RISE_LEAD + 1     # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -240,14 +240,15 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     switched = n_s >= cp[CP_N_SWITCH] - 0.5
     v_in = min(v_ref, cp[CP_V_REF_MAX])
     vx = sensors[L.S_WAIST_VX]
-    if k > 0:
-        v_in = max(min(v_in, cs[CS_VREF] + cp[CP_V_REF_RISE] * DT), cs[CS_VREF] - cp[CP_V_REF_FALL] * DT)
-        cs[CS_VHAT] += _VHAT_F * (vx - cs[CS_VHAT])
+    if k > 0:                                            # rate limits, lead bound, rise gate (ControllerParams)
+        prev = cs[CS_VREF]
+        v_hat = cs[CS_VHAT] + _VHAT_F * (vx - cs[CS_VHAT])
+        v_in = max(min(v_in, prev + cp[CP_V_REF_RISE] * DT), prev - cp[CP_V_REF_FALL] * DT)
+        v_in = min(v_in, v_hat + cp[CP_V_REF_LEAD], max(prev, v_hat + cp[CP_V_REF_RISE_LEAD]))
     else:
-        cs[CS_VHAT] = vx
-    v_in = min(v_in, cs[CS_VHAT] + cp[CP_V_REF_LEAD])
-    if k > 0:
-        v_in = min(v_in, max(cs[CS_VREF], cs[CS_VHAT] + cp[CP_V_REF_RISE_LEAD]))
+        v_hat = vx
+        v_in = min(v_in, v_hat + cp[CP_V_REF_LEAD])
+    cs[CS_VHAT] = v_hat
     cs[CS_VREF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
