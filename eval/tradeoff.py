@@ -92,10 +92,14 @@ def plot(points: list[TrackPoint], out: Path) -> None:
     ax.axhline(100 * bar, color="tab:red", ls="--", lw=1,
                label=f"fall rate at which all {N_COMMANDS} commands pass half the time ({100 * bar:.1f} %)")
     ax.fill_between([0.0, RMS_BAR], -0.3, 100 * bar, color="tab:green", alpha=0.08, label="both bars met")
+    placed: list[tuple[float, float]] = []
     for p in points:
-        ax.plot(p.rms, 100 * p.fall_rate, "o", color="tab:blue")
-        ax.annotate(f"{p.label} ({p.commands_at_bar}/{p.commands})", (p.rms, 100 * p.fall_rate),
-                    textcoords="offset points", xytext=(5, 4), fontsize=8)
+        x, y = p.rms, 100 * p.fall_rate
+        ax.plot(x, y, "o", color="tab:blue")
+        crowded = any(abs(x - u) < 0.008 and abs(y - w) < 0.4 for u, w in placed)   # label below left then
+        ax.annotate(f"{p.label} ({p.commands_at_bar}/{p.commands})", (x, y), textcoords="offset points",
+                    xytext=(-5, -11) if crowded else (5, 4), ha="right" if crowded else "left", fontsize=8)
+        placed.append((x, y))
     ax.set_xlabel("tracking RMS of the 1 s mean [m/s]")
     ax.set_ylabel("random-command runs that fell [%]")
     ax.set_xlim(0.0, max([RMS_BAR] + [p.rms for p in points]) * 1.25)
