@@ -55,6 +55,7 @@ from . import layout as L
 
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
+    "REFERENCE_OPTIONS",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
 ]
@@ -298,9 +299,13 @@ def effective_hip_ref(phi_param: float, convention: str = "paper-era") -> float:
     return float(phi_param)
 
 
+REFERENCE_OPTIONS: tuple[tuple[str, str], ...] = (     # the reference-shaping options (ours) and their units
+    ("v_ref_max", "m/s"), ("v_ref_rise_rate", "m/s²"), ("v_ref_fall_rate", "m/s²"), ("v_ref_lead_max", "m/s"),
+    ("v_ref_rise_lead_max", "m/s"))
+
+
 def _checked_positive_limit(v: Any, name: str, unit: str) -> float:
-    """A valid limit option (``v_ref_max``, ``v_ref_rise_rate``, ``v_ref_fall_rate``, ``v_ref_lead_max``,
-    ``v_ref_rise_lead_max``): a positive number [unit] or ∞ (no limit)."""
+    """A valid reference option (:data:`REFERENCE_OPTIONS`): a positive number [unit] or ∞ (no limit)."""
     if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or math.isnan(v) or v <= 0:
         raise ValueError(f"{name} must be a positive number [{unit}] or math.inf, got {v!r}")
     return float(v)
@@ -370,9 +375,8 @@ class ControllerParams:
     """
 
     SPECS: tuple[ParamSpec, ...] = SPECS
-    __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant", "v_ref_max",
-                 "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
-                 "v_ref_rise_lead_max", "provenance")
+    __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
+                 *(name for name, _ in REFERENCE_OPTIONS), "provenance")
 
     def __init__(self, values: Mapping[str, float] | None = None, *, fidelity: str = "paper",
                  v_c: float = SPEED.v_c_paper_era, hip_ref_convention: str = "paper-era",
@@ -395,11 +399,9 @@ class ControllerParams:
         v_c = float(v_c)
         if not math.isfinite(v_c) or v_c <= 0.0:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
-        v_ref_max = _checked_positive_limit(v_ref_max, "v_ref_max", "m/s")
-        v_ref_rise_rate = _checked_positive_limit(v_ref_rise_rate, "v_ref_rise_rate", "m/s²")
-        v_ref_fall_rate = _checked_positive_limit(v_ref_fall_rate, "v_ref_fall_rate", "m/s²")
-        v_ref_lead_max = _checked_positive_limit(v_ref_lead_max, "v_ref_lead_max", "m/s")
-        v_ref_rise_lead_max = _checked_positive_limit(v_ref_rise_lead_max, "v_ref_rise_lead_max", "m/s")
+        given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max)
+        reference = {name: _checked_positive_limit(v, name, unit)
+                     for (name, unit), v in zip(REFERENCE_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_values", vals)
@@ -407,11 +409,8 @@ class ControllerParams:
         setter(self, "v_c", v_c)
         setter(self, "hip_ref_convention", hip_ref_convention)
         setter(self, "cpg_input_variant", cpg_input_variant)
-        setter(self, "v_ref_max", v_ref_max)
-        setter(self, "v_ref_rise_rate", v_ref_rise_rate)
-        setter(self, "v_ref_fall_rate", v_ref_fall_rate)
-        setter(self, "v_ref_lead_max", v_ref_lead_max)
-        setter(self, "v_ref_rise_lead_max", v_ref_rise_lead_max)
+        for name, v in reference.items():
+            setter(self, name, v)
         setter(self, "provenance", dict(provenance or {}))
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -447,8 +446,8 @@ class ControllerParams:
                 f"{len(SPECS)} values)")
 
     def _options(self) -> tuple:
-        return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant, self.v_ref_max,
-                self.v_ref_rise_rate, self.v_ref_fall_rate, self.v_ref_lead_max, self.v_ref_rise_lead_max)
+        return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant,
+                *(getattr(self, name) for name, _ in REFERENCE_OPTIONS))
 
     def values(self) -> dict[str, float]:
         """All values, name → value, in declaration order."""
@@ -505,10 +504,8 @@ class ControllerParams:
 
     def _option_kwargs(self) -> dict[str, Any]:
         return {"fidelity": self.fidelity, "v_c": self.v_c, "hip_ref_convention": self.hip_ref_convention,
-                "cpg_input_variant": self.cpg_input_variant, "v_ref_max": self.v_ref_max,
-                "v_ref_rise_rate": self.v_ref_rise_rate, "v_ref_fall_rate": self.v_ref_fall_rate,
-                "v_ref_lead_max": self.v_ref_lead_max, "v_ref_rise_lead_max": self.v_ref_rise_lead_max,
-                "provenance": self.provenance}
+                "cpg_input_variant": self.cpg_input_variant,
+                **{name: getattr(self, name) for name, _ in REFERENCE_OPTIONS}, "provenance": self.provenance}
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
@@ -571,20 +568,10 @@ class ControllerParams:
 
     # --- serialisation
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (see :meth:`from_dict` for the format; "v_ref_max", "v_ref_rise_rate",
-        "v_ref_fall_rate", "v_ref_lead_max" and "v_ref_rise_lead_max" only when set)."""
+        """JSON-ready dict (see :meth:`from_dict` for the format; the :data:`REFERENCE_OPTIONS` only when set)."""
         d = {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
              "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant}
-        if math.isfinite(self.v_ref_max):
-            d["v_ref_max"] = self.v_ref_max
-        if math.isfinite(self.v_ref_rise_rate):
-            d["v_ref_rise_rate"] = self.v_ref_rise_rate
-        if math.isfinite(self.v_ref_fall_rate):
-            d["v_ref_fall_rate"] = self.v_ref_fall_rate
-        if math.isfinite(self.v_ref_lead_max):
-            d["v_ref_lead_max"] = self.v_ref_lead_max
-        if math.isfinite(self.v_ref_rise_lead_max):
-            d["v_ref_rise_lead_max"] = self.v_ref_rise_lead_max
+        d.update({name: getattr(self, name) for name, _ in REFERENCE_OPTIONS if math.isfinite(getattr(self, name))})
         d.update(provenance=dict(self.provenance), values=self.values())
         return d
 
@@ -604,8 +591,7 @@ class ControllerParams:
         if not isinstance(d, Mapping):
             raise ValueError("controller parameter file must hold a JSON object")
         allowed = {"format", "format_version", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                   "v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
-                   "v_ref_rise_lead_max", "provenance", "values"}
+                   "provenance", "values", *(name for name, _ in REFERENCE_OPTIONS)}
         extra = sorted(set(d) - allowed)
         if extra:
             raise ValueError(f"unknown top-level field(s) {extra} in controller parameter file")
@@ -634,9 +620,7 @@ class ControllerParams:
         v_c = d.get("v_c", SPEED.v_c_paper_era)
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float)) or not math.isfinite(v_c):
             raise ValueError(f"field 'v_c' must be a finite number, got {v_c!r}")
-        limits = {key: d.get(key, math.inf)                                              # checked by __init__
-                  for key in ("v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
-                              "v_ref_rise_lead_max")}
+        limits = {name: d.get(name, math.inf) for name, _ in REFERENCE_OPTIONS}          # checked by __init__
         prov = d.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")
