@@ -35,7 +35,7 @@ class TrackPoint(NamedTuple):
     rms: float             # mean tracking RMS over all runs [m/s]
     falls: int             # random-command runs that fell
     runs: int              # random-command runs
-    commands_at_bar: int   # random commands with ≥ SEEDS_TO_KEEP / SEEDS_PER_COMMAND survivors (scaled)
+    commands_at_bar: int   # random commands with ≥ SEEDS_TO_KEEP / SEEDS_PER_COMMAND of their seeds surviving
     commands: int
 
     @property
@@ -66,18 +66,17 @@ def fall_rate_for_bar(target: float = 0.5, commands: int = N_COMMANDS) -> float:
 
 
 def load_point(path: Path, label: str | None = None) -> TrackPoint:
-    """The :class:`TrackPoint` of one ``track.json``."""
+    """The :class:`TrackPoint` of one ``track.json`` (its per-command summary; the bar as ``eval.track`` counts it)."""
+    from eval.track import commands_at_bar
+
     d = json.loads(path.read_text(encoding="utf-8"))
-    if "runs" not in d or "overall" not in d:
-        raise ValueError(f"{path}: not an eval.track result (no 'runs' / 'overall')")
-    rand = [r for r in d["runs"] if r["command"] != "fig3"]
-    per_command: dict[str, list[bool]] = {}
-    for r in rand:
-        per_command.setdefault(r["command"], []).append(bool(r["fell"]))
-    at_bar = sum(1 for v in per_command.values()
-                 if (len(v) - sum(v)) >= SEEDS_TO_KEEP / SEEDS_PER_COMMAND * len(v) - 1e-9)
-    return TrackPoint(label or path.parent.name, float(d["overall"]["rms"]["mean"]), sum(r["fell"] for r in rand),
-                      len(rand), at_bar, len(per_command))
+    if "summary" not in d or "overall" not in d:
+        raise ValueError(f"{path}: not an eval.track result (no 'summary' / 'overall')")
+    rand = {k: v for k, v in d["summary"].items() if k.startswith("rand")}
+    runs = sum(v["n"] for v in rand.values())
+    falls = runs - sum(v["survived"] for v in rand.values())
+    at_bar = len(commands_at_bar(d["summary"], SEEDS_TO_KEEP / SEEDS_PER_COMMAND)["passed"])
+    return TrackPoint(label or path.parent.name, float(d["overall"]["rms"]["mean"]), falls, runs, at_bar, len(rand))
 
 
 def plot(points: list[TrackPoint], out: Path) -> None:

@@ -27,12 +27,11 @@ def test_the_bar_fall_rate_makes_all_20_commands_pass_half_the_time():
 
 
 def _track_json(tmp_path, falls_per_command):
-    runs = [{"command": "fig3", "fell": True}]            # the Fig. 3 runs are not counted
-    for j, falls in enumerate(falls_per_command):
-        runs += [{"command": f"rand{j:02d}", "fell": k < falls} for k in range(20)]
+    summary = {"fig3": {"n": 20, "survived": 0}}          # the Fig. 3 runs are not counted
+    summary.update({f"rand{j:02d}": {"n": 20, "survived": 20 - falls} for j, falls in enumerate(falls_per_command)})
     f = tmp_path / "some_set" / "track.json"
     f.parent.mkdir()
-    f.write_text(json.dumps({"runs": runs, "overall": {"rms": {"mean": 0.1}}}))
+    f.write_text(json.dumps({"summary": summary, "overall": {"rms": {"mean": 0.1}}}))
     return f
 
 
