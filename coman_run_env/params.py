@@ -52,10 +52,11 @@ import numpy as np
 from numba import njit
 
 from . import layout as L
+from .control.gait_state import GAIT
 
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
-    "REFERENCE_OPTIONS",
+    "REFERENCE_OPTIONS", "MIN_STANCE_RANGE",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
 ]
@@ -311,6 +312,18 @@ def _checked_positive_limit(v: Any, name: str, unit: str) -> float:
     return float(v)
 
 
+MIN_STANCE_RANGE = (0.05, 0.5)   # accepted values of ControllerParams.min_stance [s]
+
+
+def _checked_min_stance(v: Any) -> float:
+    """A valid ``min_stance`` [s]: a finite number in :data:`MIN_STANCE_RANGE`."""
+    lo, hi = MIN_STANCE_RANGE
+    if (isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v)
+            or not lo <= v <= hi):
+        raise ValueError(f"min_stance must be a number of seconds in [{lo}, {hi}], got {v!r}")
+    return float(v)
+
+
 def _check_convention(value: str, what: str) -> None:
     if value not in CONVENTIONS:
         raise ValueError(f"{what} must be one of {CONVENTIONS}, got {value!r}")
@@ -371,19 +384,23 @@ class ControllerParams:
             reference becomes min(reference, max(previous reference, v̂ + v_ref_rise_lead_max)). It rises while it
             leads v̂ by less than the gate, otherwise holds; decreases pass. Unlike v_ref_lead_max it never pulls
             the reference down, so a constant command is never changed. Not in the paper.
+        min_stance: shortest stance of the gait state machine before a take-off [s] (CONTROLLER.md §2). The paper's
+            controller, and the default, is 0.2 s (GAIT.min_stance). At 1.6 m/s and faster the physical stance is
+            shorter than 0.2 s, so the minimum binds and delays the distal swing reflexes; a shorter minimum is
+            our option, not in the paper. Written to the JSON file only when it differs from 0.2 s.
         provenance: free-form dict describing where the values come from.
     """
 
     SPECS: tuple[ParamSpec, ...] = SPECS
     __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                 *(name for name, _ in REFERENCE_OPTIONS), "provenance")
+                 *(name for name, _ in REFERENCE_OPTIONS), "min_stance", "provenance")
 
     def __init__(self, values: Mapping[str, float] | None = None, *, fidelity: str = "paper",
                  v_c: float = SPEED.v_c_paper_era, hip_ref_convention: str = "paper-era",
                  cpg_input_variant: str = "paper-era", v_ref_max: float = math.inf,
                  v_ref_rise_rate: float = math.inf, v_ref_fall_rate: float = math.inf,
                  v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
-                 provenance: Mapping[str, Any] | None = None) -> None:
+                 min_stance: float = GAIT.min_stance, provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
         if values:
@@ -402,6 +419,7 @@ class ControllerParams:
         given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max)
         reference = {name: _checked_positive_limit(v, name, unit)
                      for (name, unit), v in zip(REFERENCE_OPTIONS, given, strict=True)}
+        min_stance = _checked_min_stance(min_stance)
         vals.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_values", vals)
@@ -411,6 +429,7 @@ class ControllerParams:
         setter(self, "cpg_input_variant", cpg_input_variant)
         for name, v in reference.items():
             setter(self, name, v)
+        setter(self, "min_stance", min_stance)
         setter(self, "provenance", dict(provenance or {}))
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -442,12 +461,12 @@ class ControllerParams:
                 f"{self.hip_ref_convention!r}, cpg_input_variant={self.cpg_input_variant!r}, "
                 f"v_ref_max={self.v_ref_max}, v_ref_rise_rate={self.v_ref_rise_rate}, "
                 f"v_ref_fall_rate={self.v_ref_fall_rate}, v_ref_lead_max={self.v_ref_lead_max}, "
-                f"v_ref_rise_lead_max={self.v_ref_rise_lead_max}, "
+                f"v_ref_rise_lead_max={self.v_ref_rise_lead_max}, min_stance={self.min_stance}, "
                 f"{len(SPECS)} values)")
 
     def _options(self) -> tuple:
         return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant,
-                *(getattr(self, name) for name, _ in REFERENCE_OPTIONS))
+                *(getattr(self, name) for name, _ in REFERENCE_OPTIONS), self.min_stance)
 
     def values(self) -> dict[str, float]:
         """All values, name → value, in declaration order."""
@@ -486,18 +505,18 @@ class ControllerParams:
                      hip_ref_convention: str | None = None, cpg_input_variant: str | None = None,
                      v_ref_max: float | None = None, v_ref_rise_rate: float | None = None,
                      v_ref_fall_rate: float | None = None, v_ref_lead_max: float | None = None,
-                     v_ref_rise_lead_max: float | None = None,
+                     v_ref_rise_lead_max: float | None = None, min_stance: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
         ``v_ref_rise_rate=math.inf`` / ``v_ref_fall_rate=math.inf`` a rate limit, ``v_ref_lead_max=math.inf`` the
-        lead bound, ``v_ref_rise_lead_max=math.inf`` the rise gate)."""
+        lead bound, ``v_ref_rise_lead_max=math.inf`` the rise gate, ``min_stance=0.2`` the paper's minimum stance)."""
         kw = self._option_kwargs()
         for k, v in (("fidelity", fidelity), ("v_c", v_c), ("hip_ref_convention", hip_ref_convention),
                      ("cpg_input_variant", cpg_input_variant), ("v_ref_max", v_ref_max),
                      ("v_ref_rise_rate", v_ref_rise_rate), ("v_ref_fall_rate", v_ref_fall_rate),
                      ("v_ref_lead_max", v_ref_lead_max), ("v_ref_rise_lead_max", v_ref_rise_lead_max),
-                     ("provenance", provenance)):
+                     ("min_stance", min_stance), ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)
@@ -505,7 +524,8 @@ class ControllerParams:
     def _option_kwargs(self) -> dict[str, Any]:
         return {"fidelity": self.fidelity, "v_c": self.v_c, "hip_ref_convention": self.hip_ref_convention,
                 "cpg_input_variant": self.cpg_input_variant,
-                **{name: getattr(self, name) for name, _ in REFERENCE_OPTIONS}, "provenance": self.provenance}
+                **{name: getattr(self, name) for name, _ in REFERENCE_OPTIONS}, "min_stance": self.min_stance,
+                "provenance": self.provenance}
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
@@ -568,10 +588,13 @@ class ControllerParams:
 
     # --- serialisation
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (see :meth:`from_dict` for the format; the :data:`REFERENCE_OPTIONS` only when set)."""
+        """JSON-ready dict (see :meth:`from_dict` for the format; the :data:`REFERENCE_OPTIONS` only when set,
+        ``min_stance`` only when not the paper's 0.2 s)."""
         d = {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
              "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant}
         d.update({name: getattr(self, name) for name, _ in REFERENCE_OPTIONS if math.isfinite(getattr(self, name))})
+        if self.min_stance != GAIT.min_stance:
+            d["min_stance"] = self.min_stance
         d.update(provenance=dict(self.provenance), values=self.values())
         return d
 
@@ -583,7 +606,8 @@ class ControllerParams:
         parameter; dead ones optional), optional "v_c" (default 1.5), "hip_ref_convention", "cpg_input_variant"
         (default "paper-era"), "v_ref_max" (a speed limit [m/s]; absent = none), "v_ref_rise_rate" and
         "v_ref_fall_rate" (rate limits [m/s²]; absent = none), "v_ref_lead_max" and
-        "v_ref_rise_lead_max" (lead bounds [m/s]; absent = none),
+        "v_ref_rise_lead_max" (lead bounds [m/s]; absent = none), "min_stance" (the state machine's shortest
+        stance [s]; absent = the paper's 0.2 s),
         "provenance", "format", "format_version". Unknown,
         missing, non-finite or out-of-bounds values raise ValueError naming the field. If ``fidelity`` is given and
         differs from the file's, a UserWarning is issued (the set is still loaded, keeping its own fidelity).
@@ -591,7 +615,7 @@ class ControllerParams:
         if not isinstance(d, Mapping):
             raise ValueError("controller parameter file must hold a JSON object")
         allowed = {"format", "format_version", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                   "provenance", "values", *(name for name, _ in REFERENCE_OPTIONS)}
+                   "provenance", "values", *(name for name, _ in REFERENCE_OPTIONS), "min_stance"}
         extra = sorted(set(d) - allowed)
         if extra:
             raise ValueError(f"unknown top-level field(s) {extra} in controller parameter file")
@@ -625,7 +649,8 @@ class ControllerParams:
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")
         return cls(values, fidelity=fid, v_c=v_c, hip_ref_convention=d.get("hip_ref_convention", "paper-era"),
-                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), **limits, provenance=prov)
+                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), **limits,
+                   min_stance=d.get("min_stance", GAIT.min_stance), provenance=prov)
 
     @classmethod
     def load(cls, path: str | Path, fidelity: str | None = None) -> ControllerParams:

@@ -20,7 +20,7 @@ def _kinematics(q: np.ndarray, waist_pitch: float, waistsag: float = 0.0):
     return G.kinematics(KIN, q, waist_pitch, waistsag, np.zeros(5 * G.N_SEG), np.concatenate([np.cos(q), np.sin(q)]))
 
 
-def run_machine(forces, pitch=(0.0, 0.0), n_ticks=None):
+def run_machine(forces, pitch=(0.0, 0.0), n_ticks=None, min_stance=G.GAIT.min_stance):
     """Drive the machine as the controller does: transitions at t, then this tick's pitch and forces are stored.
 
     ``forces(t) -> (sole_r, toe_r, sole_l, toe_l)`` [N]; returns per-tick dict of arrays.
@@ -31,7 +31,7 @@ def run_machine(forces, pitch=(0.0, 0.0), n_ticks=None):
                                           "n_s", "s_r")}
     for i in range(n_ticks):
         t = (i + 1) * 1e-3
-        G.gait_transitions(g, t)
+        G.gait_transitions(g, t, min_stance)
         p = pitch(t) if callable(pitch) else pitch
         g[G.G_PITCH], g[G.G_PITCH + 1] = p
         G.force_filter(g, *forces(t))
@@ -90,6 +90,18 @@ def test_minimum_stance_of_0_2_s_delays_the_take_off():
     t_strike = first_time(rec, "strike_r")
     assert t_strike == 0.002
     assert first_time(rec, "takeoff_r") == pytest.approx(t_strike + 0.2, abs=1e-9)
+
+
+@pytest.mark.parametrize("min_stance", [0.17, 0.18, 0.25])   # contact ends at 0.1 s, its mean at 0.153 s
+def test_another_minimum_stance_moves_the_take_off_to_it(min_stance):
+    rec = run_machine(lambda t: (300.0 if 0.0 < t <= 0.1 else 0.0, 0, 0, 0), n_ticks=400, min_stance=min_stance)
+    assert first_time(rec, "takeoff_r") == pytest.approx(first_time(rec, "strike_r") + min_stance, abs=1e-9)
+
+
+def test_a_minimum_stance_shorter_than_the_contact_leaves_the_take_off_to_the_force_mean():
+    lift = lambda t: (300.0 if t <= 0.5 else 0.0, 0, 0, 0)   # noqa: E731
+    np.testing.assert_array_equal(run_machine(lift, n_ticks=700, min_stance=0.1)["takeoff_r"],
+                                  run_machine(lift, n_ticks=700)["takeoff_r"])
 
 
 def test_take_off_waits_for_the_50_ms_mean_and_5_ms_without_contact():

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 
 from coman_run_env import assets_dir
 from coman_run_env import layout as L
+from coman_run_env.control.controller import CP_MIN_STANCE
 from coman_run_env.params import (
     GROUPS,
     SPECS,
@@ -225,6 +226,29 @@ def test_a_reference_option_round_trips_and_is_part_of_equality(base, option, va
     assert getattr(q.replace(K_HAM=4.0), option) == value                # replace() keeps it
     assert q.with_options(**{option: math.inf}) == PAPER.with_options(**base)
     assert option not in PAPER.to_dict() and getattr(PAPER, option) == math.inf
+
+
+def test_min_stance_defaults_to_the_papers_and_is_written_only_when_changed(tmp_path):
+    assert PAPER.min_stance == 0.2 and "min_stance" not in PAPER.to_dict()
+    p = PAPER.with_options(min_stance=0.18)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q.min_stance == 0.18 and q.to_dict()["min_stance"] == 0.18
+    assert q == p and q != PAPER and hash(q) == hash(p)
+    assert q.replace(K_HAM=4.0).min_stance == 0.18                        # replace() keeps it
+    assert q.with_options(min_stance=0.2) == PAPER
+    assert ControllerParams.from_dict(q.to_dict()).as_kernel_array()[CP_MIN_STANCE] == 0.18
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.04, 0.51, -0.2, math.nan, math.inf, "0.2", True])
+def test_min_stance_must_be_a_duration_in_its_range(bad, tmp_path):
+    with pytest.raises(ValueError, match="min_stance"):
+        PAPER.with_options(min_stance=bad)
+    d = PAPER.to_dict()
+    d["min_stance"] = bad
+    with pytest.raises(ValueError, match="min_stance"):
+        ControllerParams.load(_write(tmp_path, d))
 
 
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():

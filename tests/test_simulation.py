@@ -136,6 +136,29 @@ def test_a_rise_gate_lets_the_reference_rise_only_with_the_body_and_never_pulls_
                                       simulate(p, v, duration=2.0, seed=1).trace["v"])
 
 
+def _controller_stances(params, v, duration, seed):
+    """Durations [s] of the right leg's controller stances (strike to take-off) in a run at constant v."""
+    sim = Simulation(params, seed=seed, duration=duration)
+    t_strike, out = None, []
+    while not sim.done and sim.t < duration - 1e-9:
+        sim.advance(v, 1)
+        if sim.cout[L.C_STRIKE_R] > 0.5:
+            t_strike = sim.t
+        if sim.cout[L.C_TAKEOFF_R] > 0.5 and t_strike is not None:
+            out.append(sim.t - t_strike)
+    return np.array(out)
+
+
+def test_a_shorter_minimum_stance_lets_fast_strides_take_off_earlier_and_the_default_is_the_papers():
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    paper_min = _controller_stances(p, 1.7, 3.0, seed=2)
+    assert paper_min.min() >= 0.2 - 1e-9 and np.abs(paper_min - 0.2).min() < 1.5e-3   # the 0.2 s binds
+    short = _controller_stances(p.with_options(min_stance=0.17), 1.7, 3.0, seed=2)
+    assert short.min() >= 0.17 - 1e-9 and short.min() < 0.2 - 1e-3
+    np.testing.assert_array_equal(simulate(p.with_options(min_stance=0.2), 1.5, duration=1.0, seed=3).trace["v"],
+                                  simulate(p, 1.5, duration=1.0, seed=3).trace["v"])
+
+
 def test_advancing_in_chunks_equals_advancing_tick_by_tick():
     s1 = Simulation(seed=5, duration=1.0)
     s2 = Simulation(seed=5, duration=1.0)

@@ -65,7 +65,8 @@ CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (Contro
 CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
 CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
 CP_V_REF_RISE_LEAD = CP_V_REF_LEAD + 1        # rise gate on v_ref (ControllerParams.v_ref_rise_lead_max) [m/s]
-CP_LAWS_OVERRIDE = CP_V_REF_RISE_LEAD + 1     # 24 coefficients used instead of CP_LAWS when the override is on
+CP_MIN_STANCE = CP_V_REF_RISE_LEAD + 1        # shortest stance before a take-off (ControllerParams.min_stance) [s]
+CP_LAWS_OVERRIDE = CP_MIN_STANCE + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -107,6 +108,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
             "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
             "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
+            "min_stance": (CP_MIN_STANCE, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -137,6 +139,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_V_REF_FALL] = params.v_ref_fall_rate
     cp[CP_V_REF_LEAD] = params.v_ref_lead_max
     cp[CP_V_REF_RISE_LEAD] = params.v_ref_rise_lead_max
+    cp[CP_MIN_STANCE] = params.min_stance
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -178,7 +181,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     dq = sensors[L.S_DQ: L.S_DQ + L.N_JOINTS]
 
     # 1. gait state machine (previous tick's forces and foot pitch)
-    G.gait_transitions(g, t)
+    G.gait_transitions(g, t, cp[CP_MIN_STANCE])
     stance_r = g[G.G_STANCE] > 0.5
     stance_l = g[G.G_STANCE + 1] > 0.5
     flight = (not stance_r) and (not stance_l)

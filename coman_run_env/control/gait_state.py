@@ -6,8 +6,9 @@ forces and foot pitch (a one-tick lag):
 * "no contact" ⇔ mean and instantaneous sole force and mean and instantaneous toe force are all < F_th, with
   F_th = 50 N until the first strike and 20 N afterwards; forces are |F_z| clamped to 700 N and the mean is over the
   last 50 samples (50 ms, buffer starts at zero);
-* take-off (stance → swing): no contact, ≥ 0.2 s since this leg's last strike and > 5 ms since the last tick with
-  contact; the take-off time is recorded only once the first strike has happened;
+* take-off (stance → swing): no contact, ≥ 0.2 s since this leg's last strike (the paper's minimum stance; other
+  values through ``ControllerParams.min_stance``, not in the paper) and > 5 ms since the last tick with contact; the
+  take-off time is recorded only once the first strike has happened;
 * strike (swing → stance): contact, SIGNED world foot pitch < 0.6 rad (toes-up landings always pass; ERRATA.md) and
   ≥ 0.15 s since this leg's last take-off; each strike increments n_s;
 * support flag s_R: 1 at a right strike or a left take-off, 0 at a left strike or a right take-off (right-leg events
@@ -48,7 +49,8 @@ class GaitConstants(NamedTuple):
     force_th_after: float = 20.0        # after the first strike [N]
     fz_clamp: float = 700.0             # |F_z| clamp [N]
     mean_samples: int = 50              # running-mean length [samples] (50 ms at 1 ms)
-    min_stance: float = 0.2             # minimum time since own strike before a take-off [s]
+    min_stance: float = 0.2             # minimum time since own strike before a take-off [s] (the paper's default
+                                        # of ControllerParams.min_stance)
     min_swing: float = 0.15             # minimum time since own take-off before a strike [s]
     wait_no_contact: float = 0.005      # a take-off needs > 5 ms since the last tick with contact [s]
     strike_max_pitch: float = 0.6       # strike needs signed foot pitch < 0.6 rad [rad]
@@ -268,7 +270,6 @@ _F_TH0 = GAIT.force_th_initial
 _F_TH1 = GAIT.force_th_after
 _FZ_CLAMP = GAIT.fz_clamp
 _NMEAN = GAIT.mean_samples
-_MIN_STANCE = GAIT.min_stance - _TIME_EPS
 _MIN_SWING = GAIT.min_swing - _TIME_EPS
 _WAIT = GAIT.wait_no_contact + _TIME_EPS
 _MAX_PITCH = GAIT.strike_max_pitch
@@ -312,11 +313,13 @@ def force_filter(g: np.ndarray, f_sole_r: float, f_toe_r: float, f_sole_l: float
 
 
 @njit(cache=True)
-def gait_transitions(g: np.ndarray, t: float) -> None:
+def gait_transitions(g: np.ndarray, t: float, min_stance: float = GAIT.min_stance) -> None:
     """Step 1 of the tick: stance/swing transitions at time t [s] from the stored previous-tick forces and pitch.
 
-    Writes the per-tick event flags (G_EV_*), updates n_s and s_R.
+    ``min_stance`` [s] is the shortest stance before a take-off (GAIT.min_stance = 0.2 s, the paper's). Writes the
+    per-tick event flags (G_EV_*), updates n_s and s_R.
     """
+    min_st = min_stance - _TIME_EPS
     th = _F_TH0 if g[G_N_STRIKES] < 0.5 else _F_TH1
     g[G_EV_STRIKE] = 0.0
     g[G_EV_STRIKE + 1] = 0.0
@@ -329,7 +332,7 @@ def gait_transitions(g: np.ndarray, t: float) -> None:
         if contact:
             g[G_T_CONTACT + leg] = t
         if g[G_STANCE + leg] > 0.5:
-            if (not contact and t - g[G_T_STRIKE + leg] >= _MIN_STANCE
+            if (not contact and t - g[G_T_STRIKE + leg] >= min_st
                     and t - g[G_T_CONTACT + leg] > _WAIT):
                 g[G_STANCE + leg] = 0.0
                 g[G_EV_TAKEOFF + leg] = 1.0
