@@ -8,7 +8,8 @@ Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--se
 ``python -m eval.survival --replot eval/results/survival.json --plot out.png`` redraws (and re-tabulates) a stored
 result without running anything.
 ``--vary NAME=V1,V2,...`` runs every set once per value of one parameter (a one-parameter sweep); the variants are
-labelled ``file[NAME=V]``.
+labelled ``file[NAME=V]``. NAME is a controller parameter or one of the options of :data:`VARY_OPTIONS`
+(``min_stance`` [s] and the reference options, e.g. ``v_ref_max``; ``inf`` removes a limit).
 ``--screen GROUPS [--rel 0.1]`` is a one-at-a-time sensitivity screen: every parameter of the given groups
 (``ControllerParams.spec(name).group``: cpg, speed_law, constant, reflex, ...) is moved down and up by ``rel`` of its
 value (by 2 % of its bound range where the value is within 2 % of the range from 0), clipped to its bounds, and every
@@ -33,7 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
+from coman_run_env.params import REFERENCE_OPTIONS
 from coman_run_env.task.speed_profiles import parse_speeds
+
+VARY_OPTIONS = ("min_stance", *(name for name, _ in REFERENCE_OPTIONS))   # ControllerParams options --vary accepts
 
 SEED_BASE = 50000
 
@@ -50,7 +54,9 @@ def _run(job: dict) -> dict:
 
     p = load_set(job["file"])
     if job.get("vary"):
-        p = p.replace(**job["vary"])
+        vary = job["vary"]
+        p = p.replace(**{k: v for k, v in vary.items() if k not in VARY_OPTIONS})
+        p = p.with_options(**{k: v for k, v in vary.items() if k in VARY_OPTIONS})
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
                  torque_noise=True)
     tr = r.trace
@@ -179,8 +185,10 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
 
 
 def _rank_and_plot(res: list[dict], summary: list[dict], sets: list[str], speeds: list[float], duration: float,
-                   screen: bool, plot: str | None, reference: list[dict] | None) -> None:
-    """After the table: a screen's ranking, and the plot (a screen's hazard against speed, else survival curves)."""
+                   screen: bool, plot: str | None, reference: list[dict] | None,
+                   hazard_plot: str | None = None) -> None:
+    """After the table: a screen's ranking, and the plot (a screen's hazard against speed, else survival curves);
+    ``hazard_plot``: also the hazard against speed, one line per set."""
     if screen:
         print_ranking(summary, 30)
     if plot:
@@ -188,6 +196,8 @@ def _rank_and_plot(res: list[dict], summary: list[dict], sets: list[str], speeds
             plot_hazard_vs_speed(summary, plot, reference)
         else:
             plot_survival(res, sets, speeds, duration, plot)
+    if hazard_plot:
+        plot_hazard_lines(summary, sets, hazard_plot)
 
 
 def _reference_rows(ap: argparse.ArgumentParser, path: str | None) -> list[dict] | None:
@@ -239,6 +249,47 @@ def plot_hazard_vs_speed(summary: list[dict], path: str, reference: list[dict] |
     plt.close(fig)
 
 
+def plot_hazard_lines(summary: list[dict], sets: list[str], path: str) -> None:
+    """Fall hazard [falls per 100 s] against the mean running speed [m/s], one line per set over its commanded
+    speeds, with the 95 % intervals as bars; a row without a fall is drawn at a tenth of the lowest non-zero hazard,
+    open. Sets whose speed map jumps show it as a gap along the speed axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in summary if np.isfinite(r["mean_speed"])]
+    nonzero = [r["hazard_per_100s"] for r in rows if r["hazard_per_100s"] > 0]
+    floor = 0.1 * min(nonzero) if nonzero else 0.01
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for i, name in enumerate(sets):
+        sel = sorted((r for r in rows if r["set"] == name), key=lambda r: r["mean_speed"])
+        if not sel:
+            continue
+        x = np.array([r["mean_speed"] for r in sel])
+        h = np.array([max(r["hazard_per_100s"], floor) for r in sel])
+        lo = np.array([max(r["hazard_ci95"][0], floor) for r in sel])
+        hi = np.array([max(r["hazard_ci95"][1], floor) for r in sel])
+        c = f"C{i % 10}"
+        ax.errorbar(x, h, yerr=[h - lo, hi - h], color=c, lw=1.2, capsize=2, marker="o", ms=4,
+                    label=Path(name.split("[")[0]).stem + (f" [{name.split('[', 1)[1]}" if "[" in name else ""))
+        zero = np.array([r["hazard_per_100s"] == 0 for r in sel])
+        if zero.any():
+            ax.scatter(x[zero], h[zero], s=40, facecolors="white", edgecolors=c, zorder=3)
+    if rows:
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no run lasted past 5 s", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("mean running speed from 5 s [m/s]")
+    ax.set_ylabel("falls per 100 s (95 % interval)")
+    ax.set_title("Fall hazard against the speed actually run", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.survival", description=__doc__.splitlines()[0])
     ap.add_argument("sets", nargs="*", help='parameter files, or "paper"')
@@ -252,8 +303,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--json", default=None, help="write the per-run results and the summary here")
     ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
+    ap.add_argument("--hazard-plot", default=None, metavar="PNG",
+                    help="also write the fall hazard against the speed actually run, one line per set (PNG)")
     ap.add_argument("--vary", default=None, metavar="NAME=V1,V2,...",
-                    help="run each set once per value of this controller parameter (a one-parameter sweep)")
+                    help="run each set once per value of this controller parameter or option "
+                         f"({', '.join(VARY_OPTIONS)}) (a one-parameter sweep)")
     ap.add_argument("--screen", default=None, metavar="GROUP1,GROUP2",
                     help="one-at-a-time screen of every parameter in these groups (e.g. cpg,speed_law,constant,reflex)")
     ap.add_argument("--rel", type=float, default=0.1, help="--screen step, relative to each value (default 0.1)")
@@ -273,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
         sets = list(dict.fromkeys(r["set"] for r in res))
         speeds = sorted({float(r["speed"]) for r in res})
         summary = summarise(res, sets, speeds)
-        _rank_and_plot(res, summary, sets, speeds, float(d["duration"]), bool(d.get("screen")), a.plot, ref_rows)
+        _rank_and_plot(res, summary, sets, speeds, float(d["duration"]), bool(d.get("screen")), a.plot, ref_rows,
+                       a.hazard_plot)
         return 0
     if not a.sets:
         ap.error("give at least one parameter set (or --replot)")
@@ -305,18 +360,25 @@ def main(argv: list[str] | None = None) -> int:
 
         name, _, values = a.vary.partition("=")
         name = name.strip()
-        if name not in ControllerParams.paper():
-            ap.error(f"--vary: unknown controller parameter {name!r}")
+        if name not in ControllerParams.paper() and name not in VARY_OPTIONS:
+            ap.error(f"--vary: unknown controller parameter or option {name!r}")
         try:
             vals = [float(x) for x in values.split(",") if x.strip()]
         except ValueError:
             ap.error(f"--vary needs NAME=V1,V2,... with numbers, got {a.vary!r}")
         if not vals:
             ap.error(f"--vary needs at least one value, got {a.vary!r}")
-        lo, hi = ControllerParams.paper().bounds(name)
-        bad = [v for v in vals if not lo <= v <= hi]
-        if bad:
-            ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
+        if name in VARY_OPTIONS:
+            for v in vals:
+                try:
+                    ControllerParams.paper().with_options(**{name: v})
+                except ValueError as exc:
+                    ap.error(f"--vary: {exc}")
+        else:
+            lo, hi = ControllerParams.paper().bounds(name)
+            bad = [v for v in vals if not lo <= v <= hi]
+            if bad:
+                ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
         variants = [(f"{s}[{name}={v:g}]", s, {name: v}) for s in a.sets for v in vals]
     jobs = [{"set": label, "file": f, "vary": vary, "speed": v, "seed": a.seed_base + k, "duration": a.duration,
              "fidelity": a.fidelity}
@@ -330,7 +392,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
     labels = [label for label, _, _ in variants]
     summary = summarise(res, labels, speeds)
-    _rank_and_plot(res, summary, labels, speeds, a.duration, bool(a.screen), a.plot, ref_rows)
+    _rank_and_plot(res, summary, labels, speeds, a.duration, bool(a.screen), a.plot, ref_rows, a.hazard_plot)
     print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)

@@ -320,6 +320,34 @@ def test_survival_vary_runs_one_labelled_variant_per_value(tmp_path, monkeypatch
         survival.main(["paper", "--vary", "no_such=1", "--seeds", "1"])
 
 
+def test_survival_vary_sets_a_controller_option_and_rejects_bad_option_values(tmp_path, monkeypatch):
+    import coman_run_env
+    from baselines.executors import SerialExecutor
+    from eval import survival
+
+    seen = []
+    real_simulate = coman_run_env.simulate
+
+    def spy(p, *args, **kwargs):
+        seen.append(p.min_stance)
+        return real_simulate(p, *args, **kwargs)
+
+    monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
+    monkeypatch.setattr(coman_run_env, "simulate", spy)
+    out = tmp_path / "vary.json"
+    assert survival.main(["paper", "--vary", "min_stance=0.2,0.18", "--speeds", "1.5", "--seeds", "1",
+                          "--duration", "0.05", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert [row["set"] for row in d["summary"]] == ["paper[min_stance=0.2]", "paper[min_stance=0.18]"]
+    assert seen == [0.2, 0.18]
+    png = tmp_path / "hazard.png"
+    assert survival.main(["--replot", str(out), "--hazard-plot", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    for bad in ("min_stance=0.01", "v_ref_max=-1"):
+        with pytest.raises(SystemExit):
+            survival.main(["paper", "--vary", bad, "--seeds", "1"])
+
+
 def test_screen_variants_step_each_parameter_down_and_up_within_its_bounds():
     from coman_run_env import ControllerParams
     from eval.survival import screen_variants
