@@ -272,7 +272,7 @@ def plot_hazard_lines(summary: list[dict], sets: list[str], path: str) -> None:
         hi = np.array([max(r["hazard_ci95"][1], floor) for r in sel])
         c = f"C{i % 10}"
         ax.errorbar(x, h, yerr=[h - lo, hi - h], color=c, lw=1.2, capsize=2, marker="o", ms=4,
-                    label=Path(name.split("[")[0]).stem + (f" [{name.split('[', 1)[1]}" if "[" in name else ""))
+                    label=name.replace("assets/params/", "").replace(".json", ""))
         zero = np.array([r["hazard_per_100s"] == 0 for r in sel])
         if zero.any():
             ax.scatter(x[zero], h[zero], s=40, facecolors="white", edgecolors=c, zorder=3)
