@@ -209,6 +209,25 @@ def _reference_rows(ap: argparse.ArgumentParser, path: str | None) -> list[dict]
     return json.loads(Path(path).read_text())["summary"]
 
 
+def _save_hazard_axes(fig, ax, any_rows: bool, ylabel: str, path: str) -> None:
+    """Common finish of the hazard-against-speed plots: log hazard axis (or a note when nothing ran past 5 s),
+    labels, legend, and the PNG at ``path``."""
+    import matplotlib.pyplot as plt
+
+    if any_rows:
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no run lasted past 5 s", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("mean running speed from 5 s [m/s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title("Fall hazard against the speed actually run", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def plot_hazard_vs_speed(summary: list[dict], path: str, reference: list[dict] | None = None) -> None:
     """Screen plot: fall hazard against mean running speed, one point per variant, the unmodified set(s) as stars;
     ``reference`` rows (e.g. the unmodified set at several commands, from another ``--json``) as a line. Runs with no
@@ -235,18 +254,7 @@ def plot_hazard_vs_speed(summary: list[dict], path: str, reference: list[dict] |
     if ref:
         ax.plot([r["mean_speed"] for r in ref], [max(r["hazard_per_100s"], floor) for r in ref], "k.-", lw=1,
                 label="unmodified set at other commands")
-    if rows or ref:
-        ax.set_yscale("log")
-    else:
-        ax.text(0.5, 0.5, "no run lasted past 5 s", ha="center", va="center", transform=ax.transAxes)
-    ax.set_xlabel("mean running speed from 5 s [m/s]")
-    ax.set_ylabel("falls per 100 s")
-    ax.set_title("Fall hazard against the speed actually run", fontsize=10)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_hazard_axes(fig, ax, bool(rows or ref), "falls per 100 s", path)
 
 
 def plot_hazard_lines(summary: list[dict], sets: list[str], path: str) -> None:
@@ -276,18 +284,7 @@ def plot_hazard_lines(summary: list[dict], sets: list[str], path: str) -> None:
         zero = np.array([r["hazard_per_100s"] == 0 for r in sel])
         if zero.any():
             ax.scatter(x[zero], h[zero], s=40, facecolors="white", edgecolors=c, zorder=3)
-    if rows:
-        ax.set_yscale("log")
-    else:
-        ax.text(0.5, 0.5, "no run lasted past 5 s", ha="center", va="center", transform=ax.transAxes)
-    ax.set_xlabel("mean running speed from 5 s [m/s]")
-    ax.set_ylabel("falls per 100 s (95 % interval)")
-    ax.set_title("Fall hazard against the speed actually run", fontsize=10)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_hazard_axes(fig, ax, bool(rows), "falls per 100 s (95 % interval)", path)
 
 
 def main(argv: list[str] | None = None) -> int:
