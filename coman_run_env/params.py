@@ -43,7 +43,7 @@ import functools
 import json
 import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -56,7 +56,7 @@ from .control.gait_state import GAIT
 
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
-    "REFERENCE_OPTIONS", "MIN_STANCE_RANGE",
+    "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "NUMERIC_OPTIONS", "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
 ]
@@ -324,6 +324,21 @@ def _checked_min_stance(v: Any) -> float:
     return float(v)
 
 
+class NumericOption(NamedTuple):
+    """A numeric option of :class:`ControllerParams` (ours, not in the paper's parameter table)."""
+
+    name: str
+    default: float                      # the paper's behaviour; the JSON form writes the option only when it differs
+    check: Callable[[Any], float]       # validates a value, raises ValueError naming the option
+
+
+NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
+    *(NumericOption(name, math.inf, functools.partial(_checked_positive_limit, name=name, unit=unit))
+      for name, unit in REFERENCE_OPTIONS),
+    NumericOption("min_stance", GAIT.min_stance, _checked_min_stance),
+)
+
+
 def _check_convention(value: str, what: str) -> None:
     if value not in CONVENTIONS:
         raise ValueError(f"{what} must be one of {CONVENTIONS}, got {value!r}")
@@ -393,7 +408,7 @@ class ControllerParams:
 
     SPECS: tuple[ParamSpec, ...] = SPECS
     __slots__ = ("_values", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                 *(name for name, _ in REFERENCE_OPTIONS), "min_stance", "provenance")
+                 *(o.name for o in NUMERIC_OPTIONS), "provenance")
 
     def __init__(self, values: Mapping[str, float] | None = None, *, fidelity: str = "paper",
                  v_c: float = SPEED.v_c_paper_era, hip_ref_convention: str = "paper-era",
@@ -416,10 +431,8 @@ class ControllerParams:
         v_c = float(v_c)
         if not math.isfinite(v_c) or v_c <= 0.0:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
-        given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max)
-        reference = {name: _checked_positive_limit(v, name, unit)
-                     for (name, unit), v in zip(REFERENCE_OPTIONS, given, strict=True)}
-        min_stance = _checked_min_stance(min_stance)
+        given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance)
+        numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
         setter(self, "_values", vals)
@@ -427,9 +440,8 @@ class ControllerParams:
         setter(self, "v_c", v_c)
         setter(self, "hip_ref_convention", hip_ref_convention)
         setter(self, "cpg_input_variant", cpg_input_variant)
-        for name, v in reference.items():
+        for name, v in numeric.items():
             setter(self, name, v)
-        setter(self, "min_stance", min_stance)
         setter(self, "provenance", dict(provenance or {}))
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -459,14 +471,12 @@ class ControllerParams:
     def __repr__(self) -> str:
         return (f"ControllerParams(fidelity={self.fidelity!r}, v_c={self.v_c}, hip_ref_convention="
                 f"{self.hip_ref_convention!r}, cpg_input_variant={self.cpg_input_variant!r}, "
-                f"v_ref_max={self.v_ref_max}, v_ref_rise_rate={self.v_ref_rise_rate}, "
-                f"v_ref_fall_rate={self.v_ref_fall_rate}, v_ref_lead_max={self.v_ref_lead_max}, "
-                f"v_ref_rise_lead_max={self.v_ref_rise_lead_max}, min_stance={self.min_stance}, "
-                f"{len(SPECS)} values)")
+                + "".join(f"{o.name}={getattr(self, o.name)}, " for o in NUMERIC_OPTIONS)
+                + f"{len(SPECS)} values)")
 
     def _options(self) -> tuple:
         return (self.fidelity, self.v_c, self.hip_ref_convention, self.cpg_input_variant,
-                *(getattr(self, name) for name, _ in REFERENCE_OPTIONS), self.min_stance)
+                *(getattr(self, o.name) for o in NUMERIC_OPTIONS))
 
     def values(self) -> dict[str, float]:
         """All values, name → value, in declaration order."""
@@ -524,8 +534,7 @@ class ControllerParams:
     def _option_kwargs(self) -> dict[str, Any]:
         return {"fidelity": self.fidelity, "v_c": self.v_c, "hip_ref_convention": self.hip_ref_convention,
                 "cpg_input_variant": self.cpg_input_variant,
-                **{name: getattr(self, name) for name, _ in REFERENCE_OPTIONS}, "min_stance": self.min_stance,
-                "provenance": self.provenance}
+                **{o.name: getattr(self, o.name) for o in NUMERIC_OPTIONS}, "provenance": self.provenance}
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
@@ -588,13 +597,11 @@ class ControllerParams:
 
     # --- serialisation
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict (see :meth:`from_dict` for the format; the :data:`REFERENCE_OPTIONS` only when set,
-        ``min_stance`` only when not the paper's 0.2 s)."""
+        """JSON-ready dict (see :meth:`from_dict` for the format; the :data:`NUMERIC_OPTIONS` only where they differ
+        from their default: the reference options when set, ``min_stance`` when not the paper's 0.2 s)."""
         d = {"format": FORMAT, "format_version": FORMAT_VERSION, "fidelity": self.fidelity, "v_c": self.v_c,
              "hip_ref_convention": self.hip_ref_convention, "cpg_input_variant": self.cpg_input_variant}
-        d.update({name: getattr(self, name) for name, _ in REFERENCE_OPTIONS if math.isfinite(getattr(self, name))})
-        if self.min_stance != GAIT.min_stance:
-            d["min_stance"] = self.min_stance
+        d.update({o.name: getattr(self, o.name) for o in NUMERIC_OPTIONS if getattr(self, o.name) != o.default})
         d.update(provenance=dict(self.provenance), values=self.values())
         return d
 
@@ -615,7 +622,7 @@ class ControllerParams:
         if not isinstance(d, Mapping):
             raise ValueError("controller parameter file must hold a JSON object")
         allowed = {"format", "format_version", "fidelity", "v_c", "hip_ref_convention", "cpg_input_variant",
-                   "provenance", "values", *(name for name, _ in REFERENCE_OPTIONS), "min_stance"}
+                   "provenance", "values", *(o.name for o in NUMERIC_OPTIONS)}
         extra = sorted(set(d) - allowed)
         if extra:
             raise ValueError(f"unknown top-level field(s) {extra} in controller parameter file")
@@ -644,13 +651,12 @@ class ControllerParams:
         v_c = d.get("v_c", SPEED.v_c_paper_era)
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float)) or not math.isfinite(v_c):
             raise ValueError(f"field 'v_c' must be a finite number, got {v_c!r}")
-        limits = {name: d.get(name, math.inf) for name, _ in REFERENCE_OPTIONS}          # checked by __init__
+        numeric = {o.name: d.get(o.name, o.default) for o in NUMERIC_OPTIONS}          # checked by __init__
         prov = d.get("provenance", {})
         if not isinstance(prov, Mapping):
             raise ValueError("field 'provenance' must be an object")
         return cls(values, fidelity=fid, v_c=v_c, hip_ref_convention=d.get("hip_ref_convention", "paper-era"),
-                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), **limits,
-                   min_stance=d.get("min_stance", GAIT.min_stance), provenance=prov)
+                   cpg_input_variant=d.get("cpg_input_variant", "paper-era"), **numeric, provenance=prov)
 
     @classmethod
     def load(cls, path: str | Path, fidelity: str | None = None) -> ControllerParams:

@@ -34,10 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-from coman_run_env.params import REFERENCE_OPTIONS
+from coman_run_env.params import NUMERIC_OPTIONS
 from coman_run_env.task.speed_profiles import parse_speeds
 
-VARY_OPTIONS = ("min_stance", *(name for name, _ in REFERENCE_OPTIONS))   # ControllerParams options --vary accepts
+VARY_OPTIONS = tuple(o.name for o in NUMERIC_OPTIONS)   # the ControllerParams options --vary accepts
 
 SEED_BASE = 50000
 
