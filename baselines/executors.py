@@ -22,9 +22,10 @@ flight killed it, so every task in flight is charged one attempt and the retries
 ("quarantine"), where a crash is unambiguous.
 
 Objectives: ``"sim"`` scores the point with :func:`coman_run_env.simulation.evaluate` after mapping it to a
-``ControllerParams`` through the named search space. ``"analytic:<name>[;opt=value...]"`` scores it with a cheap
-analytic function of the unit vector, used by the tests and benchmarks of the optimisation machinery; see
-:class:`AnalyticObjective`.
+``ControllerParams`` through the named search space; ``"survival"`` scores the same runs with the survival score of
+:mod:`coman_run_env.task.robustness` instead of the paper's fitness. ``"analytic:<name>[;opt=value...]"`` scores
+it with a cheap analytic function of the unit vector, used by the tests and benchmarks of the optimisation machinery;
+see :class:`AnalyticObjective`.
 """
 
 from __future__ import annotations
@@ -65,7 +66,7 @@ class EvalSpec:
     """Everything about an evaluation that is the same for every candidate of a run.
 
     Attributes:
-        objective: ``"sim"`` or ``"analytic:<name>[;opt=value...]"``.
+        objective: ``"sim"``, ``"survival"`` (:data:`SIM_OBJECTIVES`) or ``"analytic:<name>[;opt=value...]"``.
         space: search-space name (``baselines.search_spaces.SPACES``); ``None`` only for analytic objectives.
         base_params: ``ControllerParams.to_dict()`` of the base set the space fills in (``None``: the space's default).
         space_speed: target speed [m/s] of a single-speed space (``initial``, ``reduced``); ``None`` otherwise.
@@ -302,6 +303,31 @@ def _evaluate_sim(task: EvalTask) -> EvalOutcome:
                        float(report.sim_seconds), info)
 
 
+def _evaluate_survival(task: EvalTask) -> EvalOutcome:
+    """The ``survival`` objective: :func:`coman_run_env.task.robustness.survival_score` of the same runs as
+    ``sim`` (the paper's fitness of those runs is kept as the component ``paper_fitness``)."""
+    from coman_run_env.simulation import evaluate
+    from coman_run_env.task.robustness import mean_speed_from, run_survival_score, survival_score
+
+    spec = task.spec
+    params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
+    report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
+                      torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
+                      training_ground=spec.training_ground, random_commands=spec.random_commands, keep_traces=True)
+    per_run = [run_survival_score(r.t_end, spec.duration, mean_speed_from(r.trace["t"], r.trace["v"]),
+                                  r.meta.get("v_ref")) for r in report.runs]
+    score = survival_score(per_run)
+    components = {k: v for k, v in score.items() if k != "score"}
+    components["paper_fitness"] = float(report.fitness)
+    info = {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
+    return EvalOutcome(score["score"], components, float(report.sim_seconds), info)
+
+
+SIM_OBJECTIVES: dict[str, Any] = {"sim": _evaluate_sim, "survival": _evaluate_survival}
+"""Simulator objectives by name: ``sim`` = the paper's fitness (FITNESS.md), ``survival`` = the survival score of
+``coman_run_env.task.robustness`` (not in the paper; a robustness objective)."""
+
+
 def evaluate_task(task: EvalTask) -> EvalOutcome:
     """Score one task; never raises for a problem of the candidate (it returns ``info["ok"] = False`` instead).
 
@@ -310,8 +336,8 @@ def evaluate_task(task: EvalTask) -> EvalOutcome:
     t0 = time.perf_counter()
     try:
         objective = task.spec.objective
-        if objective == "sim":
-            out = _evaluate_sim(task)
+        if objective in SIM_OBJECTIVES:
+            out = SIM_OBJECTIVES[objective](task)
         elif objective.startswith("analytic:"):
             out = AnalyticObjective.parse(objective)(task)
         else:
@@ -337,7 +363,7 @@ def init_worker(spec: EvalSpec | None) -> None:
     """
     for var in _THREAD_ENV:
         os.environ.setdefault(var, "1")
-    if spec is None or spec.objective != "sim":
+    if spec is None or spec.objective not in SIM_OBJECTIVES:
         return
     try:
         from coman_run_env.params import ControllerParams

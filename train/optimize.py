@@ -30,7 +30,14 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from baselines.executors import MP_CONTEXTS, AnalyticObjective, EvalSpec, EvaluationPool, default_workers
+from baselines.executors import (
+    MP_CONTEXTS,
+    SIM_OBJECTIVES,
+    AnalyticObjective,
+    EvalSpec,
+    EvaluationPool,
+    default_workers,
+)
 from baselines.optimizers import (
     ALGORITHMS,
     CMA_DEFAULTS,
@@ -77,7 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m train.optimize",
         description="Optimise the neuromuscular controller's parameters with PSO (nevergrad ConfPSO, the original "
                     "repository's constants) or CMA-ES (pycma), on [0,1]-normalised parameters, maximising the "
-                    "paper's fitness. Resumable: a checkpoint is written after every generation.",
+                    "paper's fitness (or, with --objective survival, a survival score). Resumable: a checkpoint is "
+                    "written after every generation.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     g = p.add_argument_group("optimiser")
     g.add_argument("--algo", choices=ALGORITHMS, default="pso",
@@ -123,8 +131,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--training-ground", action=argparse.BooleanOptionalAction, default=False,
                    help="the original optimisation's growing ground bumps after 10 s")
     g.add_argument("--objective", default="sim",
-                   help="sim (the simulator), or analytic:sphere / analytic:noisy_sphere (cheap test functions of "
-                        "the unit vector, for testing and benchmarking this machinery)")
+                   help="sim (the simulator, maximising the paper's fitness), survival (the same runs scored by the "
+                        "share of the horizon survived less a penalty for a constant command run more than 0.025 "
+                        "m/s off its speed; coman_run_env.task.robustness; not in the paper), or analytic:sphere / "
+                        "analytic:noisy_sphere (cheap test functions of the unit vector, for testing and benchmarking "
+                        "this machinery)")
     g = p.add_argument_group("execution")
     g.add_argument("--workers", default="auto",
                    help="local process-pool size: auto (one per core), K, or 0 (serial, in this process)")
@@ -180,7 +191,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
             p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
         if workers < 0:
             p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
-    if a.objective != "sim":
+    if a.objective not in SIM_OBJECTIVES:
         try:
             AnalyticObjective.parse(a.objective)
         except ValueError as e:
