@@ -206,13 +206,15 @@ class CMABackend(Backend):
     with the strategy. Any other draw pycma might make from numpy's *global* RNG is covered too: this back-end keeps a
     private copy of that global state, swaps it in around every pycma call and pickles it. Runs are thus reproducible,
     exactly resumable, and independent of anything else that uses ``np.random`` in the process. ``x0`` (default: the
-    centre of the cube) is the initial mean.
+    centre of the cube) is the initial mean. ``stds`` (optional) are per-coordinate multipliers of ``sigma0``
+    (pycma's ``CMA_stds``): the initial standard deviation of coordinate i is ``sigma0 · stds[i]`` in unit
+    coordinates.
     """
 
     algo = "cma"
 
     def __init__(self, dim: int, popsize: int, seed: int, x0: np.ndarray | None = None,
-                 sigma0: float = CMA_DEFAULTS.sigma0) -> None:
+                 sigma0: float = CMA_DEFAULTS.sigma0, stds: Sequence[float] | None = None) -> None:
         import cma
 
         self.dim = int(dim)
@@ -222,6 +224,11 @@ class CMABackend(Backend):
         opts = {"bounds": [0.0, 1.0], "popsize": self.popsize, "seed": np.nan, "randn": _Randn(derive_seed(seed, 3)),
                 "verbose": -9, "verb_disp": 0,
                 "verb_log": 0, "maxiter": np.inf, "maxfevals": np.inf}
+        if stds is not None:
+            stds = np.asarray(stds, dtype=float)
+            if stds.shape != (self.dim,) or not np.all(np.isfinite(stds) & (stds > 0)):
+                raise ValueError(f"stds must be {self.dim} positive numbers, got {stds!r}")
+            opts["CMA_stds"] = stds.tolist()
         with self._rng():
             self.es = cma.CMAEvolutionStrategy(mean, float(sigma0), opts)
         self._pending: list[np.ndarray] = []
@@ -264,14 +271,15 @@ class CMABackend(Backend):
 
 
 def make_backend(algo: str, dim: int, popsize: int, seed: int, x0: np.ndarray | None = None,
-                 sigma0: float = CMA_DEFAULTS.sigma0, pso: PSOConstants = PSO_REPOSITORY) -> Backend:
-    """Create the optimiser back-end ``"pso"`` or ``"cma"``."""
+                 sigma0: float = CMA_DEFAULTS.sigma0, pso: PSOConstants = PSO_REPOSITORY,
+                 stds: Sequence[float] | None = None) -> Backend:
+    """Create the optimiser back-end ``"pso"`` or ``"cma"`` (``stds``: CMA-ES per-coordinate step multipliers)."""
     if algo == "pso":
         return PSOBackend(dim, popsize, seed, x0=x0, constants=pso)
     if algo == "cma":
         if dim < 2:
             raise ValueError("pycma needs at least 2 dimensions")
-        return CMABackend(dim, popsize, seed, x0=x0, sigma0=sigma0)
+        return CMABackend(dim, popsize, seed, x0=x0, sigma0=sigma0, stds=stds)
     raise ValueError(f"unknown algorithm {algo!r}; known: {', '.join(ALGORITHMS)}")
 
 
@@ -292,6 +300,8 @@ class OptimizerConfig:
         pso: PSO constants.
         x0: warm start in unit coordinates (CMA-ES mean / one PSO particle), or None.
         names: coordinate names (for the CSV).
+        sigma_stds: CMA-ES per-coordinate multipliers of ``sigma0`` (``None``: the same step in every unit
+            coordinate, as in every run before session 11); see ``SearchSpace.natural_steps``.
     """
 
     algo: str
@@ -303,6 +313,7 @@ class OptimizerConfig:
     pso: PSOConstants = PSO_REPOSITORY
     x0: tuple[float, ...] | None = None
     names: tuple[str, ...] | None = None
+    sigma_stds: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
@@ -321,6 +332,11 @@ class OptimizerConfig:
             raise ValueError(f"x0 has {len(self.x0)} entries for {self.dim} dimensions")
         if self.names is not None and len(self.names) != self.dim:
             raise ValueError(f"names has {len(self.names)} entries for {self.dim} dimensions")
+        if self.sigma_stds is not None:
+            if self.algo != "cma":
+                raise ValueError("sigma_stds applies to CMA-ES only")
+            if len(self.sigma_stds) != self.dim or not all(math.isfinite(v) and v > 0 for v in self.sigma_stds):
+                raise ValueError(f"sigma_stds must be {self.dim} positive numbers")
 
     @property
     def population(self) -> int:
@@ -332,9 +348,11 @@ class OptimizerConfig:
         d = dataclasses.asdict(self)
         d["pso"] = self.pso._asdict()
         d["population"] = self.population
-        for k in ("x0", "names"):
+        for k in ("x0", "names", "sigma_stds"):
             if d[k] is not None:
                 d[k] = list(d[k])
+        if d["sigma_stds"] is None:
+            del d["sigma_stds"]          # the identity of an isotropic run is that of runs made before the option
         return d
 
 
@@ -679,7 +697,7 @@ def run_optimization(config: OptimizerConfig, spec: EvalSpec, pool: EvaluationPo
     else:
         x0 = None if config.x0 is None else np.asarray(config.x0, dtype=float)
         backend = make_backend(config.algo, config.dim, config.population, config.seed, x0=x0,
-                               sigma0=config.sigma0, pso=config.pso)
+                               sigma0=config.sigma0, pso=config.pso, stds=config.sigma_stds)
         state = RunState(config=config, spec=spec_id, backend=backend)
         with contextlib.suppress(FileNotFoundError):
             os.remove(out / CSV_NAME)

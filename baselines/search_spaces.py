@@ -56,6 +56,12 @@ MULTI_SPEED_SPACES: frozenset[str] = frozenset({"tracking", "full", "robust"})
 DEFAULT_SPEED = 1.5
 """Target speed of the single-speed spaces when none is given [m/s] (the paper-era v_c and initial speed)."""
 
+NATURAL_DV = 0.25
+"""Speed offset from v_c [m/s] at which a speed law's L and M terms get the step of its K term
+(:meth:`SearchSpace.natural_steps`): half the 1.25–1.75 m/s range around v_c = 1.5."""
+NATURAL_FLOOR = 1e-3
+"""Smallest natural scale, as a share of a coordinate's search interval (for values at or near 0)."""
+
 UNIT_TOLERANCE = 1e-9
 """How far outside [0, 1] a unit coordinate may be (rounding) before :meth:`SearchSpace.to_params` refuses it."""
 
@@ -183,6 +189,39 @@ class SearchSpace:
                           UserWarning, stacklevel=2)
             x = np.clip(x, 0.0, 1.0)
         return x
+
+    def natural_steps(self, params: ControllerParams | None = None) -> np.ndarray:
+        """Per-coordinate step multipliers in unit coordinates that give every coordinate a step of the same
+        *relative* size, for CMA-ES's initial steps (``OptimizerConfig.sigma_stds``; not in the paper).
+
+        With these multipliers, ``sigma0`` is a fraction of each coordinate's natural scale s_i instead of a fraction
+        of its search interval: the step of coordinate i is ``sigma0 · s_i`` in physical units. s_i is |value| for a
+        parameter; for a speed-law coefficient it is set by the law's constant term K so that each term moves the law
+        by the same share within ±``NATURAL_DV`` of v_c: |K| for K, |K|/Δv for L, |K|/Δv² for M. Each s_i is at
+        least ``NATURAL_FLOOR`` of its interval. In unit coordinates the multiplier is s_i/(upper − lower).
+
+        Why: the paper-era bounds are far wider for some coordinates than for others. L_tau and M_tau span
+        [−1, 0.5] s per (m/s)ⁿ around a τ of about 0.05 s, so an isotropic unit step of 0.01 moves τ by up to 6 %
+        at 1.3 or 1.7 m/s, a change that alone shifts the running speed by about 0.1 m/s, while the same step moves
+        most reflex gains by under 1 %.
+
+        Args:
+            params: the set whose values set the scales (default: the space's base).
+        """
+        params = self.base if params is None else params
+        out = np.empty(self.dim)
+        for i, c in enumerate(self.coords):
+            law = next((law for law in SPEED_LAWS if c.param in (law.L, law.M)), None)
+            if law is not None and c.param != c.name:
+                law = None                      # reduced space: the coordinate is the law's value, not a term
+            if law is None:
+                scale = abs(float(params[c.param]))
+            else:
+                k = abs(float(params[law.K]))
+                scale = k / NATURAL_DV if c.param == law.L else k / NATURAL_DV ** 2
+            width = c.upper - c.lower
+            out[i] = max(scale, NATURAL_FLOOR * width) / width
+        return out
 
     def describe(self) -> list[dict[str, object]]:
         """One dict per coordinate (name, parameter, unit, lower, upper), for logs and provenance."""

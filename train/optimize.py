@@ -94,7 +94,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"population per generation (default: {PSO_REPOSITORY.popsize} for pso, as the repository's "
                         f"PSO; 4 + 3 ln(n) for cma; the paper's run used {PAPER_RUN.particles} particles)")
     g.add_argument("--seed", type=int, default=0, help="run seed: optimiser RNG and every evaluation's seeds")
-    g.add_argument("--sigma0", type=float, default=CMA_DEFAULTS.sigma0, help="cma: initial step in [0,1] units")
+    g.add_argument("--sigma0", type=float, default=CMA_DEFAULTS.sigma0,
+                   help="cma: initial step, in [0,1] units (--sigma-scale unit) or as a share of each coordinate's "
+                        "natural scale (--sigma-scale natural)")
+    g.add_argument("--sigma-scale", choices=("unit", "natural"), default="unit",
+                   help="cma: unit = the same initial step in every [0,1] coordinate; natural = per-coordinate steps "
+                        "of the same relative size (SearchSpace.natural_steps of the --init set; not in the paper)")
     g.add_argument("--omega", type=float, default=PSO_REPOSITORY.omega, help="pso: inertia")
     g.add_argument("--phi-p", type=float, default=PSO_REPOSITORY.phi_p, help="pso: particle-best weight")
     g.add_argument("--phi-g", type=float, default=PSO_REPOSITORY.phi_g, help="pso: swarm-best weight")
@@ -228,6 +233,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "algorithm": cfg.algo,
         "pso_constants": cfg.pso._asdict() if cfg.algo == "pso" else None,
         "cma_sigma0": cfg.sigma0 if cfg.algo == "cma" else None,
+        "cma_sigma_scale": a.sigma_scale if cfg.algo == "cma" else None,
         "popsize": cfg.population,
         "seed": cfg.seed,
         "budget": {"evals": budget.evals, "sim_seconds": budget.sim_seconds},
@@ -278,11 +284,16 @@ def main(argv: list[str] | None = None) -> int:
             x0 = tuple(float(v) for v in space.to_unit(d["init"]))
         for w in caught:
             log.warning("warm start: %s", w.message)
+    stds = None
+    if a.sigma_scale == "natural":
+        if a.algo != "cma":
+            parser.error("--sigma-scale natural applies to --algo cma only")
+        stds = tuple(float(v) for v in space.natural_steps(d["init"]))
     try:
         cfg = OptimizerConfig(algo=a.algo, dim=space.dim, seed=a.seed, popsize=a.popsize,
                               seeds_per_eval=a.seeds_per_eval, sigma0=a.sigma0,
                               pso=PSOConstants(a.omega, a.phi_p, a.phi_g, PSO_REPOSITORY.popsize), x0=x0,
-                              names=space.names)
+                              names=space.names, sigma_stds=stds)
     except ValueError as e:
         parser.error(str(e))
     budget_evals = a.budget_evals
