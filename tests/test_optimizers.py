@@ -291,3 +291,18 @@ def test_kill_before_the_first_checkpoint_restarts_cleanly(tmp_path):
     subprocess.run([sys.executable, "-c", DRIVER, json.dumps(args)], cwd=ROOT, env=env, check=True, timeout=120)
     ref = run(tmp_path / "ref", "cma", 12, seed=1, dim=3, popsize=4)
     assert fitness_table(load_checkpoint(out / CHECKPOINT_NAME)) == fitness_table(ref)
+
+
+def test_cma_per_coordinate_steps_scale_the_first_samples():
+    b = make_backend("cma", 4, 400, seed=0, x0=np.full(4, 0.5), sigma0=0.01, stds=[1.0, 0.1, 1.0, 3.0])
+    spread = np.std(np.asarray(b.ask()), axis=0)
+    np.testing.assert_allclose(spread, [0.01, 0.001, 0.01, 0.03], rtol=0.15)
+
+
+def test_sigma_stds_are_checked_and_absent_from_an_isotropic_runs_identity():
+    with pytest.raises(ValueError, match="CMA-ES only"):
+        OptimizerConfig(algo="pso", dim=3, sigma_stds=(1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match="3 positive"):
+        OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 0.0, 1.0))
+    assert "sigma_stds" not in OptimizerConfig(algo="cma", dim=3).identity()
+    assert OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 2.0, 3.0)).identity()["sigma_stds"] == [1.0, 2.0, 3.0]

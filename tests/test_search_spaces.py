@@ -187,3 +187,29 @@ def test_unknown_space_and_misused_speed_are_errors():
         make_space("tracking", speed=1.5)
     with pytest.raises(ValueError, match="positive"):
         make_space("initial", speed=-1.0)
+
+
+# --- natural CMA-ES steps -----------------------------------------------------------------------------------------
+def test_natural_steps_give_each_coordinate_the_same_relative_step():
+    base = ControllerParams.load("assets/params/tracking_robust.json")
+    space = make_space("tracking", base=base)
+    steps = dict(zip(space.names, space.natural_steps() * (space.upper - space.lower), strict=True))
+    assert steps["theta_ref"] == pytest.approx(abs(base["theta_ref"]))
+    assert steps["K_HFL1"] == pytest.approx(abs(base["K_HFL1"]))
+    # a law's L and M terms move it as much as its K term does at 0.25 m/s from v_c
+    assert steps["L_tau"] * 0.25 == pytest.approx(abs(base["K_tau"]))
+    assert steps["M_tau"] * 0.25**2 == pytest.approx(abs(base["K_tau"]))
+    assert steps["L_HFL1"] * 0.25 == pytest.approx(abs(base["K_HFL1"]))
+
+
+def test_natural_steps_have_a_floor_for_values_at_zero():
+    base = ControllerParams.paper()
+    space = make_space("tracking", base=base.replace(theta_ref=0.0))
+    i = space.names.index("theta_ref")
+    assert space.natural_steps()[i] == pytest.approx(1e-3)
+    assert np.all(space.natural_steps() > 0)
+
+
+def test_natural_steps_of_the_reduced_space_use_the_law_values_themselves(spaces):
+    space = spaces["reduced"]
+    assert np.all(np.isfinite(space.natural_steps())) and np.all(space.natural_steps() > 0)
