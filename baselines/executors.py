@@ -290,15 +290,21 @@ def _space_for(spec: EvalSpec) -> Any:
     return space
 
 
-def _evaluate_sim(task: EvalTask) -> EvalOutcome:
+def _simulate_task(task: EvalTask, keep_traces: bool = False) -> tuple[Any, dict[str, int]]:
+    """The runs of one simulator task (``evaluate``'s report) and the ``n_runs`` / ``n_fell`` info entries."""
     from coman_run_env.simulation import evaluate
 
     spec = task.spec
     params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
     report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
                       torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
-                      training_ground=spec.training_ground, random_commands=spec.random_commands)
-    info = {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
+                      training_ground=spec.training_ground, random_commands=spec.random_commands,
+                      keep_traces=keep_traces)
+    return report, {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
+
+
+def _evaluate_sim(task: EvalTask) -> EvalOutcome:
+    report, info = _simulate_task(task)
     return EvalOutcome(float(report.fitness), {k: float(v) for k, v in report.components.items()},
                        float(report.sim_seconds), info)
 
@@ -306,20 +312,14 @@ def _evaluate_sim(task: EvalTask) -> EvalOutcome:
 def _evaluate_survival(task: EvalTask) -> EvalOutcome:
     """The ``survival`` objective: :func:`coman_run_env.task.robustness.survival_score` of the same runs as
     ``sim`` (the paper's fitness of those runs is kept as the component ``paper_fitness``)."""
-    from coman_run_env.simulation import evaluate
     from coman_run_env.task.robustness import mean_speed_from, run_survival_score, survival_score
 
-    spec = task.spec
-    params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
-    report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
-                      torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
-                      training_ground=spec.training_ground, random_commands=spec.random_commands, keep_traces=True)
-    per_run = [run_survival_score(r.t_end, spec.duration, mean_speed_from(r.trace["t"], r.trace["v"]),
+    report, info = _simulate_task(task, keep_traces=True)
+    per_run = [run_survival_score(r.t_end, task.spec.duration, mean_speed_from(r.trace["t"], r.trace["v"]),
                                   r.meta.get("v_ref")) for r in report.runs]
     score = survival_score(per_run)
     components = {k: v for k, v in score.items() if k != "score"}
     components["paper_fitness"] = float(report.fitness)
-    info = {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
     return EvalOutcome(score["score"], components, float(report.sim_seconds), info)
 
 

@@ -202,8 +202,9 @@ class SearchSpace:
 
         Why: the paper-era bounds are far wider for some coordinates than for others. L_tau and M_tau span
         [−1, 0.5] s per (m/s)ⁿ around a τ of about 0.05 s, so an isotropic unit step of 0.01 moves τ by up to 6 %
-        at 1.3 or 1.7 m/s, a change that alone shifts the running speed by about 0.1 m/s, while the same step moves
-        most reflex gains by under 1 %.
+        at 1.3 or 1.7 m/s, while 1 % of τ alone moves the running speed by about 5 % (README, session 11); the same
+        step moves each of the other speed laws by 0.2–1.7 % (tracking_robust.json). (In the reduced space every
+        coordinate is a law value carried by its K term, so each gets |value|.)
 
         Args:
             params: the set whose values set the scales (default: the space's base).
@@ -212,8 +213,6 @@ class SearchSpace:
         out = np.empty(self.dim)
         for i, c in enumerate(self.coords):
             law = next((law for law in SPEED_LAWS if c.param in (law.L, law.M)), None)
-            if law is not None and c.param != c.name:
-                law = None                      # reduced space: the coordinate is the law's value, not a term
             if law is None:
                 scale = abs(float(params[c.param]))
             else:
