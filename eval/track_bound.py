@@ -99,19 +99,35 @@ def step_response(params: str, seeds: int = 10, lo: float = 1.35, hi: float = 1.
     from concurrent.futures import ProcessPoolExecutor
     from multiprocessing import get_context
 
-    from scipy.optimize import curve_fit
-
     jobs = [(SEEDS.track_run + 5000 + k, params, lo, hi) for k in range(seeds)]
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as ex:
         res = list(ex.map(_step_job, jobs))
     ok = [r for r in res if not r["fell"]]
     if not ok:
         return {"params": params, "seeds": seeds, "survived": 0}
-    t = ok[0]["t"]
-    v = np.mean([r["v"] for r in ok], axis=0)
+    steps_fit = fit_steps(ok[0]["t"], [r["v"] for r in ok], ((15.0, lo, hi), (30.0, hi, lo)))
+    return {"params": params, "seeds": seeds, "survived": len(ok), "lo": lo, "hi": hi, "steps": steps_fit}
+
+
+def fit_steps(t: np.ndarray, runs: Sequence[np.ndarray], steps: Sequence[tuple[float, float, float]]) -> list[dict]:
+    """Fit a dead time d and a time constant τ [s] to the seed-mean speed's answer to each step.
+
+    Args:
+        t: sample times [s] (10 ms apart), shared by the runs.
+        runs: speed traces [m/s] of the runs that survived, each at least as long as ``t``.
+        steps: (t_step [s], speed before [m/s], speed after [m/s]) per step.
+
+    Returns:
+        One dict per step: the fitted v0, dv, dead_time, tau and the times t50, t90 to 50 % and 90 % of the change
+        (``None`` if not reached), fitted to the centred 1 s mean of the seed mean over [t_step − 5, t_step + 12] s.
+    """
+    from scipy.optimize import curve_fit
+
+    t = np.asarray(t, dtype=float)
+    v = np.mean([np.asarray(r, dtype=float)[:t.size] for r in runs], axis=0)
     vc = np.convolve(v, np.ones(100) / 100, mode="same")                 # centred 1 s mean of 10 ms samples
-    out = {"params": params, "seeds": seeds, "survived": len(ok), "lo": lo, "hi": hi, "steps": []}
-    for t0, v_from, v_to in ((15.0, lo, hi), (30.0, hi, lo)):
+    out = []
+    for t0, v_from, v_to in steps:
         m = (t > t0 - 5.0) & (t < t0 + 12.0)
 
         def model(tt, v0, dv, d, tau, t0=t0):
@@ -122,8 +138,8 @@ def step_response(params: str, seeds: int = 10, lo: float = 1.35, hi: float = 1.
         for frac in (0.5, 0.9):
             hit = np.nonzero((t >= t0) & ((vc - (v0 + frac * dv)) * np.sign(dv) >= 0.0))[0]
             times[f"t{int(frac * 100)}"] = float(t[hit[0]] - t0) if hit.size else None
-        out["steps"].append({"t_step": t0, "from": v_from, "to": v_to, "v0": float(v0), "dv": float(dv),
-                             "dead_time": float(d), "tau": float(tau), **times})
+        out.append({"t_step": t0, "from": v_from, "to": v_to, "v0": float(v0), "dv": float(dv),
+                    "dead_time": float(d), "tau": float(tau), **times})
     return out
 
 

@@ -54,3 +54,20 @@ def test_the_trailing_mean_alone_lags_a_ramp_by_half_a_second():
 def test_a_slower_body_never_tracks_better(seed, tau, extra):
     cmd = piecewise_random(seed=seed, duration=30.0)
     assert ideal_rms(cmd, tau + extra, duration=30.0) >= ideal_rms(cmd, tau, duration=30.0) - 1e-12
+
+
+@pytest.mark.parametrize("tau, dead", [(0.8, 0.3), (2.0, 0.5)])
+def test_fit_steps_recovers_a_first_order_answer_within_the_bias_of_the_centred_mean(tau, dead):
+    """The fit is made to the centred 1 s mean, which rounds the corner of the answer: the fitted time constant comes
+    out up to 0.15 s long and the dead time up to 0.1 s short (0.905 s and 0.245 s for 0.8 s and 0.3 s)."""
+    from eval.track_bound import fit_steps
+
+    t = np.arange(1, 4501) * 0.01
+    v = np.full_like(t, 1.35)
+    up = t > 15.0 + dead
+    v[up] = 1.35 + 0.2 * (1.0 - np.exp(-(t[up] - 15.0 - dead) / tau))
+    fit = fit_steps(t, [v, v], [(15.0, 1.35, 1.55)])[0]
+    assert fit["dv"] == pytest.approx(0.2, abs=0.005)
+    assert tau <= fit["tau"] <= tau + 0.15
+    assert dead - 0.1 <= fit["dead_time"] <= dead
+    assert fit["t90"] > fit["t50"] > dead

@@ -57,28 +57,17 @@ if __name__ == "__main__":
     with Pool(2) as pool:
         res = pool.map(step_job, jobs)
     json.dump(res, open(f"eval/results/tau_lead/taulead_{sys.argv[1]}_{tf}.json", "w"))
-    from scipy.optimize import curve_fit
+    from eval.track_bound import fit_steps
 
     for k in ks:
         ok = [r for r in res if r["k"] == k and not r["fell"]]
-        print(
-            f"k={k} T_f={tf}: survived {len(ok)}/10", [round(r["t"][-1], 1) for r in res if r["k"] == k and r["fell"]]
-        )
+        falls = [round(r["t"][-1], 1) for r in res if r["k"] == k and r["fell"]]
+        print(f"k={k} T_f={tf}: survived {len(ok)}/10, falls at {falls}")
         if not ok:
             continue
-        n = min(len(r["t"]) for r in ok)
-        t = np.asarray(ok[0]["t"][:n])
-        v = np.mean([r["v"][:n] for r in ok], axis=0)
-        vc = np.convolve(v, np.ones(100) / 100, mode="same")
-        for t0, a, b in ((15.0, 1.35, 1.55), (30.0, 1.55, 1.35)):
-            m = (t > t0 - 5) & (t < t0 + 12)
-
-            def model(tt, v0, dv, d, tau, t0=t0):
-                return v0 + dv * (1 - np.exp(-np.clip(tt - t0 - d, 0, None) / tau))
-
-            try:
-                (v0, dv, d, tau), _ = curve_fit(model, t[m], vc[m], p0=[a, b - a, 0.3, 1.0], maxfev=20000)
-                peak = float(np.max(vc[(t > t0) & (t < t0 + 10)]) if b > a else np.min(vc[(t > t0) & (t < t0 + 10)]))
-                print(f"   step {t0}: v0 {v0:.3f} dv {dv:+.3f} dead {d:.2f} tau {tau:.2f} extreme {peak:.3f}")
-            except Exception as e:
-                print("   fit failed", e)
+        t = np.asarray(ok[0]["t"])
+        vc = np.convolve(np.mean([r["v"] for r in ok], axis=0), np.ones(100) / 100, mode="same")
+        for f in fit_steps(t, [r["v"] for r in ok], ((15.0, 1.35, 1.55), (30.0, 1.55, 1.35))):
+            w = (t > f["t_step"]) & (t < f["t_step"] + 10)
+            extreme = np.max(vc[w]) if f["to"] > f["from"] else np.min(vc[w])
+            print(f"   step {f['t_step']}: dead {f['dead_time']:.2f} tau {f['tau']:.2f} extreme {extreme:.3f}")

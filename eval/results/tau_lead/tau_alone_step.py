@@ -48,25 +48,11 @@ if __name__ == "__main__":
     with Pool(2) as pool:
         res = pool.map(job, jobs)
     json.dump(res, open("eval/results/tau_lead/taustep.json", "w"))
-    from scipy.optimize import curve_fit
+    from eval.track_bound import fit_steps
 
     for cond in ("all", "tau", "rest"):
         ok = [r for r in res if r["cond"] == cond and not r["fell"]]
         print(cond, "survived", len(ok), "of 10")
-        if not ok:
-            continue
-        n = min(len(r["t"]) for r in ok)
-        t = np.asarray(ok[0]["t"][:n])
-        v = np.mean([r["v"][:n] for r in ok], axis=0)
-        vc = np.convolve(v, np.ones(100) / 100, mode="same")
-        for t0, a, b in ((15.0, LO, HI), (30.0, HI, LO)):
-            m = (t > t0 - 5) & (t < t0 + 12)
-
-            def model(tt, v0, dv, d, tau, t0=t0):
-                return v0 + dv * (1 - np.exp(-np.clip(tt - t0 - d, 0, None) / tau))
-
-            try:
-                (v0, dv, d, tau), _ = curve_fit(model, t[m], vc[m], p0=[a, b - a, 0.3, 1.0], maxfev=20000)
-                print(f"  step at {t0}: v0 {v0:.3f} dv {dv:+.3f} dead {d:.2f} s tau {tau:.2f} s")
-            except Exception as e:
-                print("  fit failed", e)
+        if ok:
+            for f in fit_steps(ok[0]["t"], [r["v"] for r in ok], ((15.0, LO, HI), (30.0, HI, LO))):
+                print(f"  step at {f['t_step']}: dv {f['dv']:+.3f} dead {f['dead_time']:.2f} s tau {f['tau']:.2f} s")
