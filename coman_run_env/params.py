@@ -56,7 +56,8 @@ from .control.gait_state import GAIT
 
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
-    "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "NUMERIC_OPTIONS", "NumericOption",
+    "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "NUMERIC_OPTIONS",
+    "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
 ]
@@ -324,6 +325,19 @@ def _checked_min_stance(v: Any) -> float:
     return float(v)
 
 
+TAU_LEAD_GAIN_RANGE = (0.0, 5.0)     # accepted values of ControllerParams.tau_lead_gain [-]
+TAU_LEAD_TIME_RANGE = (0.05, 10.0)   # accepted values of ControllerParams.tau_lead_time [s]
+
+
+def _checked_in_range(v: Any, name: str, unit: str, bounds: tuple[float, float]) -> float:
+    """A finite number [unit] within ``bounds`` (inclusive)."""
+    lo, hi = bounds
+    if (isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v)
+            or not lo <= v <= hi):
+        raise ValueError(f"{name} must be a number [{unit}] in [{lo}, {hi}], got {v!r}")
+    return float(v)
+
+
 class NumericOption(NamedTuple):
     """A numeric option of :class:`ControllerParams` (ours, not in the paper's parameter table)."""
 
@@ -336,6 +350,10 @@ NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
     *(NumericOption(name, math.inf, functools.partial(_checked_positive_limit, name=name, unit=unit))
       for name, unit in REFERENCE_OPTIONS),
     NumericOption("min_stance", GAIT.min_stance, _checked_min_stance),
+    NumericOption("tau_lead_gain", 0.0, functools.partial(_checked_in_range, name="tau_lead_gain", unit="-",
+                                                          bounds=TAU_LEAD_GAIN_RANGE)),
+    NumericOption("tau_lead_time", 0.8, functools.partial(_checked_in_range, name="tau_lead_time", unit="s",
+                                                          bounds=TAU_LEAD_TIME_RANGE)),
 )
 
 
@@ -403,6 +421,13 @@ class ControllerParams:
             controller, and the default, is 0.2 s (GAIT.min_stance). At 1.6 m/s and faster the physical stance is
             shorter than 0.2 s, so the minimum binds and delays the distal swing reflexes; a shorter minimum is
             our option, not in the paper. Written to the JSON file only when it differs from 0.2 s.
+        tau_lead_gain: k [-] of a transient lead on the CPG time constant alone (0 = none, the paper). From the 6th
+            strike on, τ = τ(v) + k·(τ(v) − τ(v_f)), where τ(·) is τ's speed law, v the shaped reference and v_f
+            that reference low-passed with time constant ``tau_lead_time``; the other seven laws stay at v. τ alone
+            sets the running speed (about 5 % per 1 % of τ) and the body answers a τ change within about 1 s, so
+            the lead makes it answer faster (README, session 11). Floored at 0.01 s. Not in the paper; not applied
+            while the env's ``action_mode="params"`` overrides the laws.
+        tau_lead_time: time constant T_f [s] of v_f (default 0.8 s; used only when tau_lead_gain > 0).
         provenance: free-form dict describing where the values come from.
     """
 
@@ -415,7 +440,8 @@ class ControllerParams:
                  cpg_input_variant: str = "paper-era", v_ref_max: float = math.inf,
                  v_ref_rise_rate: float = math.inf, v_ref_fall_rate: float = math.inf,
                  v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
-                 min_stance: float = GAIT.min_stance, provenance: Mapping[str, Any] | None = None) -> None:
+                 min_stance: float = GAIT.min_stance, tau_lead_gain: float = 0.0, tau_lead_time: float = 0.8,
+                 provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
         if values:
@@ -431,7 +457,8 @@ class ControllerParams:
         v_c = float(v_c)
         if not math.isfinite(v_c) or v_c <= 0.0:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
-        given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance)
+        given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance,
+                 tau_lead_gain, tau_lead_time)
         numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
@@ -516,6 +543,7 @@ class ControllerParams:
                      v_ref_max: float | None = None, v_ref_rise_rate: float | None = None,
                      v_ref_fall_rate: float | None = None, v_ref_lead_max: float | None = None,
                      v_ref_rise_lead_max: float | None = None, min_stance: float | None = None,
+                     tau_lead_gain: float | None = None, tau_lead_time: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
@@ -526,7 +554,8 @@ class ControllerParams:
                      ("cpg_input_variant", cpg_input_variant), ("v_ref_max", v_ref_max),
                      ("v_ref_rise_rate", v_ref_rise_rate), ("v_ref_fall_rate", v_ref_fall_rate),
                      ("v_ref_lead_max", v_ref_lead_max), ("v_ref_rise_lead_max", v_ref_rise_lead_max),
-                     ("min_stance", min_stance), ("provenance", provenance)):
+                     ("min_stance", min_stance), ("tau_lead_gain", tau_lead_gain),
+                     ("tau_lead_time", tau_lead_time), ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)

@@ -362,3 +362,24 @@ def test_load_reports_the_path_of_a_malformed_file(tmp_path):
     f.write_text("{not json")
     with pytest.raises(ValueError, match="broken.json"):
         ControllerParams.load(f)
+
+
+def test_tau_lead_is_off_by_default_and_travels_in_the_json_form(tmp_path):
+    from coman_run_env.control.controller import CP_TAU_LEAD, CP_TAU_LEAD_ALPHA
+
+    assert PAPER.tau_lead_gain == 0.0 and "tau_lead_gain" not in PAPER.to_dict()
+    p = PAPER.with_options(tau_lead_gain=1.0, tau_lead_time=0.5)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q == p and hash(q) == hash(p) and q.tau_lead_gain == 1.0 and q.tau_lead_time == 0.5
+    assert q.with_options(tau_lead_gain=0.0, tau_lead_time=0.8) == PAPER
+    cp = q.as_kernel_array()
+    assert cp[CP_TAU_LEAD] == 1.0 and cp[CP_TAU_LEAD_ALPHA] == pytest.approx(1.0 - math.exp(-0.001 / 0.5))
+
+
+@pytest.mark.parametrize("option, bad", [("tau_lead_gain", -0.1), ("tau_lead_gain", 5.1), ("tau_lead_gain", math.nan),
+                                         ("tau_lead_time", 0.0), ("tau_lead_time", math.inf), ("tau_lead_time", "1")])
+def test_tau_lead_options_are_checked(option, bad):
+    with pytest.raises(ValueError, match=option):
+        PAPER.with_options(**{option: bad})

@@ -313,3 +313,27 @@ def test_controller_params_pickle_round_trip():
     p = ControllerParams.paper().replace(theta_ref=0.09)
     q = pickle.loads(pickle.dumps(p))
     assert q.to_dict() == p.to_dict()
+
+
+def test_a_lead_on_tau_moves_the_cpg_time_constant_past_its_law_after_a_step_and_decays():
+    """tau_lead_gain k: τ = τ(v) + k·(τ(v) − τ(v_f)) from the 6th strike on, v_f the reference low-passed over
+    tau_lead_time; the other seven laws stay at v."""
+    import math
+
+    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    p = base.with_options(tau_lead_gain=1.0, tau_lead_time=0.8)
+    tau_lo, tau_hi = (float(base.speed_laws(v)[0]) for v in (1.35, 1.55))
+    sim = Simulation(p, seed=0, torque_noise=False, duration=9.0)
+    laws_at = {}
+    for tick in range(1, 9001):
+        sim.advance(1.35 if tick <= 4000 else 1.55, 1)
+        if tick in (3999, 4001, 9000):
+            laws_at[tick] = sim.cout[L.C_LAWS: L.C_LAWS + L.N_LAWS].copy()
+    assert not sim.done and sim.cout[L.C_N_STRIKES] >= 6
+    assert laws_at[3999][0] == pytest.approx(tau_lo, abs=1e-12)          # a constant reference: no lead
+    alpha = -math.expm1(-0.001 / 0.8)
+    w = 1.35 + alpha * 0.2 - p.v_c
+    tau_f = p["K_tau"] + p["L_tau"] * w + p["M_tau"] * w * w
+    assert laws_at[4001][0] == pytest.approx(tau_hi + (tau_hi - tau_f), abs=1e-12)
+    np.testing.assert_allclose(laws_at[4001][1:], base.speed_laws(1.55)[1:], rtol=0, atol=1e-12)
+    assert laws_at[9000][0] == pytest.approx(tau_hi, abs=1e-5)           # the lead has decayed after 5 s

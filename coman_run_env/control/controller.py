@@ -66,7 +66,9 @@ CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (Contro
 CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
 CP_V_REF_RISE_LEAD = CP_V_REF_LEAD + 1        # rise gate on v_ref (ControllerParams.v_ref_rise_lead_max) [m/s]
 CP_MIN_STANCE = CP_V_REF_RISE_LEAD + 1        # shortest stance before a take-off (ControllerParams.min_stance) [s]
-CP_LAWS_OVERRIDE = CP_MIN_STANCE + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_TAU_LEAD = CP_MIN_STANCE + 1               # gain k of the lead on τ (ControllerParams.tau_lead_gain) [-]
+CP_TAU_LEAD_ALPHA = CP_TAU_LEAD + 1           # 1 − exp(−Δt / tau_lead_time): per-tick update of v_f [-]
+CP_LAWS_OVERRIDE = CP_TAU_LEAD_ALPHA + 1      # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -88,7 +90,8 @@ CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (mus
 CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
 CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rate limited [m/s]
 CS_VHAT = CS_VREF + 1                                  # speed estimate v̂: waist forward speed, low-passed [m/s]
-CS_SCRATCH = CS_VHAT + 1                               # kinematics work space
+CS_VFILT = CS_VHAT + 1                                 # v_f: shaped reference low-passed (tau_lead_time) [m/s]
+CS_SCRATCH = CS_VFILT + 1                              # kinematics work space
 CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
 CS_SIZE = CS_MWORK + M.MW_SIZE
 
@@ -99,6 +102,7 @@ _INV_F = tuple(1.0 / m.F_max for m in M.LEG_MUSCLE_TABLE)
 _INV_F_SOL, _INV_F_TA, _INV_F_GAS, _INV_F_VAS, _INV_F_HAM, _INV_F_GLU, _INV_F_HFL, _INV_F_RF = _INV_F
 _NOISE_PERIOD = STIM_NOISE.node_period
 _VHAT_F = DT / SPEED.speed_estimate_tau
+_TAU_LEAD_FLOOR = 0.01        # smallest τ the lead on τ may give [s] (never reached by the sets of this project)
 
 
 def cp_layout() -> dict[str, tuple[int, int]]:
@@ -108,7 +112,8 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
             "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
             "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
-            "min_stance": (CP_MIN_STANCE, 1),
+            "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
+            "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -119,7 +124,7 @@ def cs_layout() -> dict[str, tuple[int, int]]:
     return {"tick": (CS_TICK, 1), "gait": (CS_GAIT, G.GS_SIZE), "cpg": (CS_CPG, C.CPG_SIZE),
             "delay_L": (CS_DL, CS_DM - CS_DL), "delay_M": (CS_DM, CS_DS - CS_DM), "delay_S": (CS_DS, CS_MUS - CS_DS),
             "muscles": (CS_MUS, M.STATE_SIZE), "soft_limits": (CS_SOFT, L.N_JOINTS), "v_ref": (CS_VREF, 1),
-            "v_hat": (CS_VHAT, 1),
+            "v_hat": (CS_VHAT, 1), "v_f": (CS_VFILT, 1),
             "scratch": (CS_SCRATCH, CS_SIZE - CS_SCRATCH)}  # kinematics + muscle work space (no state)
 
 
@@ -140,6 +145,8 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_V_REF_LEAD] = params.v_ref_lead_max
     cp[CP_V_REF_RISE_LEAD] = params.v_ref_rise_lead_max
     cp[CP_MIN_STANCE] = params.min_stance
+    cp[CP_TAU_LEAD] = params.tau_lead_gain
+    cp[CP_TAU_LEAD_ALPHA] = -math.expm1(-DT / params.tau_lead_time)
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -258,6 +265,14 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     ov = cp[CP_LAW_OVERRIDE]
     blk = CP_LAWS_OVERRIDE if ov > 1.5 or (ov > 0.5 and switched) else CP_LAWS
     eval_speed_laws(cp[blk: blk + 3 * L.N_LAWS], v_eff - v_c, laws)
+    k_lead = cp[CP_TAU_LEAD]
+    if k_lead > 0.0:                                     # transient lead on τ alone (ControllerParams.tau_lead_gain)
+        v_f = v_in if k == 0 else cs[CS_VFILT] + cp[CP_TAU_LEAD_ALPHA] * (v_in - cs[CS_VFILT])
+        cs[CS_VFILT] = v_f
+        if switched and blk == CP_LAWS:
+            w = v_f - v_c
+            tau_f = max(cp[CP_LAWS] + cp[CP_LAWS + 1] * w + cp[CP_LAWS + 2] * w * w, 0.0)
+            laws[0] = max(laws[0] + k_lead * (laws[0] - tau_f), _TAU_LEAD_FLOOR)
 
     # CPG
     C.cpg_tick(cg, cp[CP_CPG: CP_REFLEX], laws[0], t, DT, strike_r, strike_l, flight, s_r, n_s,
