@@ -373,8 +373,14 @@ def eval_speed_laws(coef: np.ndarray, v_star: float, out: np.ndarray) -> None:
         out: float64[8] written.
     """
     for i in range(8):
-        v = coef[3 * i] + coef[3 * i + 1] * v_star + coef[3 * i + 2] * v_star * v_star
-        out[i] = v if v > 0.0 else 0.0
+        out[i] = speed_law_value(coef, i, v_star)
+
+
+@njit(cache=True)
+def speed_law_value(coef: np.ndarray, i: int, v_star: float) -> float:
+    """Law ``i`` of :func:`eval_speed_laws` alone: max(K_i + L_i v* + M_i v*², 0)."""
+    v = coef[3 * i] + coef[3 * i + 1] * v_star + coef[3 * i + 2] * v_star * v_star
+    return v if v > 0.0 else 0.0
 
 
 def speed_law_coefficients(values: Mapping[str, float]) -> np.ndarray:

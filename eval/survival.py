@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from coman_run_env.params import NUMERIC_OPTIONS
+from coman_run_env.task.robustness import mean_speed_from
 from coman_run_env.task.speed_profiles import parse_speeds
 
 VARY_OPTIONS = tuple(o.name for o in NUMERIC_OPTIONS)   # the ControllerParams options --vary accepts
@@ -59,10 +60,8 @@ def _run(job: dict) -> dict:
         p = p.with_options(**{k: v for k, v in vary.items() if k in VARY_OPTIONS})
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
                  torque_noise=True)
-    tr = r.trace
-    run = tr["t"] > 5.0
     return {**job, "fell": r.fell, "t_end": r.t_end, "fitness": r.fitness.total,
-            "mean_speed": float(np.mean(tr["v"][run])) if run.any() else float("nan"),
+            "mean_speed": mean_speed_from(r.trace["t"], r.trace["v"], 5.0),
             "flight_ratio": r.features.get("flight_ratio", float("nan"))}
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
-from ..params import SPEED, ControllerParams, eval_speed_laws
+from ..params import SPEED, ControllerParams, eval_speed_laws, speed_law_value
 from . import cpg as C
 from . import delays as D
 from . import gait_state as G
@@ -270,8 +270,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
         v_f = v_in if k == 0 else cs[CS_VFILT] + cp[CP_TAU_LEAD_ALPHA] * (v_in - cs[CS_VFILT])
         cs[CS_VFILT] = v_f
         if switched and blk == CP_LAWS:
-            w = v_f - v_c
-            tau_f = max(cp[CP_LAWS] + cp[CP_LAWS + 1] * w + cp[CP_LAWS + 2] * w * w, 0.0)
+            tau_f = speed_law_value(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], 0, v_f - v_c)
             laws[0] = max(laws[0] + k_lead * (laws[0] - tau_f), _TAU_LEAD_FLOOR)
 
     # CPG

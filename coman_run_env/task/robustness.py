@@ -91,10 +91,11 @@ def run_survival_score(t_end: float, duration: float, v_mean: float | None, v_re
 
 
 def mean_speed_from(t: np.ndarray, v: np.ndarray, start: float = SURVIVAL_WEIGHTS.window_start) -> float:
-    """Mean of the speed samples ``v`` [m/s] taken at times ``t`` [s] ≥ ``start``; NaN if there are none."""
+    """Mean of the speed samples ``v`` [m/s] taken at times ``t`` [s] > ``start``; NaN if there are none (the speed
+    of ``eval.survival``'s tables and of the robustness issue's speed bar)."""
     t = np.asarray(t, dtype=float)
     v = np.asarray(v, dtype=float)
-    sel = t >= start
+    sel = t > start
     return float(np.mean(v[sel])) if np.any(sel) else float("nan")
 
 
