@@ -383,3 +383,22 @@ def test_tau_lead_is_off_by_default_and_travels_in_the_json_form(tmp_path):
 def test_tau_lead_options_are_checked(option, bad):
     with pytest.raises(ValueError, match=option):
         PAPER.with_options(**{option: bad})
+
+
+def test_tau_feedback_is_off_by_default_and_travels_in_the_json_form(tmp_path):
+    from coman_run_env.control.controller import CP_TAU_FB
+
+    assert PAPER.tau_feedback_gain == 0.0 and "tau_feedback_gain" not in PAPER.to_dict()
+    p = PAPER.with_options(tau_feedback_gain=1.5)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q == p and hash(q) == hash(p) and q.tau_feedback_gain == 1.5
+    assert q != PAPER and q.with_options(tau_feedback_gain=0.0) == PAPER
+    assert q.as_kernel_array()[CP_TAU_FB] == 1.5
+
+
+@pytest.mark.parametrize("bad", [-0.1, 5.1, math.nan, math.inf, "1", True])
+def test_tau_feedback_gain_is_checked(bad):
+    with pytest.raises(ValueError, match="tau_feedback_gain"):
+        PAPER.with_options(tau_feedback_gain=bad)

@@ -337,3 +337,42 @@ def test_a_lead_on_tau_moves_the_cpg_time_constant_past_its_law_after_a_step_and
     assert laws_at[4001][0] == pytest.approx(tau_hi + (tau_hi - tau_f), abs=1e-12)
     np.testing.assert_allclose(laws_at[4001][1:], base.speed_laws(1.55)[1:], rtol=0, atol=1e-12)
     assert laws_at[9000][0] == pytest.approx(tau_hi, abs=1e-5)           # the lead has decayed after 5 s
+
+
+def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_reference():
+    """tau_feedback_gain k_fb: τ = τ(v) + k_fb·(τ(v) − τ(v − e)), e = clip(v − v̂, ±0.2 m/s) from the 6th strike on,
+    v̂ the controller's low-passed waist speed; the other seven laws stay at v. τ falls with speed, so a body slower
+    than v (e > 0) gets a shorter τ."""
+    from coman_run_env.control.controller import CS_VHAT
+    from coman_run_env.params import SPEED
+
+    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    p = base.with_options(tau_feedback_gain=1.5)
+    sim = Simulation(p, seed=0, torque_noise=False, duration=9.0)
+    checked = 0
+    for tick in range(1, 9001):
+        v = 1.35 if tick <= 4000 else 1.55
+        sim.advance(v, 1)
+        if tick in (3000, 4001, 4300, 9000):
+            assert sim.cout[L.C_N_STRIKES] >= 6
+            v_hat = float(sim.controller.cs[CS_VHAT])
+            e = min(max(v - v_hat, -SPEED.tau_feedback_clip), SPEED.tau_feedback_clip)
+            tau_v, tau_e = (float(base.speed_laws(x)[0]) for x in (v, v - e))
+            laws = sim.cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
+            assert laws[0] == pytest.approx(tau_v + 1.5 * (tau_v - tau_e), abs=1e-12)
+            np.testing.assert_allclose(laws[1:], base.speed_laws(v)[1:], rtol=0, atol=1e-12)
+            if tick == 4001:                          # just after the step the body is slower: shorter τ
+                assert e > 0.1 and laws[0] < tau_v
+            checked += 1
+    assert checked == 4 and not sim.done
+
+
+def test_speed_feedback_on_tau_is_off_by_default_and_a_zero_gain_changes_nothing():
+    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    assert base.tau_feedback_gain == 0.0
+    runs = []
+    for p in (base, base.with_options(tau_feedback_gain=0.0)):
+        sim = Simulation(p, seed=3, torque_noise=True, duration=3.0)
+        sim.advance(1.5, 3000)
+        runs.append(sim.physics.data.qpos.copy())
+    np.testing.assert_array_equal(runs[0], runs[1])
