@@ -344,7 +344,6 @@ def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_r
     v̂ the controller's low-passed waist speed; the other seven laws stay at v. τ falls with speed, so a body slower
     than v (e > 0) gets a shorter τ."""
     from coman_run_env.control.controller import CS_VHAT
-    from coman_run_env.params import SPEED
 
     base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
     p = base.with_options(tau_feedback_gain=1.5)
@@ -356,7 +355,7 @@ def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_r
         if tick in (3000, 4001, 4300, 9000):
             assert sim.cout[L.C_N_STRIKES] >= 6
             v_hat = float(sim.controller.cs[CS_VHAT])
-            e = min(max(v - v_hat, -SPEED.tau_feedback_clip), SPEED.tau_feedback_clip)
+            e = min(max(v - v_hat, -0.2), 0.2)
             tau_v, tau_e = (float(base.speed_laws(x)[0]) for x in (v, v - e))
             laws = sim.cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
             assert laws[0] == pytest.approx(tau_v + 1.5 * (tau_v - tau_e), abs=1e-12)

@@ -69,7 +69,8 @@ CP_MIN_STANCE = CP_V_REF_RISE_LEAD + 1        # shortest stance before a take-of
 CP_TAU_LEAD = CP_MIN_STANCE + 1               # gain k of the lead on τ (ControllerParams.tau_lead_gain) [-]
 CP_TAU_LEAD_ALPHA = CP_TAU_LEAD + 1           # 1 − exp(−Δt / tau_lead_time): per-tick update of v_f [-]
 CP_TAU_FB = CP_TAU_LEAD_ALPHA + 1             # gain of the speed feedback on τ (ControllerParams.tau_feedback_gain) [-]
-CP_LAWS_OVERRIDE = CP_TAU_FB + 1              # 24 coefficients used instead of CP_LAWS when the override is on
+CP_TAU_FB_CLIP = CP_TAU_FB + 1                # largest |v − v̂| of it (ControllerParams.tau_feedback_clip) [m/s]
+CP_LAWS_OVERRIDE = CP_TAU_FB_CLIP + 1         # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -104,7 +105,6 @@ _INV_F_SOL, _INV_F_TA, _INV_F_GAS, _INV_F_VAS, _INV_F_HAM, _INV_F_GLU, _INV_F_HF
 _NOISE_PERIOD = STIM_NOISE.node_period
 _VHAT_F = DT / SPEED.speed_estimate_tau
 _TAU_LEAD_FLOOR = 0.01        # smallest τ the lead on τ may give [s] (never reached by the sets of this project)
-_TAU_FB_CLIP = SPEED.tau_feedback_clip
 
 
 def cp_layout() -> dict[str, tuple[int, int]]:
@@ -116,6 +116,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
             "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
             "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
+            "tau_feedback_clip": (CP_TAU_FB_CLIP, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -150,6 +151,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_TAU_LEAD] = params.tau_lead_gain
     cp[CP_TAU_LEAD_ALPHA] = -math.expm1(-DT / params.tau_lead_time)
     cp[CP_TAU_FB] = params.tau_feedback_gain
+    cp[CP_TAU_FB_CLIP] = params.tau_feedback_clip
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -277,7 +279,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
             laws[0] = max(laws[0] + k_lead * (laws[0] - tau_f), _TAU_LEAD_FLOOR)
     k_fb = cp[CP_TAU_FB]
     if k_fb > 0.0 and switched and blk == CP_LAWS:  # speed feedback on τ alone (ControllerParams.tau_feedback_gain)
-        err = min(max(v_in - v_hat, -_TAU_FB_CLIP), _TAU_FB_CLIP)
+        clip = cp[CP_TAU_FB_CLIP]
+        err = min(max(v_in - v_hat, -clip), clip)
         coef = cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS]
         tau_v = speed_law_value(coef, 0, v_in - v_c)
         laws[0] = max(laws[0] + k_fb * (tau_v - speed_law_value(coef, 0, v_in - err - v_c)), _TAU_LEAD_FLOOR)
