@@ -57,7 +57,7 @@ from .control.gait_state import GAIT
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "TAU_FEEDBACK_GAIN_RANGE",
-    "TAU_FEEDBACK_CLIP_RANGE",    "NUMERIC_OPTIONS",
+    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE",    "NUMERIC_OPTIONS",
     "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
@@ -330,6 +330,7 @@ TAU_LEAD_GAIN_RANGE = (0.0, 5.0)     # accepted values of ControllerParams.tau_l
 TAU_LEAD_TIME_RANGE = (0.05, 10.0)   # accepted values of ControllerParams.tau_lead_time [s]
 TAU_FEEDBACK_GAIN_RANGE = (0.0, 5.0)  # accepted values of ControllerParams.tau_feedback_gain [-]
 TAU_FEEDBACK_CLIP_RANGE = (0.01, 1.0)  # accepted values of ControllerParams.tau_feedback_clip [m/s]
+TAU_FEEDBACK_BRAKE_CLIP_RANGE = (0.0, 1.0)  # accepted values of ControllerParams.tau_feedback_brake_clip [m/s]
 
 
 def _checked_in_range(v: Any, name: str, unit: str, bounds: tuple[float, float]) -> float:
@@ -361,6 +362,9 @@ NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
                                                               bounds=TAU_FEEDBACK_GAIN_RANGE)),
     NumericOption("tau_feedback_clip", 0.2, functools.partial(_checked_in_range, name="tau_feedback_clip", unit="m/s",
                                                               bounds=TAU_FEEDBACK_CLIP_RANGE)),
+    NumericOption("tau_feedback_brake_clip", 0.2,
+                  functools.partial(_checked_in_range, name="tau_feedback_brake_clip", unit="m/s",
+                                    bounds=TAU_FEEDBACK_BRAKE_CLIP_RANGE)),
 )
 
 
@@ -443,11 +447,13 @@ class ControllerParams:
         tau_lead_time: time constant T_f [s] of v_f (default 0.8 s; used only when tau_lead_gain > 0).
         tau_feedback_gain: k_fb [-] of a feedback from the body's speed on the CPG time constant alone (0 = none,
             the paper). From the 6th strike on, τ gets k_fb·(τ(v) − τ(v − e)) added, e = clip(v − v̂,
-            ±tau_feedback_clip), v̂ the waist's forward speed low-passed over SPEED.speed_estimate_tau. A body
-            slower than its reference gets a shorter τ (τ falls with speed), a faster one a longer τ. Added after
-            the lead on τ and floored with it at 0.01 s. Not in the paper; not applied while the env's
-            ``action_mode="params"`` overrides the laws.
-        tau_feedback_clip: the largest speed error |v − v̂| [m/s] the feedback on τ acts on (default 0.2 m/s).
+            −tau_feedback_brake_clip, tau_feedback_clip), v̂ the waist's forward speed low-passed over
+            SPEED.speed_estimate_tau. A body slower than its reference gets a shorter τ (τ falls with speed), a
+            faster one a longer τ. Added after the lead on τ and floored with it at 0.01 s. Not in the paper; not
+            applied while the env's ``action_mode="params"`` overrides the laws.
+        tau_feedback_clip: the largest speed deficit v − v̂ [m/s] the feedback on τ acts on (default 0.2 m/s).
+        tau_feedback_brake_clip: the largest speed excess v̂ − v [m/s] it acts on (default 0.2 m/s; 0 = the
+            feedback only speeds the body up, never brakes it).
         provenance: free-form dict describing where the values come from.
     """
 
@@ -461,7 +467,7 @@ class ControllerParams:
                  v_ref_rise_rate: float = math.inf, v_ref_fall_rate: float = math.inf,
                  v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
                  min_stance: float = GAIT.min_stance, tau_lead_gain: float = 0.0, tau_lead_time: float = 0.8,
-                 tau_feedback_gain: float = 0.0, tau_feedback_clip: float = 0.2,
+                 tau_feedback_gain: float = 0.0, tau_feedback_clip: float = 0.2, tau_feedback_brake_clip: float = 0.2,
                  provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
@@ -479,7 +485,8 @@ class ControllerParams:
         if not math.isfinite(v_c) or v_c <= 0.0:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
         given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance,
-                 tau_lead_gain, tau_lead_time, tau_feedback_gain, tau_feedback_clip)
+                 tau_lead_gain, tau_lead_time, tau_feedback_gain, tau_feedback_clip,
+                 tau_feedback_brake_clip)
         numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
@@ -566,6 +573,7 @@ class ControllerParams:
                      v_ref_rise_lead_max: float | None = None, min_stance: float | None = None,
                      tau_lead_gain: float | None = None, tau_lead_time: float | None = None,
                      tau_feedback_gain: float | None = None, tau_feedback_clip: float | None = None,
+                     tau_feedback_brake_clip: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
@@ -578,7 +586,8 @@ class ControllerParams:
                      ("v_ref_lead_max", v_ref_lead_max), ("v_ref_rise_lead_max", v_ref_rise_lead_max),
                      ("min_stance", min_stance), ("tau_lead_gain", tau_lead_gain),
                      ("tau_lead_time", tau_lead_time), ("tau_feedback_gain", tau_feedback_gain),
-                     ("tau_feedback_clip", tau_feedback_clip), ("provenance", provenance)):
+                     ("tau_feedback_clip", tau_feedback_clip), ("tau_feedback_brake_clip", tau_feedback_brake_clip),
+                     ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)

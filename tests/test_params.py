@@ -386,22 +386,26 @@ def test_tau_lead_options_are_checked(option, bad):
 
 
 def test_tau_feedback_is_off_by_default_and_travels_in_the_json_form(tmp_path):
-    from coman_run_env.control.controller import CP_TAU_FB, CP_TAU_FB_CLIP
+    from coman_run_env.control.controller import CP_TAU_FB, CP_TAU_FB_BRAKE, CP_TAU_FB_CLIP
 
     assert PAPER.tau_feedback_gain == 0.0 and "tau_feedback_gain" not in PAPER.to_dict()
     assert PAPER.tau_feedback_clip == 0.2 and "tau_feedback_clip" not in PAPER.to_dict()
-    p = PAPER.with_options(tau_feedback_gain=1.5, tau_feedback_clip=0.1)
+    assert PAPER.tau_feedback_brake_clip == 0.2 and "tau_feedback_brake_clip" not in PAPER.to_dict()
+    p = PAPER.with_options(tau_feedback_gain=1.5, tau_feedback_clip=0.1, tau_feedback_brake_clip=0.0)
     f = tmp_path / "x.json"
     p.save(f)
     q = ControllerParams.load(f)
     assert q == p and hash(q) == hash(p) and q.tau_feedback_gain == 1.5 and q.tau_feedback_clip == 0.1
-    assert q != PAPER and q.with_options(tau_feedback_gain=0.0, tau_feedback_clip=0.2) == PAPER
+    assert q.tau_feedback_brake_clip == 0.0
+    assert q != PAPER and q.with_options(tau_feedback_gain=0.0, tau_feedback_clip=0.2,
+                                         tau_feedback_brake_clip=0.2) == PAPER
     cp = q.as_kernel_array()
-    assert cp[CP_TAU_FB] == 1.5 and cp[CP_TAU_FB_CLIP] == 0.1
+    assert cp[CP_TAU_FB] == 1.5 and cp[CP_TAU_FB_CLIP] == 0.1 and cp[CP_TAU_FB_BRAKE] == 0.0
 
 
 @pytest.mark.parametrize("option, bad", [("tau_feedback_gain", x) for x in (-0.1, 5.1, math.nan, math.inf, "1", True)]
-                         + [("tau_feedback_clip", x) for x in (0.0, 1.1, math.nan, math.inf, "0.1")])
+                         + [("tau_feedback_clip", x) for x in (0.0, 1.1, math.nan, math.inf, "0.1")]
+                         + [("tau_feedback_brake_clip", x) for x in (-0.01, 1.1, math.nan, "0")])
 def test_tau_feedback_options_are_checked(option, bad):
     with pytest.raises(ValueError, match=option):
         PAPER.with_options(**{option: bad})

@@ -375,3 +375,31 @@ def test_speed_feedback_on_tau_is_off_by_default_and_a_zero_gain_changes_nothing
         sim.advance(1.5, 3000)
         runs.append(sim.physics.data.qpos.copy())
     np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_speed_feedback_on_tau_with_a_zero_brake_clip_never_lengthens_tau():
+    """tau_feedback_brake_clip 0: e = clip(v − v̂, 0, tau_feedback_clip), so after a step down (body faster than its
+    reference) τ is its law's value, and after a step up the deficit is clipped at tau_feedback_clip."""
+    from coman_run_env.control.controller import CS_VHAT
+
+    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    p = base.with_options(tau_feedback_gain=1.0, tau_feedback_clip=0.05, tau_feedback_brake_clip=0.0)
+    sim = Simulation(p, seed=0, torque_noise=False, duration=8.0)
+    seen = set()
+    for tick in range(1, 8001):
+        v = 1.55 if tick <= 4000 else 1.35
+        if tick > 6000:
+            v = 1.55
+        sim.advance(v, 1)
+        if tick in (4001, 6001):
+            v_hat = float(sim.controller.cs[CS_VHAT])
+            tau = float(sim.cout[L.C_LAWS])
+            tau_v = float(base.speed_laws(v)[0])
+            if tick == 4001:
+                assert v_hat - v > 0.1 and tau == pytest.approx(tau_v, abs=1e-12)
+            else:
+                assert v - v_hat > 0.05
+                assert tau == pytest.approx(tau_v + (tau_v - float(base.speed_laws(v - 0.05)[0])), abs=1e-12)
+                assert tau < tau_v
+            seen.add(tick)
+    assert seen == {4001, 6001} and not sim.done

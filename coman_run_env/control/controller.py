@@ -70,7 +70,8 @@ CP_TAU_LEAD = CP_MIN_STANCE + 1               # gain k of the lead on τ (Contro
 CP_TAU_LEAD_ALPHA = CP_TAU_LEAD + 1           # 1 − exp(−Δt / tau_lead_time): per-tick update of v_f [-]
 CP_TAU_FB = CP_TAU_LEAD_ALPHA + 1             # gain of the speed feedback on τ (ControllerParams.tau_feedback_gain) [-]
 CP_TAU_FB_CLIP = CP_TAU_FB + 1                # largest |v − v̂| of it (ControllerParams.tau_feedback_clip) [m/s]
-CP_LAWS_OVERRIDE = CP_TAU_FB_CLIP + 1         # 24 coefficients used instead of CP_LAWS when the override is on
+CP_TAU_FB_BRAKE = CP_TAU_FB_CLIP + 1          # largest v̂ − v of it (ControllerParams.tau_feedback_brake_clip) [m/s]
+CP_LAWS_OVERRIDE = CP_TAU_FB_BRAKE + 1        # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -116,7 +117,7 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
             "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
             "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
-            "tau_feedback_clip": (CP_TAU_FB_CLIP, 1),
+            "tau_feedback_clip": (CP_TAU_FB_CLIP, 1), "tau_feedback_brake_clip": (CP_TAU_FB_BRAKE, 1),
             "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
             "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -152,6 +153,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_TAU_LEAD_ALPHA] = -math.expm1(-DT / params.tau_lead_time)
     cp[CP_TAU_FB] = params.tau_feedback_gain
     cp[CP_TAU_FB_CLIP] = params.tau_feedback_clip
+    cp[CP_TAU_FB_BRAKE] = params.tau_feedback_brake_clip
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -279,8 +281,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
             laws[0] = max(laws[0] + k_lead * (laws[0] - tau_f), _TAU_LEAD_FLOOR)
     k_fb = cp[CP_TAU_FB]
     if k_fb > 0.0 and switched and blk == CP_LAWS:  # speed feedback on τ alone (ControllerParams.tau_feedback_gain)
-        clip = cp[CP_TAU_FB_CLIP]
-        err = min(max(v_in - v_hat, -clip), clip)
+        err = min(max(v_in - v_hat, -cp[CP_TAU_FB_BRAKE]), cp[CP_TAU_FB_CLIP])
         coef = cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS]
         tau_v = speed_law_value(coef, 0, v_in - v_c)
         laws[0] = max(laws[0] + k_fb * (tau_v - speed_law_value(coef, 0, v_in - err - v_c)), _TAU_LEAD_FLOOR)
