@@ -1,8 +1,9 @@
 """Table of the session 12 screens: python eval/results/taulead_combo/summarise.py [track.json ...]
 
-Every screen ran `python -m eval.track --params FILE --seed-base 63000 --command-seed-base 85000 --seeds 6
+The first screen ran `python -m eval.track --params FILE --seed-base 63000 --command-seed-base 85000 --seeds 6
 --commands 20 --duration 70 --workers 2` (run_screen.sh): the Fig. 3-like command and 20 random commands, 6 noisy
-seeds each, 70 s.  Writes summary.json beside this file and prints a markdown table.
+seeds each, 70 s; the second (run_screen2.sh, files s2_*) the same on fresh seeds, --seed-base 96000
+--command-seed-base 89000 --seeds 10.  Writes summary.json beside this file and prints a markdown table.
 """
 import json
 import sys
@@ -11,7 +12,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-OPTIONS = ("v_ref_max", "v_ref_lead_max", "tau_lead_gain", "tau_lead_time", "tau_feedback_gain", "tau_feedback_clip")
+OPTIONS = ("v_ref_max", "v_ref_lead_max", "tau_lead_gain", "tau_lead_time", "tau_feedback_gain", "tau_feedback_clip",
+           "tau_feedback_brake_clip")
 
 
 def row(path: Path) -> dict:
@@ -21,7 +23,10 @@ def row(path: Path) -> dict:
     ok = [r for r in runs if r["t_end"] >= r["duration"] - 1e-6]
     rms = [r["rms"] for r in ok]
     rmsc = [r["rms_centred"] for r in ok]
+    seeds = sorted({r["seed"] for r in runs})
+    cmd_seeds = sorted({r["command_seed"] for r in runs if r["command_seed"] is not None})
     return {"screen": path.parent.name, "params": runs[0]["params"],
+            "seeds": f"{seeds[0]}-{seeds[-1]}", "command_seeds": f"{cmd_seeds[0]}-{cmd_seeds[-1]}",
             "options": {k: params[k] for k in OPTIONS if k in params},
             "runs": len(runs), "falls": len(runs) - len(ok),
             "rms_survivors": float(np.mean(rms)), "rms_centred_survivors": float(np.mean(rmsc)),
@@ -32,11 +37,13 @@ def main() -> None:
     paths = [Path(p) for p in sys.argv[1:]] or sorted(HERE.glob("screen_*/track.json"))
     rows = [row(p) for p in paths]
     (HERE / "summary.json").write_text(json.dumps(rows, indent=1))
-    print("| screen | options | falls / runs | random commands with 6/6 | RMS trailing [m/s] | RMS centred [m/s] |")
-    print("|---|---|---|---|---|---|")
+    print("| screen | seeds × commands | options | falls / runs | random commands without a fall "
+          "| RMS trailing [m/s] | RMS centred [m/s] |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
         opts = ", ".join(f"{k} {v:g}" for k, v in r["options"].items())
-        print(f"| {r['screen']} | {opts} | {r['falls']}/{r['runs']} | {r['random_commands_all_survived']} | "
+        print(f"| {r['screen']} | {r['seeds']} × {r['command_seeds']} | {opts} | {r['falls']}/{r['runs']} | "
+              f"{r['random_commands_all_survived']} | "
               f"{r['rms_survivors']:.3f} | {r['rms_centred_survivors']:.3f} |")
 
 
