@@ -403,3 +403,16 @@ def test_speed_feedback_on_tau_with_a_zero_brake_clip_never_lengthens_tau():
                 assert tau < tau_v
             seen.add(tick)
     assert seen == {4001, 6001} and not sim.done
+
+
+def test_the_lead_and_the_feedback_on_tau_leave_overridden_speed_laws_as_set():
+    """With the env's action_mode="params" the eight values are the action: neither option may change τ."""
+    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    p = base.with_options(tau_lead_gain=1.0, tau_feedback_gain=1.0, tau_feedback_brake_clip=0.0)
+    sim = Simulation(p, seed=0, duration=4.0, torque_noise=False)
+    values = np.array(base.speed_laws(1.45))
+    sim.set_speed_law_values(values, hold_until_switch=False)
+    sim.advance(1.35, 2500)
+    sim.advance(1.6, 500)                       # a step: the lead and a speed deficit would both act on τ
+    assert sim.cout[L.C_N_STRIKES] >= 6 and not sim.done
+    np.testing.assert_array_equal(sim.cout[L.C_LAWS:L.C_LAWS + L.N_LAWS], values)
