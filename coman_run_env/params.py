@@ -57,7 +57,7 @@ from .control.gait_state import GAIT
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "TAU_FEEDBACK_GAIN_RANGE",
-    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE",    "NUMERIC_OPTIONS",
+    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "NUMERIC_OPTIONS",
     "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
