@@ -272,19 +272,20 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     ov = cp[CP_LAW_OVERRIDE]
     blk = CP_LAWS_OVERRIDE if ov > 1.5 or (ov > 0.5 and switched) else CP_LAWS
     eval_speed_laws(cp[blk: blk + 3 * L.N_LAWS], v_eff - v_c, laws)
+    tau_v = laws[0]                                      # τ(v): its law at the reference, before the terms below
+    on_laws = switched and blk == CP_LAWS                # the lead and the feedback act on the laws only
     k_lead = cp[CP_TAU_LEAD]
     if k_lead > 0.0:                                     # transient lead on τ alone (ControllerParams.tau_lead_gain)
         v_f = v_in if k == 0 else cs[CS_VFILT] + cp[CP_TAU_LEAD_ALPHA] * (v_in - cs[CS_VFILT])
         cs[CS_VFILT] = v_f
-        if switched and blk == CP_LAWS:
+        if on_laws:
             tau_f = speed_law_value(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], 0, v_f - v_c)
-            laws[0] = max(laws[0] + k_lead * (laws[0] - tau_f), _TAU_LEAD_FLOOR)
+            laws[0] = max(laws[0] + k_lead * (tau_v - tau_f), _TAU_LEAD_FLOOR)
     k_fb = cp[CP_TAU_FB]
-    if k_fb > 0.0 and switched and blk == CP_LAWS:  # speed feedback on τ alone (ControllerParams.tau_feedback_gain)
+    if k_fb > 0.0 and on_laws:                          # speed feedback on τ alone (ControllerParams.tau_feedback_gain)
         err = min(max(v_in - v_hat, -cp[CP_TAU_FB_BRAKE]), cp[CP_TAU_FB_CLIP])
-        coef = cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS]
-        tau_v = speed_law_value(coef, 0, v_in - v_c)
-        laws[0] = max(laws[0] + k_fb * (tau_v - speed_law_value(coef, 0, v_in - err - v_c)), _TAU_LEAD_FLOOR)
+        tau_e = speed_law_value(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], 0, v_in - err - v_c)
+        laws[0] = max(laws[0] + k_fb * (tau_v - tau_e), _TAU_LEAD_FLOOR)
 
     # CPG
     C.cpg_tick(cg, cp[CP_CPG: CP_REFLEX], laws[0], t, DT, strike_r, strike_l, flight, s_r, n_s,
