@@ -27,10 +27,10 @@ Five more options are ours, not the paper's, and shape the target speed before t
 at which that reference may rise [m/s²] (a causal slew limit on increases); ``v_ref_fall_rate``, the same for
 decreases [m/s²]; ``v_ref_lead_max``, the most the reference may lead the body's own speed [m/s] (the
 reference becomes at most v̂ + v_ref_lead_max, v̂ being the waist's forward speed low-passed with time constant
-``SPEED.speed_estimate_tau``); and ``v_ref_rise_lead_max`` [m/s], a gate on rises only: the reference may rise
-while it is below v̂ + v_ref_rise_lead_max and otherwise holds, so it is never pulled down and a constant command is
-never changed. All five are off (∞) by default and in every paper-era file. A set carries them in
-its file, so every tool that loads the set (``simulate``, the env, the eval scripts) runs the same controller.
+``speed_estimate_time``, 0.5 s unless set); and ``v_ref_rise_lead_max`` [m/s], a gate on rises only: the reference
+may rise while it is below v̂ + v_ref_rise_lead_max and otherwise holds, so it is never pulled down and a constant
+command is never changed. All five are off (∞) by default and in every paper-era file. A set carries them in its file,
+so every tool that loads the set (``simulate``, the env, the eval scripts) runs the same controller.
 
 Speed laws (CONTROLLER.md §11): the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) are polynomials of
 v* = v_ref − v_c; until the 6th controller-detected strike v_ref is replaced by v_c (constant terms only); every law is
@@ -57,7 +57,7 @@ from .control.gait_state import GAIT
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "TAU_FEEDBACK_GAIN_RANGE",
-    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "NUMERIC_OPTIONS",
+    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "SPEED_ESTIMATE_TIME_RANGE", "NUMERIC_OPTIONS",
     "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
@@ -81,7 +81,8 @@ class SpeedAdaptation(NamedTuple):
     hip_ref_min_stored: float = 0.005   # paper-era: φ_h,ref = −max(P_θhip, 0.005) [rad]
     law_min: float = 0.0                # every speed law and k_φ,k clamped at ≥ 0
     speed_estimate_tau: float = 0.5     # low-pass time constant of the speed estimate v̂ of v_ref_*lead_max [s]
-                                        # (ours, not the paper's: about one stride)
+                                        # (ours, not the paper's: about one stride); the default of
+                                        # ControllerParams.speed_estimate_time
 
 
 SPEED = SpeedAdaptation()
@@ -331,6 +332,7 @@ TAU_LEAD_TIME_RANGE = (0.05, 10.0)   # accepted values of ControllerParams.tau_l
 TAU_FEEDBACK_GAIN_RANGE = (0.0, 5.0)  # accepted values of ControllerParams.tau_feedback_gain [-]
 TAU_FEEDBACK_CLIP_RANGE = (0.01, 1.0)  # accepted values of ControllerParams.tau_feedback_clip [m/s]
 TAU_FEEDBACK_BRAKE_CLIP_RANGE = (0.0, 1.0)  # accepted values of ControllerParams.tau_feedback_brake_clip [m/s]
+SPEED_ESTIMATE_TIME_RANGE = (0.05, 5.0)  # accepted values of ControllerParams.speed_estimate_time [s]
 
 
 def _checked_in_range(v: Any, name: str, unit: str, bounds: tuple[float, float]) -> float:
@@ -365,6 +367,9 @@ NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
     NumericOption("tau_feedback_brake_clip", 0.2,
                   functools.partial(_checked_in_range, name="tau_feedback_brake_clip", unit="m/s",
                                     bounds=TAU_FEEDBACK_BRAKE_CLIP_RANGE)),
+    NumericOption("speed_estimate_time", SPEED.speed_estimate_tau,
+                  functools.partial(_checked_in_range, name="speed_estimate_time", unit="s",
+                                    bounds=SPEED_ESTIMATE_TIME_RANGE)),
 )
 
 
@@ -427,7 +432,7 @@ class ControllerParams:
             same state. Not in the paper.
         v_ref_lead_max: largest lead of that reference over the body's speed [m/s] (∞ = none): after the rate
             limits, the reference is capped at v̂ + v_ref_lead_max, where v̂ is the waist's forward speed low-passed
-            with time constant SPEED.speed_estimate_tau (0.5 s) from the first tick. A rise then goes as fast as the
+            with time constant speed_estimate_time (0.5 s) from the first tick. A rise then goes as fast as the
             body follows; a body that slows under a constant command is given a lower reference too. Not in the
             paper.
         v_ref_rise_lead_max: a gate on rises of that reference [m/s] (∞ = none): from the second tick on, the
@@ -448,12 +453,16 @@ class ControllerParams:
         tau_feedback_gain: k_fb [-] of a feedback from the body's speed on the CPG time constant alone (0 = none,
             the paper). From the 6th strike on, τ gets k_fb·(τ(v) − τ(v − e)) added, e = clip(v − v̂,
             −tau_feedback_brake_clip, tau_feedback_clip), v̂ the waist's forward speed low-passed over
-            SPEED.speed_estimate_tau. A body slower than its reference gets a shorter τ (τ falls with speed), a
+            speed_estimate_time. A body slower than its reference gets a shorter τ (τ falls with speed), a
             faster one a longer τ. Added after the lead on τ and floored with it at 0.01 s. Not in the paper; not
             applied while the env's ``action_mode="params"`` overrides the laws.
         tau_feedback_clip: the largest speed deficit v − v̂ [m/s] the feedback on τ acts on (default 0.2 m/s).
         tau_feedback_brake_clip: the largest speed excess v̂ − v [m/s] it acts on (default 0.2 m/s; 0 = the
             feedback only speeds the body up, never brakes it).
+        speed_estimate_time: time constant T_v [s] of the speed estimate v̂ (default SPEED.speed_estimate_tau,
+            0.5 s): v̂ is the waist's forward speed low-passed by v̂ += (Δt / T_v)·(v_x − v̂) each 1 ms tick, from
+            v̂ = v_x at the first tick. Only the lead bound, the rise gate and the feedback on τ read v̂, so it changes
+            nothing unless one of them is on. Not in the paper.
         provenance: free-form dict describing where the values come from.
     """
 
@@ -468,6 +477,7 @@ class ControllerParams:
                  v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
                  min_stance: float = GAIT.min_stance, tau_lead_gain: float = 0.0, tau_lead_time: float = 0.8,
                  tau_feedback_gain: float = 0.0, tau_feedback_clip: float = 0.2, tau_feedback_brake_clip: float = 0.2,
+                 speed_estimate_time: float = SPEED.speed_estimate_tau,
                  provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
@@ -486,7 +496,7 @@ class ControllerParams:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
         given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance,
                  tau_lead_gain, tau_lead_time, tau_feedback_gain, tau_feedback_clip,
-                 tau_feedback_brake_clip)
+                 tau_feedback_brake_clip, speed_estimate_time)
         numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
@@ -573,7 +583,7 @@ class ControllerParams:
                      v_ref_rise_lead_max: float | None = None, min_stance: float | None = None,
                      tau_lead_gain: float | None = None, tau_lead_time: float | None = None,
                      tau_feedback_gain: float | None = None, tau_feedback_clip: float | None = None,
-                     tau_feedback_brake_clip: float | None = None,
+                     tau_feedback_brake_clip: float | None = None, speed_estimate_time: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
@@ -587,7 +597,7 @@ class ControllerParams:
                      ("min_stance", min_stance), ("tau_lead_gain", tau_lead_gain),
                      ("tau_lead_time", tau_lead_time), ("tau_feedback_gain", tau_feedback_gain),
                      ("tau_feedback_clip", tau_feedback_clip), ("tau_feedback_brake_clip", tau_feedback_brake_clip),
-                     ("provenance", provenance)):
+                     ("speed_estimate_time", speed_estimate_time), ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)

@@ -409,3 +409,25 @@ def test_tau_feedback_is_off_by_default_and_travels_in_the_json_form(tmp_path):
 def test_tau_feedback_options_are_checked(option, bad):
     with pytest.raises(ValueError, match=option):
         PAPER.with_options(**{option: bad})
+
+
+def test_speed_estimate_time_defaults_to_half_a_second_and_travels_in_the_json_form(tmp_path):
+    from coman_run_env.control.controller import CP_VHAT_ALPHA
+    from coman_run_env.params import SPEED
+
+    assert PAPER.speed_estimate_time == SPEED.speed_estimate_tau == 0.5
+    assert "speed_estimate_time" not in PAPER.to_dict()
+    assert PAPER.as_kernel_array()[CP_VHAT_ALPHA] == 1e-3 / 0.5
+    p = PAPER.with_options(speed_estimate_time=0.25)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q == p and q.speed_estimate_time == 0.25 and q != PAPER
+    assert q.with_options(speed_estimate_time=0.5) == PAPER
+    assert q.as_kernel_array()[CP_VHAT_ALPHA] == pytest.approx(1e-3 / 0.25, rel=1e-15)
+
+
+@pytest.mark.parametrize("bad", [0.0, 0.04, 5.1, -1.0, math.nan, math.inf, "0.5", True])
+def test_speed_estimate_time_is_checked(bad):
+    with pytest.raises(ValueError, match="speed_estimate_time"):
+        PAPER.with_options(speed_estimate_time=bad)

@@ -116,6 +116,35 @@ def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
     np.testing.assert_array_equal(far.trace["v"], plain.trace["v"])      # a bound that never acts changes nothing
 
 
+def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json").with_options(v_ref_lead_max=0.05)
+    command = steps([0.0, 3.0], [1.3, 1.7])
+    fast = simulate(p.with_options(speed_estimate_time=0.2), command, duration=5.0, seed=0)
+    slow = simulate(p, command, duration=5.0, seed=0)
+    t, ref = fast.trace["t"], fast.trace["v_ref"]
+    after = t > 3.05
+    v_hat = _waist_speed_estimate(t, fast.trace["v"], 0.2)
+    np.testing.assert_array_less(ref[after], v_hat[after] + 0.05 + 0.01)
+    assert np.abs(ref[after] - (v_hat[after] + 0.05)).min() < 0.01
+    # while the bound holds the reference, it follows the 0.2 s estimate and not the default 0.5 s one
+    held = after & (ref < fast.trace["v_cmd"] - 1e-9)
+    assert held.sum() > 50
+    gap_fast = np.abs(ref[held] - v_hat[held] - 0.05).mean()
+    gap_slow = np.abs(ref[held] - _waist_speed_estimate(t, fast.trace["v"], 0.5)[held] - 0.05).mean()
+    assert gap_fast < 0.005 < 2.0 * gap_fast < gap_slow
+    assert not np.array_equal(ref, slow.trace["v_ref"])
+    explicit = simulate(p.with_options(speed_estimate_time=0.5), command, duration=5.0, seed=0)
+    np.testing.assert_array_equal(explicit.trace["v"], slow.trace["v"])          # 0.5 s is the default, bit for bit
+
+
+def test_the_speed_estimate_time_changes_nothing_without_a_consumer_of_the_estimate():
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    command = steps([0.0, 1.0], [1.4, 1.6])
+    a = simulate(p, command, duration=2.0, seed=3)
+    b = simulate(p.with_options(speed_estimate_time=0.1), command, duration=2.0, seed=3)
+    np.testing.assert_array_equal(a.trace["v"], b.trace["v"])
+
+
 def test_a_rise_gate_lets_the_reference_rise_only_with_the_body_and_never_pulls_it_down():
     from coman_run_env.params import SPEED
 

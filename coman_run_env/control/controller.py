@@ -71,7 +71,8 @@ CP_TAU_LEAD_ALPHA = CP_TAU_LEAD + 1           # 1 − exp(−Δt / tau_lead_time
 CP_TAU_FB = CP_TAU_LEAD_ALPHA + 1             # gain of the speed feedback on τ (ControllerParams.tau_feedback_gain) [-]
 CP_TAU_FB_CLIP = CP_TAU_FB + 1                # largest v − v̂ of it (ControllerParams.tau_feedback_clip) [m/s]
 CP_TAU_FB_BRAKE = CP_TAU_FB_CLIP + 1          # largest v̂ − v of it (ControllerParams.tau_feedback_brake_clip) [m/s]
-CP_LAWS_OVERRIDE = CP_TAU_FB_BRAKE + 1        # 24 coefficients used instead of CP_LAWS when the override is on
+CP_VHAT_ALPHA = CP_TAU_FB_BRAKE + 1           # Δt / speed_estimate_time: per-tick update of v̂ [-]
+CP_LAWS_OVERRIDE = CP_VHAT_ALPHA + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -104,7 +105,6 @@ _LOPT_TA = M.LEG_MUSCLE_TABLE[L.TA].l_opt
 _INV_F = tuple(1.0 / m.F_max for m in M.LEG_MUSCLE_TABLE)
 _INV_F_SOL, _INV_F_TA, _INV_F_GAS, _INV_F_VAS, _INV_F_HAM, _INV_F_GLU, _INV_F_HFL, _INV_F_RF = _INV_F
 _NOISE_PERIOD = STIM_NOISE.node_period
-_VHAT_F = DT / SPEED.speed_estimate_tau
 _TAU_LEAD_FLOOR = 0.01        # smallest τ the lead on τ may give [s] (never reached by the sets of this project)
 
 
@@ -118,8 +118,9 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
             "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
             "tau_feedback_clip": (CP_TAU_FB_CLIP, 1), "tau_feedback_brake_clip": (CP_TAU_FB_BRAKE, 1),
-            "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS), "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)),
-            "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)), "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
+            "v_hat_alpha": (CP_VHAT_ALPHA, 1), "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
+            "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)), "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)),
+            "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
 
 
@@ -154,6 +155,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_TAU_FB] = params.tau_feedback_gain
     cp[CP_TAU_FB_CLIP] = params.tau_feedback_clip
     cp[CP_TAU_FB_BRAKE] = params.tau_feedback_brake_clip
+    cp[CP_VHAT_ALPHA] = DT / params.speed_estimate_time
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -259,7 +261,7 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     vx = sensors[L.S_WAIST_VX]
     if k > 0:                                            # rate limits, lead bound, rise gate (ControllerParams)
         prev = cs[CS_VREF]
-        v_hat = cs[CS_VHAT] + _VHAT_F * (vx - cs[CS_VHAT])
+        v_hat = cs[CS_VHAT] + cp[CP_VHAT_ALPHA] * (vx - cs[CS_VHAT])
         v_in = max(min(v_in, prev + cp[CP_V_REF_RISE] * DT), prev - cp[CP_V_REF_FALL] * DT)
         v_in = min(v_in, v_hat + cp[CP_V_REF_LEAD], max(prev, v_hat + cp[CP_V_REF_RISE_LEAD]))
     else:
