@@ -3,7 +3,8 @@
 The first screen ran `python -m eval.track --params FILE --seed-base 63000 --command-seed-base 85000 --seeds 6
 --commands 20 --duration 70 --workers 2` (run_screen.sh): the Fig. 3-like command and 20 random commands, 6 noisy
 seeds each, 70 s; the second (run_screen2.sh, files s2_*) the same on fresh seeds, --seed-base 96000
---command-seed-base 89000 --seeds 10.  Writes summary.json beside this file and prints a markdown table.
+--command-seed-base 89000 --seeds 10.  Prints a markdown table; without arguments (every screen here) it also
+rewrites summary.json beside this file.
 """
 import json
 import sys
@@ -34,9 +35,10 @@ def row(path: Path) -> dict:
 
 
 def main() -> None:
-    paths = [Path(p) for p in sys.argv[1:]] or sorted(HERE.glob("screen_*/track.json"))
-    rows = [row(p) for p in paths]
-    (HERE / "summary.json").write_text(json.dumps(rows, indent=1))
+    paths = [Path(p) for p in sys.argv[1:]]
+    rows = [row(p) for p in paths or sorted(HERE.glob("screen_*/track.json"))]
+    if not paths:                                  # only the full table replaces summary.json
+        (HERE / "summary.json").write_text(json.dumps(rows, indent=1))
     print("| screen | seeds × commands | options | falls / runs | random commands without a fall "
           "| RMS trailing [m/s] | RMS centred [m/s] |")
     print("|---|---|---|---|---|---|---|")
