@@ -14,7 +14,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 OPTIONS = ("v_ref_max", "v_ref_lead_max", "tau_lead_gain", "tau_lead_time", "tau_feedback_gain", "tau_feedback_clip",
-           "tau_feedback_brake_clip")
+           "tau_feedback_brake_clip", "speed_estimate_time")
 
 
 def row(path: Path) -> dict:
