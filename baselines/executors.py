@@ -76,6 +76,8 @@ class EvalSpec:
         torque_noise, stim_noise, training_ground: run conditions, passed to ``evaluate``.
         random_commands: seeded piecewise-random command runs per seed besides the constant speeds (``evaluate``'s
             ``random_commands``; 0 = the paper's constant-speed objective).
+        timestep: physics step [s] overriding the fidelity profile's (``None``: the profile's; the paper profile's
+            is 62.5 µs since session 14, 125 µs before, so resume an earlier run with ``timestep=1.25e-4``).
     """
 
     objective: str = "sim"
@@ -89,6 +91,7 @@ class EvalSpec:
     stim_noise: bool = False
     training_ground: bool = False
     random_commands: int = 0
+    timestep: float | None = None
 
     def nominal_sim_seconds(self, n_seeds: int) -> float:
         """Simulated time of one evaluation if no run falls [s]: duration × (speeds + random commands) × seeds."""
@@ -96,7 +99,7 @@ class EvalSpec:
 
     def identity(self) -> dict[str, Any]:
         """JSON-able description; two runs with equal identities score every point the same way (``random_commands``
-        appears only when used, so that the identities of earlier constant-speed runs are unchanged)."""
+        and ``timestep`` appear only when used, so that the identities of earlier runs are unchanged)."""
         ident = {
             "objective": self.objective, "space": self.space, "base_params": self.base_params,
             "space_speed": self.space_speed, "speeds": list(self.speeds), "duration": self.duration,
@@ -105,6 +108,8 @@ class EvalSpec:
         }
         if self.random_commands:
             ident["random_commands"] = self.random_commands
+        if self.timestep is not None:
+            ident["timestep"] = self.timestep
         return ident
 
 
@@ -299,7 +304,7 @@ def _simulate_task(task: EvalTask, keep_traces: bool = False) -> tuple[Any, dict
     report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
                       torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
                       training_ground=spec.training_ground, random_commands=spec.random_commands,
-                      keep_traces=keep_traces)
+                      keep_traces=keep_traces, **({} if spec.timestep is None else {"timestep": spec.timestep}))
     return report, {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
 
 

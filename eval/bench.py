@@ -19,13 +19,13 @@ from pathlib import Path
 
 def bench_loop(seconds: float = 5.0, repeats: int = 3) -> dict:
     """Closed-loop real-time factor of ``Simulation.advance`` (controller + physics, paper set at 1.475 m/s) for the
-    paper default, full RK4 and the fast profile: simulated seconds per CPU second of this process, best of
-    ``repeats``."""
+    paper default, the paper profile at the original's 125 µs step (the default before session 14), full RK4 at the
+    default step and the fast profile: simulated seconds per CPU second of this process, best of ``repeats``."""
     from coman_run_env.simulation import Simulation
 
     out = {}
-    configs = {"paper": ("paper", None), "paper_rk4_reference": ("paper", {"integrator": "rk4"}),
-               "fast": ("fast", None)}
+    configs = {"paper": ("paper", None), "paper_125us": ("paper", {"timestep": 125e-6}),
+               "paper_rk4_reference": ("paper", {"integrator": "rk4"}), "fast": ("fast", None)}
     for name, (fid, kw) in configs.items():
         sim = Simulation(fidelity=fid, seed=0, duration=seconds * (repeats + 1) + 1, physics_kwargs=kw)
         sim.advance(1.475, 50)  # compile / warm
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         if name == "loop":
             report[name] = bench_loop()
             for fid, r in report[name].items():
-                print(f"  Simulation.advance, {fid:5s}: {r['realtime_factor']:.1f}x real time")
+                print(f"  Simulation.advance, {fid:19s}: {r['realtime_factor']:.1f}x real time")
             continue
         if name not in SECTIONS:
             print(f"  unknown section {name!r}")

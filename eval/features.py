@@ -39,6 +39,7 @@ from eval.track import (
     check_params,
     failure_printer,
     load_params,
+    physics_options,
     positive_int,
     positive_seconds,
     run_jobs,
@@ -149,7 +150,7 @@ def _run(job: dict) -> dict:
 
     p = load_params(job["params"], job["fidelity"])
     r = simulate(p, constant(job["v_ref"]), duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
-                 torque_noise=True)
+                 torque_noise=True, **physics_options(job))
     speed, fallback = measured_speed(r.features.get("speed", float("nan")), r.trace["t"], r.trace["v"],
                                      analysis_window(job["duration"]))
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "status": int(r.status), "speed": speed,
@@ -266,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
-    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity}
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep}
     jobs = [{**base, "v_ref": v, "seed": SEEDS.features_run + k} for v in speeds for k in range(a.seeds)]
     config = {**base, "params_arg": a.params, "speeds": list(speeds), "seeds": a.seeds,
               "run_seeds": [SEEDS.features_run + k for k in range(a.seeds)], "accept": ACCEPT._asdict(),

@@ -6,9 +6,13 @@ and prints a table. It covers (issue "Fitness, simulate()/evaluate()", item 4):
 * noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
 * 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, median time of fall, mean speed while running;
 * gait features at 1.45–1.5 m/s against REFERENCE_RESULTS.md §2.1;
-* the first controller ticks and the first strikes against REFERENCE_RESULTS.md §4 (noise off).
+* the first controller ticks and the first strikes against REFERENCE_RESULTS.md §4 (noise off);
+* the physics-step study (session 14): the same 20 noisy seeds at 1.475 m/s at each step of ``--steps`` (default
+  125, 62.5 and 31.25 µs): survival, fall hazard and speed, against the original's "about half survive". Its plot is
+  ``eval/results/fidelity_steps.png``.
 
-Usage: ``python -m eval.fidelity [--workers 2] [--seeds 20] [--duration 70] [--fidelity paper]``
+Usage: ``python -m eval.fidelity [--workers 2] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
+[--steps 1.25e-4,6.25e-5,3.125e-5] [--out eval/results]`` (``--steps ""`` skips the step study).
 """
 
 from __future__ import annotations
@@ -29,6 +33,13 @@ from coman_run_env import layout as L
 RESULTS = Path(__file__).resolve().parent / "results"
 
 from eval.features import PAPER_FIG5  # noqa: E402  (REFERENCE_RESULTS.md §2.1, one table for all eval scripts)
+from eval.survival import hazard_per_100s  # noqa: E402
+from eval.track import add_timestep_argument, physics_options, physics_step  # noqa: E402
+
+STEP_STUDY_SPEED = 1.475
+"""m/s: the speed at which the original survives noise-free and about half of its noisy seeds survive 70 s."""
+ORIGINAL_HAZARD_1P475 = 100.0 * np.log(2.0) / 70.0
+"""Falls per 100 s that make about half of 70 s runs survive (the original at 1.475 m/s with torque noise)."""
 
 # the two rows this report compares against, in the feature names of SimResult.features (flight as a ratio)
 PAPER_FEATURES = {r.v_ref: {"speed": r.speed, "stride_frequency": r.stride_frequency,
@@ -62,7 +73,7 @@ def _run(job: dict) -> dict:
 
     p = ControllerParams.paper()
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
-                 torque_noise=job["noise"])
+                 torque_noise=job["noise"], **physics_options(job))
     tr = r.trace
     running = tr["t"] > 5.0
     v_run = float(np.mean(tr["v"][running])) if running.any() else float("nan")
@@ -74,11 +85,12 @@ def _run(job: dict) -> dict:
     return out
 
 
-def first_ticks(fidelity: str) -> dict:
+def first_ticks(fidelity: str, timestep: float | None = None) -> dict:
     """Torque references at the reference ticks and the first controller events (noise off, v_ref 1.5)."""
     from coman_run_env.simulation import Simulation
 
-    sim = Simulation(fidelity=fidelity, seed=0, torque_noise=False, duration=3.0)
+    sim = Simulation(fidelity=fidelity, seed=0, torque_noise=False, duration=3.0,
+                     physics_kwargs=physics_options({"timestep": timestep}) or None)
     taus, events = {}, []
     for tick in range(1, 2101):
         sim.advance(1.5, 1)
@@ -101,23 +113,40 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=20, help="noisy seeds per speed (default 20)")
     ap.add_argument("--duration", type=float, default=70.0)
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    add_timestep_argument(ap)
+    ap.add_argument("--steps", default="1.25e-4,6.25e-5,3.125e-5", metavar="S1,S2,...",
+                    help="physics steps [s] of the step study (noisy seeds at 1.475 m/s); empty: skip it")
+    ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (default eval/results)")
     args = ap.parse_args(argv)
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    out_dir = args.out
+    try:
+        steps = [physics_step(x) for x in args.steps.split(",") if x.strip()]
+    except argparse.ArgumentTypeError as exc:
+        ap.error(f"--steps: {exc}")
+    out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
 
-    jobs = [{"speed": v, "seed": 0, "noise": False, "duration": args.duration, "fidelity": args.fidelity,
+    common = {"fidelity": args.fidelity, "timestep": args.timestep}
+    jobs = [{"speed": v, "seed": 0, "noise": False, "duration": args.duration, **common,
              "keep_trace": True} for v in (1.475, 1.5)]
-    jobs += [{"speed": v, "seed": 1000 + s, "noise": True, "duration": args.duration, "fidelity": args.fidelity}
+    jobs += [{"speed": v, "seed": 1000 + s, "noise": True, "duration": args.duration, **common}
              for v in (1.475, 1.5) for s in range(args.seeds)]
-    jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, "fidelity": args.fidelity}
+    jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, **common}
              for v in (1.45, 1.5) for s in range(3)]
+    n_main = len(jobs)
+    jobs += [{"speed": STEP_STUDY_SPEED, "seed": 1000 + s, "noise": True, "duration": args.duration,
+              "fidelity": args.fidelity, "timestep": dt} for dt in steps for s in range(args.seeds)]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as ex:
         results = list(ex.map(_run, jobs))
-        ticks = ex.submit(first_ticks, args.fidelity).result()
+        ticks = ex.submit(first_ticks, args.fidelity, args.timestep).result()
+    results, step_runs = results[:n_main], results[n_main:]
 
-    out: dict = {"fidelity": args.fidelity, "duration": args.duration, "noise_free": {}, "noisy": {},
+    from coman_run_env.body.physics import PROFILES
+
+    out: dict = {"fidelity": args.fidelity, "duration": args.duration,
+                 "timestep": args.timestep or PROFILES[args.fidelity]["timestep"], "noise_free": {}, "noisy": {},
                  "features": {}, "first_ticks": {}}
-    print(f"\n== Paper parameters in coman-run (fidelity={args.fidelity}) ==")
+    print(f"\n== Paper parameters in coman-run (fidelity={args.fidelity}, physics step {out['timestep']:g} s) ==")
     print("noise-free runs:")
     for r in results[:2]:
         out["noise_free"][str(r["speed"])] = {k: r[k] for k in ("fell", "t_fall", "t_end", "mean_speed", "fitness",
@@ -158,13 +187,69 @@ def main(argv: list[str] | None = None) -> int:
     for i, (name, t) in enumerate(REF_EVENTS):
         ours = ticks["events"][i] if i < len(ticks["events"]) else None
         print(f"  {name:11s} {t:6.3f} s   ours: {f'{ours[0]} {ours[1]:.3f} s' if ours else 'n/a'}")
+    out["step_convergence"] = step_study(step_runs, steps)
     wall = time.perf_counter() - t0
     out["wall_seconds"] = wall
     longest = max(results[:2], key=lambda r: r["t_end"])   # plot the longer of the two noise-free runs
-    (RESULTS / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
-    _plot(longest["trace"], RESULTS / "fidelity.png", longest)
-    print(f"wrote {RESULTS / 'fidelity.json'} in {wall:.0f} s")
+    (out_dir / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
+    _plot(longest["trace"], out_dir / "fidelity.png", longest)
+    if steps:
+        _plot_steps(out["step_convergence"], out_dir / "fidelity_steps.png")
+    print(f"wrote {out_dir / 'fidelity.json'} in {wall:.0f} s")
     return 0
+
+
+def step_study(runs: list[dict], steps: list[float]) -> list[dict]:
+    """One row per physics step: survival, median end, fall hazard (95 % interval) and mean speed from 5 s of the
+    noisy runs at :data:`STEP_STUDY_SPEED`; prints the table."""
+    rows = []
+    if steps:
+        print(f"physics step study ({STEP_STUDY_SPEED} m/s, torque noise on; the original: about half survive 70 s,"
+              f" i.e. about {ORIGINAL_HAZARD_1P475:.1f} falls per 100 s):")
+    for dt in steps:
+        rs = [r for r in runs if r["timestep"] == dt]
+        h, lo, hi = hazard_per_100s(rs)
+        vs = [r["mean_speed"] for r in rs if np.isfinite(r["mean_speed"])]
+        row = {"timestep": dt, "survived": sum(not r["fell"] for r in rs), "n": len(rs),
+               "median_t_end": float(np.median([r["t_end"] for r in rs])), "hazard_per_100s": h,
+               "hazard_ci95": [lo, hi], "mean_speed": float(np.mean(vs)) if vs else None}
+        rows.append(row)
+        print(f"  {dt * 1e6:7.2f} us: survived {row['survived']}/{row['n']}, median end {row['median_t_end']:.1f} s,"
+              f" falls/100 s {h:.2f} ({lo:.2f}-{hi:.2f}), mean speed "
+              f"{row['mean_speed'] if row['mean_speed'] is not None else float('nan'):.3f}")
+    return rows
+
+
+def _plot_steps(rows: list[dict], path: Path) -> None:
+    """Fall hazard of the paper set against the physics step, with the original's level."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    dt = np.array([r["timestep"] * 1e6 for r in rows])
+    h = np.array([r["hazard_per_100s"] for r in rows])
+    lo = np.array([r["hazard_ci95"][0] for r in rows])
+    hi = np.array([r["hazard_ci95"][1] for r in rows])
+    floor = 0.5 * min([x for x in np.concatenate([h, lo]) if x > 0], default=0.01)
+    fig, ax = plt.subplots(figsize=(5.6, 3.8))
+    ax.errorbar(dt, np.maximum(h, floor), yerr=[np.maximum(h, floor) - np.maximum(lo, floor),
+                                              hi - np.maximum(h, floor)], marker="o", capsize=3, color="C0",
+                label="paper set, ours (95 % interval)")
+    for x, y, r in zip(dt, np.maximum(h, floor), rows, strict=True):
+        ax.annotate(f"{r['survived']}/{r['n']}", (x, y), textcoords="offset points", xytext=(6, 4), fontsize=8)
+    ax.axhline(ORIGINAL_HAZARD_1P475, ls="--", color="k", lw=1, label="original: about half survive 70 s")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.xaxis.set_minor_formatter(plt.NullFormatter())
+    ax.set_xticks(dt, [f"{x:g}" for x in dt])
+    ax.set_xlabel("physics step [µs] (RK4 stages)")
+    ax.set_ylabel("falls per 100 s")
+    ax.set_title(f"Paper set at {STEP_STUDY_SPEED} m/s, torque noise on", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _plot(trace: dict, path: Path, r: dict) -> None:

@@ -8,8 +8,9 @@ Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--se
 ``python -m eval.survival --replot eval/results/survival.json --plot out.png`` redraws (and re-tabulates) a stored
 result without running anything.
 ``--vary NAME=V1,V2,...`` runs every set once per value of one parameter (a one-parameter sweep); the variants are
-labelled ``file[NAME=V]``. NAME is a controller parameter or one of the options of :data:`VARY_OPTIONS`
-(``min_stance`` [s] and the reference options, e.g. ``v_ref_max``; ``inf`` removes a limit).
+labelled ``file[NAME=V]``. NAME is a controller parameter, one of the options of :data:`VARY_OPTIONS`
+(``min_stance`` [s] and the reference options, e.g. ``v_ref_max``; ``inf`` removes a limit), or the physics step
+``timestep`` [s] (:data:`VARY_PHYSICS`; a convergence study). ``--timestep`` sets the physics step of every run.
 ``--screen GROUPS [--rel 0.1]`` is a one-at-a-time sensitivity screen: every parameter of the given groups
 (``ControllerParams.spec(name).group``: cpg, speed_law, constant, reflex, ...) is moved down and up by ``rel`` of its
 value (by 2 % of its bound range where the value is within 2 % of the range from 0), clipped to its bounds, and every
@@ -37,8 +38,10 @@ import numpy as np
 from coman_run_env.params import NUMERIC_OPTIONS
 from coman_run_env.task.robustness import mean_speed_from
 from coman_run_env.task.speed_profiles import parse_speeds
+from eval.track import add_timestep_argument, physics_options, physics_step
 
 VARY_OPTIONS = tuple(o.name for o in NUMERIC_OPTIONS)   # the ControllerParams options --vary accepts
+VARY_PHYSICS = ("timestep",)                             # and the physics settings it accepts (simulate kwargs)
 
 SEED_BASE = 50000
 
@@ -54,12 +57,14 @@ def _run(job: dict) -> dict:
     from coman_run_env import simulate
 
     p = load_set(job["file"])
+    physics = physics_options(job)
     if job.get("vary"):
         vary = job["vary"]
-        p = p.replace(**{k: v for k, v in vary.items() if k not in VARY_OPTIONS})
+        p = p.replace(**{k: v for k, v in vary.items() if k not in VARY_OPTIONS and k not in VARY_PHYSICS})
         p = p.with_options(**{k: v for k, v in vary.items() if k in VARY_OPTIONS})
+        physics.update({k: v for k, v in vary.items() if k in VARY_PHYSICS})
     r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
-                 torque_noise=True)
+                 torque_noise=True, **physics)
     return {**job, "fell": r.fell, "t_end": r.t_end, "fitness": r.fitness.total,
             "mean_speed": mean_speed_from(r.trace["t"], r.trace["v"], 5.0),
             "flight_ratio": r.features.get("flight_ratio", float("nan"))}
@@ -296,6 +301,7 @@ def main(argv: list[str] | None = None) -> int:
                          "on seeds that the final evaluation does not use")
     ap.add_argument("--duration", type=float, default=30.0)
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    add_timestep_argument(ap)
     ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--json", default=None, help="write the per-run results and the summary here")
     ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
@@ -303,7 +309,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="also write the fall hazard against the speed actually run, one line per set (PNG)")
     ap.add_argument("--vary", default=None, metavar="NAME=V1,V2,...",
                     help="run each set once per value of this controller parameter or option "
-                         f"({', '.join(VARY_OPTIONS)}) (a one-parameter sweep)")
+                         f"({', '.join(VARY_OPTIONS)}), or of the physics setting {', '.join(VARY_PHYSICS)} [s] "
+                         "(a one-parameter sweep)")
     ap.add_argument("--screen", default=None, metavar="GROUP1,GROUP2",
                     help="one-at-a-time screen of every parameter in these groups (e.g. cpg,speed_law,constant,reflex)")
     ap.add_argument("--rel", type=float, default=0.1, help="--screen step, relative to each value (default 0.1)")
@@ -356,15 +363,21 @@ def main(argv: list[str] | None = None) -> int:
 
         name, _, values = a.vary.partition("=")
         name = name.strip()
-        if name not in ControllerParams.paper() and name not in VARY_OPTIONS:
-            ap.error(f"--vary: unknown controller parameter or option {name!r}")
+        if name not in ControllerParams.paper() and name not in VARY_OPTIONS and name not in VARY_PHYSICS:
+            ap.error(f"--vary: unknown controller parameter, option or physics setting {name!r}")
         try:
             vals = [float(x) for x in values.split(",") if x.strip()]
         except ValueError:
             ap.error(f"--vary needs NAME=V1,V2,... with numbers, got {a.vary!r}")
         if not vals:
             ap.error(f"--vary needs at least one value, got {a.vary!r}")
-        if name in VARY_OPTIONS:
+        if name in VARY_PHYSICS:
+            for v in vals:
+                try:
+                    physics_step(repr(v))
+                except argparse.ArgumentTypeError as exc:
+                    ap.error(f"--vary: {exc}")
+        elif name in VARY_OPTIONS:
             for v in vals:
                 try:
                     ControllerParams.paper().with_options(**{name: v})
@@ -377,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
                 ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
         variants = [(f"{s}[{name}={v:g}]", s, {name: v}) for s in a.sets for v in vals]
     jobs = [{"set": label, "file": f, "vary": vary, "speed": v, "seed": a.seed_base + k, "duration": a.duration,
-             "fidelity": a.fidelity}
+             "fidelity": a.fidelity, "timestep": a.timestep}
             for label, f, vary in variants for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
     res = []
@@ -393,7 +406,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.json:
         Path(a.json).parent.mkdir(parents=True, exist_ok=True)
         Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
-                                            "fidelity": a.fidelity, "screen": a.screen, "rel": a.rel}, indent=1))
+                                            "fidelity": a.fidelity, "timestep": a.timestep, "screen": a.screen,
+                                            "rel": a.rel}, indent=1))
     return 0
 
 

@@ -281,10 +281,24 @@ nonneg_int = _int_at_least(0)
 
 
 def add_run_arguments(ap: argparse.ArgumentParser) -> None:
-    """The eval scripts' shared execution options: --workers, --fidelity, --out."""
+    """The eval scripts' shared execution options: --workers, --fidelity, --timestep, --out."""
     ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    add_timestep_argument(ap)
     ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
+
+
+def add_timestep_argument(ap: argparse.ArgumentParser) -> None:
+    """``--timestep SECONDS``: the physics step, overriding the fidelity profile's (the paper profile: 62.5 µs since
+    session 14; ``1.25e-4`` reproduces the results made before it)."""
+    ap.add_argument("--timestep", type=physics_step, default=None, metavar="SECONDS",
+                    help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
+                         "62.5e-6 since session 14, 1.25e-4 before)")
+
+
+def physics_options(job: dict) -> dict:
+    """The physics keyword arguments of a job (``simulate(**...)``): its ``timestep`` when one was given."""
+    return {} if job.get("timestep") is None else {"timestep": float(job["timestep"])}
 
 
 def _finite_number(text: str, what: str, allow_zero: bool) -> float:
@@ -311,6 +325,16 @@ def nonneg_seconds(text: str) -> float:
 def positive_seconds(text: str) -> float:
     """argparse type: a finite number of seconds > 0."""
     return _finite_number(text, "a number of seconds > 0", allow_zero=False)
+
+
+def physics_step(text: str) -> float:
+    """argparse type: a physics step [s] > 0 that divides the 1 ms controller period."""
+    from coman_run_env.body.physics import check_timestep
+
+    try:
+        return check_timestep(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def write_json(path: Path, data: dict) -> None:
@@ -409,7 +433,7 @@ def _run(job: dict) -> dict:
     cmd = make_command(job)
     ref = make_reference(job, cmd)
     r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
-                 reference=ref)
+                 reference=ref, **physics_options(job))
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
            "unstable": bool(r.unstable), **analyse_trace(r.trace, r.t_fall, profile_minimum(cmd, job["duration"]))}
     if job["command"] == "fig3":
@@ -492,7 +516,7 @@ def main(argv: list[str] | None = None) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
-    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "lead": a.lead,
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep, "lead": a.lead,
             "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max}
     commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": a.seed_base + k}

@@ -32,7 +32,7 @@ from eval.track import ANALYSIS, PAPER_TRACKING, RESULTS, SEEDS, tracking_rms
 TICK = 1e-3                       # the 1 ms controller period at which commands are sampled [s]
 TRACE_EVERY = 10                  # the trace keeps every 10th tick (10 ms), as ``simulate`` does
 TAUS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.25)     # response times tabulated [s]
-CAPS = (1.585, 1.65, math.inf)                # top speeds tabulated [m/s]; 1.585 is tracking.json's (README)
+CAPS = (1.585, 1.65, math.inf)                # top speeds tabulated [m/s]; 1.585 is tracking_s7.json's (README)
 
 
 def first_order_lag(u: np.ndarray, tau: float, dt: float = TICK) -> np.ndarray:

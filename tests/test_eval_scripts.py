@@ -427,3 +427,59 @@ def test_opt_curves_compare_runs_at_the_smallest_total_simulated_time(tmp_path):
     assert s["runs"]["a"]["best_at_matched_budget"] == 30.0           # a's 99 came at 200 s
     assert s["runs"]["a"]["best"] == 99.0 and s["runs"]["b"]["best_at_matched_budget"] == 25.0
     assert s["runs"]["b"]["evaluations"] == 3 and (tmp_path / "c.png").stat().st_size > 1000
+
+
+def test_survival_vary_timestep_sets_the_physics_step_of_each_variant(tmp_path, monkeypatch):
+    import coman_run_env
+    from baselines.executors import SerialExecutor
+    from eval import survival
+
+    seen = []
+    real_simulate = coman_run_env.simulate
+
+    def spy(p, *args, **kwargs):
+        seen.append(kwargs.get("timestep"))
+        return real_simulate(p, *args, **kwargs)
+
+    monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
+    monkeypatch.setattr(coman_run_env, "simulate", spy)
+    out = tmp_path / "steps.json"
+    assert survival.main(["paper", "--vary", "timestep=1.25e-4,6.25e-5", "--speeds", "1.5", "--seeds", "1",
+                          "--duration", "0.05", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert [row["set"] for row in d["summary"]] == ["paper[timestep=0.000125]", "paper[timestep=6.25e-05]"]
+    assert seen == [1.25e-4, 6.25e-5]
+    seen.clear()
+    assert survival.main(["paper", "--timestep", "3.125e-5", "--speeds", "1.5", "--seeds", "1", "--duration", "0.05",
+                          "--json", str(out)]) == 0
+    assert seen == [3.125e-5] and json.loads(out.read_text())["timestep"] == 3.125e-5
+
+
+@pytest.mark.parametrize("argv", [["--timestep", "3e-4"], ["--timestep", "0"], ["--vary", "timestep=3e-4"]])
+def test_survival_rejects_a_physics_step_that_does_not_divide_1_ms(argv):
+    from eval import survival
+
+    with pytest.raises(SystemExit) as exc:
+        survival.main(["paper", "--seeds", "1", *argv])
+    assert exc.value.code == 2
+
+
+def test_track_timestep_option_reaches_the_jobs_and_rejects_bad_steps(tmp_path):
+    assert T.build_parser().parse_args(["--timestep", "2e-4"]).timestep == 2e-4     # divides 1 ms: accepted
+    assert T.build_parser().parse_args([]).timestep is None                         # default: the profile's
+    assert _exit_code(T.main, ["--timestep", "3e-4", "--out", str(tmp_path)]) == 2
+    assert T.physics_options({"timestep": None}) == {}
+    assert T.physics_options({"timestep": 6.25e-5}) == {"timestep": 6.25e-5}
+
+
+def test_fidelity_report_tiny_run_writes_the_step_study(tmp_path):
+    from eval import fidelity
+
+    assert fidelity.main(["--seeds", "1", "--duration", "0.5", "--workers", "1", "--steps", "1.25e-4,6.25e-5",
+                          "--out", str(tmp_path)]) == 0
+    d = json.loads((tmp_path / "fidelity.json").read_text())
+    assert d["timestep"] == 6.25e-5                                   # the paper profile's default step
+    assert [r["timestep"] for r in d["step_convergence"]] == [1.25e-4, 6.25e-5]
+    assert all(r["n"] == 1 and r["survived"] == 1 for r in d["step_convergence"])   # nobody falls in 0.5 s
+    assert d["first_ticks"]["ours"]["tau"]["1"][0] == pytest.approx(120.418, abs=0.01)
+    assert (tmp_path / "fidelity_steps.png").stat().st_size > 5_000 and (tmp_path / "fidelity.png").exists()

@@ -139,3 +139,25 @@ def test_random_commands_count_in_the_nominal_budget_and_the_identity():
     assert mixed.nominal_sim_seconds(3) == pytest.approx(120.0)
     assert "random_commands" not in plain.identity()         # earlier runs' identities are unchanged
     assert mixed.identity()["random_commands"] == 2 and mixed.identity() != plain.identity()
+
+
+def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
+    """``EvalSpec.timestep`` is passed to ``evaluate`` and recorded in the identity; without it neither changes."""
+    import coman_run_env.simulation as sim_mod
+    from baselines import executors
+
+    seen = []
+    real = sim_mod.evaluate
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("timestep"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sim_mod, "evaluate", spy)
+    plain = EvalSpec(space="reduced", space_speed=1.5, speeds=(1.5,), duration=0.05)
+    coarse = EvalSpec(space="reduced", space_speed=1.5, speeds=(1.5,), duration=0.05, timestep=1.25e-4)
+    assert "timestep" not in plain.identity() and coarse.identity()["timestep"] == 1.25e-4
+    x = tuple([0.5] * 11)
+    for spec in (plain, coarse):
+        executors._simulate_task(EvalTask(0, 0, x, (1,), spec))
+    assert seen == [None, 1.25e-4]

@@ -61,6 +61,8 @@ def test_bad_speed_text_is_refused(bad):
     ["--algo", "de"],
     ["--objective", "analytic:nope"],
     ["--eval-timeout", "soon"],
+    ["--timestep", "3e-4"],
+    ["--timestep", "fine"],
 ])
 def test_bad_arguments_exit_with_code_2(tmp_path, argv, capsys):
     assert exit_code(["--out", str(tmp_path / "run"), *argv]) == 2

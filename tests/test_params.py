@@ -254,7 +254,7 @@ def test_min_stance_must_be_a_duration_in_its_range(bad, tmp_path):
 def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
     d = assets_dir() / "params"
     robust, tracking, gentle, smooth, slow, lead05, lead03, gate05 = (
-        ControllerParams.load(d / f) for f in ("tracking_robust.json", "tracking.json", "tracking_gentle.json",
+        ControllerParams.load(d / f) for f in ("tracking_robust.json", "tracking_s7.json", "tracking_gentle.json",
                                                "tracking_smooth.json", "tracking_slow.json", "tracking_lead05.json",
                                                "tracking_lead03.json", "tracking_gate05.json"))
     assert (robust.values() == tracking.values() == gentle.values() == smooth.values() == slow.values()
@@ -272,6 +272,11 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert limits(lead05) == (1.575, inf, inf, 0.05, inf)
     assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
     assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
+    # the default set since session 14: re-optimised under the 62.5 µs physics step, lead bound and τ feedback kept
+    current, s14 = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s14.json"))
+    assert current.values() == s14.values() and current.values() != tracking.values()
+    assert limits(current) == (inf, inf, inf, 0.05, inf)
+    assert (current.tau_feedback_gain, current.tau_feedback_clip, current.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
 
 
 def _write(tmp_path, d):

@@ -56,8 +56,15 @@ def test_bad_options_raise_value_error(kwargs: dict) -> None:
 
 def test_profiles_set_defaults_and_kwargs_override() -> None:
     paper = P.Physics("paper")
-    assert {k: paper.settings[k] for k in P.PROFILES["paper"]} == P.PROFILES["paper"]
-    assert paper.settings["substeps"] == round(1e-3 / P.PROFILES["paper"]["timestep"])
+    prof = P.PROFILES["paper"]
+    assert {k: paper.settings[k] for k in prof if k != "inertia_refresh_interval"} == {
+        k: v for k, v in prof.items() if k != "inertia_refresh_interval"}
+    assert paper.settings["substeps"] == round(1e-3 / prof["timestep"])
+    # the inertia refresh is an interval in time: 8 steps of 62.5 µs, 4 of 125 µs, 16 of 31.25 µs
+    assert paper.settings["inertia_refresh"] * prof["timestep"] == pytest.approx(prof["inertia_refresh_interval"])
+    assert P.Physics("paper", timestep=125e-6).settings["inertia_refresh"] == 4
+    assert P.Physics("paper", timestep=31.25e-6).settings["inertia_refresh"] == 16
+    assert P.Physics("paper", timestep=125e-6, inertia_refresh=2).settings["inertia_refresh"] == 2
     fast = P.Physics("fast", integrator="rk4")
     assert fast.settings["integrator"] == "rk4" and fast.settings["actuators"] == P.PROFILES["fast"]["actuators"]
     assert fast.settings["fidelity"] == "fast"
@@ -271,14 +278,15 @@ def _running_landing_peak(phys: P.Physics) -> float:
 
 
 def test_running_landing_needs_rk4_stages_the_paper_default_has_them() -> None:
-    """Why the paper default is RK4 at 125 µs although symplectic Euler passes the stance test: at a running landing
-    the explicit one-stage step overshoots the peak force (+53 % or more here), while full RK4 at 125 µs and the
-    default (RK4 stages, inertia refreshed every 0.5 ms) stay within 10 % of RK4 at 31.25 µs."""
-    assert P.PROFILES["paper"]["integrator"] == "rk4_frozen" and P.PROFILES["paper"]["timestep"] == 125e-6
+    """Why the paper default integrates with RK4 stages although symplectic Euler passes the stance test: at a running
+    landing the explicit one-stage step at the original's 125 µs overshoots the peak force (+53 % or more here), while
+    full RK4 at 125 µs and the default (RK4 stages at 62.5 µs, inertia refreshed every 0.5 ms) stay within 10 % of
+    RK4 at 31.25 µs."""
+    assert P.PROFILES["paper"]["integrator"] == "rk4_frozen" and P.PROFILES["paper"]["timestep"] == 62.5e-6
     default = _running_landing_peak(P.Physics("paper"))
-    rk4 = _running_landing_peak(P.Physics("paper", integrator="rk4"))
+    rk4 = _running_landing_peak(P.Physics("paper", integrator="rk4", timestep=125e-6))
     fine = _running_landing_peak(P.Physics("paper", integrator="rk4", timestep=31.25e-6))
-    cheap = _running_landing_peak(P.Physics("paper", integrator="symplectic"))
+    cheap = _running_landing_peak(P.Physics("paper", integrator="symplectic", timestep=125e-6))
     print(f"\nrunning landing peak: default {default:.0f} N, rk4@125 {rk4:.0f} N, rk4@31.25 {fine:.0f} N, "
           f"symplectic@125 {cheap:.0f} N")
     assert rk4 == pytest.approx(fine, rel=0.10)
@@ -286,19 +294,22 @@ def test_running_landing_needs_rk4_stages_the_paper_default_has_them() -> None:
     assert cheap > 1.2 * rk4
 
 
-def test_frozen_inertia_costs_less_accuracy_than_halving_the_rk4_step() -> None:
-    """Over a running landing (0.25 s, no noise), refreshing M and the bias forces only every 4 steps moves the joint
-    trajectory less from full RK4 at 125 µs than full RK4 at 62.5 µs does (the step's own discretisation error);
-    refreshing every step moves it less still."""
-    ref, _ = _running_landing(P.Physics("paper", integrator="rk4"))
-    half, _ = _running_landing(P.Physics("paper", integrator="rk4", timestep=62.5e-6))
-    every, _ = _running_landing(P.Physics("paper", integrator="rk4_frozen", inertia_refresh=1))
-    default, _ = _running_landing(P.Physics("paper"))
-    assert P.Physics("paper").settings["inertia_refresh"] == 4
-    step_err = np.abs(half - ref).max()
-    err1, err4 = np.abs(every - ref).max(), np.abs(default - ref).max()
-    print(f"\nmax|dq| vs rk4@125: refresh 1 {err1:.1e}, refresh 4 {err4:.1e}; rk4@62.5 {step_err:.1e}")
-    assert 0.0 < err1 < err4 < step_err
+@pytest.mark.parametrize("dt", [125e-6, 62.5e-6])
+def test_frozen_inertia_costs_less_accuracy_than_doubling_the_rk4_step(dt: float) -> None:
+    """Over a running landing (0.25 s, no noise), refreshing M and the bias forces only every 0.5 ms moves the joint
+    trajectory less from full RK4 at the same step than full RK4 at twice the step does (that step's own
+    discretisation error); refreshing every step moves it less still. At the default 62.5 µs and at 125 µs."""
+    ref, _ = _running_landing(P.Physics("paper", integrator="rk4", timestep=dt))
+    double, _ = _running_landing(P.Physics("paper", integrator="rk4", timestep=2 * dt))
+    every, _ = _running_landing(P.Physics("paper", integrator="rk4_frozen", inertia_refresh=1, timestep=dt))
+    frozen = P.Physics("paper", timestep=dt)
+    assert frozen.settings["inertia_refresh"] == round(5e-4 / dt)
+    default, _ = _running_landing(frozen)
+    step_err = np.abs(double - ref).max()
+    err1, err_f = np.abs(every - ref).max(), np.abs(default - ref).max()
+    print(f"\nmax|dq| vs rk4@{dt * 1e6:g} us: refresh 1 {err1:.1e}, every 0.5 ms {err_f:.1e}; "
+          f"rk4@{dt * 2e6:g} us {step_err:.1e}")
+    assert 0.0 < err1 < err_f < step_err
 
 
 def test_paper_default_meets_the_stance_drop_tolerance_against_rk4() -> None:

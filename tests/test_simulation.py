@@ -277,11 +277,10 @@ def test_non_finite_target_speed_is_rejected():
         sim.advance(float("nan"), 10)
 
 
-@pytest.mark.xfail(strict=False, reason="known gap (issue 4): in our simulator the paper set falls before 20 s "
-                                        "noise-free at 1.475 m/s (4-30 s depending on speed: chaotic, so the outcome "
-                                        "can change with the CPU's floating point); the original survives 70 s")
 def test_paper_parameters_run_20_s_noise_free_at_1p475():
-    """Regression guard for the paper gait: no fall, alternating strikes, speed and flight in the paper's bands."""
+    """Regression guard for the paper gait (issue 4): no fall, alternating strikes, speed and flight in the paper's
+    bands. Under the paper profile's 62.5 µs step (session 14); at the original's nominal 125 µs our integration is
+    under-resolved and this run falls after 4.3 s (README, "Fidelity profiles")."""
     r = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0, torque_noise=False)
     tr = r.trace
     assert not r.fell, f"fell at {r.t_fall:.2f} s"

@@ -1,16 +1,15 @@
 """Regression guard for the shipped speed-tracking controller (issue "A robust speed-tracking running controller").
 
-``assets/params/tracking.json`` and ``assets/params/tracking_lead05_fbup.json`` must run 20 s at the ends of the
-acceptance range with torque noise on, without a fall and at the commanded speed, so that a later change to the body,
-the controller or the task that breaks the gait fails CI. The second set also runs 20 s of a random command.
-The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
+``assets/params/tracking.json`` (since session 14 the set re-optimised under the paper profile's 62.5 µs physics
+step, ``tracking_s14.json``) must run 20 s at the ends of the acceptance range with torque noise on, without a fall
+and at the commanded speed, and 20 s of a random command, so that a later change to the body, the controller or the
+task that breaks the gait fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts'
+seeds).
 
-Both speeds are strict. At 1.6 m/s the set runs at its speed limit (v_ref_max = 1.575 m/s, about 1.585 m/s of
-running speed): 20 of 20 unseen seeds survive 70 s (eval/results/survival_tracking_limit_70s.json), and 60
-screening runs of 70 s at that speed fell twice (about 0.05 per 100 s). A change that only perturbs the chaotic
-trajectory can still flip one seed, rarely. If that happens, check the survival statistics
-(``python -m eval.survival assets/params/tracking.json --speeds 1.3,1.6 --seeds 20 --duration 20``) before
-blaming or excusing the change.
+Both speeds are strict: 20 of 20 unseen seeds survive 70 s at every command from 1.25 to 1.7 m/s
+(eval/results/survival_s14_70s.json). A change that only perturbs the chaotic trajectory can still flip one seed,
+rarely. If that happens, check the survival statistics (``python -m eval.survival assets/params/tracking.json
+--speeds 1.3,1.6 --seeds 20 --duration 20``) before blaming or excusing the change.
 """
 
 from __future__ import annotations
@@ -21,17 +20,14 @@ import pytest
 from coman_run_env import ControllerParams, assets_dir, simulate
 
 TRACKING = assets_dir() / "params" / "tracking.json"
-ROBUST = assets_dir() / "params" / "tracking_lead05_fbup.json"
-"""The set that meets the issue's survival bars under random commands too (README, session 12)."""
 SEED = 424242
 SPEED_BAND = 0.05
 """m/s: the issue's speed-error bar, on the mean waist speed from 5 s to the end."""
 
 
-@pytest.mark.parametrize("path", [TRACKING, ROBUST], ids=["tracking", "tracking_lead05_fbup"])
 @pytest.mark.parametrize("speed", [1.3, 1.6])
-def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: float, path) -> None:
-    params = ControllerParams.load(path)
+def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: float) -> None:
+    params = ControllerParams.load(TRACKING)
     r = simulate(params, speed, duration=20.0, seed=SEED, torque_noise=True)
     assert not r.fell, f"fell at {r.t_fall:.2f} s"
     tr = r.trace
@@ -41,16 +37,16 @@ def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: f
     assert np.count_nonzero(tr["strike_r"]) > 20 and np.count_nonzero(tr["strike_l"]) > 20
 
 
-def test_robust_set_follows_a_random_command_for_20_s_without_a_fall() -> None:
-    """``tracking_lead05_fbup.json`` under a piecewise-random command (holds of 2–6 s, ramps at 0.25 m/s² within
-    [1.25, 1.7] m/s), torque noise on: no fall in 20 s, and the 1 s mean speed follows the command (RMS from 5 s
-    below 0.15 m/s; the set's mean over the 400 random-command runs of eval.track is 0.093). Exercises the lead bound
-    and the speed feedback on τ."""
+def test_tracking_set_follows_a_random_command_for_20_s_without_a_fall() -> None:
+    """``tracking.json`` under a piecewise-random command (holds of 2–6 s, ramps at 0.25 m/s² within [1.25, 1.7]
+    m/s), torque noise on: no fall in 20 s, and the 1 s mean speed follows the command (RMS from 5 s below
+    0.15 m/s; the set's mean over the 400 random-command runs of eval.track is in the README). Exercises the lead
+    bound and the speed feedback on τ."""
     from coman_run_env.task.speed_profiles import piecewise_random
     from eval.track import tracking_rms
 
     command = piecewise_random(SEED, duration=20.0)
-    r = simulate(ControllerParams.load(ROBUST), command, duration=20.0, seed=SEED, torque_noise=True)
+    r = simulate(ControllerParams.load(TRACKING), command, duration=20.0, seed=SEED, torque_noise=True)
     assert not r.fell, f"fell at {r.t_fall:.2f} s"
     tr = r.trace
     rms = tracking_rms(tr["t"], tr["v_mean_1s"], tr["v_cmd"])

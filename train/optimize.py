@@ -54,6 +54,7 @@ from baselines.optimizers import (
     run_optimization,
 )
 from baselines.search_spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
+from coman_run_env.body.physics import check_timestep
 from coman_run_env.task.speed_profiles import parse_speeds  # noqa: F401  (re-exported: the CLI and its tests use it)
 
 log = logging.getLogger("train.optimize")
@@ -77,6 +78,14 @@ def git_commit() -> dict[str, Any]:
         return {"commit": commit, "dirty": dirty}
     except (OSError, subprocess.SubprocessError):
         return {"commit": "unknown", "dirty": None}
+
+
+def _timestep(text: str) -> float:
+    """argparse type of ``--timestep``: a physics step [s] dividing 1 ms."""
+    try:
+        return check_timestep(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds-per-eval", type=int, default=1,
                    help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
+    g.add_argument("--timestep", type=_timestep, default=None, metavar="SECONDS",
+                   help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
+                        "62.5e-6 since session 14, 1.25e-4 before: resume an earlier run with --timestep 1.25e-4)")
     g.add_argument("--torque-noise", action=argparse.BooleanOptionalAction, default=True,
                    help="torque-sensor noise (on in the paper's runs)")
     g.add_argument("--stim-noise", action=argparse.BooleanOptionalAction, default=False,
@@ -276,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
     spec = EvalSpec(objective=a.objective, space=a.space, base_params=base, space_speed=space.speed,
                     speeds=d["speeds"], duration=float(a.duration), fidelity=a.fidelity,
                     torque_noise=a.torque_noise, stim_noise=a.stim_noise, training_ground=a.training_ground,
-                    random_commands=a.random_commands)
+                    random_commands=a.random_commands, timestep=a.timestep)
     x0 = None
     if d["init"] is not None:
         with warnings.catch_warnings(record=True) as caught:

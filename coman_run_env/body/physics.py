@@ -20,7 +20,7 @@ damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicit
 ``"symplectic"`` = semi-implicit Euler with all forces explicit (q̈ from the forward stages, own update, cheaper);
 ``"rk4"`` =
 classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
-one forward evaluation per stage — the accuracy reference at 125 µs; ``"rk4_frozen"`` (the paper default) = the
+one forward evaluation per stage — the accuracy reference at a given step; ``"rk4_frozen"`` (the paper default) = the
 same RK4 stages for the contact, SEA and joint spring/damper forces, with the mass matrix and the bias forces from a
 forward evaluation every ``inertia_refresh`` steps (``_step_rk4``; accuracy and cost in ``PROFILES``).
 The forward evaluation is ``mjcapi.LEAN_FORWARD`` (the ``mj_forward`` stages that matter without MuJoCo contacts),
@@ -133,21 +133,43 @@ at 1 ms explodes at the first landing for any k from /4 to ×1). Chosen on the p
 cap 120 fell within 2.7 s, k /4 cap 120 needs 0.5 ms. Standing penetration ≈ 0.9 mm."""
 
 PROFILES: dict[str, dict[str, Any]] = {
-    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4_frozen", "timestep": 125e-6,
-              "inertia_refresh": 4},
+    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4_frozen", "timestep": 62.5e-6,
+              "inertia_refresh_interval": 5e-4},
     "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast", "timestep": 1e-3},
 }
 """Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override.
 
-paper: RK4 at 125 µs, the original's setting, with the mass matrix and the bias forces (gravity, Coriolis) refreshed
-every 4 steps (0.5 ms) instead of at every stage (``"rk4_frozen"``); the contact, SEA and joint spring forces, which
-carry the fast dynamics, are evaluated at every stage as in full RK4. Measured against full RK4 at 125 µs
-(``integrator="rk4"``, the accuracy reference, kept as an option): on the issue's stance tolerance test (2 s PD-held
-stance, SEA, torque noise, 2 cm drop) max|Δq| is 0.009× the gap between two RK4 runs that differ only in the noise
-seed and the peak force is +0.07 %; on a running landing (Table I state held by a PD) the peak 1 ms-mean force is
-2799 N vs 2825 N (RK4 at 31.25 µs: 2640 N); with ``tracking.json`` and the controller, 8 noisy seeds × 20 s at 1.5
-and 1.6 m/s give the same survival, flight ratio (0.31–0.32), stride frequency and speed within the seed spread.
-It costs one MuJoCo forward evaluation per 4 steps plus one ``mj_solveM`` per stage: ≈ 4× faster than full RK4.
+paper: RK4 stages at 62.5 µs, with the mass matrix and the bias forces (gravity, Coriolis) refreshed every 0.5 ms
+(``inertia_refresh_interval``; 8 steps) instead of at every stage (``"rk4_frozen"``); the contact, SEA and joint
+spring forces, which carry the fast dynamics, are evaluated at every stage as in full RK4.
+
+Why 62.5 µs and not the original's 125 µs (COMAN_MODEL.md §9) [DERIVED, session 14]: our integration is not
+converged at 125 µs, and the fall hazard, the quantity every robustness result depends on, is dominated by the
+discretisation error there. The paper set, 20 noisy seeds at 1.475 m/s for 70 s (``python -m eval.fidelity``, its
+step study; seeds 30000+ in the first measurement):
+
+====================  ==========  ===============  =====================
+step                  survived    falls / 100 s    noise-free 1.475 m/s
+====================  ==========  ===============  =====================
+125 µs                0/20        10.7             falls at 4.3 s
+100 µs                2/20        4.2              falls at 6.3 s
+62.5 µs (default)     8/20        1.3              survives 70 s
+31.25 µs              19/20       0.07             survives 70 s
+15.625 µs             19/20       0.07             survives 70 s
+====================  ==========  ===============  =====================
+
+Full RK4 gives the same picture (0/20 at 125 µs, 11/20 at 62.5 µs, 15/20 at 31.25 µs). The original, at its 125 µs,
+survives 70 s noise-free at 1.475 m/s, about half of its noisy seeds survive there, and most fall at 1.5 m/s after
+5–40 s (REFERENCE_RESULTS.md, issue 4): that is our behaviour at 62.5 µs (1.5 m/s: 0/20, median fall 15.8 s), not at
+125 µs. The default follows the behaviour that produced the paper's results. The converged dynamics (31.25 µs and
+below) are more robust than the original's; ``timestep=31.25e-6`` runs them (3.3× the cost of 125 µs, against 1.8×
+for 62.5 µs). ``timestep=125e-6`` is the default before session 14, with which the results of sessions 1–13 were
+made. The light toe plate (0.245 kg, 0.108 kg at its tip) on the stiff, strongly damped penalty contact is part of
+the stiffness: with a 10× toe inertia (a diagnostic, not the model) 125 µs falls half as often. Over a running
+landing the 0.5 ms inertia refresh at 62.5 µs moves the joints by 1.4e-3 rad from full RK4 at the same step, less
+than 125 µs moves full RK4 (3.6e-3 rad), and a 0.25 ms refresh gives the same fall statistics (8/20) at 10 % more
+cost. On the 2 cm stance-drop test the default deviates from full RK4 at its step by 0.01× the gap between two noise
+seeds, peak force within 0.1 %.
 
 Rejected cheaper settings (landing peaks against full RK4 at 31.25 µs, 2640 N): symplectic Euler at 125 µs passes
 the stance test (max|Δq| 0.17× the noise-seed gap) but overshoots the running landing (4586 N, +74 %), and with the
@@ -167,6 +189,18 @@ CONTROLLER_PERIOD = A.SEA_COMMON.controller_period
 WELD_HELD_ABOVE_DT = 2.5e-4
 """[DERIVED] Physics steps above this [s] weld the held joints by default: the shoulder-yaw SEA (K_s = 8400 N·m/rad on
 ≈ 1e-3 kg·m² of arm yaw inertia, ω ≈ 3e3 rad/s) is unstable for the explicit motor/joint step at 1 ms."""
+
+
+def check_timestep(timestep: Any) -> float:
+    """``timestep`` as a float [s]; ValueError unless it is > 0 and divides the 1 ms controller period."""
+    try:
+        dt = float(timestep)
+    except (TypeError, ValueError):
+        raise ValueError(f"timestep must be a number of seconds, got {timestep!r}") from None
+    nsub = round(CONTROLLER_PERIOD / dt) if dt > 0 and math.isfinite(dt) else 0
+    if nsub < 1 or abs(nsub * dt - CONTROLLER_PERIOD) > 1e-12:
+        raise ValueError(f"timestep must divide the 1 ms controller period, got {timestep!r}")
+    return dt
 
 
 # ---------------------------------------------------------------------------------------------- compiled kernel
@@ -440,7 +474,8 @@ class Physics:
         actuators: ``"sea"`` (series-elastic motors + PI) or ``"ideal"`` (τ = τ_ref + noise).
         integrator: ``"euler"``, ``"implicitfast"``, ``"symplectic"``, ``"rk2"``, ``"rk4"`` or ``"rk4_frozen"``
             (module docstring; the paper default is ``"rk4_frozen"``, full ``"rk4"`` its accuracy reference).
-        timestep: physics step [s]; must divide the 1 ms controller period.
+        timestep: physics step [s]; must divide the 1 ms controller period (paper profile: 62.5 µs; the original's
+            125 µs is under-resolved in our integration, see ``PROFILES``).
         weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
         weld_held: weld WaistYaw and the shoulder roll/yaw joints at their hold angles instead of holding them by
             their SEA loops (default: SEA-held, as in the original (COMAN_MODEL.md §4–5), for steps up to
@@ -451,7 +486,8 @@ class Physics:
         init_quirk: reproduce the left-knee motor-velocity init quirk (default) or not.
         model_path: MJCF file (default: shipped ``assets/coman.xml``).
         inertia_refresh: ``"rk4_frozen"`` only: physics steps between forward evaluations that refresh the mass
-            matrix and the bias forces (default 4 = 0.5 ms in the paper profile; 1 = every step).
+            matrix and the bias forces (default: the profile's 0.5 ms in steps of ``timestep``, i.e. 8 at 62.5 µs
+            and 4 at 125 µs; 1 = every step).
 
     Raises:
         ValueError: unknown option values, a bad timestep, or a missing/malformed model file.
@@ -475,19 +511,18 @@ class Physics:
             raise ValueError(f"actuators must be one of {ACTUATORS}, got {actuators!r}")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {integrator!r}")
-        inertia_refresh = prof.get("inertia_refresh", 1) if inertia_refresh is None else inertia_refresh
-        if isinstance(inertia_refresh, bool) or not isinstance(inertia_refresh, (int, np.integer)) \
-                or inertia_refresh < 1:
-            raise ValueError(f"inertia_refresh must be an integer >= 1, got {inertia_refresh!r}")
         if integrator == "rk4_frozen" and contact == "mujoco":
             raise ValueError("integrator 'rk4_frozen' needs the penalty contact (MuJoCo's contacts change within a "
                              "step): use integrator='rk4' with contact='mujoco'")
         if friction_sign not in A.FRICTION_SIGNS:
             raise ValueError(f"friction_sign must be one of {tuple(A.FRICTION_SIGNS)}, got {friction_sign!r}")
-        timestep = float(timestep)
-        nsub = round(CONTROLLER_PERIOD / timestep) if timestep > 0 and math.isfinite(timestep) else 0
-        if nsub < 1 or abs(nsub * timestep - CONTROLLER_PERIOD) > 1e-12:
-            raise ValueError(f"timestep must divide the 1 ms controller period, got {timestep!r}")
+        timestep = check_timestep(timestep)
+        nsub = round(CONTROLLER_PERIOD / timestep)
+        if inertia_refresh is None:     # the profile's refresh interval [s] in steps of this timestep (>= 1)
+            inertia_refresh = max(1, round(prof.get("inertia_refresh_interval", 0.0) / timestep))
+        if isinstance(inertia_refresh, bool) or not isinstance(inertia_refresh, (int, np.integer)) \
+                or inertia_refresh < 1:
+            raise ValueError(f"inertia_refresh must be an integer >= 1, got {inertia_refresh!r}")
         self.settings: dict[str, Any] = {
             "fidelity": fidelity, "contact": contact, "actuators": actuators, "integrator": integrator,
             "timestep": timestep, "substeps": nsub, "weld_waist": bool(weld_waist),

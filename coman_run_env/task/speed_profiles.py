@@ -359,7 +359,8 @@ def shaped_reference(command: Any, lead: float = 0.0, slope_window: float = REFE
 
     The speed laws set the gait parameters of a speed at once, but the body needs about a second to reach that speed:
     the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s. And the fall hazard of
-    ``tracking.json`` rises more than tenfold between 1.6 and 1.65 m/s (README, "What limits survival above 1.5 m/s").
+    the session-7 ``tracking_s7.json`` rises more than tenfold between 1.6 and 1.65 m/s at the old 125 µs physics step
+    (README, "What limits survival above 1.5 m/s").
     This shaper offers a remedy for each:
 
         v_ref(t) = clip(c(t) + lead · (c(t) − c(t − h)) / h, v_min, v_max),   h = ``slope_window``.
