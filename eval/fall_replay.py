@@ -8,7 +8,8 @@ per-tick command as ``simulate``), sampling every 10 ms:
 * knee angles [rad] (+ flexion), vertical ground force on each foot (sole + toe) [N];
 * the VAS stimulation of each leg [-].
 
-It prints the last ``--last`` landings (a foot's force crossing 50 N upwards after at least 30 ms below it): time,
+It prints the last ``--last`` landings (a foot's force crossing 50 N upwards after at least 30 ms below it, and then
+reaching the body weight): time,
 leg, knee angle, waist height and speed at landing, and the peak force of that contact; beside them the run's median
 landing values. ``--plot`` draws
 the last ``--window`` seconds.
@@ -31,6 +32,8 @@ import numpy as np
 
 LANDING_FORCE = 50.0           # a landing: the foot's vertical force rises through this [N]
 MIN_GAP = 0.03                 # a contact ends after the force stays below LANDING_FORCE this long [s]
+MIN_PEAK = 284.3               # a contact whose force never reaches the body weight (28.98 kg · g) [N] is a touch,
+                               # not a landing: e.g. the toe re-touching late in a stance (62.5 µs step, session 14)
 SAMPLE_TICKS = 10              # one sample every 10 controller ticks (10 ms)
 COLUMNS = ("t", "waist_z", "waist_vx", "torso_pitch", "knee_r", "knee_l", "force_r", "force_l", "vas_r", "vas_l")
 
@@ -61,11 +64,11 @@ def replay(params: Any, command: Any, duration: float, seed: int, fidelity: str 
 
 
 def landings(rec: dict[str, np.ndarray], threshold: float = LANDING_FORCE,
-             min_gap: float = MIN_GAP) -> list[dict[str, float | str]]:
+             min_gap: float = MIN_GAP, min_peak: float = MIN_PEAK) -> list[dict[str, float | str]]:
     """Every landing in a replay, in time order: t [s], leg "R"/"L", knee [rad], waist_z [m], waist_vx [m/s] at the
     first sample above ``threshold`` [N], and peak_force [N] of that contact. A contact ends when the foot's force
     stays below the threshold for at least ``min_gap`` [s]; shorter dips (a heel-to-toe bounce) do not start a new
-    landing."""
+    landing. Contacts whose peak stays below ``min_peak`` [N] are touches, not landings, and are left out."""
     t = rec["t"]
     out = []
     for leg in ("r", "l"):
@@ -77,6 +80,8 @@ def landings(rec: dict[str, np.ndarray], threshold: float = LANDING_FORCE,
         starts = np.r_[idx[0], idx[breaks + 1]]
         stops = np.r_[idx[breaks], idx[-1]]
         for i, j in zip(starts, stops, strict=True):
+            if f[i:j + 1].max() < min_peak:
+                continue
             out.append({"t": float(t[i]), "leg": leg.upper(), "knee": float(rec[f"knee_{leg}"][i]),
                         "waist_z": float(rec["waist_z"][i]), "waist_vx": float(rec["waist_vx"][i]),
                         "peak_force": float(f[i:j + 1].max())})

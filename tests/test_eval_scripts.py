@@ -320,7 +320,8 @@ def test_survival_vary_runs_one_labelled_variant_per_value(tmp_path, monkeypatch
         survival.main(["paper", "--vary", "no_such=1", "--seeds", "1"])
 
 
-def test_survival_vary_sets_a_controller_option_and_rejects_bad_option_values(tmp_path, monkeypatch):
+def _spy_on_survival_runs(monkeypatch, what) -> list:
+    """Run eval.survival's jobs in this process and record ``what(params, simulate_kwargs)`` of every run."""
     import coman_run_env
     from baselines.executors import SerialExecutor
     from eval import survival
@@ -329,11 +330,18 @@ def test_survival_vary_sets_a_controller_option_and_rejects_bad_option_values(tm
     real_simulate = coman_run_env.simulate
 
     def spy(p, *args, **kwargs):
-        seen.append(p.min_stance)
+        seen.append(what(p, kwargs))
         return real_simulate(p, *args, **kwargs)
 
     monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
     monkeypatch.setattr(coman_run_env, "simulate", spy)
+    return seen
+
+
+def test_survival_vary_sets_a_controller_option_and_rejects_bad_option_values(tmp_path, monkeypatch):
+    from eval import survival
+
+    seen = _spy_on_survival_runs(monkeypatch, lambda p, kwargs: p.min_stance)
     out = tmp_path / "vary.json"
     assert survival.main(["paper", "--vary", "min_stance=0.2,0.18", "--speeds", "1.5", "--seeds", "1",
                           "--duration", "0.05", "--json", str(out)]) == 0
@@ -430,19 +438,9 @@ def test_opt_curves_compare_runs_at_the_smallest_total_simulated_time(tmp_path):
 
 
 def test_survival_vary_timestep_sets_the_physics_step_of_each_variant(tmp_path, monkeypatch):
-    import coman_run_env
-    from baselines.executors import SerialExecutor
     from eval import survival
 
-    seen = []
-    real_simulate = coman_run_env.simulate
-
-    def spy(p, *args, **kwargs):
-        seen.append(kwargs.get("timestep"))
-        return real_simulate(p, *args, **kwargs)
-
-    monkeypatch.setattr(survival, "ProcessPoolExecutor", lambda *args, **kwargs: SerialExecutor())
-    monkeypatch.setattr(coman_run_env, "simulate", spy)
+    seen = _spy_on_survival_runs(monkeypatch, lambda p, kwargs: kwargs.get("timestep"))
     out = tmp_path / "steps.json"
     assert survival.main(["paper", "--vary", "timestep=1.25e-4,6.25e-5", "--speeds", "1.5", "--seeds", "1",
                           "--duration", "0.05", "--json", str(out)]) == 0

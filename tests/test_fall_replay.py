@@ -31,13 +31,15 @@ def test_landings_start_with_the_right_foot_and_alternate_once_running():
 
 
 def test_landings_of_a_synthetic_record_are_the_upward_crossings():
-    t = np.arange(10) * 0.01
-    f_r = np.array([0, 80, 200, 0, 90, 0, 0, 0, 60, 0], dtype=float)       # a 10 ms dip, then a 30 ms gap
-    rec = {"t": t, "force_r": f_r, "force_l": np.zeros(10), "knee_r": np.arange(10) / 10.0,
-           "knee_l": np.zeros(10), "waist_z": np.full(10, 0.5), "waist_vx": np.full(10, 1.5)}
+    t = np.arange(14) * 0.01
+    # a 10 ms dip inside a contact, then a 30 ms gap and a second landing, then a light touch (never body weight)
+    f_r = np.array([0, 80, 900, 0, 400, 0, 0, 0, 600, 0, 0, 0, 120, 0], dtype=float)
+    rec = {"t": t, "force_r": f_r, "force_l": np.zeros(14), "knee_r": np.arange(14) / 10.0,
+           "knee_l": np.zeros(14), "waist_z": np.full(14, 0.5), "waist_vx": np.full(14, 1.5)}
     ls = FR.landings(rec)
-    assert [(d["t"], d["leg"], d["peak_force"]) for d in ls] == [(0.01, "R", 200.0), (0.08, "R", 60.0)]
+    assert [(d["t"], d["leg"], d["peak_force"]) for d in ls] == [(0.01, "R", 900.0), (0.08, "R", 600.0)]
     assert ls[1]["knee"] == 0.8
+    assert [d["t"] for d in FR.landings(rec, min_peak=0.0)] == [0.01, 0.08, 0.12]   # the touch, when kept
 
 
 def test_the_script_replays_a_run_named_in_a_track_file(tmp_path, capsys):

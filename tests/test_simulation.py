@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -94,45 +96,53 @@ def _waist_speed_estimate(t_trace, v_trace, tau):
     return out
 
 
-def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
-    from coman_run_env.params import SPEED
+def _reference_and_estimate_after_a_step(p: ControllerParams, v0: float = 1.3, v1: float = 1.7,
+                                         t_step: float = 3.0, after: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's shaped reference v_ref and its speed estimate v̂ [m/s] at every 1 ms tick of the ``after``
+    seconds that follow a command step v0 → v1 at ``t_step`` (seed 0, torque noise on)."""
+    from coman_run_env.control.controller import CS_VHAT, CS_VREF
 
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    lead = 0.05
+    sim = Simulation(p, duration=t_step + after + 1.0, seed=0)
+    sim.advance(v0, int(round(t_step * 1000)))
+    ref, v_hat = [], []
+    for _ in range(int(round(after * 1000))):
+        sim.advance(v1, 1)
+        ref.append(sim.controller.cs[CS_VREF])
+        v_hat.append(sim.controller.cs[CS_VHAT])
+    assert not sim.done
+    return np.array(ref), np.array(v_hat)
+
+
+def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
+    """The shipped set (lead bound 0.05 m/s) after a 1.3 → 1.7 m/s command step: at every tick the reference is at
+    most v̂ + 0.05 (read from the kernel's state), the bound rather than the command holds it, and it rises as the
+    body speeds up."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    lead = p.v_ref_lead_max
+    assert lead == 0.05
+    ref, v_hat = _reference_and_estimate_after_a_step(p)
+    assert np.all(ref <= v_hat + lead + 1e-12) and np.all(ref <= 1.7 + 1e-12)
+    assert np.mean(np.abs(ref - (v_hat + lead)) < 1e-12) > 0.9          # the bound, not the command, holds it
+    assert ref[50:300].max() < 1.5                                       # the body cannot follow a 0.4 m/s step ...
+    assert ref[-500:].mean() > ref[:300].mean() + 0.03                   # ... but the reference rises with it
     command = steps([0.0, 3.0], [1.3, 1.7])
-    r = simulate(p.with_options(v_ref_lead_max=lead), command, duration=5.0, seed=0)
-    t, ref, cmd = r.trace["t"], r.trace["v_ref"], r.trace["v_cmd"]
-    assert np.all(ref <= cmd + 1e-12)
-    after = t > 3.05
-    v_hat = _waist_speed_estimate(t, r.trace["v"], SPEED.speed_estimate_tau)
-    # the 10 ms rebuild of v̂ differs from the 1 kHz one by the waist's speed swings within a sample (≤ 1 cm/s)
-    np.testing.assert_array_less(ref[after], v_hat[after] + lead + 0.01)
-    assert np.abs(ref[after] - (v_hat[after] + lead)).min() < 0.01      # the bound, not the command, holds it
-    just_after = (t > 3.05) & (t < 3.3)
-    assert ref[just_after].max() < 1.5                                   # the body cannot follow a 0.4 m/s step ...
-    assert ref[t > 4.5].mean() > ref[just_after].mean() + 0.015          # ... but the reference rises with it
-    plain = simulate(p, command, duration=5.0, seed=0)
+    plain = simulate(p.with_options(v_ref_lead_max=math.inf), command, duration=5.0, seed=0)
     far = simulate(p.with_options(v_ref_lead_max=10.0), command, duration=5.0, seed=0)
     np.testing.assert_array_equal(far.trace["v"], plain.trace["v"])      # a bound that never acts changes nothing
 
 
 def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json").with_options(v_ref_lead_max=0.05)
+    """With ``speed_estimate_time`` 0.2 s the bound follows the faster estimate: v_ref = v̂ + 0.05 at the kernel's
+    v̂, which differs from the default 0.5 s estimate, and the run differs from the default one."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    ref_fast, vhat_fast = _reference_and_estimate_after_a_step(p.with_options(speed_estimate_time=0.2))
+    ref_slow, vhat_slow = _reference_and_estimate_after_a_step(p)
+    held = np.abs(ref_fast - (vhat_fast + 0.05)) < 1e-12
+    assert held.mean() > 0.9 and np.all(ref_fast <= vhat_fast + 0.05 + 1e-12)
+    assert np.abs(vhat_fast - vhat_slow).mean() > 0.005                 # a different estimate ...
+    assert not np.array_equal(ref_fast, ref_slow)                       # ... and a different reference
     command = steps([0.0, 3.0], [1.3, 1.7])
-    fast = simulate(p.with_options(speed_estimate_time=0.2), command, duration=5.0, seed=0)
     slow = simulate(p, command, duration=5.0, seed=0)
-    t, ref = fast.trace["t"], fast.trace["v_ref"]
-    after = t > 3.05
-    v_hat = _waist_speed_estimate(t, fast.trace["v"], 0.2)
-    np.testing.assert_array_less(ref[after], v_hat[after] + 0.05 + 0.01)
-    assert np.abs(ref[after] - (v_hat[after] + 0.05)).min() < 0.01
-    # while the bound holds the reference, it follows the 0.2 s estimate and not the default 0.5 s one
-    held = after & (ref < fast.trace["v_cmd"] - 1e-9)
-    assert held.sum() > 50
-    gap_fast = np.abs(ref[held] - v_hat[held] - 0.05).mean()
-    gap_slow = np.abs(ref[held] - _waist_speed_estimate(t, fast.trace["v"], 0.5)[held] - 0.05).mean()
-    assert gap_fast < 0.005 < 2.0 * gap_fast < gap_slow
-    assert not np.array_equal(ref, slow.trace["v_ref"])
     explicit = simulate(p.with_options(speed_estimate_time=0.5), command, duration=5.0, seed=0)
     np.testing.assert_array_equal(explicit.trace["v"], slow.trace["v"])          # 0.5 s is the default, bit for bit
 
