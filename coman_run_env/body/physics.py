@@ -158,7 +158,9 @@ step                  survived    falls / 100 s    noise-free 1.475 m/s
 15.625 µs             19/20       0.07             survives 70 s
 ====================  ==========  ===============  =====================
 
-Full RK4 gives the same picture (0/20 at 125 µs, 11/20 at 62.5 µs, 15/20 at 31.25 µs). The original, at its 125 µs,
+On ``eval.fidelity``'s own seeds (1000+; ``eval/results/fidelity.json``): 0/20 (6.1 falls per 100 s), 11/20 (0.86)
+and 16/20 (0.35) at 125, 62.5 and 31.25 µs. Full RK4 gives the same picture (0/20 at 125 µs, 11/20 at 62.5 µs,
+15/20 at 31.25 µs; seeds 30000+, ``eval/results/step_study/``). The original, at its 125 µs,
 survives 70 s noise-free at 1.475 m/s, about half of its noisy seeds survive there, and most fall at 1.5 m/s after
 5–40 s (REFERENCE_RESULTS.md, issue 4): that is our behaviour at 62.5 µs (1.5 m/s: 0/20, median fall 15.8 s), not at
 125 µs. The default follows the behaviour that produced the paper's results. The converged dynamics (31.25 µs and
