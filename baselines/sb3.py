@@ -111,6 +111,8 @@ class TaskSpec:
             the env's default set for this fidelity.
         residual: wrap with :class:`ResidualAction` (the agent outputs a correction around the paper's law driven by
             the command instead of an absolute action). Off by default (the issue asks for absolute actions).
+        timestep: physics step [s] overriding the fidelity profile's (``None``: the profile's; the paper profile's
+            is 62.5 µs since session 14, 125 µs before).
     """
 
     action_mode: str = "speed"
@@ -121,6 +123,7 @@ class TaskSpec:
     control_dt: float = 0.05
     params: str | None = None
     residual: bool = False
+    timestep: float | None = None
 
     def __post_init__(self) -> None:
         if self.action_mode not in ACTION_MODES:
@@ -129,6 +132,10 @@ class TaskSpec:
             raise ValueError(f"duration must be a positive number of seconds, got {self.duration!r}")
         if not (self.control_dt > 0 and math.isfinite(self.control_dt)):
             raise ValueError(f"control_dt must be a positive number of seconds, got {self.control_dt!r}")
+        if self.timestep is not None:
+            from coman_run_env.body.physics import check_timestep
+
+            check_timestep(self.timestep)
 
     @property
     def max_episode_steps(self) -> int:
@@ -142,6 +149,8 @@ class TaskSpec:
                                   control_dt=float(self.control_dt))
         if self.params is not None:
             kw["params"] = load_params(self.params, self.fidelity)
+        if self.timestep is not None:
+            kw["physics_kwargs"] = {"timestep": float(self.timestep)}
         return kw
 
     def to_dict(self) -> dict[str, Any]:

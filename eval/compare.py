@@ -29,7 +29,7 @@ optimisers' best-so-far when their run directories are given, and the fixed rows
 
 Usage::
 
-    python -m eval.compare runs/ppo-speed-s0 runs/sac-params-s0 ... [--fidelity paper] [--seeds 10]
+    python -m eval.compare runs/ppo-speed-s0 runs/sac-params-s0 ... [--fidelity paper] [--timestep S] [--seeds 10]
         [--duration 70] [--workers 2] [--which final|best] [--pso-run runs/pso] [--cma-run runs/cma]
         [--out eval/results]
 """
@@ -50,6 +50,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from eval.track import add_timestep_argument
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_DIR = ROOT / "assets" / "params"
@@ -92,9 +94,10 @@ def _worker_init() -> None:
     warnings.filterwarnings("ignore", message=".*precision lowered.*")
 
 
-def _build(agent: AgentSpec, fidelity: str, duration: float) -> tuple[Any, Any]:
-    """(policy, env) for ``agent`` at the evaluation fidelity and duration (cached per worker process)."""
-    key = (agent, fidelity, duration)
+def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | None = None) -> tuple[Any, Any]:
+    """(policy, env) for ``agent`` at the evaluation fidelity, duration and physics step (``None``: the fidelity
+    profile's), cached per worker process."""
+    key = (agent, fidelity, duration, timestep)
     if key in _CACHE:
         return _CACHE[key]
     from baselines.sb3 import TaskSpec, baseline_policy, load_agent, make_env, with_task
@@ -102,25 +105,26 @@ def _build(agent: AgentSpec, fidelity: str, duration: float) -> tuple[Any, Any]:
     if agent.kind == "sb3":
         assert agent.run_dir is not None
         loaded = load_agent(agent.run_dir, which=agent.which)
-        task = with_task(loaded.task, fidelity=fidelity, duration=duration, speed_profile="random")
+        task = with_task(loaded.task, fidelity=fidelity, duration=duration, speed_profile="random", timestep=timestep)
         env = make_env(task, schedule=False, monitor=False)
         built = (loaded, env)
     else:
         task = TaskSpec(action_mode=agent.action_mode, fidelity=fidelity, duration=duration, speed_profile="random",
-                        params=agent.params)
+                        params=agent.params, timestep=timestep)
         env = make_env(task, schedule=False, monitor=False)
         built = (baseline_policy(env), env)
     _CACHE[key] = built
     return built
 
 
-def evaluate_job(agent: AgentSpec, seed: int, fidelity: str, duration: float) -> dict[str, Any]:
+def evaluate_job(agent: AgentSpec, seed: int, fidelity: str, duration: float,
+                 timestep: float | None = None) -> dict[str, Any]:
     """One (agent, seed) episode → its :class:`~baselines.sb3.EpisodeResult` as a dict (+ wall seconds)."""
     from baselines.sb3 import run_episode
 
     t0 = time.perf_counter()
     try:
-        policy, env = _build(agent, fidelity, duration)
+        policy, env = _build(agent, fidelity, duration, timestep)
         res = run_episode(policy, env, seed).to_dict()
     except Exception as exc:  # noqa: BLE001 - one broken agent must not sink the whole comparison
         return {"error": f"{type(exc).__name__}: {exc}", "seed": int(seed)}
@@ -350,7 +354,8 @@ def plot_curves(curves: Sequence[dict], rows: Sequence[dict], path: Path) -> boo
 
 # ---------------------------------------------------------------------------------------------- driver
 def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: int = 10, duration: float = 70.0,
-                workers: int = 2, which: str = "final", out: str | Path = ROOT / "eval" / "results",
+                timestep: float | None = None, workers: int = 2, which: str = "final",
+                out: str | Path = ROOT / "eval" / "results",
                 opt_runs: dict[str, str | None] | None = None, params_dir: Path = PARAMS_DIR,
                 plot: bool = True) -> dict[str, Any]:
     """Evaluate every agent on the protocol, write ``compare.{md,json}`` and the learning-curve plot to ``out``."""
@@ -369,11 +374,11 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
     flat: list[dict] = []
     if workers <= 1:
         _worker_init()
-        flat = [evaluate_job(a, s, fidelity, duration) for a, s in jobs]
+        flat = [evaluate_job(a, s, fidelity, duration, timestep) for a, s in jobs]
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
                                  initializer=_worker_init) as pool:
-            futs = [pool.submit(evaluate_job, a, s, fidelity, duration) for a, s in jobs]
+            futs = [pool.submit(evaluate_job, a, s, fidelity, duration, timestep) for a, s in jobs]
             for k, f in enumerate(futs):
                 flat.append(f.result())
                 r = flat[-1]
@@ -393,6 +398,7 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
     agents = ok_agents
     rows = summarise(agents, ok_results, budgets)
     protocol = {"seeds": list(seeds), "n_seeds": len(seeds), "duration": duration, "fidelity": fidelity,
+                "timestep": timestep,
                 "speed_profile": "random", "command_range": list(PROTOCOL.command_range),
                 "tracking_t0": PROTOCOL.tracking_t0, "running_mean_s": PROTOCOL.running_mean_s,
                 "deterministic": True, "which_model": which, "workers": workers, "wall_s": wall}
@@ -412,6 +418,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.compare", description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="*", help="train.rl run directories (runs/NAME)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    add_timestep_argument(ap)
     ap.add_argument("--seeds", type=int, default=10, help="number of fixed seeds (default 10)")
     ap.add_argument("--duration", type=float, default=70.0, help="episode horizon [s] (default 70)")
     ap.add_argument("--workers", type=int, default=2, help="process pool size over (agent, seed)")
@@ -422,7 +429,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
     report = run_compare(args.runs, fidelity=args.fidelity, n_seeds=args.seeds, duration=args.duration,
-                         workers=args.workers, which=args.which, out=args.out,
+                         timestep=args.timestep, workers=args.workers, which=args.which, out=args.out,
                          opt_runs={"pso": args.pso_run, "cma": args.cma_run}, plot=not args.no_plot)
     print((Path(args.out) / "compare.md").read_text())
     return 0 if report["rows"] else 1

@@ -404,3 +404,23 @@ def test_zero_action_mean_starts_the_residual_agent_at_the_baseline(algo):
         _, log_std, _ = zeroed.actor.get_action_dist_params(torch.as_tensor(obs))
         np.testing.assert_allclose(log_std.detach().numpy(), cfg.policy_kwargs["log_std_init"], atol=1e-6)
     venv.close()
+
+
+def test_a_task_physics_step_reaches_the_env_and_old_runs_resume_at_their_step(tmp_path):
+    """``TaskSpec.timestep`` becomes the env's ``physics_kwargs``; a bad step is refused; a run directory made before
+    session 14 (no timestep in its config) resumes at the paper profile's old 125 µs, a fast-fidelity one at its
+    profile's step."""
+    from train import rl
+
+    task = sb3.TaskSpec(timestep=1.25e-4)
+    assert task.env_kwargs()["physics_kwargs"] == {"timestep": 1.25e-4}
+    assert "physics_kwargs" not in sb3.TaskSpec().env_kwargs()
+    assert sb3.TaskSpec.from_dict(task.to_dict()) == task
+    with pytest.raises(ValueError, match="divide"):
+        sb3.TaskSpec(timestep=3e-4)
+    for fidelity, expected in (("paper", rl.OLD_PAPER_TIMESTEP), ("fast", None)):
+        old = sb3.TaskSpec(fidelity=fidelity).to_dict()
+        del old["timestep"]
+        (tmp_path / "config.json").write_text(json.dumps({"algo": "ppo", "seed": 0, "task": old}))
+        assert rl._stored_config(tmp_path)["flat"]["timestep"] == expected
+    assert rl.build_parser().parse_args(["--out", "x", "--timestep", "6.25e-5"]).timestep == 6.25e-5

@@ -57,9 +57,21 @@ from baselines.sb3 import (
 CKPT_PREFIX = "model"
 # Options stored in config.json that a --resume must not change (they define what is being trained).
 _FROZEN = ("algo", "action_mode", "fidelity", "duration", "reward_mode", "control_dt", "speed_profile", "params",
-           "residual", "seed")
+           "residual", "seed", "timestep")
 _DEFAULTS: dict[str, Any] = dict(fidelity="paper", duration=70.0, reward_mode="dense", control_dt=0.05,
-                                 speed_profile="random", params=None, residual=False, seed=0)
+                                 speed_profile="random", params=None, residual=False, seed=0, timestep=None)
+OLD_PAPER_TIMESTEP = 1.25e-4
+"""[s] The paper profile's step before session 14: the step of runs whose config.json records none."""
+
+
+def _timestep(text: str) -> float:
+    """argparse type of ``--timestep``: a physics step [s] dividing 1 ms."""
+    from coman_run_env.body.physics import check_timestep
+
+    try:
+        return check_timestep(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -67,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--algo", choices=sorted(ALGOS), default=None, help="required unless --resume")
     ap.add_argument("--action-mode", choices=ACTION_MODES, default=None, help="required unless --resume")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default=None, help="default: paper")
+    ap.add_argument("--timestep", type=_timestep, default=None, metavar="SECONDS",
+                    help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
+                         "62.5e-6 since session 14, 1.25e-4 before)")
     ap.add_argument("--timesteps", type=int, default=None, help="total agent steps (default: the yml n_timesteps)")
     ap.add_argument("--seed", type=int, default=None, help="default: 0")
     ap.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the yml n_envs)")
@@ -108,7 +123,7 @@ def _resolve(args: argparse.Namespace, stored: dict[str, Any] | None) -> dict[st
     """The frozen options: from the CLI (fresh run) or from config.json (resume; a conflicting CLI value errors)."""
     cli = {"algo": args.algo, "action_mode": args.action_mode, "fidelity": args.fidelity, "duration": args.duration,
            "reward_mode": args.reward_mode, "control_dt": args.control_dt, "speed_profile": args.speed_profile,
-           "params": args.params, "residual": args.residual, "seed": args.seed}
+           "params": args.params, "residual": args.residual, "seed": args.seed, "timestep": args.timestep}
     if stored is None:
         if cli["algo"] is None or cli["action_mode"] is None:
             raise SystemExit("--algo and --action-mode are required for a new run")
@@ -124,6 +139,8 @@ def _stored_config(out: Path) -> dict[str, Any]:
     cfg = json.loads((out / "config.json").read_text())
     flat = {"algo": cfg["algo"], "seed": cfg["seed"]}
     flat.update({k: cfg["task"][k] for k in _FROZEN if k in cfg["task"]})
+    if "timestep" not in cfg["task"]:       # made before session 14: the paper profile then stepped at 125 µs
+        flat["timestep"] = OLD_PAPER_TIMESTEP if flat.get("fidelity", "paper") == "paper" else None
     return {"flat": flat, "full": cfg}
 
 
@@ -180,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
     total = int(args.timesteps or (stored["full"]["timesteps"] if stored else hp.n_timesteps))
     task = TaskSpec(action_mode=opts["action_mode"], fidelity=opts["fidelity"], duration=float(opts["duration"]),
                     speed_profile=opts["speed_profile"], reward_mode=opts["reward_mode"],
-                    control_dt=float(opts["control_dt"]), params=opts["params"], residual=bool(opts["residual"]))
+                    control_dt=float(opts["control_dt"]), params=opts["params"], residual=bool(opts["residual"]),
+                    timestep=opts["timestep"])
 
     out.mkdir(parents=True, exist_ok=True)
     budget = BudgetTracker(out / "budget.json", task.control_dt, n_envs)
