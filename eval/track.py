@@ -329,12 +329,9 @@ def positive_seconds(text: str) -> float:
 
 def physics_step(text: str) -> float:
     """argparse type: a physics step [s] > 0 that divides the 1 ms controller period."""
-    from coman_run_env.body.physics import check_timestep
+    from coman_run_env.body.physics import timestep_argument
 
-    try:
-        return check_timestep(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    return timestep_argument(text)
 
 
 def write_json(path: Path, data: dict) -> None:

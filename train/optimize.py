@@ -54,7 +54,7 @@ from baselines.optimizers import (
     run_optimization,
 )
 from baselines.search_spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
-from coman_run_env.body.physics import check_timestep
+from coman_run_env.body.physics import timestep_argument
 from coman_run_env.task.speed_profiles import parse_speeds  # noqa: F401  (re-exported: the CLI and its tests use it)
 
 log = logging.getLogger("train.optimize")
@@ -78,14 +78,6 @@ def git_commit() -> dict[str, Any]:
         return {"commit": commit, "dirty": dirty}
     except (OSError, subprocess.SubprocessError):
         return {"commit": "unknown", "dirty": None}
-
-
-def _timestep(text: str) -> float:
-    """argparse type of ``--timestep``: a physics step [s] dividing 1 ms."""
-    try:
-        return check_timestep(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -138,7 +130,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds-per-eval", type=int, default=1,
                    help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
-    g.add_argument("--timestep", type=_timestep, default=None, metavar="SECONDS",
+    g.add_argument("--timestep", type=timestep_argument, default=None, metavar="SECONDS",
                    help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
                         "62.5e-6 since session 14, 1.25e-4 before: resume an earlier run with --timestep 1.25e-4)")
     g.add_argument("--torque-noise", action=argparse.BooleanOptionalAction, default=True,

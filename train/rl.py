@@ -53,6 +53,7 @@ from baselines.sb3 import (
     parse_hyperparams,
     write_checkpoint_budget,
 )
+from coman_run_env.body.physics import timestep_argument
 
 CKPT_PREFIX = "model"
 # Options stored in config.json that a --resume must not change (they define what is being trained).
@@ -64,22 +65,12 @@ OLD_PAPER_TIMESTEP = 1.25e-4
 """[s] The paper profile's step before session 14: the step of runs whose config.json records none."""
 
 
-def _timestep(text: str) -> float:
-    """argparse type of ``--timestep``: a physics step [s] dividing 1 ms."""
-    from coman_run_env.body.physics import check_timestep
-
-    try:
-        return check_timestep(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m train.rl", description=__doc__.splitlines()[0])
     ap.add_argument("--algo", choices=sorted(ALGOS), default=None, help="required unless --resume")
     ap.add_argument("--action-mode", choices=ACTION_MODES, default=None, help="required unless --resume")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default=None, help="default: paper")
-    ap.add_argument("--timestep", type=_timestep, default=None, metavar="SECONDS",
+    ap.add_argument("--timestep", type=timestep_argument, default=None, metavar="SECONDS",
                     help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
                          "62.5e-6 since session 14, 1.25e-4 before)")
     ap.add_argument("--timesteps", type=int, default=None, help="total agent steps (default: the yml n_timesteps)")

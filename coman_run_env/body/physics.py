@@ -205,6 +205,16 @@ def check_timestep(timestep: Any) -> float:
     return dt
 
 
+def timestep_argument(text: str) -> float:
+    """argparse type of the command lines' ``--timestep``: :func:`check_timestep` with argparse's error type."""
+    import argparse
+
+    try:
+        return check_timestep(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 # ---------------------------------------------------------------------------------------------- compiled kernel
 @njit(cache=True)
 def _eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
