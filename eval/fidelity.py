@@ -133,19 +133,23 @@ def main(argv: list[str] | None = None) -> int:
              for v in (1.475, 1.5) for s in range(args.seeds)]
     jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, **common}
              for v in (1.45, 1.5) for s in range(3)]
+    from coman_run_env.body.physics import PROFILES
+
+    main_step = args.timestep or PROFILES[args.fidelity]["timestep"]
     n_main = len(jobs)
+    # the step study's runs at the main step are the main noisy runs at STEP_STUDY_SPEED (same seeds): not run twice
     jobs += [{"speed": STEP_STUDY_SPEED, "seed": 1000 + s, "noise": True, "duration": args.duration,
-              "fidelity": args.fidelity, "timestep": dt} for dt in steps for s in range(args.seeds)]
+              "fidelity": args.fidelity, "timestep": dt}
+             for dt in steps if dt != main_step for s in range(args.seeds)]
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as ex:
         results = list(ex.map(_run, jobs))
         ticks = ex.submit(first_ticks, args.fidelity, args.timestep).result()
     results, step_runs = results[:n_main], results[n_main:]
+    step_runs += [{**r, "timestep": main_step} for r in results[2:2 + 2 * args.seeds]
+                  if r["speed"] == STEP_STUDY_SPEED and main_step in steps]
 
-    from coman_run_env.body.physics import PROFILES
-
-    out: dict = {"fidelity": args.fidelity, "duration": args.duration,
-                 "timestep": args.timestep or PROFILES[args.fidelity]["timestep"], "noise_free": {}, "noisy": {},
-                 "features": {}, "first_ticks": {}}
+    out: dict = {"fidelity": args.fidelity, "duration": args.duration, "timestep": main_step, "noise_free": {},
+                 "noisy": {}, "features": {}, "first_ticks": {}}
     print(f"\n== Paper parameters in coman-run (fidelity={args.fidelity}, physics step {out['timestep']:g} s) ==")
     print("noise-free runs:")
     for r in results[:2]:
