@@ -108,6 +108,15 @@ def _tb_scalars(folder: Path) -> set[str]:
     return tags
 
 
+def test_best_params_record_the_physics_step_they_were_optimised_at(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "8", "--popsize", "4",
+            "--workers", "0", "--init", str(PAPER), "--timestep", "1.25e-4", "--out", str(out), *ANALYTIC]
+    assert main(argv) == 0
+    capsys.readouterr()
+    assert ControllerParams.load(out / "best.json", fidelity="paper").provenance["physics_step_s"] == 1.25e-4
+
+
 def test_cli_run_writes_checkpoint_csv_tensorboard_and_best_params(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "40", "--popsize", "8",
@@ -126,6 +135,7 @@ def test_cli_run_writes_checkpoint_csv_tensorboard_and_best_params(tmp_path, cap
     assert prov["budget"] == {"evals": 40, "sim_seconds": None} and prov["final"] is True
     assert prov["git_commit"] and prov["date"] and prov["fitness"] == pytest.approx(summary["best_fitness"])
     assert prov["space"] == "reduced" and prov["speeds"] == [1.4]
+    assert prov["physics_step_s"] == 62.5e-6 and prov["pso_constants"] is None
     # an existing run is not overwritten, and resuming it with a larger budget continues it
     assert exit_code(argv) == 2
     argv_more = [a if a != "40" else "64" for a in argv]
@@ -189,6 +199,8 @@ def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
     best = ControllerParams.load(out / "best.json", fidelity="paper")
     assert best.provenance["algorithm"] == "pso" and best.provenance["duration_s"] == 1.0
     assert best.provenance["random_commands"] == 1
+    # the run's own population, not the repository constants' 50
+    assert best.provenance["popsize"] == 4 and "popsize" not in best.provenance["pso_constants"]
     r = subprocess.run([*base, "--budget-evals", "12", "--resume"], cwd=ROOT, env=env, capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -207,6 +219,7 @@ def test_export_writes_the_cma_mean_of_a_full_space_run(tmp_path):
     assert export_main([str(out), "--what", "mean", "--out", str(tmp_path / "mean.json")]) == 0
     mean = ControllerParams.load(tmp_path / "mean.json", fidelity="paper")
     assert mean.provenance["what"] == "cma-es mean" and mean.provenance["generation"] == 2
+    assert mean.provenance["physics_step_s"] == 62.5e-6       # from run.json: the profile's step, no --timestep
     paper = ControllerParams.load(PAPER)
     moved = [n for n in paper.names() if mean[n] != paper[n]]
     assert moved and set(moved) <= set(state.config.names)      # only the searched coordinates move

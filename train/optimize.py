@@ -54,7 +54,7 @@ from baselines.optimizers import (
     run_optimization,
 )
 from baselines.search_spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
-from coman_run_env.body.physics import timestep_argument
+from coman_run_env.body.physics import PROFILES, timestep_argument
 from coman_run_env.task.speed_profiles import parse_speeds  # noqa: F401  (re-exported: the CLI and its tests use it)
 
 log = logging.getLogger("train.optimize")
@@ -230,18 +230,28 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
     return {"speeds": speeds, "workers": workers, "timeout": timeout, "init": init}
 
 
+def physics_step(spec: EvalSpec) -> float:
+    """The physics step [s] the run's evaluations use: ``spec.timestep``, or else the fidelity profile's."""
+    return float(PROFILES[spec.fidelity]["timestep"] if spec.timestep is None else spec.timestep)
+
+
 def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, budget: Budget, best: Best,
                 state: RunState, final: bool, git: dict[str, Any], command: list[str]) -> dict[str, Any]:
     return {
         "created_by": "train.optimize",
         "algorithm": cfg.algo,
-        "pso_constants": cfg.pso._asdict() if cfg.algo == "pso" else None,
+        # the PSO constants without their popsize field (the repository's 50): the run's own is "popsize" below
+        "pso_constants": ({k: v for k, v in cfg.pso._asdict().items() if k != "popsize"} if cfg.algo == "pso"
+                          else None),
         "cma_sigma0": cfg.sigma0 if cfg.algo == "cma" else None,
         "cma_sigma_scale": a.sigma_scale if cfg.algo == "cma" else None,
         "popsize": cfg.population,
         "seed": cfg.seed,
         "budget": {"evals": budget.evals, "sim_seconds": budget.sim_seconds},
         "fidelity": spec.fidelity,
+        # the physics step the set was optimised at [s]: the profile's unless --timestep (the paper profile's default
+        # moved from 125 µs to 62.5 µs in session 14, so a set has to say which one it is tuned for)
+        "physics_step_s": physics_step(spec),
         "objective": spec.objective,
         "space": spec.space,
         "speeds": list(spec.speeds),
@@ -320,6 +330,7 @@ def main(argv: list[str] | None = None) -> int:
     atomic_write_text(out / "run.json", json.dumps({"command": command,
                                                     "args": {k: (str(v) if isinstance(v, Path) else v)
                                                              for k, v in vars(a).items()},
+                                                    "physics_step_s": physics_step(spec),
                                                     "git": git}, indent=2) + "\n")
 
     def save_best(best: Best, state: RunState, final: bool) -> None:
