@@ -272,11 +272,15 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert limits(lead05) == (1.575, inf, inf, 0.05, inf)
     assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
     assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
-    # the default set since session 14: re-optimised under the 62.5 µs physics step, lead bound and τ feedback kept
-    current, s14 = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s14.json"))
-    assert current.values() == s14.values() and current.values() != tracking.values()
-    assert limits(current) == (inf, inf, inf, 0.05, inf)
-    assert (current.tau_feedback_gain, current.tau_feedback_clip, current.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
+    # the matched-budget pair under the 62.5 µs physics step (CMA-ES, session 14; PSO, session 15), both from the
+    # same start with its lead bound and τ feedback kept; the default set since session 15 is the PSO one
+    current, s14, pso = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s14.json",
+                                                                "tracking_pso_s15.json"))
+    assert current.values() == pso.values() and current.values() != s14.values() != tracking.values()
+    for p in (current, s14):
+        assert limits(p) == (inf, inf, inf, 0.05, inf)
+        assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
+    assert current.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
 
 
 def _write(tmp_path, d):
