@@ -273,13 +273,17 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
     assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
     # the matched-budget pair under the 62.5 µs physics step (CMA-ES, session 14; PSO, session 15), both from the
-    # same start with its lead bound and τ feedback kept; the default set since session 15 is the PSO one
-    current, s14, pso = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s14.json",
-                                                                "tracking_pso_s15.json"))
-    assert current.values() == pso.values() and current.values() != s14.values() != tracking.values()
-    for p in (current, s14):
+    # same start with its lead bound and τ feedback kept; the default set since session 15 is the PSO one without the
+    # lead bound and with a two-sided feedback on τ (tracking_s15.json)
+    current, s15, s14, pso = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s15.json",
+                                                                     "tracking_s14.json", "tracking_pso_s15.json"))
+    assert current.values() == s15.values() == pso.values() and pso.values() != s14.values() != tracking.values()
+    for p in (pso, s14):
         assert limits(p) == (inf, inf, inf, 0.05, inf)
         assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
+    for p in (current, s15):
+        assert limits(p) == (inf, inf, inf, inf, inf)
+        assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.2, 0.2)
     assert current.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
 
 

@@ -114,10 +114,10 @@ def _reference_and_estimate_after_a_step(p: ControllerParams, v0: float = 1.3, v
 
 
 def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
-    """The shipped set (lead bound 0.05 m/s) after a 1.3 → 1.7 m/s command step: at every tick the reference is at
-    most v̂ + 0.05 (read from the kernel's state), the bound rather than the command holds it, and it rises as the
-    body speeds up."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    """The PSO set ``tracking_pso_s15.json`` (lead bound 0.05 m/s) after a 1.3 → 1.7 m/s command step: at every
+    tick the reference is at most v̂ + 0.05 (read from the kernel's state), the bound rather than the command holds
+    it, and it rises as the body speeds up."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_pso_s15.json")
     lead = p.v_ref_lead_max
     assert lead == 0.05
     ref, v_hat = _reference_and_estimate_after_a_step(p)
@@ -134,7 +134,7 @@ def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
 def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
     """With ``speed_estimate_time`` 0.2 s the bound follows the faster estimate: v_ref = v̂ + 0.05 at the kernel's
     v̂, which differs from the default 0.5 s estimate, and the run differs from the default one."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_pso_s15.json")
     ref_fast, vhat_fast = _reference_and_estimate_after_a_step(p.with_options(speed_estimate_time=0.2))
     ref_slow, vhat_slow = _reference_and_estimate_after_a_step(p)
     held = np.abs(ref_fast - (vhat_fast + 0.05)) < 1e-12

@@ -1,13 +1,13 @@
 """Regression guard for the shipped speed-tracking controller (issue "A robust speed-tracking running controller").
 
-``assets/params/tracking.json`` (since session 15 the PSO set of the matched pair optimised under the paper profile's
-62.5 µs physics step, ``tracking_pso_s15.json``) must run 20 s at the ends of the acceptance range with torque
-noise on, without a fall and at the commanded speed, and 20 s of a random command, so that a later change to the
-body, the controller or the task that breaks the gait fails CI. The seed is fixed (and far from the optimisers' and
-the evaluation scripts' seeds).
+``assets/params/tracking.json`` (since session 15 ``tracking_s15.json``: the PSO set of the matched pair optimised
+under the paper profile's 62.5 µs physics step, without the lead bound and with a two-sided speed feedback on τ)
+must run 20 s at the ends of the acceptance range with torque noise on, without a fall and at the commanded speed,
+and 20 s of a random command, so that a later change to the body, the controller or the task that breaks the gait
+fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
 
 Both speeds are strict: 20 of 20 unseen seeds survive 70 s at every command from 1.2 to 1.75 m/s
-(eval/results/survival_pso_s15_70s.json). A change that only perturbs the chaotic trajectory can still flip one seed,
+(eval/results/survival_s15_70s.json). A change that only perturbs the chaotic trajectory can still flip one seed,
 rarely. If that happens, check the survival statistics (``python -m eval.survival assets/params/tracking.json
 --speeds 1.3,1.6 --seeds 20 --duration 20``) before blaming or excusing the change.
 """
