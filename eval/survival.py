@@ -157,6 +157,10 @@ def survival_curve(runs: list[dict], duration: float) -> tuple[np.ndarray, np.nd
     return t, frac
 
 
+PLOT_COLUMNS = 5
+"""Panels per row of the survival plot (one panel per speed)."""
+
+
 def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duration: float, path: str) -> None:
     """Fraction of runs still running against time, one panel per speed, one line per set."""
     import matplotlib
@@ -164,8 +168,12 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(speeds), figsize=(3.2 * len(speeds) + 0.8, 3.2), sharey=True, squeeze=False)
-    for ax, v in zip(axes[0], speeds, strict=True):
+    ncol = min(len(speeds), PLOT_COLUMNS)
+    nrow = -(-len(speeds) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(3.2 * ncol + 0.8, 3.2 * nrow), sharey=True, squeeze=False)
+    for ax in axes.flat[len(speeds):]:
+        ax.set_visible(False)
+    for ax, v in zip(axes.flat, speeds, strict=False):
         for s in sets:
             rs = [r for r in res if r["set"] == s and r["speed"] == v]
             if rs:
@@ -180,7 +188,8 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
         ax.set_xlim(0, duration)
         ax.set_ylim(0, 1.02)
         ax.legend(fontsize=7, loc="lower left")
-    axes[0][0].set_ylabel("fraction still running")
+    for row in axes:
+        row[0].set_ylabel("fraction still running")
     fig.suptitle("Survival under torque noise (dotted: 19/20)", fontsize=10)
     fig.tight_layout()
     Path(path).parent.mkdir(parents=True, exist_ok=True)
