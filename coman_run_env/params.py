@@ -57,7 +57,8 @@ from .control.gait_state import GAIT
 __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "TAU_FEEDBACK_GAIN_RANGE",
-    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "SPEED_ESTIMATE_TIME_RANGE", "NUMERIC_OPTIONS",
+    "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "SPEED_ESTIMATE_TIME_RANGE", "COMMAND_LEAD_TIME_RANGE",
+    "COMMAND_LEAD_WINDOW_RANGE", "NUMERIC_OPTIONS",
     "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
@@ -333,6 +334,9 @@ TAU_FEEDBACK_GAIN_RANGE = (0.0, 5.0)  # accepted values of ControllerParams.tau_
 TAU_FEEDBACK_CLIP_RANGE = (0.01, 1.0)  # accepted values of ControllerParams.tau_feedback_clip [m/s]
 TAU_FEEDBACK_BRAKE_CLIP_RANGE = (0.0, 1.0)  # accepted values of ControllerParams.tau_feedback_brake_clip [m/s]
 SPEED_ESTIMATE_TIME_RANGE = (0.05, 5.0)  # accepted values of ControllerParams.speed_estimate_time [s]
+COMMAND_LEAD_TIME_RANGE = (0.0, 5.0)     # accepted values of ControllerParams.command_lead_time [s]
+COMMAND_LEAD_WINDOW_RANGE = (0.001, 2.0)  # accepted values of ControllerParams.command_lead_window [s]
+COMMAND_LEAD_WINDOW_DEFAULT = 0.25       # default command_lead_window [s] (= shaped_reference's slope window)
 
 
 def _checked_in_range(v: Any, name: str, unit: str, bounds: tuple[float, float]) -> float:
@@ -370,6 +374,11 @@ NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
     NumericOption("speed_estimate_time", SPEED.speed_estimate_tau,
                   functools.partial(_checked_in_range, name="speed_estimate_time", unit="s",
                                     bounds=SPEED_ESTIMATE_TIME_RANGE)),
+    NumericOption("command_lead_time", 0.0, functools.partial(_checked_in_range, name="command_lead_time", unit="s",
+                                                              bounds=COMMAND_LEAD_TIME_RANGE)),
+    NumericOption("command_lead_window", COMMAND_LEAD_WINDOW_DEFAULT,
+                  functools.partial(_checked_in_range, name="command_lead_window", unit="s",
+                                    bounds=COMMAND_LEAD_WINDOW_RANGE)),
 )
 
 
@@ -463,6 +472,15 @@ class ControllerParams:
             0.5 s): v̂ is the waist's forward speed low-passed by v̂ += (Δt / T_v)·(v_x − v̂) each 1 ms tick, from
             v̂ = v_x at the first tick. Only the lead bound, the rise gate and the feedback on τ read v̂, so it changes
             nothing unless one of them is on. Not in the paper.
+        command_lead_time: T [s] of a lead on the command's slope (0 = none, the paper): from the first tick the
+            controller uses c(t) + T·(c(t) − c(t − h))/h in place of the command c it is given, h =
+            command_lead_window, with c(t − h) = c(0) for t < h. It is :func:`~coman_run_env.task.speed_profiles.
+            shaped_reference` (lead T, slope window h, no bounds) moved into the controller, so it acts on every
+            input (``simulate``, the env's "speed" action) and everything downstream of the command sees the led
+            value: the speed limit, the lead bound, the speed laws and the feedback on τ. A constant command passes
+            unchanged. Not in the paper.
+        command_lead_window: h [s] (default 0.25 s, REFERENCE_SHAPING.slope_window), rounded to whole 1 ms ticks;
+            used only when command_lead_time > 0.
         provenance: free-form dict describing where the values come from.
     """
 
@@ -477,7 +495,8 @@ class ControllerParams:
                  v_ref_lead_max: float = math.inf, v_ref_rise_lead_max: float = math.inf,
                  min_stance: float = GAIT.min_stance, tau_lead_gain: float = 0.0, tau_lead_time: float = 0.8,
                  tau_feedback_gain: float = 0.0, tau_feedback_clip: float = 0.2, tau_feedback_brake_clip: float = 0.2,
-                 speed_estimate_time: float = SPEED.speed_estimate_tau,
+                 speed_estimate_time: float = SPEED.speed_estimate_tau, command_lead_time: float = 0.0,
+                 command_lead_window: float = COMMAND_LEAD_WINDOW_DEFAULT,
                  provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
@@ -496,7 +515,7 @@ class ControllerParams:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
         given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance,
                  tau_lead_gain, tau_lead_time, tau_feedback_gain, tau_feedback_clip,
-                 tau_feedback_brake_clip, speed_estimate_time)
+                 tau_feedback_brake_clip, speed_estimate_time, command_lead_time, command_lead_window)
         numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
@@ -584,6 +603,7 @@ class ControllerParams:
                      tau_lead_gain: float | None = None, tau_lead_time: float | None = None,
                      tau_feedback_gain: float | None = None, tau_feedback_clip: float | None = None,
                      tau_feedback_brake_clip: float | None = None, speed_estimate_time: float | None = None,
+                     command_lead_time: float | None = None, command_lead_window: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
@@ -597,7 +617,8 @@ class ControllerParams:
                      ("min_stance", min_stance), ("tau_lead_gain", tau_lead_gain),
                      ("tau_lead_time", tau_lead_time), ("tau_feedback_gain", tau_feedback_gain),
                      ("tau_feedback_clip", tau_feedback_clip), ("tau_feedback_brake_clip", tau_feedback_brake_clip),
-                     ("speed_estimate_time", speed_estimate_time), ("provenance", provenance)):
+                     ("speed_estimate_time", speed_estimate_time), ("command_lead_time", command_lead_time),
+                     ("command_lead_window", command_lead_window), ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)

@@ -444,3 +444,28 @@ def test_speed_estimate_time_defaults_to_half_a_second_and_travels_in_the_json_f
 def test_speed_estimate_time_is_checked(bad):
     with pytest.raises(ValueError, match="speed_estimate_time"):
         PAPER.with_options(speed_estimate_time=bad)
+
+
+def test_the_command_lead_is_off_by_default_and_travels_in_the_json_form(tmp_path):
+    from coman_run_env.control.controller import CP_CMD_LEAD, CP_CMD_LEAD_N
+    from coman_run_env.params import COMMAND_LEAD_WINDOW_DEFAULT
+    from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
+
+    assert PAPER.command_lead_time == 0.0
+    assert PAPER.command_lead_window == COMMAND_LEAD_WINDOW_DEFAULT == REFERENCE_SHAPING.slope_window
+    assert "command_lead_time" not in PAPER.to_dict() and "command_lead_window" not in PAPER.to_dict()
+    p = PAPER.with_options(command_lead_time=0.4, command_lead_window=0.4)
+    f = tmp_path / "x.json"
+    p.save(f)
+    q = ControllerParams.load(f)
+    assert q == p and q != PAPER and (q.command_lead_time, q.command_lead_window) == (0.4, 0.4)
+    assert q.with_options(command_lead_time=0.0, command_lead_window=COMMAND_LEAD_WINDOW_DEFAULT) == PAPER
+    cp = q.as_kernel_array()
+    assert cp[CP_CMD_LEAD] == 0.4 and cp[CP_CMD_LEAD_N] == 400          # the window in whole 1 ms ticks
+
+
+@pytest.mark.parametrize("option,bad", [("command_lead_time", x) for x in (-0.1, 5.1, math.nan, math.inf, "1")]
+                         + [("command_lead_window", x) for x in (0.0, 2.1, math.nan, math.inf, True)])
+def test_command_lead_options_are_checked(option, bad):
+    with pytest.raises(ValueError, match=option):
+        PAPER.with_options(**{option: bad})

@@ -147,6 +147,48 @@ def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
     np.testing.assert_array_equal(explicit.trace["v"], slow.trace["v"])          # 0.5 s is the default, bit for bit
 
 
+def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> np.ndarray:
+    """The controller's shaped reference (kernel state) [m/s] at each 1 ms tick while it is fed ``commands``."""
+    from coman_run_env.control.controller import CS_VREF
+
+    sim = Simulation(p, duration=len(commands) * 1e-3 + 1.0, seed=0)
+    out = []
+    for c in commands:
+        sim.advance(float(c), 1)
+        out.append(sim.controller.cs[CS_VREF])
+    assert not sim.done
+    return np.array(out)
+
+
+def test_a_command_lead_adds_the_commands_slope_over_its_window():
+    """``command_lead_time`` T = 0.5 s, window h = 0.3 s, on a ramp of 0.2 m/s² from 1.5 m/s starting at 1 s: the
+    controller uses c + T·(c(t) − c(t − h))/h, i.e. the command plus 0.1 m/s once the window lies on the ramp, and the
+    command itself before the ramp (no lead bound, limit or rate limit in ``tracking.json``)."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    assert p.command_lead_time == 0.0 and p.v_ref_lead_max == math.inf and p.v_ref_max == math.inf
+    t = np.arange(2500) * 1e-3
+    c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)
+    ref = _kernel_reference(p.with_options(command_lead_time=0.5, command_lead_window=0.3), c)
+    np.testing.assert_allclose(ref[:1001], c[:1001], rtol=0, atol=1e-12)           # constant: passes unchanged
+    np.testing.assert_allclose(ref[1300:], c[1300:] + 0.5 * 0.2, rtol=0, atol=1e-9)  # on the ramp: + T·slope
+    np.testing.assert_allclose(ref[1100], c[1100] + 0.5 * (c[1100] - c[800]) / 0.3, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(_kernel_reference(p, c), c)                       # off: the command itself
+
+
+def test_the_command_lead_is_shaped_reference_moved_into_the_controller():
+    """The kernel's led reference equals ``shaped_reference(command, lead=T, slope_window=h)`` sampled at the ticks,
+    fed to a controller without the lead, on a piecewise-random command (to rounding)."""
+    from coman_run_env.task.speed_profiles import piecewise_random, shaped_reference
+
+    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    cmd = piecewise_random(seed=7, duration=8.0)
+    t = np.arange(8000) * 1e-3
+    led = _kernel_reference(p.with_options(command_lead_time=0.4, command_lead_window=0.4), np.asarray(cmd(t)))
+    shaped = _kernel_reference(p, np.asarray(shaped_reference(cmd, lead=0.4, slope_window=0.4)(t)))
+    assert np.ptp(np.asarray(cmd(t))) > 0.05                                      # the command does change
+    np.testing.assert_allclose(led, shaped, rtol=0, atol=1e-9)
+
+
 def test_the_speed_estimate_time_changes_nothing_without_a_consumer_of_the_estimate():
     p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
     command = steps([0.0, 1.0], [1.4, 1.6])

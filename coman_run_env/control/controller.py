@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
-from ..params import SPEED, ControllerParams, eval_speed_laws, speed_law_value
+from ..params import COMMAND_LEAD_WINDOW_RANGE, SPEED, ControllerParams, eval_speed_laws, speed_law_value
 from . import cpg as C
 from . import delays as D
 from . import gait_state as G
@@ -72,7 +72,9 @@ CP_TAU_FB = CP_TAU_LEAD_ALPHA + 1             # gain of the speed feedback on τ
 CP_TAU_FB_CLIP = CP_TAU_FB + 1                # largest v − v̂ of it (ControllerParams.tau_feedback_clip) [m/s]
 CP_TAU_FB_BRAKE = CP_TAU_FB_CLIP + 1          # largest v̂ − v of it (ControllerParams.tau_feedback_brake_clip) [m/s]
 CP_VHAT_ALPHA = CP_TAU_FB_BRAKE + 1           # Δt / speed_estimate_time: per-tick update of v̂ [-]
-CP_LAWS_OVERRIDE = CP_VHAT_ALPHA + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_CMD_LEAD = CP_VHAT_ALPHA + 1               # lead T on the command's slope (ControllerParams.command_lead_time) [s]
+CP_CMD_LEAD_N = CP_CMD_LEAD + 1               # its slope window in ticks, round(command_lead_window / Δt) [-]
+CP_LAWS_OVERRIDE = CP_CMD_LEAD_N + 1          # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -84,6 +86,7 @@ CP_SIZE = CP_KIN + G.KIN_SIZE
 DL_N = D.DELAY_L.buffer_len
 DM_N = D.DELAY_M.buffer_len
 DS_N = D.DELAY_S.buffer_len
+CMD_BUF_N = int(round(COMMAND_LEAD_WINDOW_RANGE[1] / DT))  # commands kept for the lead on the command's slope
 CS_TICK = 0                                            # ticks done so far
 CS_GAIT = 1
 CS_CPG = CS_GAIT + G.GS_SIZE
@@ -95,7 +98,8 @@ CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limi
 CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rate limited [m/s]
 CS_VHAT = CS_VREF + 1                                  # speed estimate v̂: waist forward speed, low-passed [m/s]
 CS_VFILT = CS_VHAT + 1                                 # v_f: shaped reference low-passed (tau_lead_time) [m/s]
-CS_SCRATCH = CS_VFILT + 1                              # kinematics work space
+CS_CMD = CS_VFILT + 1                                  # the last CMD_BUF_N commands v_ref (ring buffer) [m/s]
+CS_SCRATCH = CS_CMD + CMD_BUF_N                        # kinematics work space
 CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
 CS_SIZE = CS_MWORK + M.MW_SIZE
 
@@ -118,7 +122,8 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
             "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
             "tau_feedback_clip": (CP_TAU_FB_CLIP, 1), "tau_feedback_brake_clip": (CP_TAU_FB_BRAKE, 1),
-            "v_hat_alpha": (CP_VHAT_ALPHA, 1), "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
+            "v_hat_alpha": (CP_VHAT_ALPHA, 1), "command_lead_time": (CP_CMD_LEAD, 1),
+            "command_lead_ticks": (CP_CMD_LEAD_N, 1), "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
             "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)), "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)),
             "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -129,7 +134,7 @@ def cs_layout() -> dict[str, tuple[int, int]]:
     return {"tick": (CS_TICK, 1), "gait": (CS_GAIT, G.GS_SIZE), "cpg": (CS_CPG, C.CPG_SIZE),
             "delay_L": (CS_DL, CS_DM - CS_DL), "delay_M": (CS_DM, CS_DS - CS_DM), "delay_S": (CS_DS, CS_MUS - CS_DS),
             "muscles": (CS_MUS, M.STATE_SIZE), "soft_limits": (CS_SOFT, L.N_JOINTS), "v_ref": (CS_VREF, 1),
-            "v_hat": (CS_VHAT, 1), "v_f": (CS_VFILT, 1),
+            "v_hat": (CS_VHAT, 1), "v_f": (CS_VFILT, 1), "commands": (CS_CMD, CMD_BUF_N),
             "scratch": (CS_SCRATCH, CS_SIZE - CS_SCRATCH)}  # kinematics + muscle work space (no state)
 
 
@@ -156,6 +161,8 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_TAU_FB_CLIP] = params.tau_feedback_clip
     cp[CP_TAU_FB_BRAKE] = params.tau_feedback_brake_clip
     cp[CP_VHAT_ALPHA] = DT / params.speed_estimate_time
+    cp[CP_CMD_LEAD] = params.command_lead_time
+    cp[CP_CMD_LEAD_N] = min(max(int(round(params.command_lead_window / DT)), 1), CMD_BUF_N)
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -257,6 +264,14 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     # speed laws (v_c until the 6th strike)
     v_c = cp[CP_V_C]
     switched = n_s >= cp[CP_N_SWITCH] - 0.5
+    if cp[CP_CMD_LEAD] > 0.0:                            # lead on the command's slope (command_lead_time)
+        n_lead = int(cp[CP_CMD_LEAD_N])
+        if k == 0:
+            cs[CS_CMD: CS_CMD + n_lead] = v_ref          # c(t − h) = c(0) for t < h
+        j = CS_CMD + k % n_lead
+        c_past = cs[j]                                   # the command n_lead ticks ago
+        cs[j] = v_ref
+        v_ref = v_ref + cp[CP_CMD_LEAD] * (v_ref - c_past) / (n_lead * DT)
     v_in = min(v_ref, cp[CP_V_REF_MAX])
     vx = sensors[L.S_WAIST_VX]
     if k > 0:                                            # rate limits, lead bound, rise gate (ControllerParams)

@@ -1,0 +1,28 @@
+"""Session 16 screen sets: tracking.json (session 15) with one option changed each; run from the repository root."""
+import json
+import sys
+from pathlib import Path
+
+from coman_run_env.params import ControllerParams
+
+BASE = Path("assets/params/tracking.json")
+SCREENS = {
+    "k13": {"tau_feedback_gain": 1.3},
+    "k15": {"tau_feedback_gain": 1.5},
+    "clip30": {"tau_feedback_clip": 0.3, "tau_feedback_brake_clip": 0.3},
+    "k175": {"tau_feedback_gain": 1.75},
+    "k15_vhat03": {"tau_feedback_gain": 1.5, "speed_estimate_time": 0.3},
+    "k15_clip30": {"tau_feedback_gain": 1.5, "tau_feedback_clip": 0.3, "tau_feedback_brake_clip": 0.3},
+    "k15_taulead05": {"tau_feedback_gain": 1.5, "tau_lead_gain": 0.5},
+    "k10_lead04": {"command_lead_time": 0.4, "command_lead_window": 0.4},
+    "k15_lead02": {"tau_feedback_gain": 1.5, "command_lead_time": 0.2, "command_lead_window": 0.4},
+}
+
+for name in sys.argv[1:] or SCREENS:
+    opts = SCREENS[name]
+    out = Path(f"eval/results/s16/screen_{name}/params.json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    prov = dict(json.loads(BASE.read_text())["provenance"])
+    prov["note"] = f"session 16 screen: {BASE} with {opts}"
+    ControllerParams.load(BASE).with_options(**opts).save(out, provenance=prov)
+    print(out)

@@ -1,0 +1,10 @@
+#!/bin/bash
+# Session 16 screens: tracking.json (session 15) with the options in each screen_NAME/params.json
+# (make_params.py writes them), on session 15's screening seeds 34000+ x commands 35000+ (210 runs each), so
+# that they pair with eval/results/s15/screen_leadinf_clip20 (= tracking.json) and screen_leadinf_clip20_k2.
+cd "$(dirname "$0")/../../.." || exit 1
+for n in "$@"; do
+  python eval/results/s16/make_params.py "$n"
+  python -m eval.track --params eval/results/s16/screen_$n/params.json --seeds 10 --commands 20 --duration 70 \
+    --workers 2 --seed-base 34000 --command-seed-base 35000 --out eval/results/s16/screen_$n
+done
