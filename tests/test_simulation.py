@@ -163,8 +163,8 @@ def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> np.ndarray:
 def test_a_command_lead_adds_the_commands_slope_over_its_window():
     """``command_lead_time`` T = 0.5 s, window h = 0.3 s, on a ramp of 0.2 m/s² from 1.5 m/s starting at 1 s: the
     controller uses c + T·(c(t) − c(t − h))/h, i.e. the command plus 0.1 m/s once the window lies on the ramp, and the
-    command itself before the ramp (no lead bound, limit or rate limit in ``tracking.json``)."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    command itself before the ramp (no lead bound, limit or rate limit in ``tracking_s15.json``)."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
     assert p.command_lead_time == 0.0 and p.v_ref_lead_max == math.inf and p.v_ref_max == math.inf
     t = np.arange(2500) * 1e-3
     c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)
@@ -175,12 +175,23 @@ def test_a_command_lead_adds_the_commands_slope_over_its_window():
     np.testing.assert_array_equal(_kernel_reference(p, c), c)                       # off: the command itself
 
 
+def test_a_command_lead_leaves_a_constant_command_run_bit_for_bit_unchanged():
+    """Under a constant command the lead term is exactly zero, so every constant-speed result of a set (survival,
+    speed error, gait features) holds for the same set with a command lead."""
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
+    a = simulate(p, constant(1.45), duration=3.0, seed=11)
+    b = simulate(p.with_options(command_lead_time=0.4, command_lead_window=0.4), constant(1.45), duration=3.0, seed=11)
+    for k in ("x", "v", "v_mean_1s"):
+        np.testing.assert_array_equal(a.trace[k], b.trace[k])
+    assert a.fitness.total == b.fitness.total
+
+
 def test_the_command_lead_is_shaped_reference_moved_into_the_controller():
     """The kernel's led reference equals ``shaped_reference(command, lead=T, slope_window=h)`` sampled at the ticks,
     fed to a controller without the lead, on a piecewise-random command (to rounding)."""
     from coman_run_env.task.speed_profiles import piecewise_random, shaped_reference
 
-    p = ControllerParams.load(assets_dir() / "params" / "tracking.json")
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
     cmd = piecewise_random(seed=7, duration=8.0)
     t = np.arange(8000) * 1e-3
     led = _kernel_reference(p.with_options(command_lead_time=0.4, command_lead_window=0.4), np.asarray(cmd(t)))
