@@ -104,7 +104,7 @@ def plot(points: list[TrackPoint], out: Path) -> None:
     ax.set_xlim(0.0, max([RMS_BAR] + [p.rms for p in points]) * 1.25)
     ax.set_ylim(bottom=-0.3)
     ax.set_title("Falls against tracking error (label: commands at the 19/20 bar)", fontsize=10)
-    ax.legend(fontsize=8, loc="center right")
+    ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=120)

@@ -7,15 +7,15 @@ from coman_run_env.params import ControllerParams
 
 BASE = Path("assets/params/tracking.json")
 SCREENS = {
-    "k13": {"tau_feedback_gain": 1.3},
+    "k13": {"tau_feedback_gain": 1.3},          # stopped after 7 runs (2 falls) to free the cores; not kept
     "k15": {"tau_feedback_gain": 1.5},
-    "clip30": {"tau_feedback_clip": 0.3, "tau_feedback_brake_clip": 0.3},
     "k175": {"tau_feedback_gain": 1.75},
     "k15_vhat03": {"tau_feedback_gain": 1.5, "speed_estimate_time": 0.3},
-    "k15_clip30": {"tau_feedback_gain": 1.5, "tau_feedback_clip": 0.3, "tau_feedback_brake_clip": 0.3},
     "k15_taulead05": {"tau_feedback_gain": 1.5, "tau_lead_gain": 0.5},
     "k10_lead04": {"command_lead_time": 0.4, "command_lead_window": 0.4},
     "k15_lead02": {"tau_feedback_gain": 1.5, "command_lead_time": 0.2, "command_lead_window": 0.4},
+    "k10_lead04_w08": {"command_lead_time": 0.4, "command_lead_window": 0.8},
+    "k10_lead03": {"command_lead_time": 0.3, "command_lead_window": 0.3},
 }
 
 for name in sys.argv[1:] or SCREENS:
