@@ -1,11 +1,11 @@
-"""Session 16 screen sets: tracking.json (session 15) with one option changed each; run from the repository root."""
+"""Session 16 screen sets: tracking_s15.json (tracking.json then) with options changed; run from the repository root."""
 import json
 import sys
 from pathlib import Path
 
 from coman_run_env.params import ControllerParams
 
-BASE = Path("assets/params/tracking.json")
+BASE = Path("assets/params/tracking_s15.json")  # = tracking.json when the screens ran
 SCREENS = {
     "k13": {"tau_feedback_gain": 1.3},          # stopped after 7 runs (2 falls) to free the cores; not kept
     "k15": {"tau_feedback_gain": 1.5},
@@ -15,7 +15,6 @@ SCREENS = {
     "k10_lead04": {"command_lead_time": 0.4, "command_lead_window": 0.4},
     "k15_lead02": {"tau_feedback_gain": 1.5, "command_lead_time": 0.2, "command_lead_window": 0.4},
     "k10_lead04_w08": {"command_lead_time": 0.4, "command_lead_window": 0.8},
-    "k10_lead03": {"command_lead_time": 0.3, "command_lead_window": 0.3},
 }
 
 for name in sys.argv[1:] or SCREENS:

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Session 16 screens: tracking.json (session 15) with the options in each screen_NAME/params.json
+# Session 16 screens: tracking_s15.json (then tracking.json) with the options in each screen_NAME/params.json
 # (make_params.py writes them), on session 15's screening seeds 34000+ x commands 35000+ (210 runs each), so
 # that they pair with eval/results/s15/screen_leadinf_clip20 (= tracking.json) and screen_leadinf_clip20_k2.
 cd "$(dirname "$0")/../../.." || exit 1
