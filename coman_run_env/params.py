@@ -58,7 +58,7 @@ __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "REFERENCE_OPTIONS", "MIN_STANCE_RANGE", "TAU_LEAD_GAIN_RANGE", "TAU_LEAD_TIME_RANGE", "TAU_FEEDBACK_GAIN_RANGE",
     "TAU_FEEDBACK_CLIP_RANGE", "TAU_FEEDBACK_BRAKE_CLIP_RANGE", "SPEED_ESTIMATE_TIME_RANGE", "COMMAND_LEAD_TIME_RANGE",
-    "COMMAND_LEAD_WINDOW_RANGE", "NUMERIC_OPTIONS",
+    "COMMAND_LEAD_WINDOW_RANGE", "COMMAND_LEAD_GAP_RANGE", "NUMERIC_OPTIONS",
     "NumericOption",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "eval_speed_laws",
     "speed_law_coefficients", "FORMAT", "PAPER_ERA_SEARCH_BOUNDS",
@@ -337,6 +337,16 @@ SPEED_ESTIMATE_TIME_RANGE = (0.05, 5.0)  # accepted values of ControllerParams.s
 COMMAND_LEAD_TIME_RANGE = (0.0, 5.0)     # accepted values of ControllerParams.command_lead_time [s]
 COMMAND_LEAD_WINDOW_RANGE = (0.001, 2.0)  # accepted values of ControllerParams.command_lead_window [s]
 COMMAND_LEAD_WINDOW_DEFAULT = 0.25       # default command_lead_window [s] (= shaped_reference's slope window)
+COMMAND_LEAD_GAP_RANGE = (0.0, 1.0)      # accepted finite values of ControllerParams.command_lead_gap [m/s]
+
+
+def _checked_lead_gap(v: Any) -> float:
+    """A valid ``command_lead_gap`` [m/s]: ∞ (no bound) or a finite number in :data:`COMMAND_LEAD_GAP_RANGE`."""
+    lo, hi = COMMAND_LEAD_GAP_RANGE
+    if (isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or math.isnan(v)
+            or not (v == math.inf or lo <= v <= hi)):
+        raise ValueError(f"command_lead_gap must be math.inf or a number [m/s] in [{lo}, {hi}], got {v!r}")
+    return float(v)
 
 
 def _checked_in_range(v: Any, name: str, unit: str, bounds: tuple[float, float]) -> float:
@@ -379,6 +389,7 @@ NUMERIC_OPTIONS: tuple[NumericOption, ...] = (
     NumericOption("command_lead_window", COMMAND_LEAD_WINDOW_DEFAULT,
                   functools.partial(_checked_in_range, name="command_lead_window", unit="s",
                                     bounds=COMMAND_LEAD_WINDOW_RANGE)),
+    NumericOption("command_lead_gap", math.inf, _checked_lead_gap),
 )
 
 
@@ -481,6 +492,11 @@ class ControllerParams:
             unchanged. Not in the paper.
         command_lead_window: h [s] (default 0.25 s, REFERENCE_SHAPING.slope_window), rounded to whole 1 ms ticks;
             used only when command_lead_time > 0.
+        command_lead_gap: a bound g [m/s] on that lead by the body's own shortfall (∞ = none, the default): the
+            lead term ℓ = T·(c(t) − c(t − h))/h is cut to at most max(c − v̂ + g, 0) when positive and to at least
+            min(c − v̂ − g, 0) when negative, v̂ the speed estimate of the previous tick (speed_estimate_time). With
+            g = 0 the lead acts only while the body's estimated speed still trails the command, so it fades as the
+            body arrives instead of overshooting the command's end for h seconds. Not in the paper.
         provenance: free-form dict describing where the values come from.
     """
 
@@ -496,7 +512,7 @@ class ControllerParams:
                  min_stance: float = GAIT.min_stance, tau_lead_gain: float = 0.0, tau_lead_time: float = 0.8,
                  tau_feedback_gain: float = 0.0, tau_feedback_clip: float = 0.2, tau_feedback_brake_clip: float = 0.2,
                  speed_estimate_time: float = SPEED.speed_estimate_tau, command_lead_time: float = 0.0,
-                 command_lead_window: float = COMMAND_LEAD_WINDOW_DEFAULT,
+                 command_lead_window: float = COMMAND_LEAD_WINDOW_DEFAULT, command_lead_gap: float = math.inf,
                  provenance: Mapping[str, Any] | None = None) -> None:
         """Build a set from ``values`` (missing names take their default; unknown names are an error)."""
         vals = np.array([s.default for s in SPECS], dtype=np.float64)
@@ -515,7 +531,8 @@ class ControllerParams:
             raise ValueError(f"v_c must be a positive finite speed [m/s], got {v_c!r}")
         given = (v_ref_max, v_ref_rise_rate, v_ref_fall_rate, v_ref_lead_max, v_ref_rise_lead_max, min_stance,
                  tau_lead_gain, tau_lead_time, tau_feedback_gain, tau_feedback_clip,
-                 tau_feedback_brake_clip, speed_estimate_time, command_lead_time, command_lead_window)
+                 tau_feedback_brake_clip, speed_estimate_time, command_lead_time, command_lead_window,
+                 command_lead_gap)
         numeric = {o.name: o.check(v) for o, v in zip(NUMERIC_OPTIONS, given, strict=True)}
         vals.setflags(write=False)
         setter = object.__setattr__
@@ -604,6 +621,7 @@ class ControllerParams:
                      tau_feedback_gain: float | None = None, tau_feedback_clip: float | None = None,
                      tau_feedback_brake_clip: float | None = None, speed_estimate_time: float | None = None,
                      command_lead_time: float | None = None, command_lead_window: float | None = None,
+                     command_lead_gap: float | None = None,
                      provenance: Mapping[str, Any] | None = None) -> ControllerParams:
         """A copy with other options (e.g. ``with_options(v_c=1.6, hip_ref_convention="head",
         cpg_input_variant="head")`` for the HEAD behaviour; ``v_ref_max=math.inf`` removes a speed limit,
@@ -618,7 +636,8 @@ class ControllerParams:
                      ("tau_lead_time", tau_lead_time), ("tau_feedback_gain", tau_feedback_gain),
                      ("tau_feedback_clip", tau_feedback_clip), ("tau_feedback_brake_clip", tau_feedback_brake_clip),
                      ("speed_estimate_time", speed_estimate_time), ("command_lead_time", command_lead_time),
-                     ("command_lead_window", command_lead_window), ("provenance", provenance)):
+                     ("command_lead_window", command_lead_window), ("command_lead_gap", command_lead_gap),
+                     ("provenance", provenance)):
             if v is not None:
                 kw[k] = v
         return ControllerParams(self.values(), **kw)

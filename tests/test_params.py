@@ -458,19 +458,22 @@ def test_the_command_lead_is_off_by_default_and_travels_in_the_json_form(tmp_pat
 
     assert PAPER.command_lead_time == 0.0
     assert PAPER.command_lead_window == COMMAND_LEAD_WINDOW_DEFAULT == REFERENCE_SHAPING.slope_window
-    assert "command_lead_time" not in PAPER.to_dict() and "command_lead_window" not in PAPER.to_dict()
-    p = PAPER.with_options(command_lead_time=0.4, command_lead_window=0.4)
+    assert PAPER.command_lead_gap == math.inf
+    assert not {"command_lead_time", "command_lead_window", "command_lead_gap"} & set(PAPER.to_dict())
+    p = PAPER.with_options(command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=0.0)
     f = tmp_path / "x.json"
     p.save(f)
     q = ControllerParams.load(f)
-    assert q == p and q != PAPER and (q.command_lead_time, q.command_lead_window) == (0.4, 0.4)
-    assert q.with_options(command_lead_time=0.0, command_lead_window=COMMAND_LEAD_WINDOW_DEFAULT) == PAPER
+    assert q == p and q != PAPER and (q.command_lead_time, q.command_lead_window, q.command_lead_gap) == (0.4, 0.4, 0.0)
+    assert q.with_options(command_lead_time=0.0, command_lead_window=COMMAND_LEAD_WINDOW_DEFAULT,
+                          command_lead_gap=math.inf) == PAPER
     cp = q.as_kernel_array()
     assert cp[CP_CMD_LEAD] == 0.4 and cp[CP_CMD_LEAD_N] == 400          # the window in whole 1 ms ticks
 
 
 @pytest.mark.parametrize("option,bad", [("command_lead_time", x) for x in (-0.1, 5.1, math.nan, math.inf, "1")]
-                         + [("command_lead_window", x) for x in (0.0, 2.1, math.nan, math.inf, True)])
+                         + [("command_lead_window", x) for x in (0.0, 2.1, math.nan, math.inf, True)]
+                         + [("command_lead_gap", x) for x in (-0.01, 1.1, math.nan, -math.inf, "0")])
 def test_command_lead_options_are_checked(option, bad):
     with pytest.raises(ValueError, match=option):
         PAPER.with_options(**{option: bad})

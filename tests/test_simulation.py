@@ -175,6 +175,31 @@ def test_a_command_lead_adds_the_commands_slope_over_its_window():
     np.testing.assert_array_equal(_kernel_reference(p, c), c)                       # off: the command itself
 
 
+def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails_the_command():
+    """``command_lead_gap`` 0 on a 1.3 → 1.6 m/s ramp at 0.3 m/s²: at every tick the lead ref − c lies in
+    [0, max(c − v̂, 0)] (v̂ of the previous tick, read from the kernel), it binds somewhere, and the lead still acts."""
+    from coman_run_env.control.controller import CS_VHAT, CS_VREF
+
+    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json").with_options(
+        command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=0.0)
+    t = np.arange(5000) * 1e-3
+    c = np.clip(1.3 + 0.3 * (t - 3.0), 1.3, 1.6)
+    sim = Simulation(p, duration=6.0, seed=0)
+    ref, v_hat = [], []
+    for ck in c:
+        sim.advance(float(ck), 1)
+        ref.append(sim.controller.cs[CS_VREF])
+        v_hat.append(sim.controller.cs[CS_VHAT])
+    assert not sim.done
+    ref, v_hat = np.array(ref), np.array(v_hat)
+    lead = ref[1:] - c[1:]
+    room = np.maximum(c[1:] - v_hat[:-1], 0.0)
+    assert np.all(lead >= -1e-12) and np.all(lead <= room + 1e-12)
+    unbounded = 0.4 * (c[1:] - np.concatenate([np.full(400, c[0]), c])[1:len(c)]) / 0.4
+    assert np.any(lead < unbounded - 0.01)                                   # the bound binds ...
+    assert lead.max() > 0.05                                                 # ... and the lead still acts
+
+
 def test_a_command_lead_leaves_a_constant_command_run_bit_for_bit_unchanged():
     """Under a constant command the lead term is exactly zero, so every constant-speed result of a set (survival,
     speed error, gait features) holds for the same set with a command lead."""

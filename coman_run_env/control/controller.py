@@ -74,7 +74,8 @@ CP_TAU_FB_BRAKE = CP_TAU_FB_CLIP + 1          # largest v̂ − v of it (Control
 CP_VHAT_ALPHA = CP_TAU_FB_BRAKE + 1           # Δt / speed_estimate_time: per-tick update of v̂ [-]
 CP_CMD_LEAD = CP_VHAT_ALPHA + 1               # lead T on the command's slope (ControllerParams.command_lead_time) [s]
 CP_CMD_LEAD_N = CP_CMD_LEAD + 1               # its slope window in ticks, round(command_lead_window / Δt) [-]
-CP_LAWS_OVERRIDE = CP_CMD_LEAD_N + 1          # 24 coefficients used instead of CP_LAWS when the override is on
+CP_CMD_LEAD_GAP = CP_CMD_LEAD_N + 1           # bound of the lead by the body's shortfall (command_lead_gap) [m/s]
+CP_LAWS_OVERRIDE = CP_CMD_LEAD_GAP + 1         # 24 coefficients used instead of CP_LAWS when the override is on
 CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
 CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
 CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
@@ -123,7 +124,8 @@ def cp_layout() -> dict[str, tuple[int, int]]:
             "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
             "tau_feedback_clip": (CP_TAU_FB_CLIP, 1), "tau_feedback_brake_clip": (CP_TAU_FB_BRAKE, 1),
             "v_hat_alpha": (CP_VHAT_ALPHA, 1), "command_lead_time": (CP_CMD_LEAD, 1),
-            "command_lead_ticks": (CP_CMD_LEAD_N, 1), "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
+            "command_lead_ticks": (CP_CMD_LEAD_N, 1), "command_lead_gap": (CP_CMD_LEAD_GAP, 1),
+            "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
             "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)), "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)),
             "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
             "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
@@ -163,6 +165,7 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_VHAT_ALPHA] = DT / params.speed_estimate_time
     cp[CP_CMD_LEAD] = params.command_lead_time
     cp[CP_CMD_LEAD_N] = min(max(int(round(params.command_lead_window / DT)), 1), CMD_BUF_N)
+    cp[CP_CMD_LEAD_GAP] = params.command_lead_gap
     cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
     cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
     cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
@@ -271,7 +274,15 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
         j = CS_CMD + k % n_lead
         c_past = cs[j]                                   # the command n_lead ticks ago
         cs[j] = v_ref
-        v_ref = v_ref + cp[CP_CMD_LEAD] * (v_ref - c_past) / (n_lead * DT)
+        lead = cp[CP_CMD_LEAD] * (v_ref - c_past) / (n_lead * DT)
+        gap = cp[CP_CMD_LEAD_GAP]
+        if gap < math.inf and k > 0:                     # fades as the body arrives (command_lead_gap)
+            short = v_ref - cs[CS_VHAT]                  # the body's shortfall, previous tick's v̂
+            if lead > 0.0:
+                lead = min(lead, max(short + gap, 0.0))
+            else:
+                lead = max(lead, min(short - gap, 0.0))
+        v_ref = v_ref + lead
     v_in = min(v_ref, cp[CP_V_REF_MAX])
     vx = sensors[L.S_WAIST_VX]
     if k > 0:                                            # rate limits, lead bound, rise gate (ControllerParams)

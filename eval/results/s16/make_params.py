@@ -15,6 +15,7 @@ SCREENS = {
     "k10_lead04": {"command_lead_time": 0.4, "command_lead_window": 0.4},
     "k15_lead02": {"tau_feedback_gain": 1.5, "command_lead_time": 0.2, "command_lead_window": 0.4},
     "k10_lead04_w08": {"command_lead_time": 0.4, "command_lead_window": 0.8},
+    "k10_lead04_gap0": {"command_lead_time": 0.4, "command_lead_window": 0.4, "command_lead_gap": 0.0},
 }
 
 for name in sys.argv[1:] or SCREENS:
