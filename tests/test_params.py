@@ -285,9 +285,12 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
         assert limits(p) == (inf, inf, inf, inf, inf)
         assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.2, 0.2)
     assert current.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
-    # session 16: tracking_s15.json with a lead on the command's slope, and with a stronger feedback on τ
-    lead, fb15 = (ControllerParams.load(d / f) for f in ("tracking_cmdlead_s16.json", "tracking_fb15_s16.json"))
-    assert lead.values() == fb15.values() == s15.values()
+    # session 16: tracking_s15.json with a lead on the command's slope (unbounded, and bounded by the body's shortfall),
+    # and with a stronger feedback on τ
+    lead, fb15, s16 = (ControllerParams.load(d / f) for f in ("tracking_cmdlead_s16.json", "tracking_fb15_s16.json",
+                                                                "tracking_s16.json"))
+    assert lead.values() == fb15.values() == s16.values() == s15.values()
+    assert s16 == lead.with_options(command_lead_gap=0.0, provenance=s16.provenance)
     assert lead == s15.with_options(command_lead_time=0.4, command_lead_window=0.4, provenance=lead.provenance)
     assert fb15 == s15.with_options(tau_feedback_gain=1.5, provenance=fb15.provenance)
 

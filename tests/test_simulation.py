@@ -205,10 +205,12 @@ def test_a_command_lead_leaves_a_constant_command_run_bit_for_bit_unchanged():
     speed error, gait features) holds for the same set with a command lead."""
     p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
     a = simulate(p, constant(1.45), duration=3.0, seed=11)
-    b = simulate(p.with_options(command_lead_time=0.4, command_lead_window=0.4), constant(1.45), duration=3.0, seed=11)
-    for k in ("x", "v", "v_mean_1s"):
-        np.testing.assert_array_equal(a.trace[k], b.trace[k])
-    assert a.fitness.total == b.fitness.total
+    for gap in (math.inf, 0.0):
+        b = simulate(p.with_options(command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=gap),
+                     constant(1.45), duration=3.0, seed=11)
+        for k in ("x", "v", "v_mean_1s"):
+            np.testing.assert_array_equal(a.trace[k], b.trace[k])
+        assert a.fitness.total == b.fitness.total
 
 
 def test_the_command_lead_is_shaped_reference_moved_into_the_controller():

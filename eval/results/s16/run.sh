@@ -9,6 +9,7 @@ for n in "$@"; do
     --workers 2 --seed-base 34000 --command-seed-base 35000 --out eval/results/s16/screen_$n
 done
 # Session 16 as run: run.sh k15 (k13: stopped after 7 runs, removed), run.sh k15_vhat03 k175, run_lead.sh 1.0 0.4
-# (both stopped), run.sh k10_lead04 k15_taulead05 (stopped) k15_lead02 (stopped) k10_lead04_w08; then the plot:
-# python -m eval.tradeoff eval/results/s15/screen_leadinf_clip20/track.json and the six complete screen_NAME/track.json
+# (both stopped), run.sh k10_lead04 k15_taulead05 (stopped) k15_lead02 (stopped) k10_lead04_w08, run.sh
+# k10_lead04_gap0; then the plot:
+# python -m eval.tradeoff eval/results/s15/screen_leadinf_clip20/track.json and the seven complete screen_NAME/track.json
 #   --out eval/results/s16/tradeoff.png (labels as in the README table)
