@@ -147,17 +147,19 @@ def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
     np.testing.assert_array_equal(explicit.trace["v"], slow.trace["v"])          # 0.5 s is the default, bit for bit
 
 
-def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> np.ndarray:
-    """The controller's shaped reference (kernel state) [m/s] at each 1 ms tick while it is fed ``commands``."""
-    from coman_run_env.control.controller import CS_VREF
+def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's shaped reference and its speed estimate v̂ (kernel state) [m/s] at each 1 ms tick while it
+    is fed ``commands`` (seed 0, torque noise on)."""
+    from coman_run_env.control.controller import CS_VHAT, CS_VREF
 
     sim = Simulation(p, duration=len(commands) * 1e-3 + 1.0, seed=0)
-    out = []
+    ref, v_hat = [], []
     for c in commands:
         sim.advance(float(c), 1)
-        out.append(sim.controller.cs[CS_VREF])
+        ref.append(sim.controller.cs[CS_VREF])
+        v_hat.append(sim.controller.cs[CS_VHAT])
     assert not sim.done
-    return np.array(out)
+    return np.array(ref), np.array(v_hat)
 
 
 def test_a_command_lead_adds_the_commands_slope_over_its_window():
@@ -168,30 +170,21 @@ def test_a_command_lead_adds_the_commands_slope_over_its_window():
     assert p.command_lead_time == 0.0 and p.v_ref_lead_max == math.inf and p.v_ref_max == math.inf
     t = np.arange(2500) * 1e-3
     c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)
-    ref = _kernel_reference(p.with_options(command_lead_time=0.5, command_lead_window=0.3), c)
+    ref, _ = _kernel_reference(p.with_options(command_lead_time=0.5, command_lead_window=0.3), c)
     np.testing.assert_allclose(ref[:1001], c[:1001], rtol=0, atol=1e-12)           # constant: passes unchanged
     np.testing.assert_allclose(ref[1300:], c[1300:] + 0.5 * 0.2, rtol=0, atol=1e-9)  # on the ramp: + T·slope
     np.testing.assert_allclose(ref[1100], c[1100] + 0.5 * (c[1100] - c[800]) / 0.3, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(_kernel_reference(p, c), c)                       # off: the command itself
+    np.testing.assert_array_equal(_kernel_reference(p, c)[0], c)                    # off: the command itself
 
 
 def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails_the_command():
     """``command_lead_gap`` 0 on a 1.3 → 1.6 m/s ramp at 0.3 m/s²: at every tick the lead ref − c lies in
     [0, max(c − v̂, 0)] (v̂ of the previous tick, read from the kernel), it binds somewhere, and the lead still acts."""
-    from coman_run_env.control.controller import CS_VHAT, CS_VREF
-
     p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json").with_options(
         command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=0.0)
     t = np.arange(5000) * 1e-3
     c = np.clip(1.3 + 0.3 * (t - 3.0), 1.3, 1.6)
-    sim = Simulation(p, duration=6.0, seed=0)
-    ref, v_hat = [], []
-    for ck in c:
-        sim.advance(float(ck), 1)
-        ref.append(sim.controller.cs[CS_VREF])
-        v_hat.append(sim.controller.cs[CS_VHAT])
-    assert not sim.done
-    ref, v_hat = np.array(ref), np.array(v_hat)
+    ref, v_hat = _kernel_reference(p, c)
     lead = ref[1:] - c[1:]
     room = np.maximum(c[1:] - v_hat[:-1], 0.0)
     assert np.all(lead >= -1e-12) and np.all(lead <= room + 1e-12)
@@ -221,8 +214,8 @@ def test_the_command_lead_is_shaped_reference_moved_into_the_controller():
     p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
     cmd = piecewise_random(seed=7, duration=8.0)
     t = np.arange(8000) * 1e-3
-    led = _kernel_reference(p.with_options(command_lead_time=0.4, command_lead_window=0.4), np.asarray(cmd(t)))
-    shaped = _kernel_reference(p, np.asarray(shaped_reference(cmd, lead=0.4, slope_window=0.4)(t)))
+    led, _ = _kernel_reference(p.with_options(command_lead_time=0.4, command_lead_window=0.4), np.asarray(cmd(t)))
+    shaped, _ = _kernel_reference(p, np.asarray(shaped_reference(cmd, lead=0.4, slope_window=0.4)(t)))
     assert np.ptp(np.asarray(cmd(t))) > 0.05                                      # the command does change
     np.testing.assert_allclose(led, shaped, rtol=0, atol=1e-9)
 
