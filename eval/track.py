@@ -24,6 +24,11 @@ v_max=V)`` instead of the command (a causal reference shaper: T × the command's
 [U, V]; not in the paper). Every
 metric is still computed against the command itself. The defaults (no lead, no cap) are the paper's controller.
 
+``--stim-noise`` and ``--training-ground`` add the original's optimisation-only disturbances (±5 % stimulation
+noise; ground bumps after 10 s, growing to 15 mm at the horizon; ``simulate``'s options of the same names) to the
+torque noise. They make falls more frequent, so that a stress screen tells candidates apart in fewer runs than the
+evaluation itself; an evaluation for the issue's bars leaves them off (the default).
+
 Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
 1.25 command, stable tracking 1.3–1.6 m/s.
 
@@ -430,6 +435,7 @@ def _run(job: dict) -> dict:
     cmd = make_command(job)
     ref = make_reference(job, cmd)
     r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
+                 stim_noise=job.get("stim_noise", False), training_ground=job.get("training_ground", False),
                  reference=ref, **physics_options(job))
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
            "unstable": bool(r.unstable), **analyse_trace(r.trace, r.t_fall, profile_minimum(cmd, job["duration"]))}
@@ -495,6 +501,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="floor of the speed fed to the controller [m/s] (default: no floor)")
     ap.add_argument("--ref-max", type=positive_speed, default=None,
                     help="cap the speed fed to the controller at this value [m/s] (default: no cap)")
+    ap.add_argument("--stim-noise", action="store_true",
+                    help="add the ±5%% stimulation noise (an optimisation-only disturbance; default off)")
+    ap.add_argument("--training-ground", action="store_true",
+                    help="add the growing ground bumps after 10 s (an optimisation-only disturbance; default off)")
     ap.add_argument("--seed-base", type=int, default=SEEDS.track_run,
                     help=f"run (noise) seeds are SEED_BASE + k (default {SEEDS.track_run}); another base screens "
                          "candidates on seeds that the final evaluation does not use")
@@ -514,7 +524,8 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep, "lead": a.lead,
-            "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max}
+            "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max, "stim_noise": a.stim_noise,
+            "training_ground": a.training_ground}
     commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": a.seed_base + k}
             for name, cs in commands for k in range(a.seeds)]
@@ -545,7 +556,9 @@ def main(argv: list[str] | None = None) -> int:
     on_failure = failure_printer(runs, failed, len(jobs), lambda j: f"{j['command']:>7s} seed {j['seed']}", save)
 
     print(f"{len(jobs)} runs: fig3_like + {a.commands} random commands × {a.seeds} seeds × {a.duration:g} s, "
-          f"params {a.params}, fidelity {a.fidelity}, {a.workers} workers", flush=True)
+          f"params {a.params}, fidelity {a.fidelity}, {a.workers} workers"
+          + (", with stimulation noise" if a.stim_noise else "") + (", on the training ground" if a.training_ground
+                                                                    else ""), flush=True)
     save(False)
     run_jobs(_run, jobs, a.workers, on_result, on_failure)
     runs.sort(key=lambda r: (r["command"], r["seed"]))

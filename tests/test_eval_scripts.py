@@ -481,3 +481,19 @@ def test_fidelity_report_tiny_run_writes_the_step_study(tmp_path):
     assert all(r["n"] == 1 and r["survived"] == 1 for r in d["step_convergence"])   # nobody falls in 0.5 s
     assert d["first_ticks"]["ours"]["tau"]["1"][0] == pytest.approx(120.418, abs=0.01)
     assert (tmp_path / "fidelity_steps.png").stat().st_size > 5_000 and (tmp_path / "fidelity.png").exists()
+
+
+def test_track_disturbance_flags_reach_the_runs_and_change_the_trajectory(tmp_path):
+    a = T.build_parser().parse_args(["--stim-noise", "--training-ground"])
+    assert a.stim_noise and a.training_ground
+    assert not T.build_parser().parse_args([]).stim_noise                           # off by default
+    job = {"params": "paper", "duration": 1.5, "fidelity": "paper", "timestep": None, "lead": 0.0,
+           "lead_window": 0.25, "ref_min": None, "ref_max": None, "command": "fig3", "command_seed": None, "seed": 5}
+    plain = T._run(job)["trace"]["v"]
+    np.testing.assert_array_equal(T._run({**job, "stim_noise": False})["trace"]["v"], plain)
+    assert not np.array_equal(T._run({**job, "stim_noise": True})["trace"]["v"], plain)
+    rc = T.main(["--duration", "1", "--seeds", "1", "--commands", "0", "--workers", "1", "--stim-noise",
+                 "--out", str(tmp_path)])
+    assert rc == 0
+    d = json.loads((tmp_path / "track.json").read_text())
+    assert d["config"]["stim_noise"] and not d["config"]["training_ground"] and d["runs"][0]["stim_noise"]
