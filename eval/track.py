@@ -16,6 +16,11 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
 * the 5th–95th percentile of ``v_mean_1s`` from t ≥ 5 s (the speed range actually run);
 * how many random commands reach the survival bar, ≥ 95 % of their seeds surviving (19 of 20; JSON
   ``random_commands_at_bar``);
+* a gait diagnostic, step irregularity: for each foot, the change |d_i − d_(i−1)| between successive stride
+  durations (strike to strike of the same foot) for the strides that end at t ≥ 5 s; the JSON gives its mean
+  (``stride_change``, s) and the share of strides that change by more than 30 ms (``irregular_strides``). A run that
+  keeps a regular gait stays near 0.05 (the 10 ms trace resolution and the noise); a period-2 limp of one leg,
+  which precedes most falls after a command change, raises it;
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
@@ -89,6 +94,7 @@ class TrackAnalysis(NamedTuple):
     floor_settle: float = 1.0              # first part of a hold left out of the floor mean [s]
     cmd_tol: float = 1e-9                  # "command at its minimum" tolerance [m/s]
     survival_bar: float = 0.95             # a command passes when this share of its seeds survives (19 of 20)
+    irregular_step: float = 0.03           # a stride is irregular when it differs from the foot's last by more [s]
 
 
 ANALYSIS = TrackAnalysis()
@@ -223,6 +229,29 @@ def speed_percentiles(t: np.ndarray, v_mean: np.ndarray, t_from: float = ANALYSI
         return float("nan"), float("nan")
     lo, hi = np.percentile(vm[m], q)
     return float(lo), float(hi)
+
+
+def step_irregularity(t: np.ndarray, strike_r: np.ndarray, strike_l: np.ndarray, t_from: float = ANALYSIS.t_from,
+                      threshold: float = ANALYSIS.irregular_step) -> tuple[float, float]:
+    """Stride-to-stride timing changes from the strike flags of a trace (1 where a strike fell in the sample).
+
+    For each foot, strikes are the rising edges of its flag, d_i the durations between successive strikes [s], and
+    |d_i − d_(i−1)| is kept for the strides that end at t ≥ ``t_from``. Returns (mean of those changes [s], share
+    of them above ``threshold``), both feet pooled; NaN, NaN when there are none.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    changes = []
+    for flag in (strike_r, strike_l):
+        f = np.asarray(flag) > 0.5
+        ts = t[np.flatnonzero(f[1:] & ~f[:-1]) + 1]
+        if f.size and f[0]:
+            ts = np.concatenate([t[:1], ts])
+        ch = np.abs(np.diff(np.diff(ts)))
+        changes.append(ch[ts[2:] >= t_from])
+    c = np.concatenate(changes)
+    if c.size == 0:
+        return float("nan"), float("nan")
+    return float(c.mean()), float(np.mean(c > threshold))
 
 
 def nan_stats(values: Iterable[float]) -> dict[str, float | int]:
@@ -423,9 +452,12 @@ def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float 
     acc, dec = sustained_accelerations(t, vm, t_fall)
     floor, c_min, floor_s = speed_floor(t, vm, vc, c_min=c_min, t_fall=t_fall)
     p5, p95 = speed_percentiles(t, vm)
+    change, irregular = (step_irregularity(t, tr["strike_r"], tr["strike_l"]) if "strike_r" in tr
+                         else (float("nan"), float("nan")))
     return {"rms": tracking_rms(t, vm, vc), "rms_centred": centred_rms(t, vm, vc), "acc_max": acc, "dec_min": dec,
             "floor": floor, "cmd_min": c_min,
-            "floor_seconds": floor_s, "v_p5": p5, "v_p95": p95}
+            "floor_seconds": floor_s, "v_p5": p5, "v_p95": p95, "stride_change": change,
+            "irregular_strides": irregular}
 
 
 def _run(job: dict) -> dict:
@@ -449,7 +481,8 @@ def summarise(runs: list[dict], duration: float) -> dict:
     return {"n": len(runs), "survived": sum(not r["fell"] for r in runs),
             "median_t_end": float(np.median([r["t_end"] for r in runs])) if runs else float("nan"),
             **{k: nan_stats(r.get(k, float("nan")) for r in runs)
-               for k in ("rms", "rms_centred", "acc_max", "dec_min", "floor", "v_p5", "v_p95")},
+               for k in ("rms", "rms_centred", "acc_max", "dec_min", "floor", "v_p5", "v_p95", "stride_change",
+                         "irregular_strides")},
             "duration": duration}
 
 
@@ -473,13 +506,13 @@ def print_table(summary: dict[str, dict], overall: dict) -> None:
     """Per-command and overall table, paper values in the last line."""
     head = (f"{'command':>10s} {'survived':>9s} {'RMS [m/s]':>12s} {'RMS centred':>12s} {'acc [m/s²]':>12s} "
             f"{'dec [m/s²]':>13s} "
-            f"{'floor [m/s]':>12s} {'v p5–p95 [m/s]':>15s}")
+            f"{'floor [m/s]':>12s} {'v p5–p95 [m/s]':>15s} {'irregular':>9s}")
     print(head)
     for name, s in [*summary.items(), ("overall", overall)]:
         rng = (f"{s['v_p5']['mean']:.2f}–{s['v_p95']['mean']:.2f}" if math.isfinite(s["v_p5"]["mean"]) else "n/a")
         print(f"{name:>10s} {s['survived']:4d}/{s['n']:<4d} {_fmt(s, 'rms'):>12s} {_fmt(s, 'rms_centred'):>12s} "
               f"{_fmt(s, 'acc_max'):>12s} "
-              f"{_fmt(s, 'dec_min'):>13s} {_fmt(s, 'floor'):>12s} {rng:>15s}")
+              f"{_fmt(s, 'dec_min'):>13s} {_fmt(s, 'floor'):>12s} {rng:>15s} {_fmt(s, 'irregular_strides'):>9s}")
     p = PAPER_TRACKING
     print(f"{'paper':>10s} {'(70 s)':>9s} {'':>12s} {'':>12s} {p.acceleration:>12.3f} {-p.acceleration:>13.3f} "
           f"{'>' + format(p.floor, '.2f'):>12s} {f'{p.stable_min:.2f}–{p.stable_max:.2f}':>15s}"

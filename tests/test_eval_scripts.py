@@ -497,3 +497,33 @@ def test_track_disturbance_flags_reach_the_runs_and_change_the_trajectory(tmp_pa
     assert rc == 0
     d = json.loads((tmp_path / "track.json").read_text())
     assert d["config"]["stim_noise"] and not d["config"]["training_ground"] and d["runs"][0]["stim_noise"]
+
+
+def _strike_flags(t, times):
+    f = np.zeros_like(t)
+    f[np.rint(np.asarray(times) / 0.01).astype(int)] = 1.0      # the 10 ms sample each strike falls in
+    return f
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.35, 0.7), st.floats(0.0, 0.3))
+def test_step_irregularity_of_a_regular_gait_is_zero(period, offset):
+    t = np.round(np.arange(0.0, 30.0, 0.01), 2)            # the trace's 10 ms samples
+    right = 0.2 + np.arange(int(28.0 / period)) * round(period, 2)
+    left = right + round(offset, 2)
+    change, share = T.step_irregularity(t, _strike_flags(t, right), _strike_flags(t, left))
+    assert change < 1e-6 and share == 0.0
+
+
+def test_step_irregularity_counts_a_period_two_limp_of_one_leg():
+    t = np.round(np.arange(0.0, 30.0, 0.01), 2)
+    right = np.arange(0.0, 29.0, 1.0)                                 # strides of 1.00 s
+    left = np.cumsum(np.tile([0.96, 1.04], 15))[:-2] + 0.5          # strides alternating 0.96 / 1.04 s: Δ 0.08 s
+    change, share = T.step_irregularity(t, _strike_flags(t, right), _strike_flags(t, left), t_from=5.0)
+    n_r = np.sum(right[2:] >= 5.0)
+    n_l = np.sum(left[2:] >= 5.0)
+    assert share == pytest.approx(n_l / (n_r + n_l))
+    assert change == pytest.approx(0.08 * n_l / (n_r + n_l))
+    assert T.step_irregularity(t, np.zeros_like(t), np.zeros_like(t)) == (pytest.approx(float("nan"), nan_ok=True),) * 2
+    only_early = T.step_irregularity(t, _strike_flags(t, right), _strike_flags(t, left), t_from=40.0)
+    assert all(math.isnan(x) for x in only_early)
