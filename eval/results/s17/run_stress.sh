@@ -1,6 +1,8 @@
 #!/bin/bash
 # Session 17 stress screens: eval.track with --stim-noise --training-ground on session 15's screening seeds
 # 34000+ x commands 35000+ (210 runs each), for the parameter files given as NAME=FILE.
+# As run: run_stress.sh s15=assets/params/tracking_s15.json s16=assets/params/tracking_s16.json, stopped after 56 runs
+# of tracking_s15.json: 51 of them fell (2 seeds within 1 s, most others once the bumps grew), too many to rank sets.
 cd "$(dirname "$0")/../../.." || exit 1
 for nf in "$@"; do
   n=${nf%%=*}; f=${nf#*=}
