@@ -18,9 +18,9 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
   ``random_commands_at_bar``);
 * a gait diagnostic, step irregularity: for each foot, the change |d_i − d_(i−1)| between successive stride
   durations (strike to strike of the same foot) for the strides that end at t ≥ 5 s; the JSON gives its mean
-  (``stride_change``, s) and the share of strides that change by more than 30 ms (``irregular_strides``). A run that
-  keeps a regular gait stays near 0.05 (the 10 ms trace resolution and the noise); a period-2 limp of one leg,
-  which precedes most falls after a command change, raises it;
+  (``stride_change``, s) and the share of strides that change by more than 30 ms (``irregular_strides``). Over
+  the same 40 random-command runs of 40 s, ``tracking_s15.json`` averages 0.05 and ``tracking_s16.json`` 0.09
+  (session 17); a period-2 limp of one leg, seen before falls after a command change, raises it;
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
