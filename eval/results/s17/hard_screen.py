@@ -14,11 +14,10 @@ with VARIANTS_JSON = '{"name": ["assets/params/FILE.json", {"option": value, ...
 
 import json
 import sys
-from multiprocessing import get_context
-
-import numpy as np
 
 sys.path.insert(0, ".")
+
+from irregularity_screen import report, run_all  # noqa: E402  (this script's folder is on sys.path)
 
 from eval.track import analyse_trace  # noqa: E402
 
@@ -49,14 +48,7 @@ def main() -> None:
     jobs = [dict(name=name, params=spec[0], opts=spec[1], values=spec[2] if len(spec) > 2 else {},
                  command_seed=38000 + j, seed=39000 + k, duration=duration)
             for name, spec in variants.items() for j in range(n_cmd) for k in range(n_seed)]
-    with get_context("spawn").Pool(2) as pool:
-        res = pool.map(run, jobs, chunksize=1)
-    with open(sys.argv[5], "w") as f:
-        json.dump(res, f)
-    for name in variants:
-        rs = [r for r in res if r["name"] == name]
-        rms, frac = (np.nanmean([r[k] for r in rs]) for k in ("rms", "frac"))
-        print(f"{name} falls {sum(r['fell'] for r in rs)} / {len(rs)} rms {rms:.4f} irregular {frac:.3f}", flush=True)
+    report(variants, run_all(run, jobs, sys.argv[5]))
 
 
 if __name__ == "__main__":

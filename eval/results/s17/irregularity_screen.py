@@ -35,21 +35,33 @@ def run(job: dict) -> dict:
                 rms=a["rms"])
 
 
+def run_all(run_fn, jobs: list[dict], out_path: str) -> list[dict]:
+    """``run_fn`` over ``jobs`` in a 2-process spawn pool; every result written to ``out_path`` (JSON)."""
+    with get_context("spawn").Pool(2) as pool:
+        res = pool.map(run_fn, jobs, chunksize=1)
+    with open(out_path, "w") as f:
+        json.dump(res, f)
+    return res
+
+
+def report(variants: dict, res: list[dict]) -> None:
+    """One line per variant: falls, mean RMS and mean share of irregular strides (and mean stride change)."""
+    for name in variants:
+        rs = [r for r in res if r["name"] == name]
+        line = f"{name} falls {sum(r['fell'] for r in rs)} / {len(rs)}"
+        for key, label in (("irr", "irr"), ("frac", "frac>30ms"), ("rms", "rms")):
+            if key in rs[0]:
+                line += f" {label} {np.nanmean([r[key] for r in rs]):.4f}"
+        print(line, flush=True)
+
+
 def main() -> None:
     variants = json.loads(sys.argv[1])
     n_cmd, n_seed, duration = int(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
     jobs = [dict(name=name, params=pf, opts=opts, command=f"rand{j:02d}", command_seed=36000 + j, seed=37000 + k,
                  duration=duration)
             for name, (pf, opts) in variants.items() for j in range(n_cmd) for k in range(n_seed)]
-    with get_context("spawn").Pool(2) as pool:
-        res = pool.map(run, jobs, chunksize=1)
-    with open(sys.argv[5], "w") as f:
-        json.dump(res, f)
-    for name in variants:
-        rs = [r for r in res if r["name"] == name]
-        irr, frac, rms = (np.nanmean([r[k] for r in rs]) for k in ("irr", "frac", "rms"))
-        print(f"{name} falls {sum(r['fell'] for r in rs)} / {len(rs)} irr {irr:.4f} frac>30ms {frac:.3f} rms {rms:.4f}",
-              flush=True)
+    report(variants, run_all(run, jobs, sys.argv[5]))
 
 
 if __name__ == "__main__":
