@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from coman_run_env import layout as L
@@ -259,9 +259,15 @@ def _random_muscle_state(rng, lce_lo=0.6, lce_hi=1.4):
 
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.floats(0.0, 0.8), st.floats(1.0, 2.5), st.floats(0.0, 2.0))
+@example(232, 0.229389675665572, 1.588422, 1.9210661779569573)     # GAS at l_CE ≈ 0.46 l_opt: v_CE differs 1.9e-13
 def test_muscles_step_equals_hill_step_on_random_states(seed, lce_lo, lce_hi, q_scale):
     """All branches of the folded, branch-free sub-step (slack tendon, buffer, concentric, eccentric, saturated,
-    f_l floor) against the per-muscle reference, to rounding."""
+    f_l floor) against the per-muscle reference, to rounding.
+
+    v_CE comes from inverting the force-velocity curve, F_CE / (a·f_l), so its rounding is amplified by 1/(a·f_l)
+    on a short fibre: the two orderings of the same sums then differ by up to ~2e-13 of v_max·l_opt (seen in CI with
+    the example above, while a, l_CE and the forces agree to 2e-14). v_CE gets an absolute tolerance of 1e-12 of its
+    scale; the other four keep 1e-13."""
     rng = np.random.default_rng(seed)
     st_ = _random_muscle_state(rng, lce_lo, lce_hi)
     before = st_.copy()
@@ -274,7 +280,9 @@ def test_muscles_step_equals_hill_step_on_random_states(seed, lce_lo, lce_hi, q_
                            m.v_max, m.l_opt, m.l_slack, 1e-3, 5)
         got = [st_[off + i] for off in (M.ST_A, M.ST_LCE, M.ST_VCE, M.ST_FM, M.ST_FCE)]
         scale = (1.0, m.l_opt, m.v_max * m.l_opt, m.F_max, m.F_max)
-        np.testing.assert_allclose(np.divide(got, scale), np.divide(want, scale), rtol=1e-12, atol=1e-13)
+        atol = (1e-13, 1e-13, 1e-12, 1e-13, 1e-13)
+        for g, w, sc, tol in zip(got, want, scale, atol, strict=True):
+            np.testing.assert_allclose(g / sc, w / sc, rtol=1e-12, atol=tol)
 
 
 def test_muscles_step_trig_uses_the_shared_cos_sin():
