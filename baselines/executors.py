@@ -328,9 +328,29 @@ def _evaluate_survival(task: EvalTask) -> EvalOutcome:
     return EvalOutcome(score["score"], components, float(report.sim_seconds), info)
 
 
-SIM_OBJECTIVES: dict[str, Any] = {"sim": _evaluate_sim, "survival": _evaluate_survival}
+def _evaluate_stress(task: EvalTask) -> EvalOutcome:
+    """The ``stress`` objective (``coman_run_env.simulation.stress_evaluate``; not in the paper): per seed, one run at
+    each constant speed of the spec and ``random_commands`` runs under stress commands (fast-changing, 1.4–1.7 m/s),
+    all scored by ``coman_run_env.task.stress.stress_score``: tracking RMS, stride irregularity and the share of the
+    horizon lost to falls."""
+    from coman_run_env.simulation import stress_evaluate
+
+    spec = task.spec
+    params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
+    score, runs = stress_evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration,
+                                  random_commands=spec.random_commands, fidelity=spec.fidelity,
+                                  torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
+                                  training_ground=spec.training_ground,
+                                  **({} if spec.timestep is None else {"timestep": spec.timestep}))
+    components = {k: v for k, v in score.items() if k != "score"}
+    return EvalOutcome(score["score"], components, float(sum(r["sim_seconds"] for r in runs)),
+                       {"n_runs": len(runs), "n_fell": int(sum(r["fell"] for r in runs))})
+
+
+SIM_OBJECTIVES: dict[str, Any] = {"sim": _evaluate_sim, "survival": _evaluate_survival, "stress": _evaluate_stress}
 """Simulator objectives by name: ``sim`` = the paper's fitness (FITNESS.md), ``survival`` = the survival score of
-``coman_run_env.task.robustness`` (not in the paper; a robustness objective)."""
+``coman_run_env.task.robustness``, ``stress`` = the stress-tracking score of ``coman_run_env.task.stress`` (the last
+two are not in the paper; robustness objectives)."""
 
 
 def evaluate_task(task: EvalTask) -> EvalOutcome:

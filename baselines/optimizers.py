@@ -302,6 +302,9 @@ class OptimizerConfig:
         names: coordinate names (for the CSV).
         sigma_stds: CMA-ES per-coordinate multipliers of ``sigma0`` (``None``: the same step in every unit
             coordinate, as in every run before session 11); see ``SearchSpace.natural_steps``.
+        common_seeds: every evaluation of a generation runs the same seeds (common random numbers: candidates are
+            ranked on the same noise and commands, which cuts the ranking noise of a noisy objective; the seeds still
+            change from one generation to the next). ``False`` (default): seeds per (generation, index).
     """
 
     algo: str
@@ -314,6 +317,7 @@ class OptimizerConfig:
     x0: tuple[float, ...] | None = None
     names: tuple[str, ...] | None = None
     sigma_stds: tuple[float, ...] | None = None
+    common_seeds: bool = False
 
     def __post_init__(self) -> None:
         if self.algo not in ALGORITHMS:
@@ -353,7 +357,14 @@ class OptimizerConfig:
                 d[k] = list(d[k])
         if d["sigma_stds"] is None:
             del d["sigma_stds"]          # the identity of an isotropic run is that of runs made before the option
+        if not d["common_seeds"]:
+            del d["common_seeds"]        # likewise for runs made before session 18
         return d
+
+    def task_seeds(self, generation: int, index: int) -> tuple[int, ...]:
+        """The run seeds of evaluation ``index`` of ``generation`` (:func:`eval_seeds`; index 0's for every index
+        with ``common_seeds``)."""
+        return eval_seeds(self.seed, generation, 0 if self.common_seeds else index, self.seeds_per_eval)
 
 
 @dataclass(frozen=True)
@@ -746,8 +757,7 @@ def _run_generation(state: RunState, spec: EvalSpec, pool: EvaluationPool, journ
     g = state.generation
     t0 = time.monotonic()
     xs = state.backend.ask()
-    tasks = [EvalTask(g, i, tuple(float(v) for v in x), eval_seeds(cfg.seed, g, i, cfg.seeds_per_eval), spec)
-             for i, x in enumerate(xs)]
+    tasks = [EvalTask(g, i, tuple(float(v) for v in x), cfg.task_seeds(g, i), spec) for i, x in enumerate(xs)]
     reused = journal.lookup(tasks)
     journal.start([(tasks[i], o) for i, o in sorted(reused.items())])
     if reused:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -38,8 +39,9 @@ from .control.controller import (
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
 from .task.speed_profiles import constant, piecewise_random
+from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, tracking_rms
 
-__all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "TRACE_KEYS", "TRACE_DT"]
+__all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "stress_evaluate", "TRACE_KEYS", "TRACE_DT"]
 
 TICK = 1e-3
 """Controller period [s] (COMAN_MODEL.md §9)."""
@@ -497,6 +499,47 @@ def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.
     agg = aggregate([r.fitness for r in runs])
     return EvalReport(fitness=agg.total, components=dict(agg.components), runs=runs,
                       sim_seconds=float(sum(r.sim_seconds for r in runs)), speeds=speeds, seeds=seeds)
+
+
+STRESS_COMMAND_SEED_OFFSET = 3000
+"""``stress_evaluate``'s stress command j of seed s is ``piecewise_random(_run_seed(s, 3000 + j), **STRESS_COMMANDS)``
+(other offsets than ``evaluate``'s random commands, so that the two never share a command) ..."""
+STRESS_RUN_SEED_OFFSET = 4000
+"""... and its run (noise) seed is ``_run_seed(s, 4000 + j)``."""
+
+
+def stress_evaluate(params: ControllerParams, speeds: Sequence[float] = (1.3,), seeds: Sequence[int] = (0,),
+                    duration: float = 40.0, random_commands: int = 4,
+                    **simulate_kwargs) -> tuple[dict[str, float], list[dict[str, Any]]]:
+    """The stress-tracking score (``task.stress``; not in the paper) of ``params``: per seed, one run at each constant
+    speed of ``speeds`` [m/s] (run seed ``_run_seed(s, i)``, as ``evaluate``) and ``random_commands`` runs under
+    stress commands (``task.stress.STRESS_COMMANDS``: 1.4–1.7 m/s, holds of 1–3 s, ramps of 0.3 m/s²), each
+    ``duration`` [s]. ``simulate_kwargs`` go to ``simulate`` (fidelity, noise switches, physics step).
+
+    Returns (``stress_score`` of all runs, the runs: ``rms``, ``irregular``, ``t_end``, ``duration``, ``fell``,
+    ``sim_seconds``, ``seed``, ``command`` ("const:<v>" or "stress:<j>")).
+    """
+    seeds = tuple(int(s) for s in seeds)
+    if not seeds:
+        raise ValueError("stress_evaluate() needs at least one seed")
+    if isinstance(random_commands, bool) or not isinstance(random_commands, (int, np.integer)) or random_commands < 0:
+        raise ValueError(f"random_commands must be an integer >= 0, got {random_commands!r}")
+    if not speeds and random_commands == 0:
+        raise ValueError("stress_evaluate() needs at least one speed or stress command")
+    runs: list[dict[str, Any]] = []
+    for s in seeds:
+        plan = [(f"const:{float(v)}", constant(float(v)), _run_seed(s, i)) for i, v in enumerate(speeds)]
+        plan += [(f"stress:{j}", piecewise_random(_run_seed(s, STRESS_COMMAND_SEED_OFFSET + j), duration=duration,
+                                                  **STRESS_COMMANDS._asdict()),
+                  _run_seed(s, STRESS_RUN_SEED_OFFSET + j)) for j in range(int(random_commands))]
+        for name, cmd, run_seed in plan:
+            r = simulate(params, cmd, duration=duration, seed=run_seed, **simulate_kwargs)
+            tr = r.trace
+            _, irregular = step_irregularity(tr["t"], tr["strike_r"], tr["strike_l"])
+            runs.append({"rms": tracking_rms(tr["t"], tr["v_mean_1s"], tr["v_cmd"]), "irregular": irregular,
+                         "t_end": float(r.t_end), "duration": float(duration), "fell": bool(r.fell),
+                         "sim_seconds": float(r.sim_seconds), "seed": s, "command": name})
+    return stress_score(runs), runs
 
 
 def _run_seed(seed: int, speed_index: int) -> int:

@@ -66,6 +66,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
+from coman_run_env.task.stress import STRESS_SCORING, step_irregularity, tracking_rms  # noqa: F401  (re-exported)
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -87,14 +88,15 @@ PAPER_TRACKING = PaperTracking()
 class TrackAnalysis(NamedTuple):
     """Analysis settings of this script (my choices, documented in the module docstring)."""
 
-    t_from: float = 5.0                    # metrics use trace samples with t ≥ t_from [s]
+    t_from: float = STRESS_SCORING.t_from  # metrics use trace samples with t ≥ t_from [s] (5 s)
     slope_window: float = 1.0              # length of the sliding line-fit window [s]
     fall_margin: float = 1.0               # slope windows ending later than t_fall − fall_margin are dropped [s]
     floor_min_hold: float = 2.0            # a minimum-command hold must last at least this long [s]
     floor_settle: float = 1.0              # first part of a hold left out of the floor mean [s]
     cmd_tol: float = 1e-9                  # "command at its minimum" tolerance [m/s]
     survival_bar: float = 0.95             # a command passes when this share of its seeds survives (19 of 20)
-    irregular_step: float = 0.03           # a stride is irregular when it differs from the foot's last by more [s]
+    irregular_step: float = STRESS_SCORING.irregular_step  # a stride is irregular when it differs from the
+    #                                         foot's last by more [s] (30 ms)
 
 
 ANALYSIS = TrackAnalysis()
@@ -112,15 +114,6 @@ SEEDS = SeedBases()
 
 
 # ------------------------------------------------------------------------------------------------ pure analysis
-def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: float = ANALYSIS.t_from) -> float:
-    """RMS [m/s] of ``v_mean − v_cmd`` over the samples with ``t ≥ t_from`` where both are finite; NaN if none."""
-    t, vm, vc = (np.asarray(a, dtype=np.float64) for a in (t, v_mean, v_cmd))
-    m = (t >= t_from) & np.isfinite(vm) & np.isfinite(vc)
-    if not m.any():
-        return float("nan")
-    return float(np.sqrt(np.mean((vm[m] - vc[m]) ** 2)))
-
-
 def centred_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: float = ANALYSIS.t_from,
                 span: float = ANALYSIS.slope_window) -> float:
     """:func:`tracking_rms` with the centred ``span`` mean instead of the trailing one: the trailing mean at t + span/2
@@ -229,29 +222,6 @@ def speed_percentiles(t: np.ndarray, v_mean: np.ndarray, t_from: float = ANALYSI
         return float("nan"), float("nan")
     lo, hi = np.percentile(vm[m], q)
     return float(lo), float(hi)
-
-
-def step_irregularity(t: np.ndarray, strike_r: np.ndarray, strike_l: np.ndarray, t_from: float = ANALYSIS.t_from,
-                      threshold: float = ANALYSIS.irregular_step) -> tuple[float, float]:
-    """Stride-to-stride timing changes from the strike flags of a trace (1 where a strike fell in the sample).
-
-    For each foot, strikes are the rising edges of its flag, d_i the durations between successive strikes [s], and
-    |d_i − d_(i−1)| is kept for the strides that end at t ≥ ``t_from``. Returns (mean of those changes [s], share
-    of them above ``threshold``), both feet pooled; NaN, NaN when there are none.
-    """
-    t = np.asarray(t, dtype=np.float64)
-    changes = []
-    for flag in (strike_r, strike_l):
-        f = np.asarray(flag) > 0.5
-        ts = t[np.flatnonzero(f[1:] & ~f[:-1]) + 1]
-        if f.size and f[0]:
-            ts = np.concatenate([t[:1], ts])
-        ch = np.abs(np.diff(np.diff(ts)))
-        changes.append(ch[ts[2:] >= t_from])
-    c = np.concatenate(changes)
-    if c.size == 0:
-        return float("nan"), float("nan")
-    return float(c.mean()), float(np.mean(c > threshold))
 
 
 def nan_stats(values: Iterable[float]) -> dict[str, float | int]:

@@ -306,3 +306,20 @@ def test_sigma_stds_are_checked_and_absent_from_an_isotropic_runs_identity():
         OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 0.0, 1.0))
     assert "sigma_stds" not in OptimizerConfig(algo="cma", dim=3).identity()
     assert OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 2.0, 3.0)).identity()["sigma_stds"] == [1.0, 2.0, 3.0]
+
+
+# --- common random numbers -----------------------------------------------------------------------------------------
+def test_common_seeds_give_every_candidate_of_a_generation_the_same_seeds_and_new_ones_per_generation(tmp_path):
+    cfg = OptimizerConfig(algo="cma", dim=3, seed=4, popsize=4, seeds_per_eval=2, common_seeds=True)
+    assert cfg.task_seeds(1, 0) == cfg.task_seeds(1, 3) == eval_seeds(4, 1, 0, 2)
+    assert cfg.task_seeds(1, 0) != cfg.task_seeds(2, 0)
+    plain = OptimizerConfig(algo="cma", dim=3, seed=4, popsize=4, seeds_per_eval=2)
+    assert plain.task_seeds(1, 3) == eval_seeds(4, 1, 3, 2) != plain.task_seeds(1, 0)
+    assert "common_seeds" not in plain.identity() and cfg.identity()["common_seeds"] is True
+    with EvaluationPool("serial", spec=SPHERE) as pool:
+        state = run_optimization(cfg, SPHERE, pool, tmp_path, Budget(evals=12), progress=False, tensorboard=False)
+    by_gen: dict[int, set] = {}
+    for r in state.records:
+        by_gen.setdefault(r.generation, set()).add(r.seeds)
+    assert len(by_gen) == 3 and all(len(s) == 1 for s in by_gen.values())
+    assert len(set.union(*by_gen.values())) == 3

@@ -126,9 +126,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--random-commands", type=int, default=0,
                    help="per seed, also run this many seeded piecewise-random commands in [1.25, 1.7] m/s over "
                         "--duration and average them with the --speeds runs into the fitness (not in the paper: a "
-                        "speed-tracking robustness objective)")
+                        "speed-tracking robustness objective); with --objective stress, this many stress commands "
+                        "(1.4-1.7 m/s, holds of 1-3 s, ramps of 0.3 m/s^2)")
     g.add_argument("--seeds-per-eval", type=int, default=1,
                    help="noise seeds per evaluation (each runs every speed); the fitness is the mean over runs")
+    g.add_argument("--common-seeds", action="store_true",
+                   help="every candidate of a generation runs the same seeds (common random numbers; the seeds "
+                        "change between generations): ranks candidates of a noisy objective on the same noise")
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
     g.add_argument("--timestep", type=timestep_argument, default=None, metavar="SECONDS",
                    help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
@@ -142,9 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--objective", default="sim",
                    help="sim (the simulator, maximising the paper's fitness), survival (the same runs scored by the "
                         "share of the horizon survived less a penalty for a constant command run more than 0.025 "
-                        "m/s off its speed; coman_run_env.task.robustness; not in the paper), or analytic:sphere / "
-                        "analytic:noisy_sphere (cheap test functions of the unit vector, for testing and benchmarking "
-                        "this machinery)")
+                        "m/s off its speed; coman_run_env.task.robustness; not in the paper), stress (per seed the "
+                        "--speeds runs and --random-commands stress-command runs, scored 1 - mean(RMS + 0.1 x "
+                        "irregular-stride share), falls costing 0.5 m/s per share of the horizon lost; "
+                        "coman_run_env.task.stress; not in the paper), or analytic:sphere / analytic:noisy_sphere "
+                        "(cheap test functions of the unit vector, for testing and benchmarking this machinery)")
     g = p.add_argument_group("execution")
     g.add_argument("--workers", default="auto",
                    help="local process-pool size: auto (one per core), K, or 0 (serial, in this process)")
@@ -257,6 +263,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "speeds": list(spec.speeds),
         "duration_s": spec.duration,
         "seeds_per_eval": cfg.seeds_per_eval,
+        "common_seeds": cfg.common_seeds,
         "random_commands": spec.random_commands,
         "run_conditions": {"torque_noise": spec.torque_noise, "stim_noise": spec.stim_noise,
                            "training_ground": spec.training_ground},
@@ -307,7 +314,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = OptimizerConfig(algo=a.algo, dim=space.dim, seed=a.seed, popsize=a.popsize,
                               seeds_per_eval=a.seeds_per_eval, sigma0=a.sigma0,
                               pso=PSOConstants(a.omega, a.phi_p, a.phi_g, PSO_REPOSITORY.popsize), x0=x0,
-                              names=space.names, sigma_stds=stds)
+                              names=space.names, sigma_stds=stds, common_seeds=a.common_seeds)
     except ValueError as e:
         parser.error(str(e))
     budget_evals = a.budget_evals
