@@ -293,7 +293,7 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     Passing the observed command through (``action = obs[observation_structure["commanded_speed"]]``, or exactly
     ``info["commanded_speed"]``) is the paper's controller. A parameter set with a speed limit
-    (``ControllerParams.v_ref_max``, e.g. ``tracking_s7.json``'s 1.575 m/s; the default ``tracking.json`` of session 15
+    (``ControllerParams.v_ref_max``, e.g. ``tracking_s7.json``'s 1.575 m/s; the default ``tracking.json`` (session 18)
     has none) feeds min(action, v_ref_max) to the laws from the 6th strike on. A set with a lead on the command's
     slope (``ControllerParams.command_lead_time``) applies it to the action as to any command: a changing action is
     led by T times its slope over the last ``command_lead_window`` seconds.

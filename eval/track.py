@@ -472,13 +472,15 @@ def _fmt(s: dict, key: str, digits: int = 3) -> str:
     return f"{m:.{digits}f}±{sd:.{digits}f}"
 
 
-def print_table(summary: dict[str, dict], overall: dict) -> None:
-    """Per-command and overall table, paper values in the last line."""
+def print_table(summary: dict[str, dict], overall: dict, random: dict | None = None) -> None:
+    """Per-command table, then the random commands together (``random``: the group the issue's tracking bar is
+    about) and all runs, paper values in the last line."""
     head = (f"{'command':>10s} {'survived':>9s} {'RMS [m/s]':>12s} {'RMS centred':>12s} {'acc [m/s²]':>12s} "
             f"{'dec [m/s²]':>13s} "
             f"{'floor [m/s]':>12s} {'v p5–p95 [m/s]':>15s} {'irregular':>9s}")
     print(head)
-    for name, s in [*summary.items(), ("overall", overall)]:
+    groups = [*summary.items(), *([("random", random)] if random and random["n"] else []), ("overall", overall)]
+    for name, s in groups:
         rng = (f"{s['v_p5']['mean']:.2f}–{s['v_p95']['mean']:.2f}" if math.isfinite(s["v_p5"]["mean"]) else "n/a")
         print(f"{name:>10s} {s['survived']:4d}/{s['n']:<4d} {_fmt(s, 'rms'):>12s} {_fmt(s, 'rms_centred'):>12s} "
               f"{_fmt(s, 'acc_max'):>12s} "
@@ -567,7 +569,8 @@ def main(argv: list[str] | None = None) -> int:
     runs.sort(key=lambda r: (r["command"], r["seed"]))
     summary = {name: summarise([r for r in runs if r["command"] == name], a.duration) for name, _ in commands}
     overall = summarise(runs, a.duration)
-    print_table(summary, overall)
+    random = summarise([r for r in runs if r["command"].startswith("rand")], a.duration)
+    print_table(summary, overall, random)
     at_bar = commands_at_bar(summary)
     n_rand = len(at_bar["passed"]) + len(at_bar["below"])
     if n_rand:
@@ -581,7 +584,7 @@ def main(argv: list[str] | None = None) -> int:
         tr = fig3_traces[best["seed"]]
         np.savez_compressed(out_dir / "track_fig3_trace.npz", **tr)
         plot_fig3(tr, best, out_dir / "track_fig3.png")
-    save(True, {"summary": summary, "overall": overall, "random_commands_at_bar": at_bar,
+    save(True, {"summary": summary, "overall": overall, "random_commands": random, "random_commands_at_bar": at_bar,
                 "fig3_plotted_seed": best["seed"] if best else None})
     print(f"wrote {json_path}" + (f" and {out_dir / 'track_fig3.png'}" if best else "")
           + f" in {time.perf_counter() - t0:.0f} s ({len(failed)} failed runs)")

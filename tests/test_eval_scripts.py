@@ -214,6 +214,8 @@ def test_track_main_tiny_run_writes_json_plot_and_seeds(tmp_path):
     assert d["config"]["command_seeds"] == {"fig3": None, "rand00": 80000}
     assert d["config"]["run_seeds"] == [70000]
     assert set(d["summary"]) == {"fig3", "rand00"} and d["overall"]["n"] == 2
+    assert d["random_commands"]["n"] == 1                 # the random commands alone, without the Fig. 3 command
+    assert d["random_commands"]["rms"]["mean"] == d["summary"]["rand00"]["rms"]["mean"]
     bar = d["random_commands_at_bar"]
     assert bar["bar"] == 0.95 and set(bar["passed"]) | set(bar["below"]) == {"rand00"}
     for r in d["runs"]:
