@@ -273,18 +273,17 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
     assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
     # the matched-budget pair under the 62.5 µs physics step (CMA-ES, session 14; PSO, session 15), both from the
-    # same start with its lead bound and τ feedback kept; the default set since session 15 is the PSO one without the
+    # same start with its lead bound and τ feedback kept; the default set of sessions 15–17 is the PSO one without the
     # lead bound and with a two-sided feedback on τ (tracking_s15.json)
-    current, s15, s14, pso = (ControllerParams.load(d / f) for f in ("tracking.json", "tracking_s15.json",
-                                                                     "tracking_s14.json", "tracking_pso_s15.json"))
-    assert current.values() == s15.values() == pso.values() and pso.values() != s14.values() != tracking.values()
+    s15, s14, pso = (ControllerParams.load(d / f) for f in ("tracking_s15.json", "tracking_s14.json",
+                                                            "tracking_pso_s15.json"))
+    assert s15.values() == pso.values() and pso.values() != s14.values() != tracking.values()
     for p in (pso, s14):
         assert limits(p) == (inf, inf, inf, 0.05, inf)
         assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
-    for p in (current, s15):
-        assert limits(p) == (inf, inf, inf, inf, inf)
-        assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.2, 0.2)
-    assert current.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
+    assert limits(s15) == (inf, inf, inf, inf, inf)
+    assert (s15.tau_feedback_gain, s15.tau_feedback_clip, s15.tau_feedback_brake_clip) == (1.0, 0.2, 0.2)
+    assert s15.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
     # session 16: tracking_s15.json with a lead on the command's slope (unbounded, and bounded by the body's shortfall),
     # and with a stronger feedback on τ
     lead, fb15, s16 = (ControllerParams.load(d / f) for f in ("tracking_cmdlead_s16.json", "tracking_fb15_s16.json",
@@ -293,6 +292,13 @@ def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_l
     assert s16 == lead.with_options(command_lead_gap=0.0, provenance=s16.provenance)
     assert lead == s15.with_options(command_lead_time=0.4, command_lead_window=0.4, provenance=lead.provenance)
     assert fb15 == s15.with_options(tau_feedback_gain=1.5, provenance=fb15.provenance)
+    # session 18: the default set is tracking_s18.json, tracking_s16.json's options with a τ-feedback gain of 1.75 on
+    # values re-optimised by CMA-ES (the stress objective, robust space)
+    current, s18 = ControllerParams.load(d / "tracking.json"), ControllerParams.load(d / "tracking_s18.json")
+    assert current == s18.with_options(provenance=current.provenance)
+    assert s18.values() != s16.values()
+    assert s18.with_options(tau_feedback_gain=1.0, provenance=s16.provenance).replace(**s16.values()) == s16
+    assert s18.provenance["physics_step_s"] == 62.5e-6 and s18.provenance["session"] == 18
 
 
 def _write(tmp_path, d):
