@@ -51,6 +51,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv, VecNormalize, sync_envs_normalization
 
 import coman_run_env  # noqa: F401 - registers ComanRun-v0 (cheap: its exports are lazy)
+from coman_run_env.task.stress import tracking_rms as _stress_tracking_rms
 
 __all__ = [
     "ENV_ID", "ALGOS", "ACTION_MODES", "PROTOCOL", "Protocol", "TaskSpec", "AgentConfig", "EpisodeResult",
@@ -948,14 +949,10 @@ def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t0: float
     """RMS of (running-mean speed − command) [m/s] over samples with t ≥ t0 (1 ns slack for float sample times)
     and a defined running mean.
 
-    NaN if no sample qualifies (e.g. the robot fell before t0).
+    NaN if no sample qualifies (e.g. the robot fell before t0). The same measure as ``eval.track``'s
+    (``coman_run_env.task.stress.tracking_rms``), with the slack.
     """
-    t = np.asarray(t, dtype=np.float64)
-    err = np.asarray(v_mean, dtype=np.float64) - np.asarray(v_cmd, dtype=np.float64)
-    sel = (t >= t0 - 1e-9) & np.isfinite(err)
-    if not np.any(sel):
-        return float("nan")
-    return float(np.sqrt(np.mean(err[sel] ** 2)))
+    return _stress_tracking_rms(t, v_mean, v_cmd, t_from=t0 - 1e-9)
 
 
 @dataclass
