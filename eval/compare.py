@@ -100,7 +100,10 @@ def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | N
     key = (agent, fidelity, duration, timestep)
     if key in _CACHE:
         return _CACHE[key]
-    from baselines.sb3 import TaskSpec, baseline_policy, load_agent, make_env, with_task
+    from baselines.rl.envs import make_env
+    from baselines.rl.policies import baseline_policy
+    from baselines.rl.protocol import TaskSpec, with_task
+    from baselines.rl.runs import load_agent
 
     if agent.kind == "sb3":
         assert agent.run_dir is not None
@@ -119,8 +122,8 @@ def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | N
 
 def evaluate_job(agent: AgentSpec, seed: int, fidelity: str, duration: float,
                  timestep: float | None = None) -> dict[str, Any]:
-    """One (agent, seed) episode → its :class:`~baselines.sb3.EpisodeResult` as a dict (+ wall seconds)."""
-    from baselines.sb3 import run_episode
+    """One (agent, seed) episode → its :class:`~baselines.rl.episodes.EpisodeResult` as a dict (+ wall seconds)."""
+    from baselines.rl.episodes import run_episode
 
     t0 = time.perf_counter()
     try:
@@ -359,7 +362,7 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
                 opt_runs: dict[str, str | None] | None = None, params_dir: Path = PARAMS_DIR,
                 plot: bool = True) -> dict[str, Any]:
     """Evaluate every agent on the protocol, write ``compare.{md,json}`` and the learning-curve plot to ``out``."""
-    from baselines.sb3 import PROTOCOL
+    from baselines.rl.protocol import PROTOCOL
 
     if n_seeds > len(PROTOCOL.compare_seeds):
         seeds = tuple(PROTOCOL.compare_seeds[0] + k for k in range(n_seeds))

@@ -1,6 +1,7 @@
 # PPO on ComanRun-v0 (RL Zoo hyperparameter format: one entry per env id and action mode, "<env id>-<mode>").
-# Read by baselines.sb3.load_hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
+# Read by baselines.rl.hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
 # policy_kwargs go to stable_baselines3.PPO(...). "lin_<x>" = linear schedule from x to 0.
+# normalize / policy_kwargs strings are RL Zoo Python, parsed (never eval'd) by baselines.rl.hyperparams.literal_python.
 # Actions are rescaled to [-1, 1] (gymnasium RescaleAction): speed mode maps [1.0, 2.0] m/s, params mode the 8 law
 # values' boxes. One agent step = control_dt = 0.05 s simulated, so 5e5 steps = 25 000 simulated seconds
 # (about 1 h wall with 2 SubprocVecEnv workers at paper fidelity on a 2-core machine).

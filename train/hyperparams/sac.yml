@@ -1,12 +1,12 @@
 # SAC on ComanRun-v0 (RL Zoo hyperparameter format: one entry per env id and action mode, "<env id>-<mode>").
-# Read by baselines.sb3.load_hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
+# Read by baselines.rl.hyperparams / train.rl. Keys besides n_envs, n_timesteps, policy, normalize and
 # policy_kwargs go to stable_baselines3.SAC(...).
 # One agent step = control_dt = 0.05 s simulated, so 5e5 steps = 25 000 simulated seconds. The replay buffer of
 # 300 000 steps = 15 000 simulated seconds (~214 episodes of 70 s). Observations are normalised (their scales mix
 # rad, rad/s, N and activations); rewards are not (SAC is insensitive to their scale given ent_coef='auto').
 # Networks [128, 128]: on the 2-core CPU machine a [256, 256] gradient step took 36 ms vs 7.5 ms (1 torch thread),
 # which would make SAC 4x slower than the simulation it learns from.
-# log_std_init: SB3's SAC uses it only with gSDE; train.rl applies it to residual agents (baselines.sb3.zero_action_head:
+# log_std_init: SB3's SAC uses it only with gSDE; train.rl applies it to residual agents (baselines.rl.agents.zero_action_head:
 # the log-sigma layer starts at this constant), non-residual SAC starts from SB3's own initialisation.
 
 ComanRun-v0-speed:

@@ -1,0 +1,101 @@
+"""The paper's controller driven by the command, as policies with SB3's ``predict`` interface.
+
+They are what a learned agent must beat on the tracking task:
+
+* :class:`PassThroughPolicy` (speed mode): v_ref = the commanded speed [m/s] read from the observation;
+* :class:`SpeedLawPolicy` (params mode): the 8 parameters = ``params.speed_laws(commanded speed)``.
+
+Both output actions in the units of the wrapped env's action box (the baselines' envs are rescaled to [-1, 1]),
+from raw (un-normalised) observations.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from coman_run_env.wrappers import command_slice, speed_law_values
+
+__all__ = ["CommandDrivenPolicy", "PassThroughPolicy", "SpeedLawPolicy", "baseline_policy"]
+
+
+class CommandDrivenPolicy:
+    """Physical action from the command, mapped affinely from the env's physical box into the agent's box.
+
+    Args:
+        command_index: observation slice of the commanded speed [m/s].
+        physical_low, physical_high: the env's action box (physical units); the action is clipped to it.
+        target_low, target_high: the box the agent acts in (default: the physical box).
+    """
+
+    def __init__(self, command_index: slice, physical_low: np.ndarray, physical_high: np.ndarray,
+                 target_low: np.ndarray | None = None, target_high: np.ndarray | None = None) -> None:
+        self.command_index = command_index
+        self.p_low = np.asarray(physical_low, dtype=np.float64)
+        self.p_high = np.asarray(physical_high, dtype=np.float64)
+        self.t_low = self.p_low if target_low is None else np.asarray(target_low, dtype=np.float64)
+        self.t_high = self.p_high if target_high is None else np.asarray(target_high, dtype=np.float64)
+
+    def physical_action(self, command: float) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _to_target(self, p: np.ndarray) -> np.ndarray:
+        p = np.clip(p, self.p_low, self.p_high)
+        return self.t_low + (p - self.p_low) * (self.t_high - self.t_low) / (self.p_high - self.p_low)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """SB3-style ``predict`` on raw observations, batched ``(n, d)`` or single ``(d,)``."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        cmds = batch[:, self.command_index][:, 0]
+        acts = np.stack([self._to_target(self.physical_action(float(c))) for c in cmds]).astype(np.float32)
+        return (acts[0] if single else acts), None
+
+    @classmethod
+    def from_env(cls, env: gym.Env, **kw: Any) -> CommandDrivenPolicy:
+        """Build for ``env`` as wrapped by ``baselines.rl.envs.make_env`` (rescaled, no residual)."""
+        phys = env.unwrapped.action_space
+        return cls(command_slice(env), phys.low, phys.high, env.action_space.low, env.action_space.high, **kw)
+
+
+class PassThroughPolicy(CommandDrivenPolicy):
+    """Speed-mode baseline: v_ref = the commanded speed [m/s] (the paper's controller, driven by the command)."""
+
+    def physical_action(self, command: float) -> np.ndarray:
+        return np.array([command])
+
+
+class SpeedLawPolicy(CommandDrivenPolicy):
+    """Params-mode baseline: the 8 parameters = ``laws(commanded speed)`` (by default the env's
+    ``params.speed_laws``, read at call time for the current episode's parameter set)."""
+
+    def __init__(self, command_index: slice, physical_low: np.ndarray, physical_high: np.ndarray,
+                 target_low: np.ndarray | None = None, target_high: np.ndarray | None = None,
+                 *, laws: Callable[[float], np.ndarray]) -> None:
+        super().__init__(command_index, physical_low, physical_high, target_low, target_high)
+        self.laws = laws
+
+    def physical_action(self, command: float) -> np.ndarray:
+        return np.asarray(self.laws(command), dtype=np.float64)
+
+    @classmethod
+    def from_env(cls, env: gym.Env, **kw: Any) -> SpeedLawPolicy:
+        laws = kw.pop("laws", None)
+        if laws is None:
+            speed_law_values(env, 1.5)          # fail now, not at the first step, if the env has no parameter set
+            laws = lambda v: speed_law_values(env, v)  # noqa: E731
+        phys = env.unwrapped.action_space
+        return cls(command_slice(env), phys.low, phys.high, env.action_space.low, env.action_space.high,
+                   laws=laws, **kw)
+
+
+def baseline_policy(env: gym.Env) -> CommandDrivenPolicy:
+    """The command-driven baseline for ``env``'s action mode (``env`` as built by ``make_env``)."""
+    if getattr(env.unwrapped, "action_mode", "speed") == "params":
+        return SpeedLawPolicy.from_env(env)
+    return PassThroughPolicy.from_env(env)

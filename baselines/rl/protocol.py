@@ -1,0 +1,137 @@
+"""The RL benchmark protocol: its fixed numbers (:data:`PROTOCOL`) and the environment of one experiment
+(:class:`TaskSpec`).
+
+The agent sits on top of the reflex-CPG controller of ``ComanRun-v0``: in ``action_mode="speed"`` it chooses the
+target speed v_ref [m/s] fed to the controller's speed laws, in ``action_mode="params"`` the 8 speed-modulated
+parameters themselves (physical units). The task in both modes: follow a piecewise-random commanded speed in
+[1.25, 1.7] m/s (``speed_profile="random"``), scored by the paper's fitness (dimensionless, max 2600) and the RMS
+tracking error [m/s] (docs/fitness.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+from coman_run_env.wrappers import DEFAULT_RESIDUAL_SCALE
+
+__all__ = ["ENV_ID", "ACTION_MODES", "Protocol", "PROTOCOL", "TaskSpec", "load_params", "with_task"]
+
+ENV_ID = "ComanRun-v0"
+ACTION_MODES: tuple[str, ...] = ("speed", "params")
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """Fixed numbers of the training and evaluation protocol.
+
+    Attributes:
+        eval_seeds: seeds of the 5 deterministic episodes scored during training (each seed fixes the episode's
+            random command and noise streams).
+        compare_seeds: the 10 seeds of ``eval.compare`` (disjoint from ``eval_seeds``, so that model selection on
+            the former does not leak into the comparison).
+        command_range: range of the piecewise-random commanded speed [m/s] (the env's ``speed_profile="random"``).
+        tracking_t0: start of the tracking-error window [s] (skips the start-up transient).
+        running_mean_s: window of the running mean of the forward speed compared with the command [s].
+        residual_scale: half-width of the residual correction as a fraction of the action box half-width [-].
+    """
+
+    eval_seeds: tuple[int, ...] = (10_000, 10_001, 10_002, 10_003, 10_004)
+    compare_seeds: tuple[int, ...] = tuple(range(20_000, 20_010))
+    command_range: tuple[float, float] = (1.25, 1.70)
+    tracking_t0: float = 5.0
+    running_mean_s: float = 1.0
+    residual_scale: float = DEFAULT_RESIDUAL_SCALE
+
+    def seeds(self, which: str, n: int) -> tuple[int, ...]:
+        """The first ``n`` seeds of ``"eval"`` or ``"compare"`` (continued by +1 steps past the listed ones)."""
+        base = {"eval": self.eval_seeds, "compare": self.compare_seeds}[which]
+        if n <= len(base):
+            return base[:n]
+        return tuple(base[0] + k for k in range(n))
+
+
+PROTOCOL = Protocol()
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The environment of one experiment (the kwargs of ``gym.make("ComanRun-v0", ...)`` plus the protocol
+    wrappers).
+
+    Attributes:
+        action_mode: ``"speed"`` (action = v_ref [m/s]) or ``"params"`` (action = the 8 speed-law values).
+        fidelity: ``"paper"`` or ``"fast"`` (docs: fidelity profiles).
+        duration: episode horizon [s] (70 s in the paper).
+        speed_profile: the env's command profile; ``"random"`` = piecewise-random in [1.25, 1.7] m/s.
+        reward_mode: ``"dense"`` (per-step reward) or ``"episodic"`` (the fitness at the end).
+        control_dt: agent period [s].
+        params: path of a controller parameter JSON, ``"paper"`` for ``ControllerParams.paper()``, or ``None`` for
+            the env's default set for this fidelity.
+        residual: wrap with ``ResidualAction`` (the agent outputs a correction around the paper's law driven by the
+            command instead of an absolute action). Off by default.
+        timestep: physics step [s] overriding the fidelity profile's (``None``: the profile's).
+    """
+
+    action_mode: str = "speed"
+    fidelity: str = "paper"
+    duration: float = 70.0
+    speed_profile: str = "random"
+    reward_mode: str = "dense"
+    control_dt: float = 0.05
+    params: str | None = None
+    residual: bool = False
+    timestep: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.action_mode not in ACTION_MODES:
+            raise ValueError(f"unknown action_mode {self.action_mode!r}; expected one of {ACTION_MODES}")
+        if not (self.duration > 0 and math.isfinite(self.duration)):
+            raise ValueError(f"duration must be a positive number of seconds, got {self.duration!r}")
+        if not (self.control_dt > 0 and math.isfinite(self.control_dt)):
+            raise ValueError(f"control_dt must be a positive number of seconds, got {self.control_dt!r}")
+        if self.timestep is not None:
+            from coman_run_env.body.physics import check_timestep
+
+            check_timestep(self.timestep)
+
+    @property
+    def max_episode_steps(self) -> int:
+        """Agent steps in a full episode (the env ends it itself at ``duration``; this is only a safety net)."""
+        return int(math.ceil(self.duration / self.control_dt - 1e-9))
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``gym.make(ENV_ID, ...)`` (the parameter file is loaded here)."""
+        kw: dict[str, Any] = dict(action_mode=self.action_mode, fidelity=self.fidelity, duration=float(self.duration),
+                                  speed_profile=self.speed_profile, reward_mode=self.reward_mode,
+                                  control_dt=float(self.control_dt))
+        if self.params is not None:
+            kw["params"] = load_params(self.params, self.fidelity)
+        if self.timestep is not None:
+            kw["physics_kwargs"] = {"timestep": float(self.timestep)}
+        return kw
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> TaskSpec:
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
+
+def with_task(task: TaskSpec, **changes: Any) -> TaskSpec:
+    """``task`` with some fields changed (e.g. evaluate a run at another duration or fidelity)."""
+    return replace(task, **changes)
+
+
+def load_params(spec: str, fidelity: str | None = None) -> Any:
+    """``"paper"`` → ``ControllerParams.paper()``, else ``ControllerParams.load(path, fidelity)`` (which warns when
+    the set was made for another fidelity than the one it is used at)."""
+    from coman_run_env import ControllerParams
+
+    if spec == "paper":
+        return ControllerParams.paper()
+    return ControllerParams.load(spec, fidelity=fidelity)

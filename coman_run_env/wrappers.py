@@ -1,0 +1,189 @@
+"""Wrappers that define the benchmark protocol of ``ComanRun-v0``, for agents of any RL library.
+
+* :class:`SeedSchedule` gives every episode a reproducible seed (training workers never share episodes; the
+  evaluation env replays the same fixed episodes every time).
+* :class:`ResidualAction` makes the action a correction around the paper's controller driven by the command.
+* :func:`wrap_protocol` stacks them as the baselines do: SeedSchedule → [ResidualAction] →
+  ``gymnasium.wrappers.RescaleAction`` to [-1, 1].
+
+The wrappers read the env only through its public attributes: ``env.unwrapped.observation_structure`` (where the
+commanded speed sits in the observation), ``env.unwrapped.action_mode`` and, for the params-mode residual,
+``env.unwrapped.sim.params`` (the parameter set of the current episode, whose ``speed_laws`` give the baseline).
+Units follow the env: speeds in m/s (+ = forward), parameters in their physical units (SPEED_LAW_NAMES order).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.wrappers import RescaleAction
+
+__all__ = ["DEFAULT_RESIDUAL_SCALE", "SeedSchedule", "ResidualAction", "command_slice", "episode_seed",
+           "speed_law_values", "wrap_protocol"]
+
+DEFAULT_RESIDUAL_SCALE = 0.5
+"""Half-width of the :class:`ResidualAction` correction as a fraction of the action box half-width [-]
+(0.5 → ±0.25 m/s in speed mode, whose box is [1.0, 2.0] m/s)."""
+
+
+def episode_seed(entropy: Sequence[int]) -> int:
+    """A 32-bit seed derived from non-negative integer entropy with ``numpy.random.SeedSequence`` (stable across
+    numpy versions)."""
+    return int(np.random.SeedSequence([int(e) for e in entropy]).generate_state(1)[0])
+
+
+class SeedSchedule(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Gives every episode a reproducible seed, so that episodes are a function of the schedule, not of the caller.
+
+    Two modes:
+
+    * ``fixed_seeds=(s0, s1, ...)`` (evaluation): an unseeded reset k uses ``fixed_seeds[k % len]``; :meth:`rewind`
+      restarts at s0, so every evaluation scores the same commands and noise. ``reset(seed=s)`` runs that one
+      episode with seed s and rewinds the schedule.
+    * otherwise (training): episode k of worker ``rank`` uses a seed derived from ``(base_seed, rank, session, k)``,
+      so runs with different ``base_seed`` never share episodes (seeding worker k of run s with s + k, as SB3 does,
+      would make run s, worker 1 replay run s + 1, worker 0) and a resumed session (``session`` + 1) does not
+      replay the first session's episodes. ``reset(seed=s)`` restarts the schedule at k = 0 in a stream that also
+      depends on s: the same s gives the same episodes, another s other ones.
+
+    What the agent sees is unchanged (same spaces, observations and rewards); only the episode seeds differ.
+    """
+
+    def __init__(self, env: gym.Env, *, base_seed: int = 0, rank: int = 0, session: int = 0,
+                 fixed_seeds: Sequence[int] | None = None) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, base_seed=base_seed, rank=rank, session=session,
+                                                 fixed_seeds=fixed_seeds)
+        gym.Wrapper.__init__(self, env)
+        self.base_seed = int(base_seed)
+        self.rank = int(rank)
+        self.session = int(session)
+        self.fixed_seeds = tuple(int(s) for s in fixed_seeds) if fixed_seeds is not None else None
+        if self.fixed_seeds is not None and not self.fixed_seeds:
+            raise ValueError("fixed_seeds must not be empty")
+        for name, v in (("base_seed", self.base_seed), ("rank", self.rank), ("session", self.session)):
+            if v < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {v}")
+        self.episode = 0
+        self.stream: tuple[int, ...] = ()
+        self.last_seed: int | None = None
+
+    def next_seed(self) -> int:
+        """The seed the next unseeded episode will use (does not advance)."""
+        if self.fixed_seeds is not None:
+            return self.fixed_seeds[self.episode % len(self.fixed_seeds)]
+        return episode_seed((self.base_seed, self.rank, self.session, *self.stream, self.episode))
+
+    def rewind(self) -> None:
+        """Restart the schedule at its first seed."""
+        self.episode = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[Any, dict[str, Any]]:
+        if seed is not None and self.fixed_seeds is not None:
+            self.rewind()
+            self.last_seed = int(seed)
+            return self.env.reset(seed=self.last_seed, options=options)
+        if seed is not None:
+            if int(seed) < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed}")
+            self.stream = (int(seed),)
+            self.rewind()
+        self.last_seed = self.next_seed()
+        self.episode += 1
+        return self.env.reset(seed=self.last_seed, options=options)
+
+
+def command_slice(env: gym.Env) -> slice:
+    """Observation slice of the commanded speed [m/s], from ``env.unwrapped.observation_structure``."""
+    structure = getattr(env.unwrapped, "observation_structure", None)
+    if structure is None or "commanded_speed" not in structure:
+        found = ", ".join(structure) if structure else "no observation_structure"
+        raise KeyError(f"the env's observation has no 'commanded_speed' slice ({found})")
+    s = structure["commanded_speed"]
+    if isinstance(s, (int, np.integer)):
+        return slice(int(s), int(s) + 1)
+    if not isinstance(s, slice):
+        raise TypeError(f"observation_structure['commanded_speed'] must be a slice or an index, got {s!r}")
+    return s
+
+
+def speed_law_values(env: gym.Env, command: float) -> np.ndarray:
+    """The 8 speed-modulated parameters the paper's laws give at ``command`` [m/s], for the parameter set of the
+    env's current episode (``env.unwrapped.sim.params.speed_laws``; SPEED_LAW_NAMES order, physical units)."""
+    sim = getattr(env.unwrapped, "sim", None)
+    params = getattr(sim, "params", None)
+    if params is None:
+        raise AttributeError("the env exposes no parameter set (env.unwrapped.sim.params); cannot evaluate the "
+                             "speed laws")
+    return np.asarray(params.speed_laws(float(command)), dtype=np.float64).reshape(-1)
+
+
+class ResidualAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
+    """The action is a correction around the paper's controller driven by the current command.
+
+    The agent sees the same observations; its action space becomes the box ±``scale`` × (half-width of the env's
+    box), centred on 0, in the env's physical units (speed mode: m/s; params mode: each parameter's unit). The env
+    receives baseline(command) + action, clipped to its box, where the baseline is the command itself (speed mode:
+    v_ref = command) or ``params.speed_laws(command)`` (params mode). A zero action therefore reproduces the
+    pass-through / speed-law baseline exactly. The command is read from the latest observation (the command at
+    the next control tick).
+    """
+
+    def __init__(self, env: gym.Env, scale: float = DEFAULT_RESIDUAL_SCALE) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, scale=scale)
+        gym.ActionWrapper.__init__(self, env)
+        box = env.action_space
+        if not isinstance(box, gym.spaces.Box):
+            raise TypeError(f"ResidualAction needs a Box action space, got {box!r}")
+        if not (0.0 < float(scale) <= 2.0):
+            raise ValueError(f"scale must be in (0, 2] (fraction of the box half-width), got {scale!r}")
+        self.scale = float(scale)
+        self._low = box.low.astype(np.float64)
+        self._high = box.high.astype(np.float64)
+        half = (self.scale * (self._high - self._low) / 2.0).astype(np.float32)
+        self.action_space = gym.spaces.Box(-half, half, dtype=np.float32)
+        self._cmd_idx = command_slice(env)
+        self.mode = str(getattr(env.unwrapped, "action_mode", "speed"))
+        self._cmd = 0.5 * float(self._low[0] + self._high[0]) if self.mode == "speed" else float("nan")
+
+    @property
+    def command(self) -> float:
+        """The commanded speed [m/s] the next action is a correction around."""
+        return self._cmd
+
+    def baseline(self, command: float) -> np.ndarray:
+        """The physical action of the baseline at ``command`` [m/s]: the command (speed) or the speed laws."""
+        if self.mode == "speed":
+            return np.array([float(command)])
+        return speed_law_values(self.env, command)
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._cmd = float(np.asarray(obs)[self._cmd_idx][0])
+        return obs, info
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = super().step(action)
+        self._cmd = float(np.asarray(obs)[self._cmd_idx][0])
+        return obs, reward, terminated, truncated, info
+
+    def action(self, action: Any) -> np.ndarray:
+        full = self.baseline(self._cmd) + np.asarray(action, dtype=np.float64).reshape(-1)
+        return np.clip(full, self._low, self._high).astype(np.float32)
+
+
+def wrap_protocol(env: gym.Env, *, residual: bool = False, schedule: bool = True, base_seed: int = 0,
+                  rank: int = 0, session: int = 0, fixed_seeds: Sequence[int] | None = None) -> gym.Env:
+    """The protocol stack of the RL baselines: [SeedSchedule] → [ResidualAction] → RescaleAction to [-1, 1].
+
+    The agent acts in [-1, 1] per dimension (affinely mapped onto the env's box, or the residual box). With
+    ``schedule=False`` the caller's ``reset(seed=...)`` picks every episode.
+    """
+    if schedule:
+        env = SeedSchedule(env, base_seed=base_seed, rank=rank, session=session, fixed_seeds=fixed_seeds)
+    if residual:
+        env = ResidualAction(env)
+    shape = env.action_space.shape
+    return RescaleAction(env, min_action=np.full(shape, -1.0, np.float32), max_action=np.full(shape, 1.0, np.float32))
