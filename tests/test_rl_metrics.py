@@ -1,0 +1,68 @@
+"""Episode measures of the RL protocol: running mean, tracking RMS, fitness from info, episode accumulation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from baselines.rl.metrics import EpisodeAccumulator, fitness_from_info, is_fall, running_mean, tracking_rms
+
+
+@settings(max_examples=50, deadline=None)
+@given(v=st.floats(0.5, 3.0), n=st.integers(30, 200), dt=st.floats(0.005, 0.1))
+def test_running_mean_of_a_constant_is_that_constant_after_one_window(v, n, dt):
+    t = np.arange(n) * dt
+    m = running_mean(t, np.full(n, v), window=1.0)
+    full = t >= 1.0 - 1e-12
+    assert np.all(np.isnan(m[~full]))
+    np.testing.assert_allclose(m[full], v, rtol=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(a=st.floats(-2.0, 2.0), b=st.floats(-2.0, 2.0))
+def test_running_mean_of_a_ramp_lags_it_by_half_a_window(a, b):
+    t = np.linspace(0.0, 5.0, 501)
+    m = running_mean(t, a * t + b, window=1.0)
+    ok = t >= 1.0
+    np.testing.assert_allclose(m[ok], a * (t[ok] - 0.5) + b, atol=1e-9)
+
+
+@settings(max_examples=50, deadline=None)
+@given(c=st.floats(-1.0, 1.0), t0=st.floats(0.0, 4.0))
+def test_tracking_rms_of_a_constant_offset_is_its_magnitude_from_t0(c, t0):
+    t = np.linspace(0.0, 10.0, 1001)
+    cmd = 1.25 + 0.45 * np.sin(t)
+    v = cmd + c
+    v[t < t0 - 1e-9] += 5.0     # errors before t0 must not count (1 ns slack for sampled times)
+    assert tracking_rms(t, v, cmd, t0=t0) == pytest.approx(abs(c), abs=1e-12)
+
+
+def test_tracking_rms_is_nan_when_the_run_ends_before_t0():
+    t = np.linspace(0.0, 3.0, 31)
+    assert math.isnan(tracking_rms(t, np.ones_like(t), np.ones_like(t), t0=5.0))
+
+
+def test_simulated_time_is_counted_exactly_across_falls_and_resets():
+    acc = EpisodeAccumulator(1, control_dt=0.05)
+    steps = [0.05, 0.10, 0.112]                          # the third step ends in a fall 12 ms into it
+    assert sum(acc.step(0, {"t": t, "tracking_error": 0.1}) for t in steps) == pytest.approx(0.112)
+    ep = acc.close(0, {"fitness": 10.0}, fell=True)
+    assert ep["sim_seconds"] == pytest.approx(0.112) and ep["length"] == 3 and ep["fall"] == 1.0
+    assert ep["tracking_error_rms"] == pytest.approx(0.1)
+    assert acc.step(0, {"t": 0.05}) == pytest.approx(0.05)   # the next episode starts again from t = 0
+    assert acc.step(0, {}) == pytest.approx(0.05)            # no "t" in info: one control_dt
+
+
+def test_fitness_is_read_from_the_env_episode_end_info():
+    total, comps = fitness_from_info({"fitness": 1234.5, "fitness_components": {"speed": 700.0, "time": 300.0}})
+    assert total == 1234.5 and comps == {"speed": 700.0, "time": 300.0}
+    assert math.isnan(fitness_from_info({})[0])
+
+
+def test_an_episode_cut_by_the_time_limit_is_not_a_fall():
+    assert not is_fall({"TimeLimit.truncated": True})
+    assert is_fall({"TimeLimit.truncated": False}) and is_fall({})
