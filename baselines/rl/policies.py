@@ -11,6 +11,7 @@ from raw (un-normalised) observations.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -88,7 +89,7 @@ class SpeedLawPolicy(CommandDrivenPolicy):
         laws = kw.pop("laws", None)
         if laws is None:
             speed_law_values(env, 1.5)          # fail now, not at the first step, if the env has no parameter set
-            laws = lambda v: speed_law_values(env, v)  # noqa: E731
+            laws = functools.partial(speed_law_values, env)
         phys = env.unwrapped.action_space
         return cls(command_slice(env), phys.low, phys.high, env.action_space.low, env.action_space.high,
                    laws=laws, **kw)
