@@ -191,7 +191,7 @@ def _point_reference(model: mujoco.MjModel, data: mujoco.MjData, cs: np.ndarray,
     qfrc = np.zeros(model.nv)
     wrenches = []
     jacp = np.zeros((3, model.nv))
-    for side, (foot, toe) in enumerate((("RFoot", "RFoot_distal"), ("LFoot", "LFoot_distal"))):
+    for side, (foot, toe) in enumerate((("foot_r", "toe_r"), ("foot_l", "toe_l"))):
         for plate, body, rows, z0, sensor in ((0, foot, g.sole_rows_x, -0.1, (0, 0, -0.1)),
                                               (1, toe, g.toe_rows_x, 0.0, (0, 0, 0))):
             b = model.body(body).id

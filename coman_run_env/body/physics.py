@@ -496,7 +496,7 @@ class Physics:
         stiction_quirk: contact stiction quirk as coded (default) or the physical k_t variant (False).
         friction_sign: ``"code"`` (default, as coded) or ``"dissipative"`` joint Coulomb friction.
         init_quirk: reproduce the left-knee motor-velocity init quirk (default) or not.
-        model_path: MJCF file (default: shipped ``assets/coman.xml``).
+        model_path: MJCF file (default: shipped ``assets/scene.xml``).
         inertia_refresh: ``"rk4_frozen"`` only: physics steps between forward evaluations that refresh the mass
             matrix and the bias forces (default: the profile's 0.5 ms in steps of ``timestep``, i.e. 8 at 62.5 µs
             and 4 at 125 µs; 1 = every step).
@@ -574,7 +574,7 @@ class Physics:
         pi[PI_NFWD] = len(fwd)
         pi[PI_FWD:PI_FWD + len(fwd)] = fwd
         pc = np.zeros(N_PC)
-        pc[:R.N_PC_ROBOT] = R.robot_pc()
+        pc[:R.N_PC_ROBOT] = R.robot_pc(self.model)
         params = SOFT_CONTACT if contact == "soft" else C.PAPER_CONTACT
         pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, dt=timestep, stiction_quirk=stiction_quirk)
         pc[PC_ACT:PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=friction_sign)
