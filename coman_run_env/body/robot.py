@@ -150,7 +150,7 @@ PI_X = 0            # qpos/qvel index of root_x (all joints are 1-dof: qpos inde
 PI_Z = 1
 PI_PITCH = 2
 PI_J0 = 3           # 10 indices, layout.JOINT_NAMES order
-PI_WAIST = 13       # WaistSag index, −1 when welded
+PI_WAIST = 13       # waist hinge index, −1 when welded
 PI_TOE_R = 14
 PI_TOE_L = 15
 PI_NQ = 16
@@ -321,7 +321,7 @@ class RobotIndex:
     z: int
     pitch: int
     joints: tuple[int, ...]       # layout.JOINT_NAMES order
-    waist: int                    # −1 when WaistSag is welded
+    waist: int                    # −1 when the waist hinge is welded
     toe_r: int
     toe_l: int
     nq: int
@@ -405,7 +405,7 @@ def resolve_init(init: Mapping[str, float] | None) -> dict[str, float]:
 def initial_qpos_qvel(index: RobotIndex, init: Mapping[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """qpos, qvel of the Table I initial state (OPTIMIZED_PARAMS.md §5), including the arm formula.
 
-    Waist x = 0; WaistSag and toes at 0 with zero rate (welded joints are absent).
+    Waist x = 0; the waist hinge and toes at 0 with zero rate (welded joints are absent).
     """
     v = resolve_init(init)
     q = np.zeros(index.nq)
@@ -517,7 +517,7 @@ def read_sensors(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     """Fill ``sensors`` (float64[layout.N_SENSORS], layout.S_* slots) from the true state.
 
     ``plates`` = float64[12]: (Fx, Fz, My) of the ground force on the right sole, right toe, left sole, left toe
-    plates (world axes, N and N·m). Angles in the raw joint convention; torso pitch = waist pitch + WaistSag.
+    plates (world axes, N and N·m). Angles in the raw joint convention; torso pitch = waist pitch + waist hinge angle.
     """
     sensors[L.S_T] = t
     for j in range(L.N_JOINTS):
