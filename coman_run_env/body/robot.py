@@ -1,4 +1,7 @@
-"""The COMAN model: MJCF loading, named index maps, planar kinematics, sensors, stop checks, Table I initial state.
+"""The COMAN model: named index maps, planar kinematics, sensors, stop checks, Table I initial state.
+
+The MJCF files, their names, loading and the stop ranges read from the model are in :mod:`coman_run_env.body.mjcf`
+(re-exported here).
 
 Conventions (COMAN_MODEL.md §1): x forward, z up, y to the robot's left. All sagittal hinges turn about +y; a body at
 world pitch ``phi`` maps a body-frame vector (bx, bz) to world (cos(phi)·bx + sin(phi)·bz, −sin(phi)·bx + cos(phi)·bz).
@@ -11,11 +14,10 @@ Compiled helpers here work on the robot segment of the flat arrays built by :fun
 
 from __future__ import annotations
 
+import functools
 import math
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import NamedTuple
 
 import mujoco
@@ -23,48 +25,23 @@ import numpy as np
 from numba import njit
 
 from coman_run_env import layout as L
+from coman_run_env.body.mjcf import (  # the MJCF names and loading, re-exported
+    HELD_ANGLES,  # noqa: F401
+    HELD_JOINTS,
+    ROOT_JOINTS,
+    STOP_JOINTS,  # noqa: F401
+    TOE_JOINTS,
+    WAIST_JOINT,
+    StopRange,
+    default_model_path,  # noqa: F401
+    load_model,
+    stop_ranges,
+)
+
 
 # ------------------------------------------------------------------------------------------------------------------
 # Tables (every number from the reference pack, with its citation)
 # ------------------------------------------------------------------------------------------------------------------
-
-MJCF_JOINTS: dict[str, str] = {
-    "hip_r": "RHipSag", "knee_r": "RKneeSag", "ankle_r": "RAnkSag",
-    "hip_l": "LHipSag", "knee_l": "LKneeSag", "ankle_l": "LAnkSag",
-    "shoulder_r": "RShSag", "elbow_r": "RElb", "shoulder_l": "LShSag", "elbow_l": "LElb",
-}
-"""layout.JOINT_NAMES -> MJCF (Robotran) joint names (COMAN_MODEL.md §4)."""
-
-ROOT_JOINTS = ("root_x", "root_z", "root_pitch")
-"""Floating-base joints: FJ_T1 (x), FJ_T3 (z), FJ_R2 (pitch) of COMAN_MODEL.md §4; qpos = world x, z, pitch."""
-WAIST_JOINT = "WaistSag"
-TOE_JOINTS = ("RToe", "LToe")
-HELD_JOINTS = ("WaistYaw", "RShLat", "RShYaw", "LShLat", "LShYaw")
-HELD_ANGLES = (0.0, -0.09, -0.14, 0.09, 0.14)
-"""Hold references of HELD_JOINTS [rad] (COMAN_MODEL.md §4); the angles they are welded at with ``weld_held``."""
-"""Compliant position-held joints that the MJCF may keep as hinges (COMAN_MODEL.md §4–5: SEA-held, K_s 395 N·m/rad
-for WaistYaw and 120 N·m/rad for the shoulder rolls), in the order of actuators ``A_HELD0..`` (actuators.py); a joint
-absent from the model (welded) gets index −1."""
-
-
-class StopRange(NamedTuple):
-    """Stop (termination) range of one joint [deg] (COMAN_MODEL.md §5 table, §6; FITNESS.md §4.2)."""
-
-    lo_deg: float
-    hi_deg: float
-
-
-STOP_RANGES: dict[str, StopRange] = {
-    "hip_r": StopRange(-120.0, 70.0), "knee_r": StopRange(-15.0, 120.0), "ankle_r": StopRange(-90.0, 90.0),
-    "hip_l": StopRange(-120.0, 70.0), "knee_l": StopRange(-15.0, 120.0), "ankle_l": StopRange(-90.0, 90.0),
-    "shoulder_r": StopRange(-90.0, 90.0), "elbow_r": StopRange(-120.0, 45.0),
-    "shoulder_l": StopRange(-90.0, 90.0), "elbow_l": StopRange(-120.0, 45.0),
-    "waist": StopRange(-60.0, 90.0),          # WaistSag
-    "toe_r": StopRange(-45.0, 45.0), "toe_l": StopRange(-45.0, 45.0),   # COMAN_MODEL.md §6 "plus toes ±45°"
-}
-"""Checked joints, in the order of the ``PC_LIM_LO`` / ``PC_LIM_HI`` slots: 10 JOINT_NAMES, WaistSag, toes R, L."""
-
-
 class LegGeometry(NamedTuple):
     """Sagittal leg geometry [m] (COMAN_MODEL.md §2 anchors, §7.1–7.2 feet)."""
 
@@ -139,7 +116,7 @@ PI_X = 0            # qpos/qvel index of root_x (all joints are 1-dof: qpos inde
 PI_Z = 1
 PI_PITCH = 2
 PI_J0 = 3           # 10 indices, layout.JOINT_NAMES order
-PI_WAIST = 13       # WaistSag index, −1 when welded
+PI_WAIST = 13       # waist hinge index, −1 when welded
 PI_TOE_R = 14
 PI_TOE_L = 15
 PI_NQ = 16
@@ -154,7 +131,7 @@ PC_TOE_X = 3
 PC_SOLE_ROWS = 4    # 4 values
 PC_TOE_ROWS = 8     # 3 values
 PC_FALL_H = 11
-PC_LIM_LO = 12      # 13 values (STOP_RANGES order) [rad]
+PC_LIM_LO = 12      # 13 values (STOP_JOINTS order) [rad]
 PC_LIM_HI = 25      # 13 values
 N_PC_ROBOT = 38
 N_LIMITS = 13
@@ -171,100 +148,8 @@ K_N = K_WAIST + 4
 
 
 # ------------------------------------------------------------------------------------------------------------------
-# Model loading and index maps
+# Index maps
 # ------------------------------------------------------------------------------------------------------------------
-def default_model_path() -> Path:
-    """The shipped ``coman.xml`` (checkout ``assets/`` or the installed package's ``assets/``)."""
-    from coman_run_env import assets_dir
-
-    return assets_dir() / "coman.xml"
-
-
-def _load_tree(path: str | Path | None) -> ET.ElementTree:
-    p = Path(path) if path is not None else default_model_path()
-    if not p.is_file():
-        raise ValueError(f"MJCF model not found: {p}")
-    try:
-        return ET.parse(p)
-    except ET.ParseError as exc:
-        raise ValueError(f"malformed MJCF model {p}: {exc}") from exc
-
-
-def load_model(path: str | Path | None = None, *, weld_waist: bool = False, weld_held: bool = False,
-               mujoco_contact: bool = False,
-               mujoco_contact_solref: tuple[float, float] = (0.004, 1.0),
-               mujoco_contact_friction: float = 0.9) -> mujoco.MjModel:
-    """Compile the COMAN MJCF.
-
-    Args:
-        path: MJCF file (default: the shipped ``assets/coman.xml``).
-        weld_waist: remove the WaistSag hinge (torso rigidly attached to the waist), for comparison runs.
-        weld_held: remove the HELD_JOINTS hinges, welding their bodies at the hold angles HELD_ANGLES (cheaper and
-            stable at a 1 ms step; the original holds them by compliant SEA loops that start at 0).
-        mujoco_contact: enable MuJoCo's own collisions between the foot plates (``*_col`` boxes) and the floor, with
-            the constraint solver on, and add touch sensors ``touch_{sole,toe}_{r,l}`` (in that order) on the plates.
-        mujoco_contact_solref: (time constant [s], damping ratio) of those contacts.
-        mujoco_contact_friction: sliding friction coefficient of those contacts.
-
-    Raises:
-        ValueError: missing file, malformed XML, or a model MuJoCo rejects.
-    """
-    tree = _load_tree(path)
-    root = tree.getroot()
-    drop = {WAIST_JOINT: None} if weld_waist else {}
-    if weld_held:
-        drop.update(zip(HELD_JOINTS, HELD_ANGLES, strict=True))
-    if drop:
-        names = [j.get("name") for j in root.find("worldbody").iter("joint")]   # document order = qpos order
-        keep = [i for i, n in enumerate(names) if n not in drop]
-        for body in root.iter("body"):
-            for child in list(body):
-                if child.tag == "joint" and child.get("name") in drop:
-                    angle = drop[child.get("name")]
-                    if angle:
-                        body.set("axisangle", child.get("axis", "0 0 1") + f" {angle!r}")
-                    body.remove(child)
-        for key in root.iter("key"):
-            vals = key.get("qpos", "").split()
-            if len(vals) == len(names):
-                key.set("qpos", " ".join(vals[i] for i in keep))
-    if mujoco_contact:
-        opt = root.find("option")
-        flag = opt.find("flag") if opt is not None else None
-        if flag is not None:
-            flag.set("contact", "enable")
-            flag.set("constraint", "enable")
-        tr, dr = mujoco_contact_solref
-        for g in root.iter("geom"):
-            name = g.get("name", "")
-            if name.endswith("_col"):
-                g.set("contype", "1")
-                g.set("conaffinity", "0")
-                g.set("solref", f"{tr} {dr}")
-                g.set("friction", f"{mujoco_contact_friction} 0.005 0.0001")
-                g.set("condim", "3")
-            elif name == "floor":
-                g.set("contype", "0")
-                g.set("conaffinity", "1")
-        sensor = root.find("sensor")
-        if sensor is None:
-            sensor = ET.SubElement(root, "sensor")
-        for plate in ("sole_r", "toe_r", "sole_l", "toe_l"):
-            col = next((g for g in root.iter("geom") if g.get("name") == plate + "_col"), None)
-            body = next((b for b in root.iter("body") if col is not None and col in list(b)), None)
-            if body is None:
-                raise ValueError(f"MJCF lacks the collision plate {plate}_col needed for contact='mujoco'")
-            size = [float(s) for s in col.get("size", "0 0 0").split()]
-            ET.SubElement(body, "site", name=f"touch_{plate}", type="box", pos=col.get("pos", "0 0 0"),
-                          size=f"{size[0] + 0.01} {size[1] + 0.01} {size[2] + 0.02}")
-            ET.SubElement(sensor, "touch", name=f"touch_{plate}", site=f"touch_{plate}")
-    xml = ET.tostring(root, encoding="unicode")
-    try:
-        return mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise ValueError(f"MuJoCo rejected the MJCF model: {exc}") from exc
-
-
 @dataclass(frozen=True)
 class RobotIndex:
     """qpos/qvel indices (equal for these 1-dof joints) of the named joints of a compiled model."""
@@ -273,7 +158,7 @@ class RobotIndex:
     z: int
     pitch: int
     joints: tuple[int, ...]       # layout.JOINT_NAMES order
-    waist: int                    # −1 when WaistSag is welded
+    waist: int                    # −1 when the waist hinge is welded
     toe_r: int
     toe_l: int
     nq: int
@@ -297,8 +182,8 @@ class RobotIndex:
         def opt_idx(name: str) -> int:
             return idx(name) if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name) >= 0 else -1
 
-        return cls(x=idx("root_x"), z=idx("root_z"), pitch=idx("root_pitch"),
-                   joints=tuple(idx(MJCF_JOINTS[j]) for j in L.JOINT_NAMES),
+        return cls(x=idx(ROOT_JOINTS[0]), z=idx(ROOT_JOINTS[1]), pitch=idx(ROOT_JOINTS[2]),
+                   joints=tuple(idx(j) for j in L.JOINT_NAMES),
                    waist=opt_idx(WAIST_JOINT),
                    toe_r=idx(TOE_JOINTS[0]), toe_l=idx(TOE_JOINTS[1]), nq=int(model.nq),
                    held=tuple(opt_idx(n) for n in HELD_JOINTS))
@@ -314,17 +199,26 @@ def robot_pi(index: RobotIndex) -> np.ndarray:
     return pi
 
 
-def robot_pc(geometry: LegGeometry = GEOMETRY) -> np.ndarray:
-    """The robot segment of the float64 ``pc`` array (``PC_*`` offsets): geometry, fall height, stop ranges [rad]."""
+@functools.cache
+def _shipped_stop_ranges() -> tuple[StopRange, ...]:
+    return tuple(stop_ranges(load_model()).values())
+
+
+def robot_pc(model: mujoco.MjModel | None = None, geometry: LegGeometry = GEOMETRY) -> np.ndarray:
+    """The robot segment of the float64 ``pc`` array (``PC_*`` offsets): geometry, fall height, stop ranges [rad].
+
+    The stop ranges are read from ``model`` (:func:`stop_ranges`; default: the shipped model).
+    """
     pc = np.zeros(N_PC_ROBOT)
     pc[PC_L_THIGH], pc[PC_L_SHANK] = geometry.hip_to_knee, geometry.knee_to_ankle
     pc[PC_SOLE_DEPTH], pc[PC_TOE_X] = geometry.ankle_to_sole, geometry.toe_hinge_x
     pc[PC_SOLE_ROWS:PC_SOLE_ROWS + 4] = geometry.sole_rows_x
     pc[PC_TOE_ROWS:PC_TOE_ROWS + 3] = geometry.toe_rows_x
     pc[PC_FALL_H] = FALL_HEIGHT
-    for i, r in enumerate(STOP_RANGES.values()):
-        pc[PC_LIM_LO + i] = math.radians(r.lo_deg)
-        pc[PC_LIM_HI + i] = math.radians(r.hi_deg)
+    ranges = _shipped_stop_ranges() if model is None else tuple(stop_ranges(model).values())
+    for i, r in enumerate(ranges):
+        pc[PC_LIM_LO + i] = r.lo
+        pc[PC_LIM_HI + i] = r.hi
     return pc
 
 
@@ -348,7 +242,7 @@ def resolve_init(init: Mapping[str, float] | None) -> dict[str, float]:
 def initial_qpos_qvel(index: RobotIndex, init: Mapping[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """qpos, qvel of the Table I initial state (OPTIMIZED_PARAMS.md §5), including the arm formula.
 
-    Waist x = 0; WaistSag and toes at 0 with zero rate (welded joints are absent).
+    Waist x = 0; the waist hinge and toes at 0 with zero rate (welded joints are absent).
     """
     v = resolve_init(init)
     q = np.zeros(index.nq)
@@ -460,7 +354,7 @@ def read_sensors(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     """Fill ``sensors`` (float64[layout.N_SENSORS], layout.S_* slots) from the true state.
 
     ``plates`` = float64[12]: (Fx, Fz, My) of the ground force on the right sole, right toe, left sole, left toe
-    plates (world axes, N and N·m). Angles in the raw joint convention; torso pitch = waist pitch + WaistSag.
+    plates (world axes, N and N·m). Angles in the raw joint convention; torso pitch = waist pitch + waist hinge angle.
     """
     sensors[L.S_T] = t
     for j in range(L.N_JOINTS):
