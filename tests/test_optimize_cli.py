@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from baselines.optimizers import CHECKPOINT_NAME, CSV_NAME, load_checkpoint
+from baselines.optim.checkpoint import CHECKPOINT_NAME, load_checkpoint
+from baselines.optim.logs import CSV_NAME
 from coman_run_env.params import ControllerParams
 from train.optimize import build_parser, main, parse_speeds
 

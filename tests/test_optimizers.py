@@ -16,20 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.executors import EvalSpec, EvaluationPool, analytic_optimum
-from baselines.optimizers import (
-    CHECKPOINT_NAME,
-    CSV_NAME,
-    JOURNAL_NAME,
-    PSO_REPOSITORY,
-    Budget,
-    OptimizerConfig,
-    ResumeMismatch,
-    eval_seeds,
-    load_checkpoint,
-    make_backend,
-    run_optimization,
-)
+from baselines.optim.analytic import analytic_optimum
+from baselines.optim.backends import PSO_REPOSITORY, make_backend
+from baselines.optim.checkpoint import CHECKPOINT_NAME, JOURNAL_NAME, load_checkpoint
+from baselines.optim.logs import CSV_NAME
+from baselines.optim.loop import Budget, OptimizerConfig, ResumeMismatch, eval_seeds, run_optimization
+from baselines.optim.pool import EvaluationPool
+from baselines.optim.tasks import EvalSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPHERE = EvalSpec(objective="analytic:sphere", duration=1.0)
@@ -202,8 +195,9 @@ def test_failed_evaluations_are_scored_zero_and_recorded(tmp_path):
 # --- kill -9 in the middle of a generation, then resume -------------------------------------------------------------
 DRIVER = textwrap.dedent("""
     import json, sys
-    from baselines.executors import EvalSpec, EvaluationPool
-    from baselines.optimizers import Budget, OptimizerConfig, run_optimization
+    from baselines.optim.pool import EvaluationPool
+    from baselines.optim.tasks import EvalSpec
+    from baselines.optim.loop import Budget, OptimizerConfig, run_optimization
     if __name__ == "__main__":
         a = json.loads(sys.argv[1])
         spec = EvalSpec(objective=a["objective"], duration=1.0)
@@ -299,12 +293,12 @@ def test_cma_per_coordinate_steps_scale_the_first_samples():
     np.testing.assert_allclose(spread, [0.01, 0.001, 0.01, 0.03], rtol=0.15)
 
 
-def test_sigma_stds_are_checked_and_absent_from_an_isotropic_runs_identity():
+def test_sigma_stds_are_checked_and_recorded_in_the_identity():
     with pytest.raises(ValueError, match="CMA-ES only"):
         OptimizerConfig(algo="pso", dim=3, sigma_stds=(1.0, 1.0, 1.0))
     with pytest.raises(ValueError, match="3 positive"):
         OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 0.0, 1.0))
-    assert "sigma_stds" not in OptimizerConfig(algo="cma", dim=3).identity()
+    assert OptimizerConfig(algo="cma", dim=3).identity()["sigma_stds"] is None
     assert OptimizerConfig(algo="cma", dim=3, sigma_stds=(1.0, 2.0, 3.0)).identity()["sigma_stds"] == [1.0, 2.0, 3.0]
 
 
@@ -315,7 +309,7 @@ def test_common_seeds_give_every_candidate_of_a_generation_the_same_seeds_and_ne
     assert cfg.task_seeds(1, 0) != cfg.task_seeds(2, 0)
     plain = OptimizerConfig(algo="cma", dim=3, seed=4, popsize=4, seeds_per_eval=2)
     assert plain.task_seeds(1, 3) == eval_seeds(4, 1, 3, 2) != plain.task_seeds(1, 0)
-    assert "common_seeds" not in plain.identity() and cfg.identity()["common_seeds"] is True
+    assert plain.identity()["common_seeds"] is False and cfg.identity()["common_seeds"] is True
     with EvaluationPool("serial", spec=SPHERE) as pool:
         state = run_optimization(cfg, SPHERE, pool, tmp_path, Budget(evals=12), progress=False, tensorboard=False)
     by_gen: dict[int, set] = {}

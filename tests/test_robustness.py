@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from baselines.executors import EvalSpec, EvalTask, evaluate_task
-from baselines.search_spaces import make_space
+from baselines.optim.objectives import evaluate_task
+from baselines.optim.spaces import make_space
+from baselines.optim.tasks import EvalSpec, EvalTask
 from coman_run_env.params import ControllerParams
 from coman_run_env.task.robustness import mean_speed_from, run_survival_score, survival_score
 

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.optimizers import load_checkpoint
-from baselines.search_spaces import make_space
+from baselines.optim.checkpoint import load_checkpoint
+from baselines.optim.spaces import make_space
 from coman_run_env.params import ControllerParams
 
 WHAT = ("best", "mean")

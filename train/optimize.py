@@ -30,30 +30,14 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from baselines.executors import (
-    MP_CONTEXTS,
-    SIM_OBJECTIVES,
-    AnalyticObjective,
-    EvalSpec,
-    EvaluationPool,
-    default_workers,
-)
-from baselines.optimizers import (
-    ALGORITHMS,
-    CMA_DEFAULTS,
-    PAPER_RUN,
-    PSO_REPOSITORY,
-    Best,
-    Budget,
-    OptimizerConfig,
-    PSOConstants,
-    ResumeMismatch,
-    RunState,
-    atomic_write_text,
-    default_popsize,
-    run_optimization,
-)
-from baselines.search_spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
+from baselines.optim.analytic import AnalyticObjective
+from baselines.optim.backends import ALGORITHMS, CMA_DEFAULTS, PAPER_RUN, PSO_REPOSITORY, PSOConstants, default_popsize
+from baselines.optim.checkpoint import atomic_write_text
+from baselines.optim.loop import Best, Budget, OptimizerConfig, ResumeMismatch, RunState, run_optimization
+from baselines.optim.objectives import SIM_OBJECTIVES
+from baselines.optim.pool import MP_CONTEXTS, EvaluationPool, default_workers
+from baselines.optim.spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
+from baselines.optim.tasks import EvalSpec
 from coman_run_env.body.physics import PROFILES, timestep_argument
 from coman_run_env.task.speed_profiles import parse_speeds  # noqa: F401  (re-exported: the CLI and its tests use it)
 

@@ -5,16 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.executors import (
-    FAILURE_FITNESS,
-    AnalyticObjective,
-    EvalSpec,
-    EvalTask,
-    EvaluationPool,
-    analytic_optimum,
-    evaluate_task,
-)
-from baselines.optimizers import Budget, OptimizerConfig, run_optimization
+from baselines.optim.analytic import AnalyticObjective, analytic_optimum
+from baselines.optim.loop import Budget, OptimizerConfig, run_optimization
+from baselines.optim.objectives import evaluate_task
+from baselines.optim.pool import EvaluationPool
+from baselines.optim.tasks import FAILURE_FITNESS, EvalSpec, EvalTask
 
 
 def tasks_for(objective: str, n: int = 6, dim: int = 3, generation: int = 0) -> list[EvalTask]:
@@ -92,7 +87,7 @@ def test_exception_in_the_objective_is_retried_then_reported_with_its_reason():
 
 
 def test_fork_is_refused_and_bad_arguments_are_errors():
-    with pytest.raises(ValueError, match="never fork"):
+    with pytest.raises(ValueError, match="unknown mp_context 'fork'"):
         EvaluationPool("process", workers=1, mp_context="fork")
     with pytest.raises(ValueError):
         EvaluationPool("threads")
@@ -137,14 +132,14 @@ def test_random_commands_count_in_the_nominal_budget_and_the_identity():
     mixed = EvalSpec(speeds=(1.3, 1.5), duration=10.0, random_commands=2)
     assert plain.nominal_sim_seconds(3) == pytest.approx(60.0)
     assert mixed.nominal_sim_seconds(3) == pytest.approx(120.0)
-    assert "random_commands" not in plain.identity()         # earlier runs' identities are unchanged
+    assert plain.identity()["random_commands"] == 0
     assert mixed.identity()["random_commands"] == 2 and mixed.identity() != plain.identity()
 
 
 def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
-    """``EvalSpec.timestep`` is passed to ``evaluate`` and recorded in the identity; without it neither changes."""
+    """``EvalSpec.timestep`` reaches ``evaluate`` and the identity; without it the profile's step is used."""
     import coman_run_env.simulation as sim_mod
-    from baselines import executors
+    from baselines.optim import objectives
 
     seen = []
     real = sim_mod.evaluate
@@ -156,8 +151,8 @@ def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
     monkeypatch.setattr(sim_mod, "evaluate", spy)
     plain = EvalSpec(space="reduced", space_speed=1.5, speeds=(1.5,), duration=0.05)
     coarse = EvalSpec(space="reduced", space_speed=1.5, speeds=(1.5,), duration=0.05, timestep=1.25e-4)
-    assert "timestep" not in plain.identity() and coarse.identity()["timestep"] == 1.25e-4
+    assert plain.identity()["timestep"] is None and coarse.identity()["timestep"] == 1.25e-4
     x = tuple([0.5] * 11)
     for spec in (plain, coarse):
-        executors._simulate_task(EvalTask(0, 0, x, (1,), spec))
+        objectives._simulate_task(EvalTask(0, 0, x, (1,), spec))
     assert seen == [None, 1.25e-4]

@@ -49,6 +49,7 @@ from typing import NamedTuple
 import numpy as np
 
 from coman_run_env.params import PAPER_ERA_SEARCH_BOUNDS, REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
+from coman_run_env.validation import check_choice
 
 SPACES: tuple[str, ...] = ("initial", "tracking", "full", "reduced", "robust")
 SINGLE_SPEED_SPACES: frozenset[str] = frozenset({"initial", "reduced"})
@@ -305,8 +306,7 @@ def make_space(name: str, base: ControllerParams | None = None, speed: float | N
             ``tracking``.
         fidelity: if given, the produced sets carry this fidelity (the one the optimisation runs under).
     """
-    if name not in SPACES:
-        raise ValueError(f"unknown search space {name!r}; known: {', '.join(SPACES)}")
+    check_choice("search space", name, SPACES)
     base = ControllerParams.paper() if base is None else base
     if fidelity is not None and fidelity != base.fidelity:
         base = base.with_options(fidelity=fidelity)

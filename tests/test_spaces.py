@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from baselines.search_spaces import (
+from baselines.optim.spaces import (
     INITIAL_EXCLUDED,
     MULTI_SPEED_SPACES,
     REDUCED_BOUNDS,
