@@ -3,10 +3,11 @@
 Every set runs the same (speed, seed) grid, so the comparison is paired. Seeds default to 50000+, which no
 optimisation run uses (optimisers derive their evaluation seeds from the run seed, generation and index).
 
-Usage: ``python -m eval.survival paper assets/params/x.json [--speeds 1.5] [--seeds 10] [--duration 30]
-[--workers 2] [--json eval/results/survival.json] [--plot eval/results/survival.png]`` ("paper" = the paper set).
-``python -m eval.survival --replot eval/results/survival.json --plot out.png`` redraws (and re-tabulates) a stored
-result without running anything.
+Usage: ``python -m eval.survival --params paper tracking assets/params/x.json [--speeds 1.5] [--seeds 10]
+[--duration 30] [--workers auto] [--out runs/survival] [--hazard-plot]``: writes ``survival.json`` (per-run results
+and the summary) and ``survival.png`` (survival curves; for a screen, the hazard against speed) in ``--out``, and
+``hazard.png`` with ``--hazard-plot``. ``python -m eval.survival --replot runs/survival/survival.json`` redraws (and
+re-tabulates) a stored result in ``--out`` without running anything.
 ``--vary NAME=V1,V2,...`` runs every set once per value of one parameter (a one-parameter sweep); the variants are
 labelled ``file[NAME=V]``. NAME is a controller parameter, one of the options of :data:`VARY_OPTIONS`
 (``min_stance`` [s] and the reference options, e.g. ``v_ref_max``; ``inf`` removes a limit), or the physics step
@@ -26,19 +27,29 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from baselines.analysis.falls import hazard_per_100s, screen_variants, survival_curve
+from baselines.command_line import (
+    add_params_argument,
+    add_run_arguments,
+    add_seeds_argument,
+    announce_compilation,
+    check_params,
+    load_params,
+    physics_options,
+    physics_step,
+    positive_seconds,
+    write_json,
+)
+from baselines.optim.pool import JobFailure, run_jobs
 from coman_run_env.params import NUMERIC_OPTIONS
 from coman_run_env.task.robustness import mean_speed_from
 from coman_run_env.task.speed_profiles import parse_speeds
-from eval.track import add_timestep_argument, physics_options, physics_step
 
 VARY_OPTIONS = tuple(o.name for o in NUMERIC_OPTIONS)   # the ControllerParams options --vary accepts
 VARY_PHYSICS = ("timestep",)                             # and the physics settings it accepts (simulate kwargs)
@@ -46,17 +57,10 @@ VARY_PHYSICS = ("timestep",)                             # and the physics setti
 SEED_BASE = 50000
 
 
-def load_set(spec: str):
-    """The parameter set named on the command line: "paper" or a parameter file (its own fidelity option)."""
-    from coman_run_env import ControllerParams
-
-    return ControllerParams.paper() if spec == "paper" else ControllerParams.load(spec)
-
-
 def _run(job: dict) -> dict:
     from coman_run_env import simulate
 
-    p = load_set(job["file"])
+    p = load_params(job["file"])
     physics = physics_options(job)
     if job.get("vary"):
         vary = job["vary"]
@@ -73,39 +77,6 @@ def _run(job: dict) -> dict:
 def _nanmean(values: list[float]) -> float:
     finite = [v for v in values if np.isfinite(v)]
     return float(np.mean(finite)) if finite else float("nan")
-
-
-def hazard_per_100s(runs: list[dict]) -> tuple[float, float, float]:
-    """Constant-hazard fall rate of ``runs`` [falls per 100 s]: (estimate, lower, upper) with an exact 95 % Poisson
-    interval on the fall count over the total running time. NaN for no running time."""
-    from scipy.stats import chi2
-
-    exposure = sum(float(r["t_end"]) for r in runs)
-    k = sum(bool(r["fell"]) for r in runs)
-    if exposure <= 0:
-        return float("nan"), float("nan"), float("nan")
-    lo = 0.5 * chi2.ppf(0.025, 2 * k) if k > 0 else 0.0
-    hi = 0.5 * chi2.ppf(0.975, 2 * k + 2)
-    return 100.0 * k / exposure, 100.0 * lo / exposure, 100.0 * hi / exposure
-
-
-def screen_variants(params, groups: list[str], rel: float) -> list[tuple[str, float]]:
-    """The (name, value) pairs of a one-at-a-time screen of ``params`` over the parameter ``groups``: each parameter
-    at x − δ and x + δ, δ = rel·|x| (2 % of the bound range where |x| is below that), clipped to its bounds; values
-    that clipping makes equal to x are dropped."""
-    out: list[tuple[str, float]] = []
-    for name in params.names():
-        if params.spec(name).group not in groups:
-            continue
-        x = params[name]
-        lo, hi = params.bounds(name)
-        floor = 0.02 * (hi - lo)
-        d = rel * abs(x) if abs(x) > floor else floor
-        for v in (x - d, x + d):
-            v = float(min(max(v, lo), hi))
-            if v != x:
-                out.append((name, v))
-    return out
 
 
 def print_ranking(summary: list[dict], top: int) -> None:
@@ -146,15 +117,6 @@ def summarise(res: list[dict], sets: list[str], speeds: list[float]) -> list[dic
                   f"{row['mean_fitness']:13.1f} {row['mean_speed']:7.3f} "
                   f"{h:9.2f} ({h_lo:4.2f}-{h_hi:4.2f})")
     return summary
-
-
-def survival_curve(runs: list[dict], duration: float) -> tuple[np.ndarray, np.ndarray]:
-    """Step curve of the fraction of ``runs`` still running: times [s] (0, each fall, ``duration``) and fractions."""
-    falls = sorted(float(r["t_end"]) for r in runs if r["fell"])
-    n = len(runs)
-    t = np.array([0.0] + falls + [duration])
-    frac = np.array([1.0] + [1.0 - (i + 1) / n for i in range(len(falls))] + [1.0 - len(falls) / n])
-    return t, frac
 
 
 PLOT_COLUMNS = 5
@@ -198,23 +160,21 @@ def plot_survival(res: list[dict], sets: list[str], speeds: list[float], duratio
 
 
 def _rank_and_plot(res: list[dict], summary: list[dict], sets: list[str], speeds: list[float], duration: float,
-                   screen: bool, plot: str | None, reference: list[dict] | None,
-                   hazard_plot: str | None = None) -> None:
-    """After the table: a screen's ranking, and the plot (a screen's hazard against speed, else survival curves);
-    ``hazard_plot``: also the hazard against speed, one line per set."""
+                   screen: bool, out: Path, reference: list[dict] | None, hazard_plot: bool = False) -> None:
+    """After the table: a screen's ranking, and ``out/survival.png`` (a screen's hazard against speed, else survival
+    curves); ``hazard_plot``: also ``out/hazard.png``, the hazard against speed, one line per set."""
+    out = Path(out)
     if screen:
         print_ranking(summary, 30)
-    if plot:
-        if screen:
-            plot_hazard_vs_speed(summary, plot, reference)
-        else:
-            plot_survival(res, sets, speeds, duration, plot)
+        plot_hazard_vs_speed(summary, str(out / "survival.png"), reference)
+    else:
+        plot_survival(res, sets, speeds, duration, str(out / "survival.png"))
     if hazard_plot:
-        plot_hazard_lines(summary, sets, hazard_plot)
+        plot_hazard_lines(summary, sets, str(out / "hazard.png"))
 
 
 def _reference_rows(ap: argparse.ArgumentParser, path: str | None) -> list[dict] | None:
-    """The summary rows of a stored ``--json`` result (``--reference``), or None."""
+    """The summary rows of a stored ``survival.json`` (``--reference``), or None."""
     if path is None:
         return None
     if not Path(path).is_file():
@@ -243,8 +203,8 @@ def _save_hazard_axes(fig, ax, any_rows: bool, ylabel: str, path: str) -> None:
 
 def plot_hazard_vs_speed(summary: list[dict], path: str, reference: list[dict] | None = None) -> None:
     """Screen plot: fall hazard against mean running speed, one point per variant, the unmodified set(s) as stars;
-    ``reference`` rows (e.g. the unmodified set at several commands, from another ``--json``) as a line. Runs with no
-    fall are drawn at a tenth of the lowest non-zero hazard, with an open marker."""
+    ``reference`` rows (e.g. the unmodified set at several commands, from another ``survival.json``) as a line.
+    Runs with no fall are drawn at a tenth of the lowest non-zero hazard, with an open marker."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -300,22 +260,18 @@ def plot_hazard_lines(summary: list[dict], sets: list[str], path: str) -> None:
     _save_hazard_axes(fig, ax, bool(rows), "falls per 100 s (95 % interval)", path)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m eval.survival", description=__doc__.splitlines()[0])
-    ap.add_argument("sets", nargs="*", help='parameter files, or "paper"')
+    add_params_argument(ap, None, multiple=True)
     ap.add_argument("--speeds", default="1.5", help="comma-separated constant speeds [m/s] (default 1.5)")
-    ap.add_argument("--seeds", type=int, default=10)
+    add_seeds_argument(ap, 10)
     ap.add_argument("--seed-base", type=int, default=SEED_BASE,
                     help=f"run seeds are SEED_BASE + k (default {SEED_BASE}); use another base to screen candidates "
                          "on seeds that the final evaluation does not use")
-    ap.add_argument("--duration", type=float, default=30.0)
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    add_timestep_argument(ap)
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--json", default=None, help="write the per-run results and the summary here")
-    ap.add_argument("--plot", default=None, help="write the survival curves (PNG) here")
-    ap.add_argument("--hazard-plot", default=None, metavar="PNG",
-                    help="also write the fall hazard against the speed actually run, one line per set (PNG)")
+    ap.add_argument("--duration", type=positive_seconds, default=30.0, help="run length [s] (default 30)")
+    add_run_arguments(ap, "survival")
+    ap.add_argument("--hazard-plot", action="store_true",
+                    help="also write hazard.png: the fall hazard against the speed actually run, one line per set")
     ap.add_argument("--vary", default=None, metavar="NAME=V1,V2,...",
                     help="run each set once per value of this controller parameter or option "
                          f"({', '.join(VARY_OPTIONS)}), or of the physics setting {', '.join(VARY_PHYSICS)} [s] "
@@ -326,98 +282,114 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", default=None, metavar="JSON",
                     help="with --screen (or --replot of a screen): draw a stored result's rows as a hazard-speed line")
     ap.add_argument("--replot", default=None, metavar="JSON",
-                    help="tabulate and plot a stored --json result instead of running")
+                    help="tabulate and plot a stored survival.json instead of running")
+    return ap
+
+
+def _screen_variants(ap: argparse.ArgumentParser, a: argparse.Namespace, sets: list[str]) -> list[tuple]:
+    """The (label, file, changes) variants of ``--screen``: each set, then its one-at-a-time variants."""
+    from coman_run_env import ControllerParams
+
+    groups = [g.strip() for g in a.screen.split(",") if g.strip()]
+    known = {ControllerParams.spec(n).group for n in ControllerParams.paper().names()}
+    if not groups or set(groups) - known:
+        ap.error(f"--screen: unknown groups {sorted(set(groups) - known)}; expected some of {sorted(known)}")
+    if not (np.isfinite(a.rel) and a.rel > 0):
+        ap.error(f"--rel must be > 0, got {a.rel}")
+    variants = [(s, s, None) for s in sets]
+    for s, name in zip(sets, a.params, strict=True):
+        variants += [(f"{name}[{n}={v:.6g}]", s, {n: v}) for n, v in screen_variants(load_params(s), groups, a.rel)]
+    return variants
+
+
+def _vary_variants(ap: argparse.ArgumentParser, a: argparse.Namespace, sets: list[str]) -> list[tuple]:
+    """The (label, file, changes) variants of ``--vary NAME=V1,V2,...``, every value checked first."""
+    from coman_run_env import ControllerParams
+
+    name, _, values = a.vary.partition("=")
+    name = name.strip()
+    if name not in ControllerParams.paper() and name not in VARY_OPTIONS and name not in VARY_PHYSICS:
+        ap.error(f"--vary: unknown controller parameter, option or physics setting {name!r}")
+    try:
+        vals = [float(x) for x in values.split(",") if x.strip()]
+    except ValueError:
+        ap.error(f"--vary needs NAME=V1,V2,... with numbers, got {a.vary!r}")
+    if not vals:
+        ap.error(f"--vary needs at least one value, got {a.vary!r}")
+    for v in vals:
+        try:
+            if name in VARY_PHYSICS:
+                physics_step(repr(v))
+            elif name in VARY_OPTIONS:
+                ControllerParams.paper().with_options(**{name: v})
+        except (argparse.ArgumentTypeError, ValueError) as exc:
+            ap.error(f"--vary: {exc}")
+    if name not in VARY_PHYSICS and name not in VARY_OPTIONS:
+        lo, hi = ControllerParams.paper().bounds(name)
+        bad = [v for v in vals if not lo <= v <= hi]
+        if bad:
+            ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
+    return [(f"{label}[{name}={v:g}]", s, {name: v}) for s, label in zip(sets, a.params, strict=True) for v in vals]
+
+
+def _replot(ap: argparse.ArgumentParser, a: argparse.Namespace, ref_rows: list[dict] | None) -> int:
+    if a.params:
+        ap.error("--replot takes no parameter sets")
+    if not Path(a.replot).is_file():
+        ap.error(f"result file not found: {a.replot}")
+    d = json.loads(Path(a.replot).read_text())
+    res = d["runs"]
+    sets = list(dict.fromkeys(r["set"] for r in res))
+    speeds = sorted({float(r["speed"]) for r in res})
+    summary = summarise(res, sets, speeds)
+    _rank_and_plot(res, summary, sets, speeds, float(d["duration"]), bool(d.get("screen")), a.out, ref_rows,
+                   a.hazard_plot)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
     a = ap.parse_args(argv)
     ref_rows = _reference_rows(ap, a.reference)         # checked before any run, not after a long screen
     if a.replot:
-        if a.sets:
-            ap.error("--replot takes no parameter sets")
-        if not Path(a.replot).is_file():
-            ap.error(f"result file not found: {a.replot}")
-        d = json.loads(Path(a.replot).read_text())
-        res = d["runs"]
-        sets = list(dict.fromkeys(r["set"] for r in res))
-        speeds = sorted({float(r["speed"]) for r in res})
-        summary = summarise(res, sets, speeds)
-        _rank_and_plot(res, summary, sets, speeds, float(d["duration"]), bool(d.get("screen")), a.plot, ref_rows,
-                       a.hazard_plot)
-        return 0
-    if not a.sets:
-        ap.error("give at least one parameter set (or --replot)")
-    for s in a.sets:
-        if s != "paper" and not Path(s).is_file():
-            ap.error(f"parameter file not found: {s}")
+        return _replot(ap, a, ref_rows)
+    if not a.params:
+        ap.error("give at least one parameter set with --params (or --replot)")
+    sets = [check_params(ap, s, a.fidelity) for s in a.params]
     try:
         speeds = parse_speeds(a.speeds)
     except ValueError as exc:
         ap.error(str(exc))
-    if a.seeds <= 0 or a.duration <= 0:
-        ap.error("need --seeds > 0 and --duration > 0")
-    variants = [(s, s, None) for s in a.sets]
     if a.vary and a.screen:
         ap.error("--vary and --screen are exclusive")
-    if a.screen:
-        from coman_run_env import ControllerParams
-
-        groups = [g.strip() for g in a.screen.split(",") if g.strip()]
-        known = {ControllerParams.spec(n).group for n in ControllerParams.paper().names()}
-        if not groups or set(groups) - known:
-            ap.error(f"--screen: unknown groups {sorted(set(groups) - known)}; expected some of {sorted(known)}")
-        if not (np.isfinite(a.rel) and a.rel > 0):
-            ap.error(f"--rel must be > 0, got {a.rel}")
-        for s in a.sets:
-            variants += [(f"{s}[{n}={v:.6g}]", s, {n: v}) for n, v in screen_variants(load_set(s), groups, a.rel)]
-    if a.vary:
-        from coman_run_env import ControllerParams
-
-        name, _, values = a.vary.partition("=")
-        name = name.strip()
-        if name not in ControllerParams.paper() and name not in VARY_OPTIONS and name not in VARY_PHYSICS:
-            ap.error(f"--vary: unknown controller parameter, option or physics setting {name!r}")
-        try:
-            vals = [float(x) for x in values.split(",") if x.strip()]
-        except ValueError:
-            ap.error(f"--vary needs NAME=V1,V2,... with numbers, got {a.vary!r}")
-        if not vals:
-            ap.error(f"--vary needs at least one value, got {a.vary!r}")
-        if name in VARY_PHYSICS:
-            for v in vals:
-                try:
-                    physics_step(repr(v))
-                except argparse.ArgumentTypeError as exc:
-                    ap.error(f"--vary: {exc}")
-        elif name in VARY_OPTIONS:
-            for v in vals:
-                try:
-                    ControllerParams.paper().with_options(**{name: v})
-                except ValueError as exc:
-                    ap.error(f"--vary: {exc}")
-        else:
-            lo, hi = ControllerParams.paper().bounds(name)
-            bad = [v for v in vals if not lo <= v <= hi]
-            if bad:
-                ap.error(f"--vary: {name} values {bad} are outside its bounds [{lo}, {hi}]")
-        variants = [(f"{s}[{name}={v:g}]", s, {name: v}) for s in a.sets for v in vals]
+    variants = (_screen_variants(ap, a, sets) if a.screen else _vary_variants(ap, a, sets) if a.vary
+                else list(zip(a.params, sets, [None] * len(sets), strict=True)))
     jobs = [{"set": label, "file": f, "vary": vary, "speed": v, "seed": a.seed_base + k, "duration": a.duration,
              "fidelity": a.fidelity, "timestep": a.timestep}
             for label, f, vary in variants for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
-    res = []
-    with ProcessPoolExecutor(max_workers=a.workers, mp_context=get_context("spawn")) as ex:
-        for i, r in enumerate(ex.map(_run, jobs), 1):
-            res.append(r)
-            if i % max(1, len(jobs) // 10) == 0 or i == len(jobs):
-                print(f"  {i}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+    done = [0]
+
+    def progress(job: dict, result: object) -> None:
+        done[0] += 1
+        if done[0] % max(1, len(jobs) // 10) == 0 or done[0] == len(jobs):
+            print(f"  {done[0]}/{len(jobs)} runs done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr,
+                  flush=True)
+
+    announce_compilation()
+    results = run_jobs(_run, jobs, a.workers, on_result=progress, on_failure=lambda job, err: progress(job, err))
+    failed = [{**j, "error": r.reason} for j, r in zip(jobs, results, strict=True) if isinstance(r, JobFailure)]
+    res = [r for r in results if not isinstance(r, JobFailure)]
     labels = [label for label, _, _ in variants]
     summary = summarise(res, labels, speeds)
-    _rank_and_plot(res, summary, labels, speeds, a.duration, bool(a.screen), a.plot, ref_rows, a.hazard_plot)
-    print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall)")
-    if a.json:
-        Path(a.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.json).write_text(json.dumps({"summary": summary, "runs": res, "duration": a.duration,
-                                            "fidelity": a.fidelity, "timestep": a.timestep, "screen": a.screen,
-                                            "rel": a.rel}, indent=1))
-    return 0
+    _rank_and_plot(res, summary, labels, speeds, a.duration, bool(a.screen), a.out, ref_rows, a.hazard_plot)
+    print(f"({len(jobs)} runs of {a.duration:.0f} s, torque noise on, {time.perf_counter() - t0:.0f} s wall, "
+          f"{len(failed)} failed)")
+    write_json(Path(a.out) / "survival.json", {"summary": summary, "runs": res, "failed": failed,
+                                                "duration": a.duration, "fidelity": a.fidelity,
+                                                "timestep": a.timestep, "screen": a.screen, "rel": a.rel})
+    print(f"wrote {Path(a.out) / 'survival.json'}")
+    return 0 if not failed else 1
 
 
 if __name__ == "__main__":

@@ -19,8 +19,8 @@ Runs the Fig. 3-like operator command (``fig3_like()``) and ``--commands`` seede
 * a gait diagnostic, step irregularity: for each foot, the change |d_i − d_(i−1)| between successive stride
   durations (strike to strike of the same foot) for the strides that end at t ≥ 5 s; the JSON gives its mean
   (``stride_change``, s) and the share of strides that change by more than 30 ms (``irregular_strides``). Over
-  the same 40 random-command runs of 40 s, ``tracking_s15.json`` averages 0.05 and ``tracking_s16.json`` 0.09
-  (session 17); a period-2 limp of one leg, seen before falls after a command change, raises it;
+  the same 40 random-command runs of 40 s, ``tracking_s15.json`` averages 0.05 and ``tracking_s16.json`` 0.09;
+  a period-2 limp of one leg, seen before falls after a command change, raises it;
 * a diagnostic beside the RMS, ``rms_centred``: the same RMS with the *centred* 1 s mean (the trailing mean 0.5 s
   later), i.e. without the filter's own lag; it is not the tracking metric, only a split of it.
 
@@ -39,395 +39,53 @@ Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 
 
 Seeds never used by optimisation: run seeds 70000 + k, command seeds 80000 + j (both written into the JSON).
 
-Outputs (``--out``, default ``eval/results``): ``track.json`` (rewritten after every finished run, so a crash loses
+Outputs (``--out``, default ``runs/track``): ``track.json`` (rewritten after every finished run, so a crash loses
 nothing; ``"complete": false`` until the end; failed runs are recorded with their error), ``track_fig3.png`` (Fig. 3
 style plot of the ``fig3_like`` run that lasted longest, lowest seed first) and ``track_fig3_trace.npz`` (its trace).
 
-Usage: ``python -m eval.track [--params FILE|paper] [--seeds 20] [--commands 20] [--duration 70] [--workers 2]
-[--fidelity paper] [--out eval/results]``. Exit status 0, 1 if any run failed (recorded in the JSON), 2 for bad
+Usage: ``python -m eval.track [--params NAME|PATH] [--seeds 20] [--commands 20] [--duration 70] [--workers auto]
+[--fidelity paper] [--out runs/track]``. Exit status 0, 1 if any run failed (recorded in the JSON), 2 for bad
 arguments.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import sys
 import time
-import traceback
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, NamedTuple
 
 import numpy as np
 
+from baselines.analysis.tracking import (
+    ANALYSIS,
+    PAPER_TRACKING,
+    SEEDS,
+    analyse_trace,
+    commands_at_bar,
+    make_command,
+    make_reference,
+    profile_minimum,
+    summarise,
+)
+from baselines.command_line import (
+    add_params_argument,
+    add_run_arguments,
+    add_seeds_argument,
+    announce_compilation,
+    check_params,
+    failure_printer,
+    load_params,
+    nonneg_int,
+    nonneg_seconds,
+    physics_options,
+    positive_seconds,
+    positive_speed,
+    write_json,
+)
+from baselines.optim.pool import run_jobs
 from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
-from coman_run_env.task.stress import STRESS_SCORING, step_irregularity, tracking_rms  # noqa: F401  (re-exported)
-
-RESULTS = Path(__file__).resolve().parent / "results"
-
-
-class PaperTracking(NamedTuple):
-    """Published tracking results of Fig. 3 (REFERENCE_RESULTS.md §1, "Speed range and tracking")."""
-
-    acceleration: float = 0.145            # |acceleration| and |deceleration| during speed changes [m/s²]
-    floor: float = 1.30                    # actual speed "hovered above" this for the 1.25 m/s command [m/s]
-    stable_min: float = 1.30               # stable tracking range, lower end [m/s]
-    stable_max: float = 1.60               # stable tracking range, upper end [m/s]
-    command_min: float = 1.25              # operator command range, lower end [m/s]
-    command_max: float = 1.70              # operator command range, upper end [m/s]
-
-
-PAPER_TRACKING = PaperTracking()
-
-
-class TrackAnalysis(NamedTuple):
-    """Analysis settings of this script (my choices, documented in the module docstring)."""
-
-    t_from: float = STRESS_SCORING.t_from  # metrics use trace samples with t ≥ t_from [s] (5 s)
-    slope_window: float = 1.0              # length of the sliding line-fit window [s]
-    fall_margin: float = 1.0               # slope windows ending later than t_fall − fall_margin are dropped [s]
-    floor_min_hold: float = 2.0            # a minimum-command hold must last at least this long [s]
-    floor_settle: float = 1.0              # first part of a hold left out of the floor mean [s]
-    cmd_tol: float = 1e-9                  # "command at its minimum" tolerance [m/s]
-    survival_bar: float = 0.95             # a command passes when this share of its seeds survives (19 of 20)
-    irregular_step: float = STRESS_SCORING.irregular_step  # a stride is irregular when it differs from the
-    #                                         foot's last by more [s] (30 ms)
-
-
-ANALYSIS = TrackAnalysis()
-
-
-class SeedBases(NamedTuple):
-    """Seed bases of the evaluation scripts; far from the optimisers' seeds (and from eval.survival's 50000+)."""
-
-    track_run: int = 70000                 # eval.track run (noise) seeds: 70000 + k
-    track_command: int = 80000             # eval.track piecewise-random command seeds: 80000 + j
-    features_run: int = 90000              # eval.features run seeds: 90000 + k
-
-
-SEEDS = SeedBases()
-
-
-# ------------------------------------------------------------------------------------------------ pure analysis
-def centred_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t_from: float = ANALYSIS.t_from,
-                span: float = ANALYSIS.slope_window) -> float:
-    """:func:`tracking_rms` with the centred ``span`` mean instead of the trailing one: the trailing mean at t + span/2
-    compared with the command at t (samples whose shifted partner lies beyond the trace are dropped)."""
-    t, vm, vc = (np.asarray(a, dtype=np.float64) for a in (t, v_mean, v_cmd))
-    if len(t) < 2:
-        return float("nan")
-    shift = int(round(0.5 * span / float(np.median(np.diff(t)))))
-    if shift >= len(t):
-        return float("nan")
-    n = len(t) - shift
-    return tracking_rms(t[:n], vm[shift:], vc[:n], t_from)
-
-
-def sliding_slopes(t: np.ndarray, y: np.ndarray,
-                   window: float = ANALYSIS.slope_window) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares slope [y/s] of ``y`` against ``t`` over every run of consecutive samples spanning ``window`` s.
-
-    The window holds ``round(window / dt) + 1`` samples, with dt the median sample spacing. Windows containing a
-    non-finite ``y`` are dropped. Returns (slopes, end time of each window) — empty arrays if no window fits.
-    """
-    t = np.asarray(t, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    if len(t) < 2:
-        return np.zeros(0), np.zeros(0)
-    dt = float(np.median(np.diff(t)))
-    if not dt > 0:
-        return np.zeros(0), np.zeros(0)
-    n = int(round(window / dt)) + 1
-    if len(t) < n or n < 2:
-        return np.zeros(0), np.zeros(0)
-    tw = np.lib.stride_tricks.sliding_window_view(t, n)
-    yw = np.lib.stride_tricks.sliding_window_view(y, n)
-    ok = np.all(np.isfinite(yw), axis=1)
-    tw, yw = tw[ok], yw[ok]
-    tc = tw - tw.mean(axis=1, keepdims=True)
-    yc = yw - yw.mean(axis=1, keepdims=True)
-    den = np.sum(tc * tc, axis=1)
-    good = den > 0
-    return np.sum(tc * yc, axis=1)[good] / den[good], tw[good, -1]
-
-
-def sustained_accelerations(t: np.ndarray, v_mean: np.ndarray, t_fall: float | None = None,
-                            a: TrackAnalysis = ANALYSIS) -> tuple[float, float]:
-    """(largest, smallest) slope [m/s²] of the 1 s mean speed over sliding ``a.slope_window`` windows.
-
-    Only samples with t ≥ ``a.t_from`` are used; if the run fell at ``t_fall``, windows ending after
-    ``t_fall − a.fall_margin`` are dropped. Acceleration > 0, deceleration < 0. (NaN, NaN) if no window fits.
-    """
-    t = np.asarray(t, dtype=np.float64)
-    v = np.asarray(v_mean, dtype=np.float64)
-    m = t >= a.t_from
-    slopes, t_end = sliding_slopes(t[m], v[m], a.slope_window)
-    if t_fall is not None:
-        slopes = slopes[t_end <= t_fall - a.fall_margin]
-    if slopes.size == 0:
-        return float("nan"), float("nan")
-    return float(slopes.max()), float(slopes.min())
-
-
-def _runs_of_true(mask: np.ndarray) -> list[tuple[int, int]]:
-    """[start, stop) index pairs of the runs of True in a boolean array."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist(), strict=True))
-
-
-def speed_floor(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, c_min: float | None = None,
-                t_fall: float | None = None, a: TrackAnalysis = ANALYSIS) -> tuple[float, float, float]:
-    """Mean 1 s speed [m/s] while the command is at its minimum ``c_min`` (default: the minimum of ``v_cmd``).
-
-    Only holds of ``c_min`` lasting ≥ ``a.floor_min_hold`` s (within the trace) count; the first ``a.floor_settle`` s
-    of each hold, samples before ``a.t_from`` and, if the run fell at ``t_fall``, samples after
-    ``t_fall − a.fall_margin`` are left out, as are non-finite ``v_mean`` samples. Returns (floor, c_min, seconds
-    averaged); floor is NaN when nothing qualifies.
-    """
-    t, vm, vc = (np.asarray(x, dtype=np.float64) for x in (t, v_mean, v_cmd))
-    if len(t) == 0:
-        return float("nan"), float("nan") if c_min is None else float(c_min), 0.0
-    c_min = float(np.nanmin(vc)) if c_min is None else float(c_min)
-    sel = np.zeros(len(t), dtype=bool)
-    for i0, i1 in _runs_of_true(np.abs(vc - c_min) <= a.cmd_tol):
-        if t[i1 - 1] - t[i0] >= a.floor_min_hold - 1e-9:
-            sel[i0:i1] = t[i0:i1] >= t[i0] + a.floor_settle
-    sel &= np.isfinite(vm) & (t >= a.t_from)
-    if t_fall is not None:
-        sel &= t <= t_fall - a.fall_margin
-    if not sel.any():
-        return float("nan"), c_min, 0.0
-    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
-    return float(np.mean(vm[sel])), c_min, float(sel.sum() * dt)
-
-
-def profile_minimum(profile: Callable, duration: float, dt: float = 1e-3) -> float:
-    """Minimum [m/s] of a speed profile over [0, duration] sampled every ``dt`` s (the controller tick)."""
-    from coman_run_env.simulation import sample_profile
-
-    return float(np.min(sample_profile(profile, np.arange(0.0, duration + dt / 2, dt))))
-
-
-def speed_percentiles(t: np.ndarray, v_mean: np.ndarray, t_from: float = ANALYSIS.t_from,
-                      q: tuple[float, float] = (5.0, 95.0)) -> tuple[float, float]:
-    """Percentiles ``q`` of the finite 1 s mean speed [m/s] with t ≥ t_from; NaN if none."""
-    t, vm = np.asarray(t, dtype=np.float64), np.asarray(v_mean, dtype=np.float64)
-    m = (t >= t_from) & np.isfinite(vm)
-    if not m.any():
-        return float("nan"), float("nan")
-    lo, hi = np.percentile(vm[m], q)
-    return float(lo), float(hi)
-
-
-def nan_stats(values: Iterable[float]) -> dict[str, float | int]:
-    """mean, population std, min, max and count of the finite values (NaN stats and n = 0 if none)."""
-    v = np.asarray([x for x in values if x is not None], dtype=np.float64)
-    v = v[np.isfinite(v)]
-    if v.size == 0:
-        nan = float("nan")
-        return {"mean": nan, "std": nan, "min": nan, "max": nan, "n": 0}
-    return {"mean": float(v.mean()), "std": float(v.std()), "min": float(v.min()), "max": float(v.max()),
-            "n": int(v.size)}
-
-
-# ------------------------------------------------------------------------------------------------ shared CLI helpers
-def add_params_argument(ap: argparse.ArgumentParser) -> None:
-    """``--params FILE|paper`` (default the paper set)."""
-    ap.add_argument("--params", default="paper", help='controller parameter JSON file, or "paper" (default)')
-
-
-def check_params(ap: argparse.ArgumentParser, spec: str, fidelity: str) -> str:
-    """Validate ``--params`` in the parent (argparse error, exit 2, if missing or invalid); return the spec."""
-    if spec == "paper":
-        return spec
-    if not Path(spec).is_file():
-        ap.error(f"--params: parameter file not found: {spec}")
-    from coman_run_env import ControllerParams
-
-    try:
-        ControllerParams.load(spec, fidelity=fidelity)
-    except (ValueError, OSError, KeyError, TypeError) as e:
-        ap.error(f"--params: cannot load {spec}: {e}")
-    return str(Path(spec).resolve())
-
-
-def load_params(spec: str, fidelity: str) -> Any:
-    """The ControllerParams of ``--params`` (worker side)."""
-    from coman_run_env import ControllerParams
-
-    return ControllerParams.paper() if spec == "paper" else ControllerParams.load(spec, fidelity=fidelity)
-
-
-def _int_at_least(minimum: int):
-    """argparse type factory: an integer ≥ ``minimum``."""
-
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            v = minimum - 1
-        if v < minimum:
-            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum}, got {text!r}")
-        return v
-
-    return parse
-
-
-positive_int = _int_at_least(1)
-"""argparse type: an integer ≥ 1."""
-nonneg_int = _int_at_least(0)
-"""argparse type: an integer ≥ 0."""
-
-
-def add_run_arguments(ap: argparse.ArgumentParser) -> None:
-    """The eval scripts' shared execution options: --workers, --fidelity, --timestep, --out."""
-    ap.add_argument("--workers", type=positive_int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    add_timestep_argument(ap)
-    ap.add_argument("--out", default=str(RESULTS), help="output folder (default eval/results)")
-
-
-def add_timestep_argument(ap: argparse.ArgumentParser) -> None:
-    """``--timestep SECONDS``: the physics step, overriding the fidelity profile's (the paper profile: 62.5 µs since
-    session 14; ``1.25e-4`` reproduces the results made before it)."""
-    ap.add_argument("--timestep", type=physics_step, default=None, metavar="SECONDS",
-                    help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
-                         "62.5e-6 since session 14, 1.25e-4 before)")
-
-
-def physics_options(job: dict) -> dict:
-    """The physics keyword arguments of a job (``simulate(**...)``): its ``timestep`` when one was given."""
-    return {} if job.get("timestep") is None else {"timestep": float(job["timestep"])}
-
-
-def _finite_number(text: str, what: str, allow_zero: bool) -> float:
-    """Parse ``text`` as a finite number > 0 (or ≥ 0 with ``allow_zero``) for argparse; ``what`` names it."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-    if not (math.isfinite(v) and (v >= 0 if allow_zero else v > 0)):
-        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-    return v
-
-
-def positive_speed(text: str) -> float:
-    """argparse type: a finite speed > 0 [m/s]."""
-    return _finite_number(text, "a speed > 0 m/s", allow_zero=False)
-
-
-def nonneg_seconds(text: str) -> float:
-    """argparse type: a finite number of seconds >= 0."""
-    return _finite_number(text, "a number of seconds >= 0", allow_zero=True)
-
-
-def positive_seconds(text: str) -> float:
-    """argparse type: a finite number of seconds > 0."""
-    return _finite_number(text, "a number of seconds > 0", allow_zero=False)
-
-
-def physics_step(text: str) -> float:
-    """argparse type: a physics step [s] > 0 that divides the 1 ms controller period."""
-    from coman_run_env.body.physics import timestep_argument
-
-    return timestep_argument(text)
-
-
-def write_json(path: Path, data: dict) -> None:
-    """Write ``data`` as JSON atomically (temporary file + rename); NaN becomes null."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=1, allow_nan=False))
-    os.replace(tmp, path)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        f = float(x)
-        return f if math.isfinite(f) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    return x
-
-
-def failure_printer(runs: list[dict], failed: list[dict], n_jobs: int, label: Callable[[dict], str],
-                    save: Callable[[bool], None]) -> Callable[[dict, str], None]:
-    """The ``on_failure`` callback of :func:`run_jobs` shared by the eval scripts: record the failed job, print a
-    progress line ``[done/total] <label(job)>: FAILED <error>``, save the partial results."""
-
-    def on_failure(job: dict, err: str) -> None:
-        failed.append({**job, "error": err})
-        print(f"[{len(runs) + len(failed):4d}/{n_jobs}] {label(job)}: FAILED {err}", flush=True)
-        save(False)
-
-    return on_failure
-
-
-def run_jobs(fn: Callable[[dict], dict], jobs: list[dict], workers: int,
-             on_result: Callable[[dict], None], on_failure: Callable[[dict, str], None]) -> None:
-    """Run ``fn`` on every job in a spawn process pool, calling back as each finishes (progress, partial saves).
-
-    A job that raises is reported to ``on_failure`` with the formatted error; the others go on.
-    """
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
-        futs = {ex.submit(fn, j): j for j in jobs}
-        for fut in as_completed(futs):
-            job = futs[fut]
-            try:
-                res = fut.result()
-            except Exception as e:  # noqa: BLE001 - recorded, the other runs go on
-                on_failure(job, "".join(traceback.format_exception_only(type(e), e)).strip())
-                continue
-            on_result(res)
-
-
-# ------------------------------------------------------------------------------------------------ runs
-def make_command(job: dict) -> Any:
-    """The speed profile of a job: ``fig3_like()`` or ``piecewise_random(seed=command_seed)`` over the horizon."""
-    from coman_run_env.task.speed_profiles import fig3_like, piecewise_random
-
-    if job["command"] == "fig3":
-        return fig3_like()
-    return piecewise_random(seed=job["command_seed"], v_min=PAPER_TRACKING.command_min,
-                            v_max=PAPER_TRACKING.command_max, duration=job["duration"])
-
-
-def make_reference(job: dict, command: Any) -> Any:
-    """The reference fed to the controller for a job: ``shaped_reference`` of the command when the job has a lead,
-    a floor or a cap (``lead``, ``ref_min``, ``ref_max``), else None (the controller gets the command)."""
-    from coman_run_env import shaped_reference
-
-    lead, floor, cap = job.get("lead", 0.0), job.get("ref_min"), job.get("ref_max")
-    if lead > 0 or floor is not None or cap is not None:
-        return shaped_reference(command, lead, job["lead_window"], v_min=floor, v_max=cap)
-    return None
-
-
-def analyse_trace(tr: dict[str, np.ndarray], t_fall: float | None, c_min: float | None = None) -> dict[str, float]:
-    """All per-run tracking metrics of one trace (see the module docstring); ``c_min`` = the command's minimum."""
-    t, vm, vc = tr["t"], tr["v_mean_1s"], tr["v_cmd"]
-    acc, dec = sustained_accelerations(t, vm, t_fall)
-    floor, c_min, floor_s = speed_floor(t, vm, vc, c_min=c_min, t_fall=t_fall)
-    p5, p95 = speed_percentiles(t, vm)
-    change, irregular = (step_irregularity(t, tr["strike_r"], tr["strike_l"]) if "strike_r" in tr
-                         else (float("nan"), float("nan")))
-    return {"rms": tracking_rms(t, vm, vc), "rms_centred": centred_rms(t, vm, vc), "acc_max": acc, "dec_min": dec,
-            "floor": floor, "cmd_min": c_min,
-            "floor_seconds": floor_s, "v_p5": p5, "v_p95": p95, "stride_change": change,
-            "irregular_strides": irregular}
 
 
 def _run(job: dict) -> dict:
@@ -444,25 +102,6 @@ def _run(job: dict) -> dict:
     if job["command"] == "fig3":
         out["trace"] = {k: r.trace[k] for k in ("t", "v", "v_mean_1s", "v_cmd", "v_ref")}
     return out
-
-
-def summarise(runs: list[dict], duration: float) -> dict:
-    """Per-group statistics of a list of per-run results."""
-    return {"n": len(runs), "survived": sum(not r["fell"] for r in runs),
-            "median_t_end": float(np.median([r["t_end"] for r in runs])) if runs else float("nan"),
-            **{k: nan_stats(r.get(k, float("nan")) for r in runs)
-               for k in ("rms", "rms_centred", "acc_max", "dec_min", "floor", "v_p5", "v_p95", "stride_change",
-                         "irregular_strides")},
-            "duration": duration}
-
-
-def commands_at_bar(summary: dict[str, dict], bar: float = ANALYSIS.survival_bar) -> dict:
-    """Which random commands (names ``rand*``) reach the survival bar: {"bar", "passed": [names], "below": {name:
-    "survived/n"}}."""
-    rand = {k: v for k, v in summary.items() if k.startswith("rand")}
-    passed = [k for k, v in rand.items() if v["n"] and v["survived"] >= bar * v["n"] - 1e-9]
-    return {"bar": bar, "passed": passed,
-            "below": {k: f"{v['survived']}/{v['n']}" for k, v in rand.items() if k not in passed}}
 
 
 def _fmt(s: dict, key: str, digits: int = 3) -> str:
@@ -493,8 +132,8 @@ def print_table(summary: dict[str, dict], overall: dict, random: dict | None = N
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m eval.track", description=__doc__.splitlines()[0])
-    add_params_argument(ap)
-    ap.add_argument("--seeds", type=positive_int, default=20, help="noisy seeds per command (default 20)")
+    add_params_argument(ap, "paper")
+    add_seeds_argument(ap, 20, "noise seeds per command")
     ap.add_argument("--commands", type=nonneg_int, default=20,
                     help="piecewise-random commands besides fig3_like (default 20)")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
@@ -515,7 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "candidates on seeds that the final evaluation does not use")
     ap.add_argument("--command-seed-base", type=int, default=SEEDS.track_command,
                     help=f"random command j uses seed COMMAND_SEED_BASE + j (default {SEEDS.track_command})")
-    add_run_arguments(ap)
+    add_run_arguments(ap, "track")
     return ap
 
 
@@ -565,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
           + (", with stimulation noise" if a.stim_noise else "") + (", on the training ground" if a.training_ground
                                                                     else ""), flush=True)
     save(False)
-    run_jobs(_run, jobs, a.workers, on_result, on_failure)
+    announce_compilation()
+    run_jobs(_run, jobs, a.workers, lambda job, r: on_result(r), on_failure)
     runs.sort(key=lambda r: (r["command"], r["seed"]))
     summary = {name: summarise([r for r in runs if r["command"] == name], a.duration) for name, _ in commands}
     overall = summarise(runs, a.duration)

@@ -1,0 +1,1 @@
+"""Pure analysis behind the eval reports: tracking metrics, the Fig. 5 gait analysis, fall statistics."""
