@@ -4,7 +4,10 @@ Sections: physics (raw ``mj_step`` vs our contact + SEA step; real-time factors 
 controller (µs per tick), the closed loop (``Simulation.advance``: real-time factor and the controller's share of
 it), and the Gymnasium env (``env.step`` overhead over ``Simulation.advance``, ``make_vec`` scaling).
 
-Usage: ``python -m eval.bench [--sections physics,controller,loop,env] [--json eval/results/bench.json]``
+Sections run in this process, one after the other (timings must not compete for the cores); ``soak`` (not in the
+default list) is the memory soak test of ``ComanRun-v0`` (:mod:`eval.bench_soak`).
+
+Usage: ``python -m eval.bench [--sections physics,controller,loop,env] [--out runs/bench]`` (writes ``bench.json``)
 """
 
 from __future__ import annotations
@@ -16,11 +19,13 @@ import sys
 import time
 from pathlib import Path
 
+from baselines.command_line import add_out_argument
+
 
 def bench_loop(seconds: float = 5.0, repeats: int = 3) -> dict:
     """Closed-loop real-time factor of ``Simulation.advance`` (controller + physics, paper set at 1.475 m/s) for the
-    paper default, the paper profile at the original's 125 µs step (the default before session 14), full RK4 at the
-    default step and the fast profile: simulated seconds per CPU second of this process, best of ``repeats``."""
+    paper default, the paper profile at the original's 125 µs step, full RK4 at the default step and the
+    fast profile: simulated seconds per CPU second of this process, best of ``repeats``."""
     from coman_run_env.simulation import Simulation
 
     out = {}
@@ -43,13 +48,14 @@ SECTIONS = {
     "physics": ("eval.bench_physics", "run"),
     "controller": ("eval.bench_controller", "run"),
     "env": ("eval.bench_env", "run"),
+    "soak": ("eval.bench_soak", "run"),
 }
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.bench", description=__doc__.splitlines()[0])
     ap.add_argument("--sections", default="physics,controller,loop,env")
-    ap.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    add_out_argument(ap, "bench")
     args = ap.parse_args(argv)
     report: dict = {}
     for name in args.sections.split(","):
@@ -72,8 +78,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         if hasattr(mod, "summary"):
             print(mod.summary(report[name]))
-    if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=1, default=float))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench.json").write_text(json.dumps(report, indent=1, default=float))
+    print(f"wrote {out / 'bench.json'}")
     return 0
 
 

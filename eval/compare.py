@@ -31,7 +31,7 @@ Usage::
 
     python -m eval.compare runs/ppo-speed-s0 runs/sac-params-s0 ... [--fidelity paper] [--timestep S] [--seeds 10]
         [--duration 70] [--workers 2] [--which final|best] [--pso-run runs/pso] [--cma-run runs/cma]
-        [--out eval/results]
+        [--out runs/compare]
 """
 
 from __future__ import annotations
@@ -39,19 +39,25 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing as mp
 import sys
 import time
 import warnings
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from eval.track import add_timestep_argument
+from baselines.command_line import (
+    add_out_argument,
+    add_seeds_argument,
+    add_timestep_argument,
+    add_workers_argument,
+    announce_compilation,
+    positive_seconds,
+)
+from baselines.optim.pool import JobFailure, run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 PARAMS_DIR = ROOT / "assets" / "params"
@@ -92,6 +98,17 @@ def _worker_init() -> None:
 
     torch.set_num_threads(1)
     warnings.filterwarnings("ignore", message=".*precision lowered.*")
+
+
+_INITIALISED = [False]
+
+
+def _compare_job(job: dict) -> dict:
+    """One (agent, seed) episode of the protocol, run by the job runner (torch set to one thread per worker)."""
+    if not _INITIALISED[0]:
+        _worker_init()
+        _INITIALISED[0] = True
+    return evaluate_job(job["agent"], job["seed"], job["fidelity"], job["duration"], job["timestep"])
 
 
 def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | None = None) -> tuple[Any, Any]:
@@ -355,7 +372,7 @@ def plot_curves(curves: Sequence[dict], rows: Sequence[dict], path: Path) -> boo
 # ---------------------------------------------------------------------------------------------- driver
 def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: int = 10, duration: float = 70.0,
                 timestep: float | None = None, workers: int = 2, which: str = "final",
-                out: str | Path = ROOT / "eval" / "results",
+                out: str | Path = Path("runs") / "compare",
                 opt_runs: dict[str, str | None] | None = None, params_dir: Path = PARAMS_DIR,
                 plot: bool = True) -> dict[str, Any]:
     """Evaluate every agent on the protocol, write ``compare.{md,json}`` and the learning-curve plot to ``out``."""
@@ -371,19 +388,19 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
         print(f"skipped: {s}", flush=True)
     jobs = [(a, s) for a in agents for s in seeds]
     t0 = time.perf_counter()
-    flat: list[dict] = []
-    if workers <= 1:
-        _worker_init()
-        flat = [evaluate_job(a, s, fidelity, duration, timestep) for a, s in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                 initializer=_worker_init) as pool:
-            futs = [pool.submit(evaluate_job, a, s, fidelity, duration, timestep) for a, s in jobs]
-            for k, f in enumerate(futs):
-                flat.append(f.result())
-                r = flat[-1]
-                print(f"  {k + 1}/{len(jobs)} {jobs[k][0].row} seed {jobs[k][1]}: "
-                      + (f"fitness {r['fitness']:.1f}" if "error" not in r else r["error"]), flush=True)
+    job_list = [{"agent": a, "seed": s, "fidelity": fidelity, "duration": duration, "timestep": timestep}
+                for a, s in jobs]
+    done = [0]
+
+    def progress(job: dict, r: dict) -> None:
+        done[0] += 1
+        print(f"  {done[0]}/{len(jobs)} {job['agent'].row} seed {job['seed']}: "
+              + (f"fitness {r['fitness']:.1f}" if "error" not in r else r["error"]), flush=True)
+
+    announce_compilation()
+    flat = run_jobs(_compare_job, job_list, workers, on_result=progress,
+                    on_failure=lambda job, err: progress(job, {"error": err}))
+    flat = [{"error": r.reason} if isinstance(r, JobFailure) else r for r in flat]
     wall = time.perf_counter() - t0
     per_agent = [flat[i * len(seeds):(i + 1) * len(seeds)] for i in range(len(agents))]
     ok_agents, ok_results = [], []
@@ -419,13 +436,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("runs", nargs="*", help="train.rl run directories (runs/NAME)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
     add_timestep_argument(ap)
-    ap.add_argument("--seeds", type=int, default=10, help="number of fixed seeds (default 10)")
-    ap.add_argument("--duration", type=float, default=70.0, help="episode horizon [s] (default 70)")
-    ap.add_argument("--workers", type=int, default=2, help="process pool size over (agent, seed)")
+    add_seeds_argument(ap, 10, "fixed evaluation seeds")
+    ap.add_argument("--duration", type=positive_seconds, default=70.0, help="episode horizon [s] (default 70)")
+    add_workers_argument(ap)
     ap.add_argument("--which", choices=("final", "best"), default="final", help="model of each run")
     ap.add_argument("--pso-run", default=None, help="PSO optimiser run directory (summary.json: budget, curve)")
     ap.add_argument("--cma-run", default=None, help="CMA-ES optimiser run directory")
-    ap.add_argument("--out", default=str(ROOT / "eval" / "results"))
+    add_out_argument(ap, "compare")
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
     report = run_compare(args.runs, fidelity=args.fidelity, n_seeds=args.seeds, duration=args.duration,

@@ -1,40 +1,42 @@
 """How faithfully does our simulator reproduce the original with the paper's own parameters?
 
-Writes ``eval/results/fidelity.json`` and ``eval/results/fidelity.png`` (speed trace with its 1 s mean, and strikes)
-and prints a table. It covers (issue "Fitness, simulate()/evaluate()", item 4):
+Writes ``fidelity.json`` and ``fidelity.png`` (speed trace with its 1 s mean, and strikes) in ``--out`` (default
+``runs/fidelity``) and prints a table. It covers:
 
 * noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
 * 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, median time of fall, mean speed while running;
 * gait features at 1.45–1.5 m/s against REFERENCE_RESULTS.md §2.1;
 * the first controller ticks and the first strikes against REFERENCE_RESULTS.md §4 (noise off);
-* the physics-step study (session 14): the same 20 noisy seeds at 1.475 m/s at each step of ``--steps`` (default
+* the physics-step study: the same 20 noisy seeds at 1.475 m/s at each step of ``--steps`` (default
   125, 62.5 and 31.25 µs): survival, fall hazard and speed, against the original's "about half survive". Its plot is
-  ``eval/results/fidelity_steps.png``.
+  ``fidelity_steps.png``.
 
-Usage: ``python -m eval.fidelity [--workers 2] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
-[--steps 1.25e-4,6.25e-5,3.125e-5] [--out eval/results]`` (``--steps ""`` skips the step study).
+Usage: ``python -m eval.fidelity [--workers auto] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
+[--steps 1.25e-4,6.25e-5,3.125e-5] [--out runs/fidelity]`` (``--steps ""`` skips the step study).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
+from baselines.analysis.falls import hazard_per_100s
+from baselines.analysis.gait import PAPER_FIG5  # REFERENCE_RESULTS.md §2.1, one table for all eval commands
+from baselines.command_line import (
+    add_run_arguments,
+    add_seeds_argument,
+    announce_compilation,
+    physics_options,
+    physics_step,
+    positive_seconds,
+)
+from baselines.optim.pool import JobFailure, run_jobs
 from coman_run_env import layout as L
-
-RESULTS = Path(__file__).resolve().parent / "results"
-
-from eval.features import PAPER_FIG5  # noqa: E402  (REFERENCE_RESULTS.md §2.1, one table for all eval scripts)
-from eval.survival import hazard_per_100s  # noqa: E402
-from eval.track import add_timestep_argument, physics_options, physics_step  # noqa: E402
 
 STEP_STUDY_SPEED = 1.475
 """m/s: the speed at which the original survives noise-free and about half of its noisy seeds survive 70 s."""
@@ -109,14 +111,11 @@ def first_ticks(fidelity: str, timestep: float | None = None) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
-    ap.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
-    ap.add_argument("--seeds", type=int, default=20, help="noisy seeds per speed (default 20)")
-    ap.add_argument("--duration", type=float, default=70.0)
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
-    add_timestep_argument(ap)
+    add_seeds_argument(ap, 20, "noise seeds per speed")
+    ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
+    add_run_arguments(ap, "fidelity")
     ap.add_argument("--steps", default="1.25e-4,6.25e-5,3.125e-5", metavar="S1,S2,...",
                     help="physics steps [s] of the step study (noisy seeds at 1.475 m/s); empty: skip it")
-    ap.add_argument("--out", type=Path, default=RESULTS, help="output folder (default eval/results)")
     args = ap.parse_args(argv)
     out_dir = args.out
     try:
@@ -141,9 +140,12 @@ def main(argv: list[str] | None = None) -> int:
     jobs += [{"speed": STEP_STUDY_SPEED, "seed": 1000 + s, "noise": True, "duration": args.duration,
               "fidelity": args.fidelity, "timestep": dt}
              for dt in steps if dt != main_step for s in range(args.seeds)]
-    with ProcessPoolExecutor(max_workers=args.workers, mp_context=get_context("spawn")) as ex:
-        results = list(ex.map(_run, jobs))
-        ticks = ex.submit(first_ticks, args.fidelity, args.timestep).result()
+    announce_compilation()
+    results = run_jobs(_run, jobs, args.workers)
+    failed = [r.reason for r in results if isinstance(r, JobFailure)]
+    if failed:
+        raise RuntimeError(f"{len(failed)} of {len(jobs)} runs failed: {failed[:3]}")
+    ticks = first_ticks(args.fidelity, args.timestep)
     results, step_runs = results[:n_main], results[n_main:]
     step_runs += [{**r, "timestep": main_step} for r in results[2:2 + 2 * args.seeds]
                   if r["speed"] == STEP_STUDY_SPEED and main_step in steps]

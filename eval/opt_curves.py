@@ -6,7 +6,7 @@ evaluation). Reads each run's ``evaluations.csv`` (``train.optimize --out``) or 
 
 Usage::
 
-    python -m eval.opt_curves runs/cma_tracking runs/pso_tracking --out eval/results/opt/tracking_curves
+    python -m eval.opt_curves runs/optimize/cma_tracking runs/optimize/pso_tracking [--out runs/opt_curves]
 """
 
 from __future__ import annotations
@@ -19,6 +19,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from baselines.command_line import add_out_argument
 
 
 def load_curve(run_dir: Path) -> dict[str, np.ndarray]:
@@ -81,16 +83,16 @@ def plot(curves: dict[str, dict[str, np.ndarray]], path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.opt_curves", description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="train.optimize run folders")
-    ap.add_argument("--out", type=Path, required=True, help="output stem: writes <out>.json and <out>.png")
+    add_out_argument(ap, "opt_curves")
     a = ap.parse_args(argv)
     try:
         curves = {r.name: load_curve(r) for r in a.runs}
     except (FileNotFoundError, ValueError) as e:
         ap.error(str(e))
     summary = summarise(curves)
-    a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.with_suffix(".json").write_text(json.dumps(summary, indent=1) + "\n")
-    plot(curves, a.out.with_suffix(".png"))
+    a.out.mkdir(parents=True, exist_ok=True)
+    (a.out / "opt_curves.json").write_text(json.dumps(summary, indent=1) + "\n")
+    plot(curves, a.out / "opt_curves.png")
     print(json.dumps(summary, indent=1))
     return 0
 

@@ -18,7 +18,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-
 from eval.track_bound import first_order_lag, trailing_mean
 
 DT = 0.01          # trace sample period [s]

@@ -5,7 +5,8 @@ Each episode alternates the action mode's random actions, the "random" speed pro
 episode), reset options (parameter overrides, a constant command, which rebuilds the Simulation when the scoring
 changes) and, every 50 episodes, a rendered frame (when an OpenGL backend is available).
 
-Usage: ``python -m eval.soak_env [--episodes 1000] [--duration 0.5] [--fidelity fast] [--action-mode speed]``
+Usage: ``python -m eval.bench --sections soak`` (the defaults below), or
+``python -m eval.bench_soak [--episodes 1000] [--duration 0.5] [--fidelity fast] [--action-mode speed]``
 """
 
 from __future__ import annotations
@@ -80,7 +81,7 @@ def run(episodes: int = 1000, duration: float = 0.5, fidelity: str = "fast", act
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m eval.soak_env", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m eval.bench_soak", description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--duration", type=float, default=0.5, help="episode length [s]")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="fast")
