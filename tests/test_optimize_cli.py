@@ -71,11 +71,11 @@ def test_bad_arguments_exit_with_code_2(tmp_path, argv, capsys):
 
 
 def test_missing_or_malformed_init_file_exits_with_code_2(tmp_path, capsys):
-    assert exit_code(["--out", str(tmp_path / "a"), "--init", str(tmp_path / "missing.json")]) == 2
-    assert "--init" in capsys.readouterr().err
+    assert exit_code(["--out", str(tmp_path / "a"), "--params", str(tmp_path / "missing.json")]) == 2
+    assert "--params" in capsys.readouterr().err
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
-    assert exit_code(["--out", str(tmp_path / "b"), "--init", str(broken)]) == 2
+    assert exit_code(["--out", str(tmp_path / "b"), "--params", str(broken)]) == 2
     assert "not valid JSON" in capsys.readouterr().err
 
 
@@ -88,7 +88,7 @@ def test_real_command_line_exits_with_code_2_on_bad_input(tmp_path):
 def test_help_documents_every_option():
     text = build_parser().format_help()
     for opt in ("--algo", "--space", "--speeds", "--duration", "--seeds-per-eval", "--budget-evals",
-                "--budget-sim-seconds", "--popsize", "--workers", "--dask-address", "--seed", "--init", "--fidelity",
+                "--budget-sim-seconds", "--popsize", "--workers", "--dask-address", "--seed", "--params", "--fidelity",
                 "--torque-noise", "--no-torque-noise", "--stim-noise", "--training-ground", "--out", "--resume",
                 "--eval-timeout", "--objective", "--sigma0", "--omega", "--random-commands"):
         assert opt in text, opt
@@ -112,7 +112,7 @@ def _tb_scalars(folder: Path) -> set[str]:
 def test_best_params_record_the_physics_step_they_were_optimised_at(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "8", "--popsize", "4",
-            "--workers", "0", "--init", str(PAPER), "--timestep", "1.25e-4", "--out", str(out), *ANALYTIC]
+            "--workers", "0", "--params", str(PAPER), "--timestep", "1.25e-4", "--out", str(out), *ANALYTIC]
     assert main(argv) == 0
     capsys.readouterr()
     assert ControllerParams.load(out / "best.json", fidelity="paper").provenance["physics_step_s"] == 1.25e-4
@@ -121,7 +121,7 @@ def test_best_params_record_the_physics_step_they_were_optimised_at(tmp_path, ca
 def test_cli_run_writes_checkpoint_csv_tensorboard_and_best_params(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "40", "--popsize", "8",
-            "--workers", "2", "--init", str(PAPER), "--seed", "3", "--out", str(out), *ANALYTIC]
+            "--workers", "2", "--params", str(PAPER), "--seed", "3", "--out", str(out), *ANALYTIC]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     state = load_checkpoint(out / CHECKPOINT_NAME)
@@ -185,7 +185,7 @@ def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
         pytest.skip(f"simulator not available: {why}")
     out = tmp_path / "real"
     base = [sys.executable, "-m", "train.optimize", "--algo", "pso", "--space", "reduced", "--speeds", "1.5",
-            "--duration", "1.0", "--popsize", "4", "--workers", "2", "--init", str(PAPER), "--out", str(out),
+            "--duration", "1.0", "--popsize", "4", "--workers", "2", "--params", str(PAPER), "--out", str(out),
             "--no-progress", "--random-commands", "1"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     r = subprocess.run([*base, "--budget-evals", "8"], cwd=ROOT, env=env, capture_output=True, text=True,
@@ -213,7 +213,7 @@ def test_export_writes_the_cma_mean_of_a_full_space_run(tmp_path):
 
     out = tmp_path / "run"
     argv = ["--algo", "cma", "--space", "full", "--speeds", "1.3,1.6", "--budget-evals", "16", "--popsize", "8",
-            "--workers", "0", "--init", str(PAPER), "--seed", "4", "--sigma0", "0.05", "--out", str(out), *ANALYTIC]
+            "--workers", "0", "--params", str(PAPER), "--seed", "4", "--sigma0", "0.05", "--out", str(out), *ANALYTIC]
     assert main(argv) == 0
     state = load_checkpoint(out / CHECKPOINT_NAME)
     assert state.spec["space"] == "full" and list(state.spec["speeds"]) == [1.3, 1.6]

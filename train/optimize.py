@@ -4,13 +4,14 @@ Examples::
 
     # the paper's multi-speed tuning problem, PSO with the repository's constants, 4 local workers
     python -m train.optimize --algo pso --space tracking --speeds 1.3:1.7:0.05 --workers 4 \\
-        --init assets/params/paper.json --budget-evals 5000 --out runs/pso_tracking
+        --params paper --budget-evals 5000 --out runs/optimize/pso_tracking
     # same command with --resume continues after a crash or a kill
     # a reduced 11-parameter run at 1.4 m/s with CMA-ES on a dask cluster
     python -m train.optimize --algo cma --space reduced --speeds 1.4 --dask-address tcp://10.0.0.1:8786 \\
         --budget-sim-seconds 2e6 --out runs/cma_reduced_1.4
 
-Outputs in ``--out``: ``checkpoint.pkl`` (after every generation), ``evaluations.csv`` (every evaluation),
+Outputs in ``--out`` (default ``runs/optimize/ALGO_SPACE_sSEED``): ``checkpoint.pkl`` (after every generation),
+``evaluations.csv`` (every evaluation),
 ``tensorboard/`` (per-generation curves), ``best.json`` (best parameter set so far, with provenance),
 ``summary.json`` (at the end), ``run.json`` (the command line), ``optimize.log``.
 """
@@ -30,12 +31,13 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from baselines.command_line import RUNS, add_workers_argument, load_params
 from baselines.optim.analytic import AnalyticObjective
 from baselines.optim.backends import ALGORITHMS, CMA_DEFAULTS, PAPER_RUN, PSO_REPOSITORY, PSOConstants, default_popsize
 from baselines.optim.checkpoint import atomic_write_text
 from baselines.optim.loop import Best, Budget, OptimizerConfig, ResumeMismatch, RunState, run_optimization
 from baselines.optim.objectives import SIM_OBJECTIVES
-from baselines.optim.pool import MP_CONTEXTS, EvaluationPool, default_workers
+from baselines.optim.pool import MP_CONTEXTS, EvaluationPool
 from baselines.optim.spaces import DEFAULT_SPEED, SINGLE_SPEED_SPACES, SPACES, make_space
 from baselines.optim.tasks import EvalSpec
 from coman_run_env.body.physics import PROFILES, timestep_argument
@@ -84,14 +86,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "natural scale (--sigma-scale natural)")
     g.add_argument("--sigma-scale", choices=("unit", "natural"), default="unit",
                    help="cma: unit = the same initial step in every [0,1] coordinate; natural = per-coordinate steps "
-                        "of the same relative size (SearchSpace.natural_steps of the --init set; not in the paper)")
+                        "of the same relative size (SearchSpace.natural_steps of the --params set; not in the paper)")
     g.add_argument("--omega", type=float, default=PSO_REPOSITORY.omega, help="pso: inertia")
     g.add_argument("--phi-p", type=float, default=PSO_REPOSITORY.phi_p, help="pso: particle-best weight")
     g.add_argument("--phi-g", type=float, default=PSO_REPOSITORY.phi_g, help="pso: swarm-best weight")
-    g.add_argument("--init", type=Path, default=None,
-                   help="parameter file (e.g. assets/params/paper.json): the base set for the parameters not "
-                        "searched, and the warm start (the CMA-ES mean / one PSO particle of the first "
-                        "generation). Default: base = the paper set, no warm start")
+    g.add_argument("--params", default=None, metavar="NAME|PATH",
+                   help="parameter set (a shipped name such as paper or tracking, or a file): the base set for "
+                        "the parameters not searched, and the warm start (the CMA-ES mean / one PSO particle of "
+                        "the first generation). Default: base = the paper set, no warm start")
     g = p.add_argument_group("budget (checked before each generation; the run may exceed it by < 1 generation)")
     g.add_argument("--budget-evals", type=int, default=None,
                    help=f"evaluations (default, if no budget is given: {PAPER_RUN.generations} generations)")
@@ -119,8 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "change between generations): ranks candidates of a noisy objective on the same noise")
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
     g.add_argument("--timestep", type=timestep_argument, default=None, metavar="SECONDS",
-                   help="physics step [s], dividing 1 ms (default: the fidelity profile's; the paper profile's is "
-                        "62.5e-6 since session 14, 1.25e-4 before: resume an earlier run with --timestep 1.25e-4)")
+                   help="physics step [s], dividing 1 ms (default: the fidelity profile's)")
     g.add_argument("--torque-noise", action=argparse.BooleanOptionalAction, default=True,
                    help="torque-sensor noise (on in the paper's runs)")
     g.add_argument("--stim-noise", action=argparse.BooleanOptionalAction, default=False,
@@ -136,8 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "coman_run_env.task.stress; not in the paper), or analytic:sphere / analytic:noisy_sphere "
                         "(cheap test functions of the unit vector, for testing and benchmarking this machinery)")
     g = p.add_argument_group("execution")
-    g.add_argument("--workers", default="auto",
-                   help="local process-pool size: auto (one per core), K, or 0 (serial, in this process)")
+    add_workers_argument(g)
     g.add_argument("--dask-address", default=None,
                    help="dask.distributed scheduler (tcp://host:8786); start workers with --nthreads 1")
     g.add_argument("--mp-context", choices=MP_CONTEXTS, default="spawn", help="process start method (never fork)")
@@ -146,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{EVAL_TIMEOUT_BASE_S:g} + {EVAL_TIMEOUT_PER_SIM_S:g} x simulated seconds per evaluation; "
                         "0 = none")
     g = p.add_argument_group("output")
-    g.add_argument("--out", type=Path, required=True, help="run folder (checkpoint, CSV, TensorBoard, best.json)")
+    g.add_argument("--out", type=Path, default=None,
+                   help="run folder (checkpoint, CSV, TensorBoard, best.json); default runs/optimize/ALGO_SPACE_sSEED")
     g.add_argument("--resume", action="store_true",
                    help="continue from --out/checkpoint.pkl (same settings required; budgets may grow); starts "
                         "afresh if there is no checkpoint yet")
@@ -181,15 +182,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
         p.error(f"--seed must be >= 0, got {a.seed}")
     if not a.sigma0 > 0:
         p.error(f"--sigma0 must be > 0, got {a.sigma0}")
-    if a.workers == "auto":
-        workers = default_workers()
-    else:
-        try:
-            workers = int(a.workers)
-        except ValueError:
-            p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
-        if workers < 0:
-            p.error(f"--workers must be auto or an integer >= 0, got {a.workers!r}")
+    workers = a.workers
     if a.objective not in SIM_OBJECTIVES:
         try:
             AnalyticObjective.parse(a.objective)
@@ -205,18 +198,17 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, An
         if not timeout >= 0:
             p.error(f"--eval-timeout must be >= 0, got {a.eval_timeout!r}")
         timeout = timeout or None
-    from coman_run_env.params import ControllerParams
 
     init = None
-    if a.init is not None:
+    if a.params is not None:
         try:
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                init = ControllerParams.load(a.init, fidelity=a.fidelity)
+                init = load_params(a.params, fidelity=a.fidelity)
             for w in caught:
-                log.warning("--init: %s", w.message)
+                log.warning("--params: %s", w.message)
         except (OSError, ValueError) as e:
-            p.error(f"--init: cannot read {a.init}: {e}")
+            p.error(f"--params: cannot read {a.params}: {e}")
     return {"speeds": speeds, "workers": workers, "timeout": timeout, "init": init}
 
 
@@ -239,8 +231,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "seed": cfg.seed,
         "budget": {"evals": budget.evals, "sim_seconds": budget.sim_seconds},
         "fidelity": spec.fidelity,
-        # the physics step the set was optimised at [s]: the profile's unless --timestep (the paper profile's default
-        # moved from 125 µs to 62.5 µs in session 14, so a set has to say which one it is tuned for)
+        # the physics step the set was optimised at [s]: the profile's unless --timestep
         "physics_step_s": physics_step(spec),
         "objective": spec.objective,
         "space": spec.space,
@@ -251,7 +242,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "random_commands": spec.random_commands,
         "run_conditions": {"torque_noise": spec.torque_noise, "stim_noise": spec.stim_noise,
                            "training_ground": spec.training_ground},
-        "init": None if a.init is None else str(a.init),
+        "init": a.params,
         "git_commit": git["commit"],
         "git_dirty": git["dirty"],
         "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
@@ -309,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.eval_timeout == "auto":
         timeout = EVAL_TIMEOUT_BASE_S + EVAL_TIMEOUT_PER_SIM_S * spec.nominal_sim_seconds(a.seeds_per_eval)
 
-    out: Path = a.out
+    out: Path = a.out if a.out is not None else RUNS / "optimize" / f"{a.algo}_{a.space}_s{a.seed}"
     if (out / "checkpoint.pkl").exists() and not a.resume:
         parser.error(f"{out}/checkpoint.pkl exists: add --resume to continue that run, or choose another --out")
     out.mkdir(parents=True, exist_ok=True)
