@@ -338,7 +338,8 @@ def _replot(ap: argparse.ArgumentParser, a: argparse.Namespace, ref_rows: list[d
     if not Path(a.replot).is_file():
         ap.error(f"result file not found: {a.replot}")
     d = json.loads(Path(a.replot).read_text())
-    res = d["runs"]
+    nan = float("nan")  # survival.json stores NaN as null
+    res = [{**r, **{k: nan for k in ("mean_speed", "flight_ratio") if r.get(k) is None}} for r in d["runs"]]
     sets = list(dict.fromkeys(r["set"] for r in res))
     speeds = sorted({float(r["speed"]) for r in res})
     summary = summarise(res, sets, speeds)
