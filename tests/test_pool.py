@@ -156,3 +156,22 @@ def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
     for spec in (plain, coarse):
         objectives._simulate_task(EvalTask(0, 0, x, (1,), spec))
     assert seen == [None, 1.25e-4]
+
+
+def test_derive_seed_is_the_simulation_rule_for_a_seed_and_an_index():
+    import numpy as np
+
+    from coman_run_env.seeding import derive_seed
+    from coman_run_env.simulation import _run_seed
+
+    for seed, index in ((0, 0), (7, 3), (123456, 41)):
+        assert derive_seed(seed, index) == int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+        assert derive_seed(seed, index) == _run_seed(seed, index)
+
+
+def test_check_choice_names_the_value_and_the_choices():
+    from coman_run_env.validation import check_choice
+
+    check_choice("backend", "serial", ("serial", "process"))
+    with pytest.raises(ValueError, match=r"unknown backend 'threads'; expected one of \('serial', 'process'\)"):
+        check_choice("backend", "threads", ("serial", "process"))
