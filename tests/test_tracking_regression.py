@@ -43,7 +43,7 @@ def test_tracking_set_follows_a_random_command_for_20_s_without_a_fall() -> None
     0.15 m/s; the set's mean over the 400 random-command runs of eval.track is in the README). Exercises the
     command lead and the speed feedback on τ."""
     from coman_run_env.task.speed_profiles import piecewise_random
-    from eval.track import tracking_rms
+    from coman_run_env.task.stress import tracking_rms
 
     command = piecewise_random(SEED, duration=20.0)
     r = simulate(ControllerParams.load(TRACKING), command, duration=20.0, seed=SEED, torque_noise=True)
