@@ -66,8 +66,9 @@ def _run_params(a: argparse.Namespace, params: Any) -> None:
 
 def agent_video(policy_path: Path, out: Path, duration: float, seed: int) -> Path:
     """Record one episode of a trained agent (a ``train.rl`` run folder or its model zip) as an mp4."""
-    from baselines.sb3 import load_agent, make_env, with_task
-
+    from baselines.rl.envs import make_env
+    from baselines.rl.protocol import with_task
+    from baselines.rl.runs import load_agent
     from coman_run_env.rendering import record_video
 
     path = Path(policy_path)
