@@ -405,3 +405,59 @@ def parse_speeds(text: str) -> tuple[float, ...]:
     if bad:
         raise ValueError(f"speeds must be positive and finite, got {bad}")
     return speeds
+
+
+# --- Recorded commands -----------------------------------------------------------------------------------------------
+RECORDED_COLUMNS = ("time_s", "command_mps")
+"""Header of a recorded command trace (CSV): the time [s] from which a value holds, and the value [m/s]."""
+
+
+class Recorded(Steps):
+    """A command trace read back from a CSV file (see :func:`recorded`)."""
+
+    def __init__(self, path: str, times: np.ndarray, values: np.ndarray) -> None:
+        super().__init__(times, values)
+        self.path = path
+
+    def __repr__(self) -> str:
+        return f"recorded({self.path!r})"
+
+
+def recorded(path: Any) -> Recorded:
+    """The command of a recorded trace, e.g. one written by ``python -m eval.play``, as a profile.
+
+    The CSV has the header ``time_s,command_mps`` and one row per change: the value holds from its time on
+    (``steps`` semantics: v(t) = values[i] for times[i] ≤ t < times[i+1], the first value before the first time).
+    Values are read exactly as written (Python's float repr round-trips), so a trace whose times are the 1 ms tick
+    times (k + 1)·1e-3 s at which each value first applied replays the recorded run bit for bit under the same seed:
+    ``simulate(params, recorded(path), duration=..., seed=...)``.
+
+    Raises ``ValueError`` (naming the file and line) for a missing or wrong header, an empty trace, a malformed
+    number, times that do not strictly increase, or speeds that are negative or not finite.
+    """
+    import csv
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read recorded command {str(p)!r}: {exc}") from exc
+    rows = [r for r in csv.reader(text.splitlines()) if r and any(c.strip() for c in r)]
+    if not rows or tuple(c.strip() for c in rows[0]) != RECORDED_COLUMNS:
+        raise ValueError(f"{p}: expected the header {','.join(RECORDED_COLUMNS)!r} on line 1")
+    if len(rows) < 2:
+        raise ValueError(f"{p}: no command rows after the header")
+    times, values = [], []
+    for i, row in enumerate(rows[1:], start=2):
+        if len(row) != 2:
+            raise ValueError(f"{p}, row {i}: expected 2 columns (time_s, command_mps), got {row!r}")
+        try:
+            times.append(float(row[0]))
+            values.append(float(row[1]))
+        except ValueError as exc:
+            raise ValueError(f"{p}, row {i}: not a number in {row!r}") from exc
+    try:
+        return Recorded(str(path), np.array(times), np.array(values))
+    except ValueError as exc:
+        raise ValueError(f"{p}: {exc}") from exc
