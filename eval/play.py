@@ -530,6 +530,10 @@ def main(argv: list[str] | None = None) -> int:
     for key, what in KEY_MAP.items():
         print(f"  key {key:>3}: {what}")
     warm_up(params, a.fidelity)
+    if agent is not None:
+        from coman_run_env.live import CommandRecorder
+
+        PolicyRun(agent, a.speed, CommandRecorder(None), 0, 1.0, True).advance(200)   # env kernels, torch
     live = LiveCommand(v_initial=a.speed, torque_noise=not a.no_torque_noise)
     session = Session(args=a, params=params, params_source=source, out=out, agent=agent)
     session.new_run(live.torque_noise)

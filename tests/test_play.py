@@ -233,3 +233,18 @@ def test_play_under_xvfb_keeps_real_time_and_its_record_replays(tmp_path):
     replay = simulate(ControllerParams.load(TRACKING), speed_profile=recorded(out / "run_00" / "command.csv"),
                       duration=2.0, seed=3)
     assert lv.trace_digest(replay.trace) == summary["trace_sha256"]
+
+
+def test_snapshots_writes_a_strip_of_one_stride(tmp_path):
+    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    cmd = [sys.executable, "-m", "eval.snapshots", "--speed", "1.42", "--t-start", "2", "--frames", "3", "--width",
+           "64", "--height", "80", "--out", str(tmp_path)]
+    p = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    from PIL import Image
+
+    with Image.open(tmp_path / "snapshots_tracking_1.42.png") as im:
+        assert im.size == (3 * 65 - 1, 80)
+        px = np.asarray(im.convert("RGB"))
+    assert px.std() > 10.0                              # a rendered scene, not a blank image
+    assert "stride of" in p.stdout
