@@ -166,7 +166,8 @@ class LiveRun:
     """One live run: ``sim`` advanced tick by tick under the command set with :meth:`set_command`, recorded.
 
     The first row of the record is (0, initial command). A change is applied from the next tick, k + 1, and
-    recorded at that tick's time (k + 1)·TICK, computed as ``Simulation.advance_profile`` computes it.
+    recorded when that tick runs, at its time (k + 1)·TICK computed as ``Simulation.advance_profile`` computes it;
+    several changes between two ticks record only the last, the one the tick uses.
     """
 
     def __init__(self, sim: Simulation, command: float, recorder: CommandRecorder) -> None:
@@ -186,10 +187,7 @@ class LiveRun:
 
     def set_command(self, v: float) -> None:
         """The command from the next tick on [m/s]."""
-        v = float(v)
-        if v != self.command and not self.done:
-            self.command = v
-            self.recorder.record((self.sim.ticks + 1) * TICK, v)
+        self.command = float(v)
 
     def advance(self, n_ticks: int) -> int:
         """Run up to ``n_ticks`` ticks (not past the horizon); returns the ticks run."""
@@ -197,6 +195,7 @@ class LiveRun:
         if n <= 0 or self.sim.done:
             return 0
         before = self.sim.ticks
+        self.recorder.record((before + 1) * TICK, self.command)
         self.sim.advance(self.command, n)
         return self.sim.ticks - before
 

@@ -161,16 +161,15 @@ class PolicyRun:
         return self.ended
 
     def set_command(self, v: float) -> None:
-        from coman_run_env.simulation import TICK
-
-        if float(v) != self.profile.v and not self.ended:
-            self.profile.v = float(v)
-            self.recorder.record((self.sim.ticks + 1) * TICK, self.profile.v)
+        self.profile.v = float(v)
 
     def advance(self, n_ticks: int) -> int:
+        from coman_run_env.simulation import TICK
+
         before = self.sim.ticks
         self._pending += int(n_ticks)
         while self._pending >= self.step_ticks and not self.ended:
+            self.recorder.record((self.sim.ticks + 1) * TICK, self.profile.v)    # only a change adds a row
             action, _ = self.agent.predict(self.obs, deterministic=True)
             self.obs, _, terminated, truncated, _ = self.env.step(action)
             self.ended = bool(terminated or truncated)

@@ -165,7 +165,7 @@ def _live_run(csv: Path, seed: int, duration: float) -> lv.LiveRun:
     rng = np.random.default_rng(7)
     keys = [lv.KEY_UP, lv.KEY_UP, lv.KEY_DOWN, lv.KEY_PAGE_UP, lv.KEY_PAGE_DOWN]
     while not run.done:
-        if rng.random() < 0.3:
+        for _ in range(int(rng.integers(0, 3)) if rng.random() < 0.3 else 0):    # 0-2 key events per frame
             live.press(int(rng.choice(keys)))
             run.set_command(live.v)
         run.advance(int(rng.integers(1, 40)))
@@ -194,6 +194,22 @@ def test_live_run_replays_bit_for_bit_through_simulate(tmp_path):
     late = simulate(ControllerParams.load(TRACKING), speed_profile=type(prof)("late", times, prof.values),
                     duration=3.0, seed=5)
     assert lv.trace_digest(late.trace) != summary["trace_sha256"]
+
+
+def test_changes_between_two_ticks_record_the_one_the_tick_uses(tmp_path):
+    run = lv.LiveRun(Simulation(ControllerParams.load(TRACKING), seed=0, duration=0.1), 1.5,
+                     lv.CommandRecorder(tmp_path / "c.csv"))
+    run.advance(10)
+    run.set_command(1.6)
+    run.set_command(1.55)
+    run.advance(5)
+    run.set_command(1.5)
+    run.set_command(1.55)                       # back to the value in force: no row
+    run.advance(5)
+    run.recorder.close()
+    prof = recorded(tmp_path / "c.csv")
+    assert prof.times.tolist() == [0.0, 11 * TICK] and prof.values.tolist() == [1.5, 1.55]
+    assert run.sim.trace()["v_cmd"][1] == 1.55   # the 20 ms sample ran under the recorded value
 
 
 def test_strike_count_counts_rising_edges_of_both_feet():
