@@ -131,7 +131,8 @@ class PolicyRun:
         import numpy as np
         from gymnasium.wrappers import RescaleAction
 
-        from baselines.sb3 import ENV_ID, ResidualAction, with_task
+        from baselines.rl.protocol import ENV_ID, with_task
+        from coman_run_env.wrappers import ResidualAction
 
         self.agent, self.recorder = agent, recorder
         self.profile = LiveProfile(command)
@@ -519,7 +520,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(exc))
     agent = None
     if a.policy:
-        from baselines.sb3 import load_agent
+        from baselines.rl.runs import load_agent
 
         agent = load_agent(a.policy)
         source = f"policy {a.policy} (its own task's parameter set)"
