@@ -381,6 +381,54 @@ class Simulation:
                          features=self.metrics.features(), trace=self.trace(), sim_seconds=self.t, seed=self.seed,
                          meta={"fidelity": self.fidelity, "physics": dict(self.physics.settings)})
 
+    # ------------------------------------------------------------------------------------------------ public accessors
+    # What the Gymnasium environment (coman_run_env.env) reads and sets, so that it uses no attribute of the physics,
+    # controller or metrics objects. No behaviour of their own.
+    @property
+    def model(self) -> Any:
+        """The body's ``mujoco.MjModel`` (only its ``vis`` settings may be changed, for rendering)."""
+        return self.physics.model
+
+    @property
+    def qpos(self) -> np.ndarray:
+        """Generalised positions now (MuJoCo order; a read-only view)."""
+        v = self.physics.data.qpos.view()
+        v.flags.writeable = False
+        return v
+
+    @property
+    def constant_command(self) -> bool:
+        """Whether the fitness scores a constant command (original speed term) or a time-varying one."""
+        return self.metrics.constant_command
+
+    def set_constant_command(self, constant_command: bool) -> None:
+        """Choose the fitness' speed-term formula (:attr:`constant_command`); clears the accumulators if it changes,
+        so call it before :meth:`reset`."""
+        m = self.metrics
+        if bool(constant_command) != m.constant_command:
+            self.metrics = EpisodeMetrics(t_final=m.t_final, variant=m.variant, constant_command=bool(constant_command),
+                                          feature_window=m.windows, tracking_reference=m.tracking_reference)
+
+    def fitness(self) -> FitnessResult:
+        """The fitness so far (exact at any time; the run's fitness once it ended)."""
+        return self.metrics.fitness()
+
+    def running_mean_speed(self) -> float:
+        """1 s trailing mean of the waist forward speed [m/s] at the last tick (NaN before the second tick)."""
+        from .task.fitness import running_mean_speed
+
+        return float(running_mean_speed(self.metrics.mc, self.metrics.ms))
+
+    def copy_state_to(self, data: Any) -> Any:
+        """Write qpos, qvel (non-finite -> 0) and time into ``data`` (a ``mujoco.MjData`` of :attr:`model`) and run
+        ``mj_forward`` there (the physics' own MjData has stale positions between ticks); returns ``data``."""
+        import mujoco
+
+        data.qpos[:], data.qvel[:] = np.nan_to_num(self.physics.data.qpos), np.nan_to_num(self.physics.data.qvel)
+        data.time = self.t
+        mujoco.mj_forward(self.physics.model, data)
+        return data
+
 
 def simulate(params: ControllerParams | None = None, speed_profile: Callable | float = 1.5, duration: float = 70.0,
              seed: int | None = 0, fidelity: str = "paper", torque_noise: bool = True, stim_noise: bool = False,

@@ -6,7 +6,12 @@ from collections.abc import Collection
 from typing import Any
 
 
-def check_choice(name: str, value: Any, choices: Collection[Any]) -> None:
-    """Raise ValueError "unknown {name} {value!r}; expected one of {choices}" unless ``value`` is in ``choices``."""
+def check_choice(name: str, value: Any, choices: Collection[Any], *, alternative: str | None = None) -> None:
+    """Raise ValueError "unknown {name} {value!r}; expected one of {choices}" unless ``value`` is in ``choices``.
+
+    ``alternative`` names what else the caller accepts besides the choices (e.g. ``"a callable"``; the caller checks
+    it first); it is appended to the message as " or {alternative}".
+    """
     if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; expected one of {choices}")
+        extra = f" or {alternative}" if alternative else ""
+        raise ValueError(f"unknown {name} {value!r}; expected one of {choices}{extra}")

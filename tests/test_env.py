@@ -13,6 +13,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering when this file r
 import json
 import math
 import pickle
+import sys
 import warnings
 
 import gymnasium as gym
@@ -21,7 +22,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import coman_run_env  # noqa: F401  (registers ComanRun-v0)
-from coman_run_env import env as env_mod
+from coman_run_env import env_params
 from coman_run_env import layout as L
 from coman_run_env.env import (
     N_OBS,
@@ -32,6 +33,7 @@ from coman_run_env.env import (
     default_params_path,
     speed_law_action_bounds,
 )
+from coman_run_env.env_config import ActionConfig, EnvConfig, RenderConfig, SimConfig, TaskConfig
 from coman_run_env.params import ControllerParams
 from coman_run_env.simulation import Simulation, simulate
 
@@ -131,7 +133,7 @@ def test_observation_slices_hold_the_quantities_they_name():
     assert obs[st["forward_speed"]][0] == np.float32(info["x_velocity"])
     assert obs[st["commanded_speed"]][0] == np.float32(info["commanded_speed"])
     assert obs[st["time"]][0] == np.float32(info["t"]) and math.isclose(info["t"], 0.2, abs_tol=1e-12)
-    mass = float(np.sum(env.sim.physics.model.body_mass))
+    mass = float(np.sum(env.sim.model.body_mass))
     weight_n = mass * 9.81
     np.testing.assert_allclose(obs[st["foot_forces"]] * weight_n,
                                s[[L.S_F_SOLE_R, L.S_F_TOE_R, L.S_F_SOLE_L, L.S_F_TOE_L]], rtol=1e-5, atol=1e-3)
@@ -205,7 +207,7 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
         obs, _, term, trunc, info = env.step([info["commanded_speed"]])
         done = term or trunc
     assert 1.4 in cmds and 1.6 in cmds, "the episode must run past the command change"
-    ref = simulate(env._base_params, profile, duration=0.6, seed=4242, fidelity=GAIT_FID)
+    ref = simulate(env.base_params, profile, duration=0.6, seed=4242, fidelity=GAIT_FID)
     assert math.isclose(info["fitness"], ref.fitness.total, rel_tol=0, abs_tol=1e-9)
 
 
@@ -359,16 +361,32 @@ def test_reset_options_apply_to_one_episode():
     assert env.sim.params["G_HAM"] == 1.5
     obs, info = env.reset()
     assert info["speed_profile"] == "constant(1.5)"
-    assert env.sim.params["G_HAM"] == env._base_params["G_HAM"] != 1.5
-    assert obs[st["forward_speed"]][0] == np.float32(env._base_params["vx_w"])
+    assert env.sim.params["G_HAM"] == env.base_params["G_HAM"] != 1.5
+    assert obs[st["forward_speed"]][0] == np.float32(env.base_params["vx_w"])
 
 
 def test_time_varying_profile_uses_time_varying_scoring_and_constant_option_switches_back():
     env = ComanRunEnv(fidelity=FID, duration=0.3, speed_profile="steps")
     env.reset(seed=0)
-    assert not env.sim.metrics.constant_command
+    sim = env.sim
+    assert not sim.constant_command
     env.reset(seed=0, options={"target_speed": 1.5})
-    assert env.sim.metrics.constant_command
+    assert env.sim is sim, "one Simulation serves both scoring modes"
+    assert sim.constant_command
+
+
+def test_switching_the_scoring_mode_back_and_forth_keeps_episodes_reproducible():
+    """An episode after a scoring-mode switch of the one Simulation equals the same episode of a fresh env."""
+    kw = dict(fidelity=GAIT_FID, duration=0.3, speed_profile="steps")
+    switched, fresh = ComanRunEnv(**kw), ComanRunEnv(**kw)
+    _run_episode(switched, seed=0)
+    switched.reset(seed=1, options={"target_speed": 1.4})
+    assert switched.sim.constant_command
+    _, info_s, steps_s = _run_episode(switched, seed=2)
+    _, info_f, steps_f = _run_episode(fresh, seed=2)
+    assert not switched.sim.constant_command and info_s["sim_seed"] == info_f["sim_seed"]
+    assert [r for _, r, *_ in steps_s] == [r for _, r, *_ in steps_f]
+    assert b"".join(o.tobytes() for o, *_ in steps_s) == b"".join(o.tobytes() for o, *_ in steps_f)
 
 
 @pytest.mark.parametrize("profile", ["steps", "random", "fig3"])
@@ -383,7 +401,7 @@ def test_named_profiles_stay_in_the_tracking_range(profile):
 # --------------------------------------------------------------------------------------------------- parameters
 def test_default_params_fallback_order(tmp_path, monkeypatch):
     assert default_params_path("paper").name in ("tracking.json", "paper.json")
-    monkeypatch.setattr(env_mod, "assets_dir", lambda: tmp_path)
+    monkeypatch.setattr(env_params, "assets_dir", lambda: tmp_path)
     (tmp_path / "params").mkdir()
     assert default_params_path("fast") is None
     d = ControllerParams.paper().to_dict()
@@ -438,17 +456,53 @@ def test_params_mode_holds_the_laws_at_v_c_until_the_6th_strike_like_speed_mode(
         if k == 0:                                           # "action": the action is used from the first tick
             o_e, *_ = early_env.step(a)
             np.testing.assert_allclose(o_e[sl], a, rtol=1e-6)
-            assert not np.array_equal(early_env.sim.physics.data.qpos, speed_env.sim.physics.data.qpos)
+            assert not np.array_equal(early_env.sim.qpos, speed_env.sim.qpos)
         if term_s or term_h:
             break
         if hold_env.sim.cout[L.C_N_STRIKES] < 6:
             n_before += 1
-            np.testing.assert_array_equal(hold_env.sim.physics.data.qpos, speed_env.sim.physics.data.qpos)
+            np.testing.assert_array_equal(hold_env.sim.qpos, speed_env.sim.qpos)
             np.testing.assert_allclose(o_h[sl], at_v_c, rtol=1e-6)       # float32 observations
         else:
             n_after += 1
             np.testing.assert_allclose(o_h[sl], a, rtol=1e-6)
     assert n_before >= 10 and n_after >= 5
+
+
+# --------------------------------------------------------------------------------------------------- configuration
+def test_a_config_builds_the_same_env_as_the_flat_keywords():
+    cfg = EnvConfig(task=TaskConfig(speed_profile="random", duration=0.3), sim=SimConfig(fidelity=GAIT_FID))
+    a = ComanRunEnv(config=cfg)
+    b = gym.make("ComanRun-v0", speed_profile="random", duration=0.3, fidelity=GAIT_FID).unwrapped
+    assert a.config == b.config
+    ta, tb = _trajectory_bytes(a, 5), _trajectory_bytes(b, 5)
+    assert ta[0] == tb[0] and ta[1] == tb[1]
+
+
+def test_flat_keywords_replace_fields_of_a_given_config():
+    cfg = EnvConfig(task=TaskConfig(target_speed=1.3, duration=0.2), action=ActionConfig(control_dt=0.02))
+    env = ComanRunEnv(config=cfg, target_speed=1.6, fidelity=FID)
+    assert env.config.task == TaskConfig(target_speed=1.6, duration=0.2)
+    assert env.config.sim.fidelity == FID and env.control_dt == 0.02
+    assert (env.target_speed, env.duration) == (1.6, 0.2)
+    assert EnvConfig.from_kwargs(**env.config.to_kwargs()) == env.config
+
+
+def test_config_groups_check_their_values_and_unknown_keywords_raise_type_error():
+    bad = (lambda: TaskConfig(reward_mode="sparse"), lambda: TaskConfig(speed_profile="sine"),
+           lambda: ActionConfig(control_dt=0.0015), lambda: ActionConfig(action_mode="torque"),
+           lambda: SimConfig(fidelity="exact"), lambda: RenderConfig(width=0), lambda: RenderConfig(render_mode="ansi"))
+    for make in bad:
+        with pytest.raises(ValueError, match="must be|expected one of"):
+            make()
+    with pytest.raises(TypeError, match="no_such_option"):
+        ComanRunEnv(no_such_option=1)
+
+
+def test_pickled_env_built_from_a_config_keeps_it():
+    cfg = EnvConfig(task=TaskConfig(speed_profile="steps", duration=0.2), sim=SimConfig(fidelity=FID))
+    clone = pickle.loads(pickle.dumps(ComanRunEnv(config=cfg, reward_mode="episodic")))
+    assert clone.config == EnvConfig.from_kwargs(cfg, reward_mode="episodic")
 
 
 # --------------------------------------------------------------------------------------------------- vector, pickle
@@ -491,6 +545,32 @@ def test_rgb_array_render_returns_a_frame_of_the_robot():
     assert f0.shape == (120, 160, 3) and f0.dtype == np.uint8
     assert f0.std() > 1.0 and not np.array_equal(f0, f1)
     env.close()
+    env.close()
+
+
+@pytest.mark.skipif(not HAS_GL, reason="no OpenGL backend (set MUJOCO_GL=egl)")
+def test_default_camera_is_the_tracking_camera():
+    frames = []
+    for camera in (None, "track"):
+        env = ComanRunEnv(render_mode="rgb_array", width=96, height=64, camera=camera, **GAIT)
+        env.reset(seed=0)
+        env.step([1.5])
+        frames.append(env.render())
+        env.close()
+    np.testing.assert_array_equal(frames[0], frames[1])
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is Linux-only")
+def test_human_render_without_a_display_warns_once_and_renders_nothing(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    env = ComanRunEnv(render_mode="human", **FAST)
+    with pytest.warns(RuntimeWarning, match="needs a display"):
+        env.reset(seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env.step([1.5])
+        assert env.render() is None
     env.close()
 
 

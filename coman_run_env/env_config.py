@@ -1,0 +1,265 @@
+"""Configuration of ``ComanRun-v0``: the environment's numbers, its option names, and the typed groups of its
+keyword arguments (:class:`TaskConfig`, :class:`ActionConfig`, :class:`SimConfig`, :class:`RenderConfig`, bundled by
+:class:`EnvConfig`).
+
+``gym.make("ComanRun-v0", **kwargs)`` takes the flat keyword arguments documented on
+:class:`~coman_run_env.env.ComanRunEnv`; :meth:`EnvConfig.from_kwargs` sorts them into the groups (an unknown keyword
+raises ``TypeError``) and every group checks its values when built (``ValueError`` on a bad one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .params import FIDELITIES, REDUCED_BOUNDS, ControllerParams
+from .simulation import TICK
+from .task import speed_profiles as sp
+from .task.fitness import VARIANTS as FITNESS_VARIANTS
+from .validation import check_choice
+
+__all__ = [
+    "EnvDefaults", "ENV_DEFAULTS", "LawBound", "REDUCED_LAW_BOUNDS", "ACTION_MODES", "PARAMS_STARTUPS",
+    "REWARD_MODES", "SPEED_PROFILES", "RENDER_MODES", "TaskConfig", "ActionConfig", "SimConfig", "RenderConfig",
+    "EnvConfig", "whole_ticks",
+]
+
+ACTION_MODES: tuple[str, ...] = ("speed", "params")
+"""What the agent sets: the target speed fed to the speed laws, or the eight speed-modulated parameters."""
+PARAMS_STARTUPS: tuple[str, ...] = ("hold", "action")
+REWARD_MODES: tuple[str, ...] = ("dense", "episodic")
+SPEED_PROFILES: tuple[str, ...] = ("constant", "steps", "random", "fig3")
+RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
+
+
+class EnvDefaults(NamedTuple):
+    """The environment's own numbers (chosen for the environment, not taken from the reference pack unless cited)."""
+
+    speed_action_low: float = 1.0       # speed action lower bound [m/s]
+    speed_action_high: float = 2.0      # speed action upper bound [m/s]
+    law_speed_low: float = 1.0          # the speed laws are sampled over [low, high] for the params-mode bounds [m/s]
+    law_speed_high: float = 2.0
+    law_samples: int = 201              # number of evenly spaced speeds in that sweep (5 mm/s apart)
+    target_speed: float = 1.5           # default constant command [m/s] (paper-era speed-law centre v_c)
+    control_dt: float = 0.05            # default action period [s] (70 s / 1400 = MAX_EPISODE_STEPS)
+    duration: float = 70.0              # default horizon t_final [s] (docs/fitness.md)
+    obs_clip: float = 1.0e6             # observations are clipped to ±obs_clip (keeps float32 finite)
+    # "steps" profile: these values, each held for an equal share of the horizon (a staircase through the tracking
+    # range [1.25, 1.70] m/s; the sequence itself is the environment's choice)
+    steps_values: tuple[float, ...] = (1.50, 1.60, 1.70, 1.55, 1.40, 1.25, 1.45)
+
+
+ENV_DEFAULTS = EnvDefaults()
+
+
+class LawBound(NamedTuple):
+    """Bound of one speed-modulated parameter in the reduced optimisations."""
+
+    name: str           # layout.SPEED_LAW_NAMES entry
+    low: float
+    high: float
+    unit: str
+
+
+def _reduced_law_bounds() -> tuple[LawBound, ...]:
+    from . import layout as L
+
+    by_name = {b.name: b for b in REDUCED_BOUNDS}
+    return tuple(LawBound(n, by_name[n].lower, by_name[n].upper, by_name[n].unit) for n in L.SPEED_LAW_NAMES)
+
+
+REDUCED_LAW_BOUNDS: tuple[LawBound, ...] = _reduced_law_bounds()
+"""The reduced-optimisation bounds of the 8 speed laws, layout.SPEED_LAW_NAMES order (params.REDUCED_BOUNDS)."""
+
+
+# ------------------------------------------------------------------------------------------------- value checks
+def whole_ticks(seconds: Any, what: str) -> int:
+    """``seconds`` as a whole number of 1 ms ticks (ValueError if it is not a positive multiple of 1 ms)."""
+    try:
+        s = float(seconds)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a number of seconds, got {seconds!r}") from None
+    if not (math.isfinite(s) and s > 0):
+        raise ValueError(f"{what} must be a positive finite number of seconds, got {seconds!r}")
+    n = round(s / TICK)
+    if n < 1 or abs(n * TICK - s) > 1e-9:
+        raise ValueError(f"{what} must be a positive multiple of the 1 ms controller tick, got {seconds!r} s")
+    return int(n)
+
+
+def check_speed(name: str, v: Any) -> float:
+    """``v`` as a positive finite speed [m/s] (ValueError otherwise)."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a speed in m/s, got {v!r}") from None
+    if not (math.isfinite(f) and f > 0.0):
+        raise ValueError(f"{name} must be a positive finite speed [m/s], got {v!r}")
+    return f
+
+
+def _check_pixels(name: str, v: Any) -> None:
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
+        raise ValueError(f"{name} must be a positive integer number of pixels, got {v!r}")
+
+
+# ------------------------------------------------------------------------------------------------- the groups
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the agent is asked to do and how it is scored (see the Arguments table of ``ComanRunEnv``).
+
+    The values are kept as given; :attr:`n_ticks` and :attr:`command_speed` are the checked forms.
+    """
+
+    speed_profile: str | Callable = "constant"
+    target_speed: float = ENV_DEFAULTS.target_speed
+    duration: float = ENV_DEFAULTS.duration
+    reward_mode: str = "dense"
+    fitness_variant: str = "code"
+    reset_noise_scale: float = 0.0
+    torque_noise: bool = True
+    stim_noise: bool = False
+    training_ground: bool = False
+
+    def __post_init__(self) -> None:
+        if not callable(self.speed_profile):
+            check_choice("speed_profile", self.speed_profile, SPEED_PROFILES, alternative="a callable t -> v [m/s]")
+        check_speed("target_speed", self.target_speed)
+        whole_ticks(self.duration, "duration")
+        check_choice("reward_mode", self.reward_mode, REWARD_MODES)
+        check_choice("fitness_variant", self.fitness_variant, FITNESS_VARIANTS)
+        try:
+            rns = float(self.reset_noise_scale)
+        except (TypeError, ValueError):
+            rns = math.nan
+        if not (math.isfinite(rns) and rns >= 0.0):
+            raise ValueError(f"reset_noise_scale must be a finite number >= 0, got {self.reset_noise_scale!r}")
+
+    @property
+    def n_ticks(self) -> int:
+        """The horizon in 1 ms ticks."""
+        return whole_ticks(self.duration, "duration")
+
+    @property
+    def command_speed(self) -> float:
+        """``target_speed`` as a float [m/s]."""
+        return float(self.target_speed)
+
+    @property
+    def reset_noise(self) -> float:
+        """``reset_noise_scale`` as a float [rad, rad/s]."""
+        return float(self.reset_noise_scale)
+
+    def make_profile(self, seed: int) -> Callable:
+        """The command profile of an episode: the callable itself, or the named profile (``"random"`` drawn from
+        ``seed``) over the horizon."""
+        spec = self.speed_profile
+        if callable(spec):
+            return spec
+        if spec == "constant":
+            return sp.constant(self.command_speed)
+        duration = self.n_ticks * TICK
+        if spec == "steps":
+            vals = ENV_DEFAULTS.steps_values
+            return sp.steps([duration * i / len(vals) for i in range(len(vals))], list(vals))
+        if spec == "random":
+            tr = sp.TRACKING_RANGE
+            return sp.piecewise_random(seed, v_min=tr.v_min, v_max=tr.v_max, duration=duration)
+        return sp.fig3_like()
+
+
+@dataclass(frozen=True)
+class ActionConfig:
+    """What the action is and how often it is taken."""
+
+    action_mode: str = "speed"
+    params_startup: str = "hold"
+    control_dt: float = ENV_DEFAULTS.control_dt
+
+    def __post_init__(self) -> None:
+        check_choice("action_mode", self.action_mode, ACTION_MODES)
+        check_choice("params_startup", self.params_startup, PARAMS_STARTUPS)
+        whole_ticks(self.control_dt, "control_dt")
+
+    @property
+    def ticks_per_step(self) -> int:
+        """1 ms controller ticks per step."""
+        return whole_ticks(self.control_dt, "control_dt")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """The simulated robot: fidelity profile, controller parameter set (``None``: the shipped default) and extra
+    ``Physics`` options."""
+
+    fidelity: str = "paper"
+    params: ControllerParams | str | Any | Mapping[str, Any] | None = None
+    physics_kwargs: Mapping[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        check_choice("fidelity", self.fidelity, FIDELITIES)
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How frames are made (the camera name is checked against the model when the environment is built)."""
+
+    render_mode: str | None = None
+    width: int = 640
+    height: int = 480
+    camera: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.render_mode is not None:
+            check_choice("render_mode", self.render_mode, RENDER_MODES, alternative="None")
+        _check_pixels("width", self.width)
+        _check_pixels("height", self.height)
+
+
+_GROUPS: dict[str, type] = {"task": TaskConfig, "action": ActionConfig, "sim": SimConfig, "render": RenderConfig}
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """All settings of one ``ComanRunEnv``, by group."""
+
+    task: TaskConfig = field(default_factory=TaskConfig)
+    action: ActionConfig = field(default_factory=ActionConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
+
+    @classmethod
+    def keywords(cls) -> dict[str, str]:
+        """Flat keyword argument → the group that holds it."""
+        return {f.name: group for group, kind in _GROUPS.items() for f in dataclasses.fields(kind)}
+
+    @classmethod
+    def from_kwargs(cls, base: EnvConfig | None = None, **kwargs: Any) -> EnvConfig:
+        """``base`` (default: all defaults) with the flat keyword arguments ``kwargs`` replacing its fields.
+
+        Raises:
+            TypeError: an unknown keyword.
+            ValueError: a bad value (from the group's checks).
+        """
+        base = base if base is not None else cls()
+        where = cls.keywords()
+        unknown = sorted(set(kwargs) - set(where))
+        if unknown:
+            raise TypeError(f"ComanRunEnv got unexpected keyword argument(s) {unknown}; expected some of "
+                            f"{sorted(where)}")
+        groups = {}
+        for group in _GROUPS:
+            mine = {k: v for k, v in kwargs.items() if where[k] == group}
+            current = getattr(base, group)
+            groups[group] = dataclasses.replace(current, **mine) if mine else current
+        return cls(**groups)
+
+    def to_kwargs(self) -> dict[str, Any]:
+        """The flat keyword arguments that rebuild this configuration."""
+        return {f.name: getattr(getattr(self, g), f.name) for g, kind in _GROUPS.items()
+                for f in dataclasses.fields(kind)}
