@@ -25,12 +25,16 @@ from . import layout as L
 from .env_config import (
     ACTION_MODES,
     ENV_DEFAULTS,
+    NOISY_INIT_FIELDS,
     REDUCED_LAW_BOUNDS,
     RENDER_MODES,
+    RESET_OPTIONS,
     REWARD_MODES,
     SPEED_PROFILES,
     EnvConfig,
+    check_reset_options,
     check_speed,
+    initial_state,
 )
 from .env_params import default_params, default_params_path, resolve_params, speed_law_action_bounds
 from .observation import N_OBS, OBS_LAYOUT, ObservationReader, observation_structure
@@ -43,11 +47,6 @@ __all__ = [
     "ComanRunEnv", "default_params", "default_params_path", "speed_law_action_bounds", "ENV_DEFAULTS",
     "REDUCED_LAW_BOUNDS", "OBS_LAYOUT", "N_OBS", "ACTION_MODES", "REWARD_MODES", "SPEED_PROFILES", "RESET_OPTIONS",
 ]
-
-RESET_OPTIONS: tuple[str, ...] = ("params", "target_speed", "initial_speed", "sim_seed")
-
-# Reset noise is added to these initial-state fields (angles [rad] and rates [rad/s]; layout.INIT_FIELDS).
-_NOISY_INIT_FIELDS: tuple[str, ...] = tuple(f for f in L.INIT_FIELDS if f not in ("vx_w", "z_w", "vz_w"))
 
 
 @njit(cache=True)
@@ -428,7 +427,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
-        opts = self._check_reset_options(options)
+        opts = check_reset_options(options)
         sim_seed, profile_seed, noise = self._draw_episode(opts)
         if "params" in opts:
             params, params_source = resolve_params(opts["params"], self.fidelity,
@@ -439,20 +438,10 @@ class ComanRunEnv(gym.Env, EzPickle):
             self.speed_profile = sp.constant(check_speed("options['target_speed']", opts["target_speed"]))
         else:
             self.speed_profile = self.config.task.make_profile(profile_seed)
-        init = self._initial_state(params, noise, opts.get("initial_speed"))
-
-        sim = self.sim
-        sim.set_constant_command(bool(getattr(self.speed_profile, "is_constant", False)))
-        sim.reset(sim_seed, params=params if params is not sim.params else None, init=init or None)
-        if self.action_mode == "params":
-            sim.set_speed_law_values(None)
-        v = sample_profile(self.speed_profile, np.array([0.0, TICK]))
-        self._cmd_now, self._cmd_next = float(v[0]), float(v[1])
-        self._f_prev = 0.0
-        self._needs_reset = False
+        self._reset_simulation(sim_seed, params, initial_state(params, noise, opts.get("initial_speed")))
 
         observation, _ = self._get_obs()
-        info = {**self._get_info(), **self._fitness_info(sim.fitness()),
+        info = {**self._get_info(), **self._fitness_info(self.sim.fitness()),
                 "fidelity": self.fidelity, "speed_profile": _describe(self.speed_profile),
                 "params_source": params_source, "sim_seed": sim_seed, "profile_seed": profile_seed,
                 "action_mode": self.action_mode, "reward_mode": self.reward_mode}
@@ -561,38 +550,26 @@ class ComanRunEnv(gym.Env, EzPickle):
         }
 
     # ------------------------------------------------------------------------------------------- reset parts
-    @staticmethod
-    def _check_reset_options(options: dict[str, Any] | None) -> dict[str, Any]:
-        opts = dict(options or {})
-        unknown = sorted(set(opts) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; expected a subset of {RESET_OPTIONS}")
-        s = opts.get("sim_seed")
-        if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
-            raise ValueError(f"options['sim_seed'] must be a non-negative integer, got {s!r}")
-        return opts
-
     def _draw_episode(self, opts: dict[str, Any]) -> tuple[int, int, np.ndarray | None]:
         """The episode's draws from ``np_random``, always in this order: Simulation seed, profile seed, reset noise
         (only if ``reset_noise_scale`` > 0); ``options["sim_seed"]`` replaces the drawn Simulation seed."""
         rng, scale = self.np_random, self.reset_noise_scale
         sim_seed = int(rng.integers(2**63))
         profile_seed = int(rng.integers(2**63))
-        noise = rng.uniform(-scale, scale, size=len(_NOISY_INIT_FIELDS)) if scale > 0.0 else None
+        noise = rng.uniform(-scale, scale, size=len(NOISY_INIT_FIELDS)) if scale > 0.0 else None
         if opts.get("sim_seed") is not None:
             sim_seed = int(opts["sim_seed"])
         return sim_seed, profile_seed, noise
 
-    @staticmethod
-    def _initial_state(params: ControllerParams, noise: np.ndarray | None, initial_speed: Any) -> dict[str, float]:
-        """Initial-state overrides: the set's state plus reset noise, and the initial waist speed if given."""
-        init: dict[str, float] = {}
-        if noise is not None:
-            base = params.init_state()
-            init = {f: base[f] + float(n) for f, n in zip(_NOISY_INIT_FIELDS, noise, strict=True)}
-        if initial_speed is not None:
-            v0 = float(initial_speed)
-            if not math.isfinite(v0):
-                raise ValueError(f"options['initial_speed'] must be a finite speed [m/s], got {v0!r}")
-            init["vx_w"] = v0
-        return init
+    def _reset_simulation(self, sim_seed: int, params: ControllerParams, init: dict[str, float]) -> None:
+        """Restart the one Simulation for this episode's profile (its scoring mode), parameter set and initial
+        state, and the command read-out at t = 0 and at the first tick."""
+        sim = self.sim
+        sim.set_constant_command(bool(getattr(self.speed_profile, "is_constant", False)))
+        sim.reset(sim_seed, params=params if params is not sim.params else None, init=init or None)
+        if self.action_mode == "params":
+            sim.set_speed_law_values(None)
+        v = sample_profile(self.speed_profile, np.array([0.0, TICK]))
+        self._cmd_now, self._cmd_next = float(v[0]), float(v[1])
+        self._f_prev = 0.0
+        self._needs_reset = False

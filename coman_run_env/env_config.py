@@ -1,6 +1,6 @@
-"""Configuration of ``ComanRun-v0``: the environment's numbers, its option names, and the typed groups of its
-keyword arguments (:class:`TaskConfig`, :class:`ActionConfig`, :class:`SimConfig`, :class:`RenderConfig`, bundled by
-:class:`EnvConfig`).
+"""Configuration of ``ComanRun-v0``: the environment's numbers, its option names, the typed groups of its keyword
+arguments (:class:`TaskConfig`, :class:`ActionConfig`, :class:`SimConfig`, :class:`RenderConfig`, bundled by
+:class:`EnvConfig`) and the per-episode options of ``reset`` (:func:`check_reset_options`, :func:`initial_state`).
 
 ``gym.make("ComanRun-v0", **kwargs)`` takes the flat keyword arguments documented on
 :class:`~coman_run_env.env.ComanRunEnv`; :meth:`EnvConfig.from_kwargs` sorts them into the groups (an unknown keyword
@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from . import layout as L
 from .params import FIDELITIES, REDUCED_BOUNDS, ControllerParams
 from .simulation import TICK
 from .task import speed_profiles as sp
@@ -26,7 +27,8 @@ from .validation import check_choice
 __all__ = [
     "EnvDefaults", "ENV_DEFAULTS", "LawBound", "REDUCED_LAW_BOUNDS", "ACTION_MODES", "PARAMS_STARTUPS",
     "REWARD_MODES", "SPEED_PROFILES", "RENDER_MODES", "TaskConfig", "ActionConfig", "SimConfig", "RenderConfig",
-    "EnvConfig", "whole_ticks",
+    "EnvConfig", "whole_ticks", "check_speed", "RESET_OPTIONS", "NOISY_INIT_FIELDS", "check_reset_options",
+    "initial_state",
 ]
 
 ACTION_MODES: tuple[str, ...] = ("speed", "params")
@@ -35,6 +37,10 @@ PARAMS_STARTUPS: tuple[str, ...] = ("hold", "action")
 REWARD_MODES: tuple[str, ...] = ("dense", "episodic")
 SPEED_PROFILES: tuple[str, ...] = ("constant", "steps", "random", "fig3")
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
+RESET_OPTIONS: tuple[str, ...] = ("params", "target_speed", "initial_speed", "sim_seed")
+NOISY_INIT_FIELDS: tuple[str, ...] = tuple(f for f in L.INIT_FIELDS if f not in ("vx_w", "z_w", "vz_w"))
+"""The initial-state fields that reset noise perturbs: every angle [rad] and rate [rad/s] but the waist translation
+(layout.INIT_FIELDS)."""
 
 
 class EnvDefaults(NamedTuple):
@@ -67,8 +73,6 @@ class LawBound(NamedTuple):
 
 
 def _reduced_law_bounds() -> tuple[LawBound, ...]:
-    from . import layout as L
-
     by_name = {b.name: b for b in REDUCED_BOUNDS}
     return tuple(LawBound(n, by_name[n].lower, by_name[n].upper, by_name[n].unit) for n in L.SPEED_LAW_NAMES)
 
@@ -263,3 +267,31 @@ class EnvConfig:
         """The flat keyword arguments that rebuild this configuration."""
         return {f.name: getattr(getattr(self, g), f.name) for g, kind in _GROUPS.items()
                 for f in dataclasses.fields(kind)}
+
+
+# ------------------------------------------------------------------------------------------------- reset options
+def check_reset_options(options: Mapping[str, Any] | None) -> dict[str, Any]:
+    """``reset``'s ``options`` as a dict (ValueError on an unknown key or a bad ``sim_seed``)."""
+    opts = dict(options or {})
+    unknown = sorted(set(opts) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; expected a subset of {RESET_OPTIONS}")
+    s = opts.get("sim_seed")
+    if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+        raise ValueError(f"options['sim_seed'] must be a non-negative integer, got {s!r}")
+    return opts
+
+
+def initial_state(params: ControllerParams, noise: np.ndarray | None, initial_speed: Any) -> dict[str, float]:
+    """Initial-state overrides of an episode: the set's state plus ``noise`` on :data:`NOISY_INIT_FIELDS` (if
+    given), and the initial waist forward speed ``vx_w`` [m/s] (if given)."""
+    init: dict[str, float] = {}
+    if noise is not None:
+        base = params.init_state()
+        init = {f: base[f] + float(n) for f, n in zip(NOISY_INIT_FIELDS, noise, strict=True)}
+    if initial_speed is not None:
+        v0 = float(initial_speed)
+        if not math.isfinite(v0):
+            raise ValueError(f"options['initial_speed'] must be a finite speed [m/s], got {v0!r}")
+        init["vx_w"] = v0
+    return init
