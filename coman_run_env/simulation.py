@@ -37,7 +37,7 @@ from .control.controller import (
     stim_noise_nodes,
 )
 from .params import ControllerParams
-from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
+from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update, running_mean_speed
 from .task.speed_profiles import constant, piecewise_random
 from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, tracking_rms
 
@@ -415,8 +415,6 @@ class Simulation:
 
     def running_mean_speed(self) -> float:
         """1 s trailing mean of the waist forward speed [m/s] at the last tick (NaN before the second tick)."""
-        from .task.fitness import running_mean_speed
-
         return float(running_mean_speed(self.metrics.mc, self.metrics.ms))
 
     def copy_state_to(self, data: Any) -> Any:
