@@ -80,12 +80,12 @@ def _setting(group: str, name: str) -> property:
 class ComanRunEnv(gym.Env, EzPickle):
     r"""
     ## Description
-    COMAN, a compliant humanoid of 28.98 kg (docs/model.md), runs in the sagittal plane under the neuromuscular
-    controller of Harding et al., *Augmented Neuromuscular Gait Controller Enables Real-time Tracking of Bipedal
-    Running Speed*: 24 Hill muscles driven by reflexes and a 6-neuron Matsuoka CPG produce the joint torques; eight
-    controller parameters are modulated by the target speed ("speed laws"). The task is to run at the task's
-    commanded speed. The agent acts *on the controller*, not on the joints: either it chooses the target speed fed to
-    the speed laws (``action_mode="speed"``) or it sets the eight speed-modulated parameters directly
+    COMAN, a compliant humanoid of 28.98 kg (docs/model.md#bodies-and-masses), runs in the sagittal plane under the
+    neuromuscular controller of Harding et al., *Augmented Neuromuscular Gait Controller Enables Real-time Tracking
+    of Bipedal Running Speed*: 24 Hill muscles driven by reflexes and a 6-neuron Matsuoka CPG produce the joint
+    torques; eight controller parameters are modulated by the target speed ("speed laws"). The task is to run at the
+    task's commanded speed. The agent acts *on the controller*, not on the joints: either it chooses the target
+    speed fed to the speed laws (``action_mode="speed"``) or it sets the eight speed-modulated parameters directly
     (``action_mode="params"``). The episode is scored with the paper's 7-term fitness (maximum 2600), the number
     that :func:`coman_run_env.evaluate` computes.
 
@@ -108,11 +108,11 @@ class ComanRunEnv(gym.Env, EzPickle):
     led by T times its slope over the last ``command_lead_window`` seconds.
 
     ``action_mode="params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters
-    (layout.SPEED_LAW_NAMES order), overriding the polynomial speed laws through
-    ``Simulation.set_speed_law_values`` (the target speed fed to the controller is then the task's command).
-    Start-up (`params_startup`): with `"hold"` (default) the controller keeps its own laws at v_c until the 6th
-    detected strike and the action takes effect from that strike on, so both modes share the paper's start-up rule
-    (docs/controller.md: in speed mode the commanded v_ref is ignored until then too) and the speed-law baseline
+    (layout.SPEED_LAW_NAMES order), overriding the polynomial speed laws through ``Simulation.set_speed_law_values``
+    (the target speed fed to the controller is then the task's command). Start-up (`params_startup`): with `"hold"`
+    (default) the controller keeps its own laws at v_c until the 6th detected strike and the action takes effect
+    from that strike on, so both modes share the paper's start-up rule (docs/controller.md#speed-laws: in speed mode
+    the commanded v_ref is ignored until then too) and the speed-law baseline
     ``action = params.speed_laws(command)`` reproduces the speed-mode pass-through exactly. `"action"`: the action
     applies from the first step, start-up included.
     The bounds are the union of the reduced-optimisation bounds (``params.REDUCED_BOUNDS``) and the range the
@@ -164,10 +164,11 @@ class ComanRunEnv(gym.Env, EzPickle):
     before the first controller tick); τ in s, the gains dimensionless.
 
     ## Rewards
-    The fitness F (docs/fitness.md; 7 components: speed 700, CPG prediction 500, posture 350, time 300, distance 300,
-    flight 250, energy 200) always scores the *task's commanded speed*, never the action. A constant command (the
-    profile's ``is_constant`` is True) uses the original formula; a time-varying one ("steps", "random", "fig3", a
-    plain callable) scores the 1 s running mean speed against the command (docs/fitness.md).
+    The fitness F (docs/fitness.md#components; 7 components: speed 700, CPG prediction 500, posture 350, time 300,
+    distance 300, flight 250, energy 200) always scores the *task's commanded speed*, never the action. A constant
+    command (the profile's ``is_constant`` is True) uses the original formula; a time-varying one ("steps",
+    "random", "fig3", a plain callable) scores the 1 s running mean speed against the command
+    (docs/fitness.md#time-varying-commands).
 
     - ``reward_mode="dense"`` (default): reward_k = F(t_{k+1}) − F(t_k), where F(t) is the fitness "so far" computed
       from the accumulators and F(t_0) := 0 at reset. The increments telescope: the undiscounted return of an episode
@@ -186,8 +187,8 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     ## Episode End
     ### Termination
-    On a stop condition of the paper (docs/fitness.md): waist-to-lowest-sole height ≤ 0.15 m, a joint outside its stop
-    range, or a numerical instability (NaN/inf or absurd state; then ``info["unstable"]`` is True).
+    On a stop condition of the paper (docs/model.md#stop-conditions): waist-to-lowest-sole height ≤ 0.15 m, a joint
+    outside its stop range, or a numerical instability (NaN/inf or absurd state; then ``info["unstable"]`` is True).
     ### Truncation
     When the simulated time reaches ``duration``: the environment truncates itself there whatever ``control_dt`` is
     (the last step is shortened if ``control_dt`` does not divide ``duration``). ``ComanRun-v0`` is registered with
@@ -204,26 +205,30 @@ class ComanRunEnv(gym.Env, EzPickle):
     env = gym.make("ComanRun-v0", action_mode="speed", speed_profile="random", fidelity="fast")
     ```
 
-    | Parameter           | Type                  | Default      | Description                                       |
-    |---------------------|-----------------------|--------------|---------------------------------------------------|
-    | `action_mode`       | **str**               | `"speed"`    | `"speed"` or `"params"` (see Action Space)        |
-    | `params_startup`    | **str**               | `"hold"`     | params mode before the 6th strike (Action Space)  |
-    | `speed_profile`     | **str \| callable**   | `"constant"` | the task's command (see below)                    |
-    | `target_speed`      | **float**             | `1.5`        | command of `"constant"` [m/s]                     |
-    | `reward_mode`       | **str**               | `"dense"`    | `"dense"` or `"episodic"` (see Rewards)           |
-    | `fidelity`          | **str**               | `"paper"`    | `"paper"` or `"fast"` (see `Simulation`)          |
-    | `params`            | **see below**         | `None`       | controller parameters                             |
-    | `control_dt`        | **float**             | `0.05`       | action period [s], a positive multiple of 1 ms    |
-    | `duration`          | **float**             | `70.0`       | horizon t_final [s], a positive multiple of 1 ms  |
-    | `reset_noise_scale` | **float**             | `0.0`        | initial angle/rate noise half-width [rad, rad/s]  |
-    | `torque_noise`      | **bool**              | `True`       | ±0.4 N·m torque-sensor noise (docs/model.md)       |
-    | `stim_noise`        | **bool**              | `False`      | ±5 % stimulation noise (docs/controller.md)       |
-    | `training_ground`   | **bool**              | `False`      | ground bumps after 10 s (docs/model.md)           |
-    | `fitness_variant`   | **str**               | `"code"`     | `"code"` or `"paper"` (docs/fitness.md)           |
-    | `physics_kwargs`    | **dict \| None**      | `None`       | extra `Physics` options, e.g. `{"contact": "soft"}` |
-    | `render_mode`       | **str \| None**       | `None`       | `"rgb_array"` or `"human"` (see below)            |
-    | `width`, `height`   | **int**               | `640`, `480` | rendered frame size [px]                          |
-    | `camera`            | **str \| None**       | `None`       | MJCF camera name (default: the tracking camera)   |
+    | Parameter           | Type                | Default      | Description                                         |
+    |---------------------|---------------------|--------------|-----------------------------------------------------|
+    | `action_mode`       | **str**             | `"speed"`    | `"speed"` or `"params"` (see Action Space)          |
+    | `params_startup`    | **str**             | `"hold"`     | params mode before the 6th strike (Action Space)    |
+    | `control_dt`        | **float**           | `0.05`       | action period [s], a positive multiple of 1 ms      |
+    | `speed_profile`     | **str \| callable** | `"constant"` | the task's command (see below)                      |
+    | `target_speed`      | **float**           | `1.5`        | command of `"constant"` [m/s]                       |
+    | `duration`          | **float**           | `70.0`       | horizon t_final [s], a positive multiple of 1 ms    |
+    | `reward_mode`       | **str**             | `"dense"`    | `"dense"` or `"episodic"` (see Rewards)             |
+    | `fitness_variant`   | **str**             | `"code"`     | `"code"` or `"paper"` (fitness variants)            |
+    | `reset_noise_scale` | **float**           | `0.0`        | initial angle/rate noise half-width [rad, rad/s]    |
+    | `torque_noise`      | **bool**            | `True`       | ±0.4 N·m torque-sensor noise                        |
+    | `stim_noise`        | **bool**            | `False`      | ±5 % stimulation noise                              |
+    | `training_ground`   | **bool**            | `False`      | ground bumps after 10 s                             |
+    | `fidelity`          | **str**             | `"paper"`    | `"paper"` or `"fast"` (fidelity profiles)           |
+    | `params`            | **see below**       | `None`       | controller parameters                               |
+    | `physics_kwargs`    | **dict \| None**    | `None`       | extra `Physics` options, e.g. `{"contact": "soft"}` |
+    | `render_mode`       | **str \| None**     | `None`       | `"rgb_array"` or `"human"` (see below)              |
+    | `width`, `height`   | **int**             | `640`, `480` | rendered frame size [px]                            |
+    | `camera`            | **str \| None**     | `None`       | MJCF camera name (default: the tracking camera)     |
+
+    The noises and the ground are described in docs/model.md#torque-noise,
+    docs/controller.md#stimulation-noise-and-bounds and docs/model.md#training-ground, the fitness variants in
+    docs/fitness.md#paper-and-code-variants, the fidelity profiles in docs/model.md#fidelity-profiles.
 
     - `speed_profile`: `"constant"` (`target_speed`); `"steps"` (the staircase 1.50, 1.60, 1.70, 1.55, 1.40, 1.25,
       1.45 m/s, each value held for 1/7 of `duration`); `"random"` (`piecewise_random` in [1.25, 1.70] m/s over

@@ -53,7 +53,7 @@ class EnvDefaults(NamedTuple):
     law_samples: int = 201              # number of evenly spaced speeds in that sweep (5 mm/s apart)
     target_speed: float = 1.5           # default constant command [m/s] (paper-era speed-law centre v_c)
     control_dt: float = 0.05            # default action period [s] (70 s / 1400 = MAX_EPISODE_STEPS)
-    duration: float = 70.0              # default horizon t_final [s] (docs/fitness.md)
+    duration: float = 70.0              # default horizon t_final [s] (the paper's 70 s)
     obs_clip: float = 1.0e6             # observations are clipped to ±obs_clip (keeps float32 finite)
     # "steps" profile: these values, each held for an equal share of the horizon (a staircase through the tracking
     # range [1.25, 1.70] m/s; the sequence itself is the environment's choice)

@@ -15,12 +15,12 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from coman_run_env.env_config import ACTION_MODES
 from coman_run_env.wrappers import DEFAULT_RESIDUAL_SCALE
 
 __all__ = ["ENV_ID", "ACTION_MODES", "Protocol", "PROTOCOL", "TaskSpec", "load_params", "with_task"]
 
 ENV_ID = "ComanRun-v0"
-ACTION_MODES: tuple[str, ...] = ("speed", "params")
 
 
 @dataclass(frozen=True)
