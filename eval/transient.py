@@ -6,10 +6,11 @@ with the original's measurements in ``eval/reference/transient/``: falls before 
 Pearson 95 % intervals, Fisher's exact p), the centred 1 s mean speeds at 5 … 10 s (difference and z-score), and the
 per-strike means per window. Writes ``transient.md``, ``transient.json`` and ``transient.png`` (mean speed traces,
 one panel per protocol) to ``--out``, plus ``runs.jsonl`` (one line per finished run, written as they finish) and
-``strikes_<P>.csv`` for the instrumented protocols. See docs/transient.md.
+``strikes_<P>.csv`` for the instrumented protocols; ``--resume`` reuses the runs of an earlier ``runs.jsonl`` in
+``--out`` (same parameter set) and runs only the missing ones. See docs/transient.md.
 
 Usage: ``python -m eval.transient [--protocols A,D,G,S,L] [--seeds 40] [--workers 1] [--out runs/transient]
-[--params paper|NAME|FILE]``.
+[--params paper|NAME|FILE] [--resume]``.
 """
 
 from __future__ import annotations
@@ -62,7 +63,8 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     grid = np.arange(T.HALF_WINDOW, proto.duration - T.HALF_WINDOW + 1e-9, TRACE_STEP)
     r = T.run_protocol(proto, job["seed"], job["params"], torque_noise=job["noise"],
                        instrumented=job["instrumented"], trace_grid=grid)
-    return {**r.to_dict(), "noise": job["noise"], "trace_v": [None if not math.isfinite(v) else v for v in r.trace_v],
+    trace = [None if not math.isfinite(v) else v for v in r.trace_v]
+    return {**r.to_dict(), "noise": job["noise"], "params": job["params_name"], "trace_v": trace,
             "strikes": r.strikes}
 
 
@@ -84,13 +86,28 @@ def map_runs(jobs: Sequence[dict[str, Any]], workers: int,
     return out  # type: ignore[return-value]
 
 
-def make_jobs(protocols: Sequence[str], seeds: int, params: Any) -> list[dict[str, Any]]:
+def make_jobs(protocols: Sequence[str], seeds: int, params: Any, params_name: str) -> list[dict[str, Any]]:
     """Seeds 1 … ``seeds`` of every protocol (torque noise on), plus the noise-free run of D when D is asked for."""
-    jobs = [{"protocol": p, "seed": s, "params": params, "noise": True, "instrumented": p in INSTRUMENTED}
+    base = {"params": params, "params_name": params_name}
+    jobs = [{"protocol": p, "seed": s, "noise": True, "instrumented": p in INSTRUMENTED, **base}
             for p in protocols for s in range(1, seeds + 1)]
     if NOISE_FREE in protocols:
-        jobs.append({"protocol": NOISE_FREE, "seed": 0, "params": params, "noise": False, "instrumented": True})
+        jobs.append({"protocol": NOISE_FREE, "seed": 0, "noise": False, "instrumented": True, **base})
     return jobs
+
+
+def _job_key(d: dict[str, Any]) -> tuple:
+    """(protocol, seed, noise, parameter-set name) of a job or of a finished run's row."""
+    name = d["params_name"] if "params_name" in d else d.get("params")
+    return d["protocol"], d["seed"], d["noise"], name
+
+
+def finished_runs(path: Path) -> dict[tuple, dict[str, Any]]:
+    """The runs already in a ``runs.jsonl`` (for ``--resume``), by (protocol, seed, noise, params)."""
+    if not path.is_file():
+        return {}
+    rows = [json.loads(line) for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    return {_job_key(r): r for r in rows}
 
 
 # ------------------------------------------------------------------------------------------------ comparison
@@ -283,6 +300,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "transient", help="output folder")
     ap.add_argument("--params", default="paper", help="paper (default), a name in assets/params, or a JSON file")
+    ap.add_argument("--resume", action="store_true", help="reuse the finished runs of --out/runs.jsonl")
     a = ap.parse_args(argv)
     known = T.load_protocols()
     a.protocols = [p.strip() for p in a.protocols.split(",") if p.strip()]
@@ -301,23 +319,28 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    jobs = make_jobs(a.protocols, a.seeds, a.params_set)
+    jobs = make_jobs(a.protocols, a.seeds, a.params_set, a.params)
+    old = finished_runs(a.out / "runs.jsonl") if a.resume else {}
+    kept = {i: old[_job_key(j)] for i, j in enumerate(jobs) if _job_key(j) in old}
+    todo = [j for i, j in enumerate(jobs) if i not in kept]
+    print(f"{len(jobs)} runs, {len(kept)} reused from {a.out / 'runs.jsonl'}", file=sys.stderr)
     t0 = time.perf_counter()
-    log = open(a.out / "runs.jsonl", "w", encoding="utf-8")
+    log = open(a.out / "runs.jsonl", "a" if a.resume else "w", encoding="utf-8")
     done = [0]
 
     def on_result(r: dict[str, Any]) -> None:
         log.write(json.dumps(_clean(r)) + "\n")
         log.flush()
         done[0] += 1
-        print(f"  {done[0]}/{len(jobs)} {r['protocol']} seed {r['seed']}: {_fall_text(r)} "
+        print(f"  {done[0]}/{len(todo)} {r['protocol']} seed {r['seed']}: {_fall_text(r)} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
     with log:
-        results = _clean(map_runs(jobs, a.workers, on_result))
+        new = iter(_clean(map_runs(todo, a.workers, on_result)))
+    results = [kept[i] if i in kept else next(new) for i in range(len(jobs))]
     report = build_report(results, a.protocols, a.params_set.min_stance)
     meta = {"params": a.params, "seeds": a.seeds, "protocols": a.protocols, "fidelity": "paper",
-            "torque_noise": True, "wall_s": round(time.perf_counter() - t0, 1)}
+            "torque_noise": True, "reused_runs": len(kept), "wall_s": round(time.perf_counter() - t0, 1)}
     md = markdown(report, meta)
     print(md)
     (a.out / "transient.md").write_text(md, encoding="utf-8")
