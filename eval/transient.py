@@ -21,15 +21,14 @@ import json
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from multiprocessing import get_context
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from baselines import transient as T
+from baselines.optim.pool import run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
 INSTRUMENTED = ("D", "S")
@@ -66,24 +65,6 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     trace = [None if not math.isfinite(v) else v for v in r.trace_v]
     return {**r.to_dict(), "noise": job["noise"], "params": job["params_name"], "trace_v": trace,
             "strikes": r.strikes}
-
-
-def map_runs(jobs: Sequence[dict[str, Any]], workers: int,
-             on_result: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
-    """Run ``jobs`` with :func:`run_job` (in this process for 1 worker, else a spawn process pool), calling
-    ``on_result`` as each finishes; results in job order."""
-    out: list[dict[str, Any] | None] = [None] * len(jobs)
-    if workers <= 1:
-        for i, job in enumerate(jobs):
-            out[i] = run_job(job)
-            on_result(out[i])
-    else:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
-            futures = {ex.submit(run_job, job): i for i, job in enumerate(jobs)}
-            for fut in as_completed(futures):
-                out[futures[fut]] = fut.result()
-                on_result(out[futures[fut]])
-    return out  # type: ignore[return-value]
 
 
 def make_jobs(protocols: Sequence[str], seeds: int, params: Any, params_name: str) -> list[dict[str, Any]]:
@@ -297,7 +278,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m eval.transient", description=__doc__.split("\n\n")[0])
     ap.add_argument("--protocols", default="A,D,G,S,L", help="comma-separated protocol names (default A,D,G,S,L)")
     ap.add_argument("--seeds", type=int, default=40, help="seeds 1..N per protocol (default 40)")
-    ap.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    ap.add_argument("--workers", type=int, default=1, help="worker processes, 0 = in this process (default 1)")
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "transient", help="output folder")
     ap.add_argument("--params", default="paper", help="paper (default), a name in assets/params, or a JSON file")
     ap.add_argument("--resume", action="store_true", help="reuse the finished runs of --out/runs.jsonl")
@@ -307,8 +288,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     bad = [p for p in a.protocols if p not in known]
     if bad or not a.protocols:
         ap.error(f"--protocols: unknown {bad or 'empty list'}; known: {', '.join(known)}")
-    if a.seeds < 1 or a.workers < 1:
-        ap.error("--seeds and --workers must be >= 1")
+    if a.seeds < 1 or a.workers < 0:
+        ap.error("--seeds must be >= 1 and --workers >= 0")
     try:
         a.params_set = resolve_params(a.params)
     except (ValueError, OSError, KeyError, TypeError) as e:
@@ -328,15 +309,18 @@ def main(argv: list[str] | None = None) -> int:
     log = open(a.out / "runs.jsonl", "a" if a.resume else "w", encoding="utf-8")
     done = [0]
 
-    def on_result(r: dict[str, Any]) -> None:
+    def on_result(_job: dict[str, Any], r: dict[str, Any]) -> None:
         log.write(json.dumps(_clean(r)) + "\n")
         log.flush()
         done[0] += 1
         print(f"  {done[0]}/{len(todo)} {r['protocol']} seed {r['seed']}: {_fall_text(r)} "
               f"({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
+    def on_failure(job: dict[str, Any], reason: str) -> None:
+        raise RuntimeError(f"{job['protocol']} seed {job['seed']} failed: {reason}")
+
     with log:
-        new = iter(_clean(map_runs(todo, a.workers, on_result)))
+        new = iter(_clean(run_jobs(run_job, todo, a.workers, on_result=on_result, on_failure=on_failure)))
     results = [kept[i] if i in kept else next(new) for i in range(len(jobs))]
     report = build_report(results, a.protocols, a.params_set.min_stance)
     meta = {"params": a.params, "seeds": a.seeds, "protocols": a.protocols, "fidelity": "paper",
