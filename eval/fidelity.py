@@ -13,6 +13,9 @@ Writes ``fidelity.json`` and ``fidelity.png`` (speed trace with its 1 s mean, an
 
 Usage: ``python -m eval.fidelity [--workers auto] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
 [--steps 1.25e-4,6.25e-5,3.125e-5] [--out runs/fidelity]`` (``--steps ""`` skips the step study).
+
+``python -m eval.fidelity --transient [eval.transient's options]`` runs the comparison under changing speed requests
+instead (:mod:`eval.transient`: the original's five request protocols, 40 seeds each).
 """
 
 from __future__ import annotations
@@ -110,6 +113,11 @@ def first_ticks(fidelity: str, timestep: float | None = None) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--transient" in argv:
+        from eval import transient
+
+        return transient.main([a for a in argv if a != "--transient"])
     ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
     add_seeds_argument(ap, 20, "noise seeds per speed")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
