@@ -161,9 +161,9 @@ def main(argv: list[str] | None = None) -> int:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     log.info("reduced space: %s", REDUCED_CONFLICT_NOTE)
-    # the space warns about these bound intersections at every space it builds (once per run): said once above
+    # the space warns about these bound intersections at every space it builds: said once above (worker processes
+    # still print it once per optimisation: PYTHONWARNINGS cannot match a message that contains a colon)
     warnings.filterwarnings("ignore", message=REDUCED_WARNING_PREFIX, category=UserWarning)
-    os.environ["PYTHONWARNINGS"] = f"ignore:{REDUCED_WARNING_PREFIX}:UserWarning"  # the spawned workers
     previous = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind: checkpoints are kept
     log.info("study of %d optimisations (%d speeds x %d repeats), %s, %g simulated s each, in %s", n_total,
              len(settings.speeds), settings.repeats, settings.algo, settings.budget_sim_seconds, out)
