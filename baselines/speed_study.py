@@ -221,10 +221,22 @@ def result_record(run: StudyRun, space: SearchSpace, state: RunState, measured: 
             "stop_reason": state.stop_reason}
 
 
+def json_safe(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by ``None`` (JSON has no NaN) and numpy scalars made floats."""
+    if isinstance(obj, Mapping):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
 def write_result(folder: Path, record: Mapping[str, Any]) -> None:
     """Write ``result.json`` atomically (NaN written as null)."""
-    clean = json.loads(json.dumps(record, default=float).replace("NaN", "null"))
-    atomic_write_text(folder / RESULT_FILE, json.dumps(clean, indent=2) + "\n", fsync=True)
+    atomic_write_text(folder / RESULT_FILE, json.dumps(json_safe(record), indent=2) + "\n", fsync=True)
 
 
 def run_one(run: StudyRun, settings: StudySettings, base: ControllerParams, pool: EvaluationPool, study_dir: Path,

@@ -42,6 +42,7 @@ from baselines.speed_study import (  # noqa: E402
     ParamFit,
     fit_study,
     group_results,
+    json_safe,
     laws_params,
     load_results,
 )
@@ -167,7 +168,7 @@ def analyse(run_dir: Path, out: Path) -> dict[str, Any]:
             "created_by": "eval.speed_study", "study": str(run_dir), "base": str(base_path(run_dir)),
             "speeds_used": sorted(grouped), "orders": {p: fits[p].used_order for p in KEY_PARAMS},
             "coefficients": {p: list(fits[p].coef()) for p in KEY_PARAMS}, "notes": clip_notes})
-        clean = json.loads(json.dumps(rows, default=float).replace("NaN", "null").replace("Infinity", "null"))
+        clean = json_safe(rows)
         (out / "table1.json").write_text(json.dumps({"rows": clean, "notes": notes, "center": center}, indent=2)
                                          + "\n")
         (out / "table1.md").write_text(table1_markdown(rows, notes))
@@ -176,7 +177,7 @@ def analyse(run_dir: Path, out: Path) -> dict[str, Any]:
         notes.append(f"fewer than 2 target speeds with >= {MIN_REPEATS} repeats: no polynomial fit, no Table I, "
                      "no laws")
     plot_fig2(grouped, fits, center, out / "fig2.png")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    (out / "summary.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
     return summary
 
 
