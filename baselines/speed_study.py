@@ -2,15 +2,15 @@
 
 From a base controller optimised at one speed (``assets/params/initial_1p5.json``), every parameter is frozen and only
 the 11 key quantities of the ``reduced`` search space (τ, k_HFL,1, k_HFL,2, k_HAM, G_VAS, G_SOL, G_GAS, G_S-T, θ_ref,
-φ_h,ref, k_φ,k; ``baselines.search_spaces``) are re-optimised, ``repeats`` times at each target speed. Each
-optimisation runs through the project's resumable loop (``baselines.optimizers.run_optimization``) in its own folder
+φ_h,ref, k_φ,k; ``baselines.optim.spaces``) are re-optimised, ``repeats`` times at each target speed. Each
+optimisation runs through the project's resumable loop (``baselines.optim.loop.run_optimization``) in its own folder
 ``<study>/v<speed>_r<repeat>/``. When it finishes, the best set's speed is measured (:func:`measure_speed`) and a
 small ``result.json`` is written (:func:`write_result`); a study resumed later skips every optimisation that has one,
 and resumes an unfinished one from its own checkpoint.
 
 The plan (:func:`study_plan`) runs repeat 1 at every speed, then repeat 2, and so on, so that a partial study already
 covers the whole speed range. Each optimisation's seed derives from the study seed, the target speed (in mm/s) and
-the repeat number (:func:`~baselines.optimizers.derive_seed`).
+the repeat number (:func:`~coman_run_env.seeding.derive_seed`).
 
 Statistics (``baselines.lack_of_fit``): each parameter against the measured speed, polynomials of order 0/1/2, the
 lack-of-fit F-test with the repeats' pure error, and the fitted laws written as a ``ControllerParams`` set
@@ -31,20 +31,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from baselines.executors import EvalSpec, EvaluationPool
 from baselines.lack_of_fit import HIGHEST_P, Groups, LackOfFit, lack_of_fit_orders, select_order
-from baselines.optimizers import (
-    ALGORITHMS,
-    CMA_DEFAULTS,
-    Budget,
-    OptimizerConfig,
-    RunState,
-    atomic_write_text,
-    derive_seed,
-    run_optimization,
-)
-from baselines.search_spaces import SearchSpace, make_space
+from baselines.optim.backends import ALGORITHMS, CMA_DEFAULTS
+from baselines.optim.checkpoint import atomic_write_text
+from baselines.optim.loop import Budget, OptimizerConfig, RunState, run_optimization
+from baselines.optim.pool import EvaluationPool
+from baselines.optim.spaces import SearchSpace, make_space
+from baselines.optim.tasks import EvalSpec
 from coman_run_env.params import REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
+from coman_run_env.seeding import derive_seed
 
 log = logging.getLogger(__name__)
 

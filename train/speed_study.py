@@ -24,8 +24,9 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from baselines.executors import EvaluationPool
-from baselines.optimizers import ALGORITHMS, CMA_DEFAULTS, ResumeMismatch
+from baselines.optim.backends import ALGORITHMS, CMA_DEFAULTS
+from baselines.optim.loop import ResumeMismatch
+from baselines.optim.pool import EvaluationPool
 from baselines.speed_study import DEFAULT_INIT, StudyRun, StudySettings, run_study, study_plan
 from coman_run_env.task.speed_profiles import parse_speeds
 
@@ -33,7 +34,7 @@ log = logging.getLogger("train.speed_study")
 
 REDUCED_WARNING_PREFIX = "reduced space: OPTIMIZED_PARAMS"
 REDUCED_CONFLICT_NOTE = ("where a reduced-optimisation bound exceeds the ControllerParams bound of its parameter, the "
-                         "intersection is searched (baselines.search_spaces.reduced_bound_conflicts)")
+                         "intersection is searched (baselines.optim.spaces.reduced_bound_conflicts)")
 
 EVAL_TIMEOUT_BASE_S = 120.0
 EVAL_TIMEOUT_PER_SIM_S = 20.0
