@@ -1,8 +1,13 @@
-"""Flat-array layouts shared by the compiled simulation kernels.
+"""Flat-array layouts shared by the compiled simulation kernels, generated from one declarative description.
 
 Every hot-path component (physics, controller, metrics) exchanges data through flat ``float64`` arrays so that the
-whole 1 ms tick can run inside one numba-compiled loop. This module is the single source of truth for those layouts:
-the index constants below are plain ``int`` module constants, which numba treats as compile-time constants.
+whole 1 ms tick can run inside one numba-compiled loop. Each array is described once, as a :class:`Block` of named
+:class:`Field` s (name, size, unit, meaning); the block computes the offsets, its size and named slices for Python
+callers. :meth:`Block.export` writes the offsets as plain ``int`` module constants (``PREFIX_NAME``, e.g. the field
+``waist_vx`` of :data:`SENSORS` becomes ``S_WAIST_VX``), which numba treats as compile-time constants. A module that
+uses its own block's constants unpacks :meth:`Block.offsets` into named constants (so that they are visible to
+readers and linters) and then calls :meth:`Block.export` with the same prefix, which fails if a name does not match
+its field. Nobody counts offsets by hand: a new field is one line in its block.
 
 Conventions (COMAN_MODEL.md §1): angles in rad, rates in rad/s, positions in m, forces in N, torques in N·m.
 Hip + = extension, knee + = flexion, ankle + = plantar-flexion, torso/waist pitch + = forward lean,
@@ -17,6 +22,103 @@ Per-tick data flow inside ``Simulation.advance`` (all compiled)::
 
 from __future__ import annotations
 
+from collections.abc import Iterable, MutableMapping
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Field:
+    """One named part of a flat array: ``size`` consecutive float64 entries in ``unit``, meaning ``doc``."""
+
+    name: str
+    size: int = 1
+    unit: str = "-"
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name.isidentifier():
+            raise ValueError(f"field name must be an identifier, got {self.name!r}")
+        if not isinstance(self.size, int) or self.size < 0:
+            raise ValueError(f"field {self.name!r}: size must be an integer >= 0, got {self.size!r}")
+
+
+class Block:
+    """A flat float64 array described field by field, in order: offsets, sizes and named slices.
+
+    Args:
+        name: what the array is (used in error messages).
+        fields: the :class:`Field` s in array order (names unique).
+    """
+
+    def __init__(self, name: str, fields: Iterable[Field]) -> None:
+        self.name = name
+        self.fields: tuple[Field, ...] = tuple(fields)
+        self._offset: dict[str, int] = {}
+        at = 0
+        for f in self.fields:
+            if f.name in self._offset:
+                raise ValueError(f"block {name!r}: duplicate field {f.name!r}")
+            self._offset[f.name] = at
+            at += f.size
+        self.size = at
+        self._field = {f.name: f for f in self.fields}
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._offset
+
+    def offset(self, name: str) -> int:
+        """Index of the first entry of field ``name``."""
+        try:
+            return self._offset[name]
+        except KeyError:
+            raise KeyError(f"block {self.name!r} has no field {name!r}; fields: {list(self._offset)}") from None
+
+    def field(self, name: str) -> Field:
+        """The :class:`Field` ``name``."""
+        self.offset(name)
+        return self._field[name]
+
+    def slice(self, name: str) -> slice:
+        """``slice`` of field ``name`` in the array."""
+        o = self.offset(name)
+        return slice(o, o + self._field[name].size)
+
+    def view(self, array: np.ndarray, name: str) -> np.ndarray:
+        """Field ``name`` of ``array`` (a view: writing it writes the array)."""
+        if array.shape[-1] != self.size:
+            raise ValueError(f"block {self.name!r} has {self.size} entries, the array {array.shape[-1]}")
+        return array[..., self.slice(name)]
+
+    def layout(self) -> dict[str, tuple[int, int]]:
+        """name → (offset, size) of every field, in array order."""
+        return {f.name: (self._offset[f.name], f.size) for f in self.fields}
+
+    def offsets(self) -> tuple[int, ...]:
+        """The offsets of the fields in array order (to unpack into named module constants, then :meth:`export`
+        with the same prefix checks that the names match the fields)."""
+        return tuple(self._offset[f.name] for f in self.fields)
+
+    def constants(self, prefix: str) -> dict[str, int]:
+        """``prefix + NAME`` → offset of every field (the names :meth:`export` writes)."""
+        return {prefix + f.name.upper(): self._offset[f.name] for f in self.fields}
+
+    def export(self, namespace: MutableMapping[str, object], prefix: str, size_name: str | None = None) -> None:
+        """Write the offsets (and, if ``size_name`` is given, the size) into ``namespace`` as int constants
+        (a module's ``globals()``: numba reads them as compile-time constants)."""
+        consts = self.constants(prefix)
+        if size_name is not None:
+            consts[size_name] = self.size
+        clash = sorted(k for k, v in consts.items() if k in namespace and namespace[k] != v)
+        if clash:
+            raise ValueError(f"block {self.name!r}: constants {clash} already defined with other values")
+        namespace.update(consts)
+
+    def __repr__(self) -> str:
+        return f"Block({self.name!r}, {len(self.fields)} fields, size {self.size})"
+
+
 # --- The 10 torque-controlled joints, in the order used by every joint-indexed array -------------------------------
 JOINT_NAMES: tuple[str, ...] = (
     "hip_r", "knee_r", "ankle_r",
@@ -27,36 +129,38 @@ JOINT_NAMES: tuple[str, ...] = (
 N_JOINTS = 10
 J_HIP_R, J_KNEE_R, J_ANKLE_R, J_HIP_L, J_KNEE_L, J_ANKLE_L, J_SH_R, J_ELB_R, J_SH_L, J_ELB_L = range(10)
 
-# --- Sensors: what the controller (and the metrics) read each 1 ms tick ------------------------------------------
+# --- Sensors: what the controller (and the metrics) read each 1 ms tick (constants S_*, N_SENSORS) ---------------
 # All values are noise-free and taken from the true model state after the physics tick.
-S_T = 0                 # simulation time [s]
-S_Q = 1                 # 10 joint angles [rad], JOINT_NAMES order
-S_DQ = 11               # 10 joint rates [rad/s]
-S_TORSO_PITCH = 21      # world pitch of the torso body (DWYTorso) = waist pitch + WaistSag angle [rad], + forward lean
-S_TORSO_RATE = 22       # its rate [rad/s]
-S_WAIST_PITCH = 23      # floating-base (waist) pitch [rad], + forward lean
-S_WAIST_RATE = 24       # [rad/s]
-S_WAIST_X = 25          # waist origin (hip-axis level, between the hips) world x [m]
-S_WAIST_Z = 26          # world z [m]
-S_WAIST_VX = 27         # [m/s]
-S_WAIST_VZ = 28         # [m/s]
-S_WAISTSAG_Q = 29       # WaistSag joint angle [rad] (held at 0 by its SEA loop)
-S_WAISTSAG_DQ = 30      # [rad/s]
-S_F_SOLE_R = 31         # vertical ground force on the right sole plate [N], >= 0 (sum of its contact points)
-S_F_TOE_R = 32          # right toe plate [N]
-S_F_SOLE_L = 33
-S_F_TOE_L = 34
-S_Q_TOE_R = 35          # passive toe angles [rad], + = toe plate rotated down relative to the sole
-S_Q_TOE_L = 36
-S_SOLE_X_R = 37         # world x of the right sole point under the ankle (foot frame (0, 0, -0.1)) [m]
-S_SOLE_Z_R = 38         # its world z [m]
-S_SOLE_X_L = 39
-S_SOLE_Z_L = 40
-S_FX_SOLE_R = 41        # horizontal ground force on the right sole plate [N] (diagnostics)
-S_FX_TOE_R = 42
-S_FX_SOLE_L = 43
-S_FX_TOE_L = 44
-N_SENSORS = 45
+SENSORS = Block("sensors", (
+    Field("t", 1, "s", "simulation time"),
+    Field("q", N_JOINTS, "rad", "joint angles, JOINT_NAMES order"),
+    Field("dq", N_JOINTS, "rad/s", "joint rates"),
+    Field("torso_pitch", 1, "rad", "world pitch of the torso body (DWYTorso) = waist pitch + WaistSag, + forward"),
+    Field("torso_rate", 1, "rad/s", "its rate"),
+    Field("waist_pitch", 1, "rad", "floating-base (waist) pitch, + forward lean"),
+    Field("waist_rate", 1, "rad/s", "its rate"),
+    Field("waist_x", 1, "m", "waist origin (hip-axis level, between the hips) world x"),
+    Field("waist_z", 1, "m", "its world z"),
+    Field("waist_vx", 1, "m/s", "its forward velocity"),
+    Field("waist_vz", 1, "m/s", "its vertical velocity"),
+    Field("waistsag_q", 1, "rad", "WaistSag joint angle (held at 0 by its SEA loop)"),
+    Field("waistsag_dq", 1, "rad/s", "its rate"),
+    Field("f_sole_r", 1, "N", "vertical ground force on the right sole plate, >= 0 (sum of its contact points)"),
+    Field("f_toe_r", 1, "N", "on the right toe plate"),
+    Field("f_sole_l", 1, "N", "on the left sole plate"),
+    Field("f_toe_l", 1, "N", "on the left toe plate"),
+    Field("q_toe_r", 1, "rad", "passive right toe angle, + = toe plate rotated down relative to the sole"),
+    Field("q_toe_l", 1, "rad", "passive left toe angle"),
+    Field("sole_x_r", 1, "m", "world x of the right sole point under the ankle (foot frame (0, 0, -0.1))"),
+    Field("sole_z_r", 1, "m", "its world z"),
+    Field("sole_x_l", 1, "m", "world x of the left sole point"),
+    Field("sole_z_l", 1, "m", "its world z"),
+    Field("fx_sole_r", 1, "N", "horizontal ground force on the right sole plate (diagnostics)"),
+    Field("fx_toe_r", 1, "N", "on the right toe plate"),
+    Field("fx_sole_l", 1, "N", "on the left sole plate"),
+    Field("fx_toe_l", 1, "N", "on the left toe plate"),
+))
+SENSORS.export(globals(), "S_", "N_SENSORS")
 
 # --- Muscles: the 24 sagittal muscles, MUSCLE_NAMES order ----------------------------------------------------------
 LEG_MUSCLES: tuple[str, ...] = ("SOL", "TA", "GAS", "VAS", "HAM", "GLU", "HFL", "RF")
@@ -77,34 +181,36 @@ SFL, SET, EFL, EET = range(4)                       # offsets inside an arm bloc
 SPEED_LAW_NAMES: tuple[str, ...] = ("tau", "k_HFL1", "k_HFL2", "k_HAM", "G_VAS", "G_GAS", "G_SOL", "G_ST")
 N_LAWS = 8
 
-# --- Controller outputs: written by controller_tick every tick -----------------------------------------------------
-C_TAU_REF = 0                       # 10 torque references [N·m], JOINT_NAMES order (muscle torques + soft limits)
-C_STIM = 10                         # 24 stimulations after clamping (and noise) [-]
-C_ACT = 34                          # 24 activations [-]
-C_LCE = 58                          # 24 contractile lengths [m]
-C_VCE = 82                          # 24 contractile velocities [m/s], < 0 = shortening
-C_FM = 106                          # 24 muscle (= series-element) forces F_m [N]
-C_FCE = 130                         # 24 contractile-element forces [N] (energy only)
-C_STANCE_R = 154                    # 1.0 if the controller's contact-based state machine says stance, else 0.0
-C_STANCE_L = 155
-C_STRIKE_R = 156                    # 1.0 on the tick a right strike is detected, else 0.0
-C_STRIKE_L = 157
-C_TAKEOFF_R = 158                   # 1.0 on the tick a right take-off is detected
-C_TAKEOFF_L = 159
-C_N_STRIKES = 160                   # strike counter n_s
-C_FLIGHT = 161                      # 1.0 if both legs are in (controller) swing
-C_SUPPORT_R = 162                   # support flag s_R
-C_CPG_X = 163                       # 6 Matsuoka firing states x1..x6
-C_PRED_ERR_MEAN = 169               # running mean of the strike-prediction error ē [s] (CONTROLLER.md §8.4)
-C_PRED_ERR_COUNT = 170              # number of closed prediction events
-C_TORSO_PITCH_EST = 171             # controller's (non-delayed) torso pitch estimate [rad]
-C_V_REF_EFF = 172                   # target speed fed to the speed laws this tick [m/s] (v_c before the 6th strike)
-C_LAWS = 173                        # 8 current speed-law values, SPEED_LAW_NAMES order
-C_D_TILDE_R = 181                   # COM–foot distance d~ (CONTROLLER.md §3) [-]
-C_D_TILDE_L = 182
-C_CPG_PHASE_R = 183                 # CPG phase 1..4 of the right leg (CONTROLLER.md §8.5), 0 if none
-C_CPG_PHASE_L = 184
-N_COUT = 185
+# --- Controller outputs: written by controller_tick every tick (constants C_*, N_COUT) -----------------------------
+COUT = Block("controller outputs", (
+    Field("tau_ref", N_JOINTS, "N·m", "torque references, JOINT_NAMES order (muscle torques + soft limits)"),
+    Field("stim", N_MUSCLES, "-", "stimulations after clamping (and noise), MUSCLE_NAMES order"),
+    Field("act", N_MUSCLES, "-", "activations"),
+    Field("lce", N_MUSCLES, "m", "contractile lengths"),
+    Field("vce", N_MUSCLES, "m/s", "contractile velocities, < 0 = shortening"),
+    Field("fm", N_MUSCLES, "N", "muscle (= series-element) forces F_m"),
+    Field("fce", N_MUSCLES, "N", "contractile-element forces (energy only)"),
+    Field("stance_r", 1, "-", "1.0 if the controller's contact-based state machine says stance, else 0.0"),
+    Field("stance_l", 1, "-", "left leg"),
+    Field("strike_r", 1, "-", "1.0 on the tick a right strike is detected, else 0.0"),
+    Field("strike_l", 1, "-", "left strike"),
+    Field("takeoff_r", 1, "-", "1.0 on the tick a right take-off is detected"),
+    Field("takeoff_l", 1, "-", "left take-off"),
+    Field("n_strikes", 1, "-", "strike counter n_s"),
+    Field("flight", 1, "-", "1.0 if both legs are in (controller) swing"),
+    Field("support_r", 1, "-", "support flag s_R"),
+    Field("cpg_x", 6, "-", "Matsuoka firing states x1..x6"),
+    Field("pred_err_mean", 1, "s", "running mean of the strike-prediction error ē (CONTROLLER.md §8.4)"),
+    Field("pred_err_count", 1, "-", "number of closed prediction events"),
+    Field("torso_pitch_est", 1, "rad", "controller's (non-delayed) torso pitch estimate"),
+    Field("v_ref_eff", 1, "m/s", "target speed fed to the speed laws this tick (v_c before the 6th strike)"),
+    Field("laws", N_LAWS, "phys.", "current speed-law values, SPEED_LAW_NAMES order"),
+    Field("d_tilde_r", 1, "-", "COM–foot distance d~ (CONTROLLER.md §3)"),
+    Field("d_tilde_l", 1, "-", "left leg"),
+    Field("cpg_phase_r", 1, "-", "CPG phase 1..4 of the right leg (CONTROLLER.md §8.5), 0 if none"),
+    Field("cpg_phase_l", 1, "-", "left leg"),
+))
+COUT.export(globals(), "C_", "N_COUT")
 
 # --- Physics status codes returned by physics_tick ------------------------------------------------------------------
 ST_OK = 0

@@ -30,12 +30,13 @@ from .body.actuators import N_NOISY, noise_at, torque_noise_nodes
 from .body.contact import N_CS, TRAINING_GROUND, ground_update
 from .body.physics import PS_CONTACT, Physics, physics_tick
 from .control.controller import (
-    CS_VREF,
+    CS_V_REF,
     NeuromuscularController,
     controller_tick,
     stim_noise_at,
     stim_noise_nodes,
 )
+from .fidelity import FIDELITIES
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
 from .task.speed_profiles import constant, piecewise_random
@@ -57,7 +58,6 @@ N_NOISY_ACTUATORS = N_NOISY
 """Torque-sensor noise channels: the 10 torque-controlled joints (layout.JOINT_NAMES order), WaistSag, then the held
 SEA hinges (body.actuators.N_NOISY)."""
 
-FIDELITIES = ("paper", "fast")
 
 
 @njit(cache=True)
@@ -100,7 +100,7 @@ def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp,
                 trace[r, _TR_T] = sensors[L.S_T]
                 trace[r, _TR_X] = sensors[L.S_WAIST_X]
                 trace[r, _TR_V] = sensors[L.S_WAIST_VX]
-                trace[r, _TR_VREF] = cs[CS_VREF]
+                trace[r, _TR_VREF] = cs[CS_V_REF]
                 trace[r, _TR_VCMD] = v_cmd[k]
                 trace_row[0] = r + 1
         if status != L.ST_OK:
@@ -123,7 +123,7 @@ class SimResult:
             energy [J/(kg·m)], speed [m/s]).
         trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
             forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller
-            after the set's limits (``ControllerParams.v_ref_max``, ``v_ref_*_rate``, ``v_ref_*lead_max``), "v_cmd"
+            after the set's reference stages (``ControllerParams.reference``), "v_cmd"
             the scored command [m/s], "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
         sim_seconds: simulated time [s].
     """
@@ -259,27 +259,10 @@ class Simulation:
                 command is ignored until then, and the override takes effect from that strike on. False: the
                 override applies from the next tick, start-up included.
         """
-        from .control.controller import (
-            CP_LAW_OVERRIDE,
-            CP_LAWS_OVERRIDE,
-            LAW_OVERRIDE_AFTER_SWITCH,
-            LAW_OVERRIDE_ALWAYS,
-            LAW_OVERRIDE_OFF,
-        )
-
-        cp = self.controller.cp
         if values is None:
-            cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_OFF
-            return
-        v = np.asarray(values, dtype=np.float64).reshape(-1)
-        if v.shape != (L.N_LAWS,):
-            raise ValueError(f"expected {L.N_LAWS} speed-law values {L.SPEED_LAW_NAMES}, got shape {v.shape}")
-        if not np.all(np.isfinite(v)):
-            raise ValueError(f"speed-law values must be finite, got {v}")
-        block = np.zeros(3 * L.N_LAWS)
-        block[0::3] = v
-        cp[CP_LAWS_OVERRIDE:CP_LAWS_OVERRIDE + 3 * L.N_LAWS] = block
-        cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_AFTER_SWITCH if hold_until_switch else LAW_OVERRIDE_ALWAYS
+            self.controller.restore_speed_laws()
+        else:
+            self.controller.override_speed_laws(values, hold_until_switch=hold_until_switch)
 
     def _extend_noise(self, horizon: float) -> None:
         """Draw noise nodes up to ``horizon`` seconds (more of the same streams, so extension is deterministic)."""

@@ -185,18 +185,36 @@ def test_speed_laws_switch_on_at_the_sixth_strike():
     np.testing.assert_allclose(log[after][0, L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.4, n_strikes=6))
 
 
-def test_speed_limit_caps_the_target_speed_after_the_switch_only():
-    limited = P.with_options(v_ref_max=1.45)
-    log, _ = _open_loop(limited, n=2000, v_ref=1.6)
-    n_s = log[:, L.C_N_STRIKES]
-    before, after = n_s < 6, n_s >= 6
+def test_overridden_speed_laws_act_from_the_sixth_strike_and_restoring_brings_the_laws_back():
+    values = np.array([0.05, 6.0, 9.0, 6.0, 2.5, 10.0, 4.6, 6.9])
+    c = NeuromuscularController(P)
+    c.override_speed_laws(values)
+    trace = synthetic_sensor_trace(2000)
+    log = np.array([c.tick(trace[k], 1.4).copy() for k in range(2000)])
+    before, after = log[:, L.C_N_STRIKES] < 6, log[:, L.C_N_STRIKES] >= 6
     assert before.any() and after.any()
-    assert np.all(log[before, L.C_V_REF_EFF] == 1.5)             # v_c, even though it exceeds the limit
-    assert np.all(log[after, L.C_V_REF_EFF] == 1.45)
-    np.testing.assert_allclose(log[after][0, L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.45, n_strikes=6))
-    np.testing.assert_allclose(limited.speed_laws(1.6), P.speed_laws(1.45))
-    below, _ = _open_loop(limited, n=2000, v_ref=1.4)              # under the limit nothing changes
-    np.testing.assert_array_equal(below, _open_loop(n=2000, v_ref=1.4)[0])
+    np.testing.assert_array_equal(log[before][0, L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.4, n_strikes=0))
+    np.testing.assert_array_equal(log[after][-1, L.C_LAWS:L.C_LAWS + 8], values)
+    c.restore_speed_laws()
+    np.testing.assert_array_equal(c.tick(trace[0], 1.4)[L.C_LAWS:L.C_LAWS + 8], P.speed_laws(1.4))
+    c.override_speed_laws(values, hold_until_switch=False)
+    c.reset()
+    np.testing.assert_array_equal(c.tick(trace[0], 1.4)[L.C_LAWS:L.C_LAWS + 8], values)   # start-up included
+    for bad in (np.ones(7), np.full(8, np.nan)):
+        with pytest.raises(ValueError):
+            c.override_speed_laws(bad)
+
+
+def test_the_reference_stages_state_follows_the_fixed_state_and_resets_with_it():
+    p = ControllerParams.load("tracking")
+    c = NeuromuscularController(p)
+    assert c.cs.shape == (CS_SIZE + 400,)                          # the command lead's 0.4 s window of commands
+    trace = synthetic_sensor_trace(300)
+    first = np.array([c.tick(trace[k], 1.3 + 1e-3 * k).copy() for k in range(300)])
+    assert c.shaped_reference > 1.3 + 1e-3 * 299                  # a rising command is led
+    c.reset()
+    np.testing.assert_array_equal(c.cs, initial_controller_state(p))
+    np.testing.assert_array_equal(np.array([c.tick(trace[k], 1.3 + 1e-3 * k).copy() for k in range(300)]), first)
 
 
 def test_two_controllers_do_not_interfere():
@@ -220,7 +238,7 @@ def test_reset_restores_exactly():
     cs_ref, cout_ref = c.cs, c.cout
     c.reset()
     assert c.cs is cs_ref and c.cout is cout_ref                  # same arrays, restored in place
-    np.testing.assert_array_equal(c.cs, initial_controller_state())
+    np.testing.assert_array_equal(c.cs, initial_controller_state(P))
     again = np.array([c.tick(trace[k], 1.45).copy() for k in range(600)])
     np.testing.assert_array_equal(first, again)
     assert c.cs.shape == (CS_SIZE,)

@@ -13,13 +13,17 @@ from hypothesis import strategies as st
 
 from coman_run_env import assets_dir
 from coman_run_env import layout as L
-from coman_run_env.control.controller import CP_MIN_STANCE
+from coman_run_env.fidelity import DEFAULT_PHYSICS_STEP
 from coman_run_env.params import (
     GROUPS,
+    PAPER_MIN_STANCE,
     SPECS,
+    CommandLead,
     ControllerParams,
+    TauFeedback,
     effective_hip_ref,
     effective_hip_ref_to_stored,
+    shipped_sets,
     stored_hip_ref_to_effective,
 )
 
@@ -186,50 +190,12 @@ def test_json_round_trip(tmp_path):
     assert q.fidelity == "fast" and q.v_c == 1.6 and q.cpg_input_variant == "head"
 
 
-def test_speed_limit_round_trips_and_is_absent_from_files_without_one(tmp_path):
-    assert PAPER.v_ref_max == math.inf and "v_ref_max" not in PAPER.to_dict()
-    p = PAPER.with_options(v_ref_max=1.575)
-    assert p != PAPER and p.to_dict()["v_ref_max"] == 1.575
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert q.v_ref_max == 1.575 and q == p.with_options(provenance=q.provenance)
-    assert q.replace(K_HAM=4.0).v_ref_max == 1.575                 # replace() keeps the options
-    assert q.with_options(v_ref_max=math.inf).to_dict().keys() == PAPER.to_dict().keys()
-
-
-@pytest.mark.parametrize("option", ["v_ref_max", "v_ref_rise_rate", "v_ref_fall_rate", "v_ref_lead_max",
-                                    "v_ref_rise_lead_max"])
-@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, "1.6", True])
-def test_reference_limits_must_be_positive_numbers(option, bad, tmp_path):
-    with pytest.raises(ValueError, match=option):
-        PAPER.with_options(**{option: bad})
-    d = PAPER.to_dict()
-    d[option] = bad
-    with pytest.raises(ValueError, match=option):
-        ControllerParams.load(_write(tmp_path, d))
-
-
-@pytest.mark.parametrize("base, option, value", [
-    ({"v_ref_max": 1.575}, "v_ref_rise_rate", 0.04),
-    ({"v_ref_rise_rate": 0.04}, "v_ref_fall_rate", 0.05),
-    ({"v_ref_max": 1.575}, "v_ref_lead_max", 0.05),
-    ({"v_ref_lead_max": 0.1}, "v_ref_rise_lead_max", 0.05),
-])
-def test_a_reference_option_round_trips_and_is_part_of_equality(base, option, value, tmp_path):
-    p = PAPER.with_options(**base, **{option: value})
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert getattr(q, option) == value and all(getattr(q, k) == v for k, v in base.items())
-    assert q == p and q != PAPER.with_options(**base) and hash(q) == hash(p)
-    assert getattr(q.replace(K_HAM=4.0), option) == value                # replace() keeps it
-    assert q.with_options(**{option: math.inf}) == PAPER.with_options(**base)
-    assert option not in PAPER.to_dict() and getattr(PAPER, option) == math.inf
+def test_the_paper_set_has_no_reference_stages_and_the_papers_minimum_stance():
+    assert PAPER.reference == () and PAPER.to_dict()["reference"] == []
+    assert PAPER.min_stance == PAPER_MIN_STANCE == 0.2 and "min_stance" not in PAPER.to_dict()
 
 
 def test_min_stance_defaults_to_the_papers_and_is_written_only_when_changed(tmp_path):
-    assert PAPER.min_stance == 0.2 and "min_stance" not in PAPER.to_dict()
     p = PAPER.with_options(min_stance=0.18)
     f = tmp_path / "x.json"
     p.save(f)
@@ -237,68 +203,99 @@ def test_min_stance_defaults_to_the_papers_and_is_written_only_when_changed(tmp_
     assert q.min_stance == 0.18 and q.to_dict()["min_stance"] == 0.18
     assert q == p and q != PAPER and hash(q) == hash(p)
     assert q.replace(K_HAM=4.0).min_stance == 0.18                        # replace() keeps it
-    assert q.with_options(min_stance=0.2) == PAPER
-    assert ControllerParams.from_dict(q.to_dict()).as_kernel_array()[CP_MIN_STANCE] == 0.18
+    assert q.with_options(min_stance=0.2) == PAPER.with_options(provenance=q.provenance)
 
 
 @pytest.mark.parametrize("bad", [0.0, 0.04, 0.51, -0.2, math.nan, math.inf, "0.2", True])
 def test_min_stance_must_be_a_duration_in_its_range(bad, tmp_path):
     with pytest.raises(ValueError, match="min_stance"):
         PAPER.with_options(min_stance=bad)
-    d = PAPER.to_dict()
+    d = _paper_dict()
     d["min_stance"] = bad
     with pytest.raises(ValueError, match="min_stance"):
         ControllerParams.load(_write(tmp_path, d))
 
 
-def test_shipped_tracking_sets_share_values_and_differ_only_in_their_reference_limits():
-    d = assets_dir() / "params"
-    robust, tracking, gentle, smooth, slow, lead05, lead03, gate05 = (
-        ControllerParams.load(d / f) for f in ("tracking_robust.json", "tracking_s7.json", "tracking_gentle.json",
-                                               "tracking_smooth.json", "tracking_slow.json", "tracking_lead05.json",
-                                               "tracking_lead03.json", "tracking_gate05.json"))
-    assert (robust.values() == tracking.values() == gentle.values() == smooth.values() == slow.values()
-            == lead05.values() == lead03.values() == gate05.values())
+def test_with_options_rejects_an_unknown_option():
+    with pytest.raises(TypeError, match="v_ref_max"):
+        PAPER.with_options(v_ref_max=1.6)
 
-    def limits(p):
-        return (p.v_ref_max, p.v_ref_rise_rate, p.v_ref_fall_rate, p.v_ref_lead_max, p.v_ref_rise_lead_max)
 
-    inf = math.inf
-    assert limits(robust) == (inf, inf, inf, inf, inf)
-    assert limits(tracking) == (1.575, inf, inf, inf, inf)
-    assert limits(gentle) == (1.575, 0.04, inf, inf, inf)
-    assert limits(smooth) == (1.575, 0.04, 0.04, inf, inf)
-    assert limits(slow) == (1.575, 0.025, inf, inf, inf)
-    assert limits(lead05) == (1.575, inf, inf, 0.05, inf)
-    assert limits(lead03) == (1.575, inf, inf, 0.03, inf)
-    assert limits(gate05) == (1.575, inf, inf, inf, 0.05)
-    # the matched-budget pair under the 62.5 µs physics step (CMA-ES, session 14; PSO, session 15), both from the
-    # same start with its lead bound and τ feedback kept; the default set of sessions 15–17 is the PSO one without the
-    # lead bound and with a two-sided feedback on τ (tracking_s15.json)
-    s15, s14, pso = (ControllerParams.load(d / f) for f in ("tracking_s15.json", "tracking_s14.json",
-                                                            "tracking_pso_s15.json"))
-    assert s15.values() == pso.values() and pso.values() != s14.values() != tracking.values()
-    for p in (pso, s14):
-        assert limits(p) == (inf, inf, inf, 0.05, inf)
-        assert (p.tau_feedback_gain, p.tau_feedback_clip, p.tau_feedback_brake_clip) == (1.0, 0.1, 0.0)
-    assert limits(s15) == (inf, inf, inf, inf, inf)
-    assert (s15.tau_feedback_gain, s15.tau_feedback_clip, s15.tau_feedback_brake_clip) == (1.0, 0.2, 0.2)
-    assert s15.provenance["physics_step_s"] == s14.provenance["physics_step_s"] == 62.5e-6
-    # session 16: tracking_s15.json with a lead on the command's slope (unbounded, and bounded by the body's shortfall),
-    # and with a stronger feedback on τ
-    lead, fb15, s16 = (ControllerParams.load(d / f) for f in ("tracking_cmdlead_s16.json", "tracking_fb15_s16.json",
-                                                                "tracking_s16.json"))
-    assert lead.values() == fb15.values() == s16.values() == s15.values()
-    assert s16 == lead.with_options(command_lead_gap=0.0, provenance=s16.provenance)
-    assert lead == s15.with_options(command_lead_time=0.4, command_lead_window=0.4, provenance=lead.provenance)
-    assert fb15 == s15.with_options(tau_feedback_gain=1.5, provenance=fb15.provenance)
-    # session 18: the default set is tracking_s18.json, tracking_s16.json's options with a τ-feedback gain of 1.75 on
-    # values re-optimised by CMA-ES (the stress objective, robust space)
-    current, s18 = ControllerParams.load(d / "tracking.json"), ControllerParams.load(d / "tracking_s18.json")
-    assert current == s18.with_options(provenance=current.provenance)
-    assert s18.values() != s16.values()
-    assert s18.with_options(tau_feedback_gain=1.0, provenance=s16.provenance).replace(**s16.values()) == s16
-    assert s18.provenance["physics_step_s"] == 62.5e-6 and s18.provenance["session"] == 18
+def test_the_shipped_sets_are_exactly_the_six_of_the_readme():
+    assert shipped_sets() == ("fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso")
+
+
+@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+def test_every_shipped_set_loads_by_name_and_round_trips_its_file(name, tmp_path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = ControllerParams.load(name)
+    assert p == ControllerParams.load(assets_dir() / "params" / f"{name}.json")
+    assert json.loads((assets_dir() / "params" / f"{name}.json").read_text(encoding="utf-8")) == p.to_dict()
+    assert p.physics_step in (125e-6, 62.5e-6, 1e-3)
+
+
+def test_loading_by_name_works_from_any_working_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert ControllerParams.load("tracking").reference == ControllerParams.load(
+        assets_dir() / "params" / "tracking.json").reference
+
+
+def test_loading_an_unknown_set_name_lists_the_shipped_sets():
+    with pytest.raises(ValueError, match="no shipped parameter set 'trackin'.*tracking_cma"):
+        ControllerParams.load("trackin")
+
+
+def test_the_tracking_set_leads_the_command_and_feeds_the_body_speed_back_on_tau():
+    p = ControllerParams.load("tracking")
+    assert p.reference == (CommandLead(time=0.4, window=0.4, gap=0.0), TauFeedback(gain=1.75, clip=0.2,
+                                                                                   brake_clip=0.2))
+    assert p.fidelity == "paper" and p.physics_step == 62.5e-6 and p.min_stance == 0.2
+
+
+def test_the_optimised_sets_are_the_paper_controller_with_other_values():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sets = {n: ControllerParams.load(n) for n in ("initial_1p5", "tracking_cma", "tracking_pso", "fast")}
+    for name, p in sets.items():
+        assert p.reference == () and p.min_stance == 0.2 and p.v_c == PAPER.v_c, name
+        assert p.values() != PAPER.values(), name
+    assert sets["fast"].fidelity == "fast" and sets["fast"].physics_step == 1e-3
+
+
+def test_loading_a_set_made_under_another_physics_step_warns_once(tmp_path):
+    d = _paper_dict()
+    d["physics_step"] = 125e-6
+    f = _write(tmp_path, d)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ControllerParams.load(f)
+        ControllerParams.load(f)
+    msgs = [str(w.message) for w in rec if "physics step" in str(w.message)]
+    assert len(msgs) == 1 and "125 µs" in msgs[0] and "62.5 µs" in msgs[0]
+    d["physics_step"] = 62.5e-6
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ControllerParams.load(_write(tmp_path, d))
+
+
+@pytest.mark.parametrize("bad", [0.0, -1e-4, math.inf, "1e-4", True])
+def test_physics_step_must_be_a_positive_duration_or_null(bad, tmp_path):
+    d = _paper_dict()
+    d["physics_step"] = bad
+    with pytest.raises(ValueError, match="physics_step"):
+        ControllerParams.load(_write(tmp_path, d))
+
+
+def test_a_file_of_the_old_flat_option_format_is_rejected_with_its_version(tmp_path):
+    d = _paper_dict()
+    d["format_version"] = 1
+    with pytest.raises(ValueError, match="format_version"):
+        ControllerParams.load(_write(tmp_path, d))
+    d = _paper_dict()
+    d["tau_feedback_gain"] = 1.0
+    with pytest.raises(ValueError, match="tau_feedback_gain"):
+        ControllerParams.load(_write(tmp_path, d))
 
 
 def _write(tmp_path, d):
@@ -308,7 +305,8 @@ def _write(tmp_path, d):
 
 
 def _paper_dict():
-    return PAPER.to_dict()
+    """The paper set's JSON form, recorded under the default physics step (so that loading it does not warn)."""
+    return {**PAPER.to_dict(), "physics_step": DEFAULT_PHYSICS_STEP["paper"]}
 
 
 def test_load_rejects_unknown_names(tmp_path):
@@ -391,98 +389,53 @@ def test_load_reports_the_path_of_a_malformed_file(tmp_path):
         ControllerParams.load(f)
 
 
-def test_tau_lead_is_off_by_default_and_travels_in_the_json_form(tmp_path):
-    from coman_run_env.control.controller import CP_TAU_LEAD, CP_TAU_LEAD_ALPHA
-
-    assert PAPER.tau_lead_gain == 0.0 and "tau_lead_gain" not in PAPER.to_dict()
-    p = PAPER.with_options(tau_lead_gain=1.0, tau_lead_time=0.5)
+def test_a_reference_pipeline_round_trips_in_the_json_form_and_is_part_of_equality(tmp_path):
+    stages = [{"stage": "command_lead", "time": 0.5, "window": 0.3}, {"stage": "tau_feedback", "gain": 1.0,
+                                                                     "brake_clip": 0.0}]
+    p = PAPER.with_options(reference=stages)
+    assert p.reference == (CommandLead(time=0.5, window=0.3, gap=None), TauFeedback(gain=1.0, clip=0.2,
+                                                                                    brake_clip=0.0))
     f = tmp_path / "x.json"
     p.save(f)
+    assert json.loads(f.read_text())["reference"] == [
+        {"stage": "command_lead", "time": 0.5, "window": 0.3, "gap": None},
+        {"stage": "tau_feedback", "gain": 1.0, "clip": 0.2, "brake_clip": 0.0}]
     q = ControllerParams.load(f)
-    assert q == p and hash(q) == hash(p) and q.tau_lead_gain == 1.0 and q.tau_lead_time == 0.5
-    assert q.with_options(tau_lead_gain=0.0, tau_lead_time=0.8) == PAPER
-    cp = q.as_kernel_array()
-    assert cp[CP_TAU_LEAD] == 1.0 and cp[CP_TAU_LEAD_ALPHA] == pytest.approx(1.0 - math.exp(-0.001 / 0.5))
+    assert q == p and hash(q) == hash(p) and q != PAPER
+    assert q.replace(K_HAM=4.0).reference == p.reference                 # replace() keeps it
+    assert q.with_options(reference=()).reference == ()
 
 
-@pytest.mark.parametrize("option, bad", [("tau_lead_gain", -0.1), ("tau_lead_gain", 5.1), ("tau_lead_gain", math.nan),
-                                         ("tau_lead_time", 0.0), ("tau_lead_time", math.inf), ("tau_lead_time", "1")])
-def test_tau_lead_options_are_checked(option, bad):
-    with pytest.raises(ValueError, match=option):
-        PAPER.with_options(**{option: bad})
+@pytest.mark.parametrize("stage, match", [
+    ({"stage": "command_lead", "time": 0.0}, "time"),
+    ({"stage": "command_lead", "time": 5.1}, "time"),
+    ({"stage": "command_lead", "time": math.nan}, "time"),
+    ({"stage": "command_lead", "time": 0.4, "window": 0.0}, "window"),
+    ({"stage": "command_lead", "time": 0.4, "window": 2.1}, "window"),
+    ({"stage": "command_lead", "time": 0.4, "gap": -0.1}, "gap"),
+    ({"stage": "command_lead", "time": 0.4, "gap": math.inf}, "gap"),
+    ({"stage": "command_lead", "time": "0.4"}, "time"),
+    ({"stage": "command_lead"}, "time"),
+    ({"stage": "command_lead", "time": 0.4, "lag": 1.0}, "lag"),
+    ({"stage": "tau_feedback", "gain": 0.0}, "gain"),
+    ({"stage": "tau_feedback", "gain": 5.1}, "gain"),
+    ({"stage": "tau_feedback", "gain": True}, "gain"),
+    ({"stage": "tau_feedback", "gain": 1.0, "clip": 0.0}, "clip"),
+    ({"stage": "tau_feedback", "gain": 1.0, "brake_clip": 1.1}, "brake_clip"),
+    ({"stage": "speed_limit", "v_max": 1.6}, "speed_limit"),
+    ({"time": 0.4}, "stage"),
+])
+def test_a_bad_reference_stage_is_rejected_naming_its_field(stage, match, tmp_path):
+    with pytest.raises(ValueError, match=match):
+        PAPER.with_options(reference=[stage])
+    d = _paper_dict()
+    d["reference"] = [stage]
+    with pytest.raises(ValueError, match=match):
+        ControllerParams.load(_write(tmp_path, d))
 
 
-def test_tau_feedback_is_off_by_default_and_travels_in_the_json_form(tmp_path):
-    from coman_run_env.control.controller import CP_TAU_FB, CP_TAU_FB_BRAKE, CP_TAU_FB_CLIP
-
-    assert PAPER.tau_feedback_gain == 0.0 and "tau_feedback_gain" not in PAPER.to_dict()
-    assert PAPER.tau_feedback_clip == 0.2 and "tau_feedback_clip" not in PAPER.to_dict()
-    assert PAPER.tau_feedback_brake_clip == 0.2 and "tau_feedback_brake_clip" not in PAPER.to_dict()
-    p = PAPER.with_options(tau_feedback_gain=1.5, tau_feedback_clip=0.1, tau_feedback_brake_clip=0.0)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert q == p and hash(q) == hash(p) and q.tau_feedback_gain == 1.5 and q.tau_feedback_clip == 0.1
-    assert q.tau_feedback_brake_clip == 0.0
-    assert q != PAPER and q.with_options(tau_feedback_gain=0.0, tau_feedback_clip=0.2,
-                                         tau_feedback_brake_clip=0.2) == PAPER
-    cp = q.as_kernel_array()
-    assert cp[CP_TAU_FB] == 1.5 and cp[CP_TAU_FB_CLIP] == 0.1 and cp[CP_TAU_FB_BRAKE] == 0.0
-
-
-@pytest.mark.parametrize("option, bad", [("tau_feedback_gain", x) for x in (-0.1, 5.1, math.nan, math.inf, "1", True)]
-                         + [("tau_feedback_clip", x) for x in (0.0, 1.1, math.nan, math.inf, "0.1")]
-                         + [("tau_feedback_brake_clip", x) for x in (-0.01, 1.1, math.nan, "0")])
-def test_tau_feedback_options_are_checked(option, bad):
-    with pytest.raises(ValueError, match=option):
-        PAPER.with_options(**{option: bad})
-
-
-def test_speed_estimate_time_defaults_to_half_a_second_and_travels_in_the_json_form(tmp_path):
-    from coman_run_env.control.controller import CP_VHAT_ALPHA
-    from coman_run_env.params import SPEED
-
-    assert PAPER.speed_estimate_time == SPEED.speed_estimate_tau == 0.5
-    assert "speed_estimate_time" not in PAPER.to_dict()
-    assert PAPER.as_kernel_array()[CP_VHAT_ALPHA] == 1e-3 / 0.5
-    p = PAPER.with_options(speed_estimate_time=0.25)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert q == p and q.speed_estimate_time == 0.25 and q != PAPER
-    assert q.with_options(speed_estimate_time=0.5) == PAPER
-    assert q.as_kernel_array()[CP_VHAT_ALPHA] == pytest.approx(1e-3 / 0.25, rel=1e-15)
-
-
-@pytest.mark.parametrize("bad", [0.0, 0.04, 5.1, -1.0, math.nan, math.inf, "0.5", True])
-def test_speed_estimate_time_is_checked(bad):
-    with pytest.raises(ValueError, match="speed_estimate_time"):
-        PAPER.with_options(speed_estimate_time=bad)
-
-
-def test_the_command_lead_is_off_by_default_and_travels_in_the_json_form(tmp_path):
-    from coman_run_env.control.controller import CP_CMD_LEAD, CP_CMD_LEAD_N
-    from coman_run_env.params import COMMAND_LEAD_WINDOW_DEFAULT
-    from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
-
-    assert PAPER.command_lead_time == 0.0
-    assert PAPER.command_lead_window == COMMAND_LEAD_WINDOW_DEFAULT == REFERENCE_SHAPING.slope_window
-    assert PAPER.command_lead_gap == math.inf
-    assert not {"command_lead_time", "command_lead_window", "command_lead_gap"} & set(PAPER.to_dict())
-    p = PAPER.with_options(command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=0.0)
-    f = tmp_path / "x.json"
-    p.save(f)
-    q = ControllerParams.load(f)
-    assert q == p and q != PAPER and (q.command_lead_time, q.command_lead_window, q.command_lead_gap) == (0.4, 0.4, 0.0)
-    assert q.with_options(command_lead_time=0.0, command_lead_window=COMMAND_LEAD_WINDOW_DEFAULT,
-                          command_lead_gap=math.inf) == PAPER
-    cp = q.as_kernel_array()
-    assert cp[CP_CMD_LEAD] == 0.4 and cp[CP_CMD_LEAD_N] == 400          # the window in whole 1 ms ticks
-
-
-@pytest.mark.parametrize("option,bad", [("command_lead_time", x) for x in (-0.1, 5.1, math.nan, math.inf, "1")]
-                         + [("command_lead_window", x) for x in (0.0, 2.1, math.nan, math.inf, True)]
-                         + [("command_lead_gap", x) for x in (-0.01, 1.1, math.nan, -math.inf, "0")])
-def test_command_lead_options_are_checked(option, bad):
-    with pytest.raises(ValueError, match=option):
-        PAPER.with_options(**{option: bad})
+def test_reference_stages_must_come_before_tau_stages():
+    with pytest.raises(ValueError, match="before"):
+        PAPER.with_options(reference=[TauFeedback(gain=1.0), CommandLead(time=0.4)])
+    with pytest.raises(ValueError, match="list"):
+        PAPER.with_options(reference={"stage": "command_lead", "time": 0.4})

@@ -191,7 +191,7 @@ def test_unknown_space_and_misused_speed_are_errors():
 
 # --- natural CMA-ES steps -----------------------------------------------------------------------------------------
 def test_natural_steps_give_each_coordinate_the_same_relative_step():
-    base = ControllerParams.load("assets/params/tracking_robust.json")
+    base = ControllerParams.load("tracking")
     space = make_space("tracking", base=base)
     steps = dict(zip(space.names, space.natural_steps() * (space.upper - space.lower), strict=True))
     assert steps["theta_ref"] == pytest.approx(abs(base["theta_ref"]))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -11,6 +9,7 @@ from coman_run_env import ControllerParams, assets_dir, evaluate, simulate
 from coman_run_env import layout as L
 from coman_run_env.body.contact import CS_GROUND, N_CS
 from coman_run_env.body.physics import PS_CONTACT
+from coman_run_env.params import CommandLead, TauFeedback
 from coman_run_env.simulation import TRACE_KEYS, Simulation
 from coman_run_env.task.speed_profiles import constant, steps
 
@@ -40,148 +39,40 @@ def test_trace_is_sampled_every_10_ms_with_equal_lengths():
     assert r.trace["strike_r"].sum() >= 1          # the run starts in flight and lands on the right heel at 78 ms
 
 
-def test_a_speed_limit_shows_in_the_trace_and_changes_the_run_only_above_it():
-    p = ControllerParams.paper()
-    limited = p.with_options(v_ref_max=1.45)
-    r = simulate(limited, 1.6, duration=1.6, seed=0)
-    np.testing.assert_array_equal(r.trace["v_ref"], 1.45)
-    np.testing.assert_array_equal(r.trace["v_cmd"], 1.6)
-    assert not np.array_equal(r.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
-    below = simulate(limited, 1.4, duration=1.6, seed=0)
-    np.testing.assert_array_equal(below.trace["v"], simulate(p, 1.4, duration=1.6, seed=0).trace["v"])
-    same_law = simulate(p, constant(1.6), duration=1.6, seed=0, reference=constant(1.45))
-    np.testing.assert_array_equal(r.trace["v"], same_law.trace["v"])   # the limit is the reference min(v, 1.45)
-
-
-def test_a_rise_rate_limit_ramps_the_reference_up_but_not_down_and_leaves_constant_commands_alone():
-    p = ControllerParams.paper()
-    slow = p.with_options(v_ref_rise_rate=0.5)
-    up = simulate(slow, steps([0.0, 0.5], [1.3, 1.6]), duration=1.2, seed=0)
-    t, ref = up.trace["t"], up.trace["v_ref"]
-    expect = np.minimum(1.6, 1.3 + 0.5 * np.clip(t - 0.5, 0.0, None))
-    np.testing.assert_allclose(ref, expect, atol=0.5 * 1e-3 + 1e-9)       # one tick of slope
-    down = simulate(slow, steps([0.0, 0.5], [1.6, 1.3]), duration=1.2, seed=0)
-    np.testing.assert_array_equal(down.trace["v_ref"], down.trace["v_cmd"])
-    same = simulate(slow, 1.6, duration=1.6, seed=0)
-    np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
-
-
-def test_a_fall_rate_limit_ramps_the_reference_down_but_not_up_and_leaves_constant_commands_alone():
-    p = ControllerParams.paper()
-    slow = p.with_options(v_ref_fall_rate=0.5)
-    down = simulate(slow, steps([0.0, 0.5], [1.6, 1.3]), duration=1.2, seed=0)
-    t, ref = down.trace["t"], down.trace["v_ref"]
-    expect = np.maximum(1.3, 1.6 - 0.5 * np.clip(t - 0.5, 0.0, None))
-    np.testing.assert_allclose(ref, expect, atol=0.5 * 1e-3 + 1e-9)       # one tick of slope
-    up = simulate(slow, steps([0.0, 0.5], [1.3, 1.6]), duration=1.2, seed=0)
-    np.testing.assert_array_equal(up.trace["v_ref"], up.trace["v_cmd"])
-    both = simulate(slow.with_options(v_ref_rise_rate=0.5), steps([0.0, 0.3, 0.8], [1.3, 1.6, 1.3]), duration=1.2,
-                    seed=0)
-    t, ref = both.trace["t"], both.trace["v_ref"]
-    peak = 1.3 + 0.5 * 0.5                                                # rose for 0.5 s at 0.5 m/s² before the drop
-    expect = np.where(t < 0.8, np.minimum(1.6, 1.3 + 0.5 * np.clip(t - 0.3, 0.0, None)),
-                      np.maximum(1.3, peak - 0.5 * (t - 0.8)))
-    np.testing.assert_allclose(ref, expect, atol=1e-3)
-    same = simulate(slow, 1.6, duration=1.6, seed=0)
-    np.testing.assert_array_equal(same.trace["v"], simulate(p, 1.6, duration=1.6, seed=0).trace["v"])
-
-
-def _waist_speed_estimate(t_trace, v_trace, tau):
-    """The kernel's v̂ rebuilt from the 10 ms trace: a first-order low pass of the waist speed (time constant tau)."""
-    out = np.empty_like(v_trace)
-    out[0] = v_trace[0]
-    a = 1.0 - np.exp(-np.diff(t_trace) / tau)
-    for i in range(1, len(v_trace)):
-        out[i] = out[i - 1] + a[i - 1] * (v_trace[i] - out[i - 1])
-    return out
-
-
-def _reference_and_estimate_after_a_step(p: ControllerParams, v0: float = 1.3, v1: float = 1.7,
-                                         t_step: float = 3.0, after: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
-    """The controller's shaped reference v_ref and its speed estimate v̂ [m/s] at every 1 ms tick of the ``after``
-    seconds that follow a command step v0 → v1 at ``t_step`` (seed 0, torque noise on)."""
-    from coman_run_env.control.controller import CS_VHAT, CS_VREF
-
-    sim = Simulation(p, duration=t_step + after + 1.0, seed=0)
-    sim.advance(v0, int(round(t_step * 1000)))
-    ref, v_hat = [], []
-    for _ in range(int(round(after * 1000))):
-        sim.advance(v1, 1)
-        ref.append(sim.controller.cs[CS_VREF])
-        v_hat.append(sim.controller.cs[CS_VHAT])
-    assert not sim.done
-    return np.array(ref), np.array(v_hat)
-
-
-def test_a_lead_bound_keeps_the_reference_within_its_lead_of_the_body_speed():
-    """The PSO set ``tracking_pso_s15.json`` (lead bound 0.05 m/s) after a 1.3 → 1.7 m/s command step: at every
-    tick the reference is at most v̂ + 0.05 (read from the kernel's state), the bound rather than the command holds
-    it, and it rises as the body speeds up."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_pso_s15.json")
-    lead = p.v_ref_lead_max
-    assert lead == 0.05
-    ref, v_hat = _reference_and_estimate_after_a_step(p)
-    assert np.all(ref <= v_hat + lead + 1e-12) and np.all(ref <= 1.7 + 1e-12)
-    assert np.mean(np.abs(ref - (v_hat + lead)) < 1e-12) > 0.9          # the bound, not the command, holds it
-    assert ref[50:300].max() < 1.5                                       # the body cannot follow a 0.4 m/s step ...
-    assert ref[-500:].mean() > ref[:300].mean() + 0.03                   # ... but the reference rises with it
-    command = steps([0.0, 3.0], [1.3, 1.7])
-    plain = simulate(p.with_options(v_ref_lead_max=math.inf), command, duration=5.0, seed=0)
-    far = simulate(p.with_options(v_ref_lead_max=10.0), command, duration=5.0, seed=0)
-    np.testing.assert_array_equal(far.trace["v"], plain.trace["v"])      # a bound that never acts changes nothing
-
-
-def test_a_faster_speed_estimate_bounds_the_reference_by_the_faster_estimate():
-    """With ``speed_estimate_time`` 0.2 s the bound follows the faster estimate: v_ref = v̂ + 0.05 at the kernel's
-    v̂, which differs from the default 0.5 s estimate, and the run differs from the default one."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_pso_s15.json")
-    ref_fast, vhat_fast = _reference_and_estimate_after_a_step(p.with_options(speed_estimate_time=0.2))
-    ref_slow, vhat_slow = _reference_and_estimate_after_a_step(p)
-    held = np.abs(ref_fast - (vhat_fast + 0.05)) < 1e-12
-    assert held.mean() > 0.9 and np.all(ref_fast <= vhat_fast + 0.05 + 1e-12)
-    assert np.abs(vhat_fast - vhat_slow).mean() > 0.005                 # a different estimate ...
-    assert not np.array_equal(ref_fast, ref_slow)                       # ... and a different reference
-    command = steps([0.0, 3.0], [1.3, 1.7])
-    slow = simulate(p, command, duration=5.0, seed=0)
-    explicit = simulate(p.with_options(speed_estimate_time=0.5), command, duration=5.0, seed=0)
-    np.testing.assert_array_equal(explicit.trace["v"], slow.trace["v"])          # 0.5 s is the default, bit for bit
-
-
 def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The controller's shaped reference and its speed estimate v̂ (kernel state) [m/s] at each 1 ms tick while it
     is fed ``commands`` (seed 0, torque noise on)."""
-    from coman_run_env.control.controller import CS_VHAT, CS_VREF
-
     sim = Simulation(p, duration=len(commands) * 1e-3 + 1.0, seed=0)
     ref, v_hat = [], []
     for c in commands:
         sim.advance(float(c), 1)
-        ref.append(sim.controller.cs[CS_VREF])
-        v_hat.append(sim.controller.cs[CS_VHAT])
+        ref.append(sim.controller.shaped_reference)
+        v_hat.append(sim.controller.speed_estimate)
     assert not sim.done
     return np.array(ref), np.array(v_hat)
 
 
 def test_a_command_lead_adds_the_commands_slope_over_its_window():
-    """``command_lead_time`` T = 0.5 s, window h = 0.3 s, on a ramp of 0.2 m/s² from 1.5 m/s starting at 1 s: the
+    """A ``command_lead`` stage T = 0.5 s, window h = 0.3 s, on a ramp of 0.2 m/s² from 1.5 m/s starting at 1 s: the
     controller uses c + T·(c(t) − c(t − h))/h, i.e. the command plus 0.1 m/s once the window lies on the ramp, and the
-    command itself before the ramp (no lead bound, limit or rate limit in ``tracking_s15.json``)."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
-    assert p.command_lead_time == 0.0 and p.v_ref_lead_max == math.inf and p.v_ref_max == math.inf
+    command itself before the ramp."""
+    p = ControllerParams.load("tracking_cma")
+    assert p.reference == ()
     t = np.arange(2500) * 1e-3
     c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)
-    ref, _ = _kernel_reference(p.with_options(command_lead_time=0.5, command_lead_window=0.3), c)
+    ref, _ = _kernel_reference(p.with_options(reference=[CommandLead(time=0.5, window=0.3)]), c)
     np.testing.assert_allclose(ref[:1001], c[:1001], rtol=0, atol=1e-12)           # constant: passes unchanged
     np.testing.assert_allclose(ref[1300:], c[1300:] + 0.5 * 0.2, rtol=0, atol=1e-9)  # on the ramp: + T·slope
     np.testing.assert_allclose(ref[1100], c[1100] + 0.5 * (c[1100] - c[800]) / 0.3, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(_kernel_reference(p, c)[0], c)                    # off: the command itself
+    np.testing.assert_array_equal(_kernel_reference(p, c)[0], c)                    # no stage: the command itself
 
 
 def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails_the_command():
-    """``command_lead_gap`` 0 on a 1.3 → 1.6 m/s ramp at 0.3 m/s²: at every tick the lead ref − c lies in
+    """The tracking set's lead (gap 0) on a 1.3 → 1.6 m/s ramp at 0.3 m/s²: at every tick the lead ref − c lies in
     [0, max(c − v̂, 0)] (v̂ of the previous tick, read from the kernel), it binds somewhere, and the lead still acts."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json").with_options(
-        command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=0.0)
+    lead_stage = ControllerParams.load("tracking").reference[0]
+    assert lead_stage == CommandLead(time=0.4, window=0.4, gap=0.0)
+    p = ControllerParams.load("tracking_cma").with_options(reference=[lead_stage])
     t = np.arange(5000) * 1e-3
     c = np.clip(1.3 + 0.3 * (t - 3.0), 1.3, 1.6)
     ref, v_hat = _kernel_reference(p, c)
@@ -196,56 +87,28 @@ def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails
 def test_a_command_lead_leaves_a_constant_command_run_bit_for_bit_unchanged():
     """Under a constant command the lead term is exactly zero, so every constant-speed result of a set (survival,
     speed error, gait features) holds for the same set with a command lead."""
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
+    p = ControllerParams.load("tracking_cma")
     a = simulate(p, constant(1.45), duration=3.0, seed=11)
-    for gap in (math.inf, 0.0):
-        b = simulate(p.with_options(command_lead_time=0.4, command_lead_window=0.4, command_lead_gap=gap),
-                     constant(1.45), duration=3.0, seed=11)
+    for gap in (None, 0.0):
+        b = simulate(p.with_options(reference=[CommandLead(time=0.4, window=0.4, gap=gap)]), constant(1.45),
+                     duration=3.0, seed=11)
         for k in ("x", "v", "v_mean_1s"):
             np.testing.assert_array_equal(a.trace[k], b.trace[k])
         assert a.fitness.total == b.fitness.total
 
 
-def test_the_command_lead_is_shaped_reference_moved_into_the_controller():
+def test_the_command_lead_in_the_controller_equals_shaped_reference_fed_to_it():
     """The kernel's led reference equals ``shaped_reference(command, lead=T, slope_window=h)`` sampled at the ticks,
     fed to a controller without the lead, on a piecewise-random command (to rounding)."""
     from coman_run_env.task.speed_profiles import piecewise_random, shaped_reference
 
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_s15.json")
+    p = ControllerParams.load("tracking_cma")
     cmd = piecewise_random(seed=7, duration=8.0)
     t = np.arange(8000) * 1e-3
-    led, _ = _kernel_reference(p.with_options(command_lead_time=0.4, command_lead_window=0.4), np.asarray(cmd(t)))
+    led, _ = _kernel_reference(p.with_options(reference=[CommandLead(time=0.4, window=0.4)]), np.asarray(cmd(t)))
     shaped, _ = _kernel_reference(p, np.asarray(shaped_reference(cmd, lead=0.4, slope_window=0.4)(t)))
     assert np.ptp(np.asarray(cmd(t))) > 0.05                                      # the command does change
     np.testing.assert_allclose(led, shaped, rtol=0, atol=1e-9)
-
-
-def test_the_speed_estimate_time_changes_nothing_without_a_consumer_of_the_estimate():
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    command = steps([0.0, 1.0], [1.4, 1.6])
-    a = simulate(p, command, duration=2.0, seed=3)
-    b = simulate(p.with_options(speed_estimate_time=0.1), command, duration=2.0, seed=3)
-    np.testing.assert_array_equal(a.trace["v"], b.trace["v"])
-
-
-def test_a_rise_gate_lets_the_reference_rise_only_with_the_body_and_never_pulls_it_down():
-    from coman_run_env.params import SPEED
-
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    gate = 0.05
-    gated = p.with_options(v_ref_rise_lead_max=gate)
-    r = simulate(gated, steps([0.0, 3.0, 4.5], [1.3, 1.7, 1.35]), duration=5.0, seed=0)
-    t, ref = r.trace["t"], r.trace["v_ref"]
-    np.testing.assert_array_equal(ref[t < 3.0], 1.3)                    # holds before the rise
-    rising = (t > 3.0) & (t < 4.5)
-    assert np.all(np.diff(ref[rising]) >= 0.0)                          # the gate holds, never lowers
-    assert ref[rising].max() < 1.5                                      # the body lags the 0.4 m/s step
-    v_hat = _waist_speed_estimate(t, r.trace["v"], SPEED.speed_estimate_tau)
-    assert np.all(ref[rising][1:] <= np.maximum(ref[rising][:-1], v_hat[rising][1:] + gate + 0.01))
-    np.testing.assert_array_equal(ref[t > 4.5], 1.35)                   # a decrease passes at once
-    for v in (1.3, 1.6):                                                # a constant command is never changed
-        np.testing.assert_array_equal(simulate(gated, v, duration=2.0, seed=1).trace["v"],
-                                      simulate(p, v, duration=2.0, seed=1).trace["v"])
 
 
 def _controller_stances(params, v, duration, seed):
@@ -262,7 +125,7 @@ def _controller_stances(params, v, duration, seed):
 
 
 def test_a_shorter_minimum_stance_lets_fast_strides_take_off_earlier_and_the_default_is_the_papers():
-    p = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
+    p = ControllerParams.load("tracking")
     paper_min = _controller_stances(p, 1.7, 3.0, seed=2)
     assert paper_min.min() >= 0.2 - 1e-9 and np.abs(paper_min - 0.2).min() < 1.5e-3   # the 0.2 s binds
     short = _controller_stances(p.with_options(min_stance=0.17), 1.7, 3.0, seed=2)
@@ -426,38 +289,12 @@ def test_controller_params_pickle_round_trip():
     assert q.to_dict() == p.to_dict()
 
 
-def test_a_lead_on_tau_moves_the_cpg_time_constant_past_its_law_after_a_step_and_decays():
-    """tau_lead_gain k: τ = τ(v) + k·(τ(v) − τ(v_f)) from the 6th strike on, v_f the reference low-passed over
-    tau_lead_time; the other seven laws stay at v."""
-    import math
-
-    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    p = base.with_options(tau_lead_gain=1.0, tau_lead_time=0.8)
-    tau_lo, tau_hi = (float(base.speed_laws(v)[0]) for v in (1.35, 1.55))
-    sim = Simulation(p, seed=0, torque_noise=False, duration=9.0)
-    laws_at = {}
-    for tick in range(1, 9001):
-        sim.advance(1.35 if tick <= 4000 else 1.55, 1)
-        if tick in (3999, 4001, 9000):
-            laws_at[tick] = sim.cout[L.C_LAWS: L.C_LAWS + L.N_LAWS].copy()
-    assert not sim.done and sim.cout[L.C_N_STRIKES] >= 6
-    assert laws_at[3999][0] == pytest.approx(tau_lo, abs=1e-12)          # a constant reference: no lead
-    alpha = -math.expm1(-0.001 / 0.8)
-    w = 1.35 + alpha * 0.2 - p.v_c
-    tau_f = p["K_tau"] + p["L_tau"] * w + p["M_tau"] * w * w
-    assert laws_at[4001][0] == pytest.approx(tau_hi + (tau_hi - tau_f), abs=1e-12)
-    np.testing.assert_allclose(laws_at[4001][1:], base.speed_laws(1.55)[1:], rtol=0, atol=1e-12)
-    assert laws_at[9000][0] == pytest.approx(tau_hi, abs=1e-5)           # the lead has decayed after 5 s
-
-
 def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_reference():
-    """tau_feedback_gain k_fb: τ = τ(v) + k_fb·(τ(v) − τ(v − e)), e = clip(v − v̂, ±0.2 m/s) from the 6th strike on,
+    """A ``tau_feedback`` stage k: τ = τ(v) + k·(τ(v) − τ(v − e)), e = clip(v − v̂, ±0.2 m/s) from the 6th strike on,
     v̂ the controller's low-passed waist speed; the other seven laws stay at v. τ falls with speed, so a body slower
     than v (e > 0) gets a shorter τ."""
-    from coman_run_env.control.controller import CS_VHAT
-
-    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    p = base.with_options(tau_feedback_gain=1.5)
+    base = ControllerParams.load("tracking").with_options(reference=())
+    p = base.with_options(reference=[TauFeedback(gain=1.5)])
     sim = Simulation(p, seed=0, torque_noise=False, duration=9.0)
     checked = 0
     for tick in range(1, 9001):
@@ -465,8 +302,7 @@ def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_r
         sim.advance(v, 1)
         if tick in (3000, 4001, 4300, 9000):
             assert sim.cout[L.C_N_STRIKES] >= 6
-            v_hat = float(sim.controller.cs[CS_VHAT])
-            e = min(max(v - v_hat, -0.2), 0.2)
+            e = min(max(v - sim.controller.speed_estimate, -0.2), 0.2)
             tau_v, tau_e = (float(base.speed_laws(x)[0]) for x in (v, v - e))
             laws = sim.cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
             assert laws[0] == pytest.approx(tau_v + 1.5 * (tau_v - tau_e), abs=1e-12)
@@ -477,51 +313,11 @@ def test_speed_feedback_on_tau_shortens_tau_when_the_body_runs_slower_than_its_r
     assert checked == 4 and not sim.done
 
 
-def test_speed_feedback_on_tau_is_off_by_default_and_a_zero_gain_changes_nothing():
-    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    assert base.tau_feedback_gain == 0.0
-    runs = []
-    for p in (base, base.with_options(tau_feedback_gain=0.0)):
-        sim = Simulation(p, seed=3, torque_noise=True, duration=3.0)
-        sim.advance(1.5, 3000)
-        runs.append(sim.physics.data.qpos.copy())
-    np.testing.assert_array_equal(runs[0], runs[1])
-
-
-def test_speed_feedback_on_tau_with_a_zero_brake_clip_never_lengthens_tau():
-    """tau_feedback_brake_clip 0: e = clip(v − v̂, 0, tau_feedback_clip), so after a step down (body faster than its
-    reference) τ is its law's value, and after a step up the deficit is clipped at tau_feedback_clip."""
-    from coman_run_env.control.controller import CS_VHAT
-
-    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    p = base.with_options(tau_feedback_gain=1.0, tau_feedback_clip=0.05, tau_feedback_brake_clip=0.0)
-    sim = Simulation(p, seed=0, torque_noise=False, duration=8.0)
-    seen = set()
-    for tick in range(1, 8001):
-        v = 1.55 if tick <= 4000 else 1.35
-        if tick > 6000:
-            v = 1.55
-        sim.advance(v, 1)
-        if tick in (4001, 6001):
-            v_hat = float(sim.controller.cs[CS_VHAT])
-            tau = float(sim.cout[L.C_LAWS])
-            tau_v = float(base.speed_laws(v)[0])
-            if tick == 4001:
-                assert v_hat - v > 0.1 and tau == pytest.approx(tau_v, abs=1e-12)
-            else:
-                assert v - v_hat > 0.05
-                assert tau == pytest.approx(tau_v + (tau_v - float(base.speed_laws(v - 0.05)[0])), abs=1e-12)
-                assert tau < tau_v
-            seen.add(tick)
-    assert seen == {4001, 6001} and not sim.done
-
-
-def test_the_lead_and_the_feedback_on_tau_leave_overridden_speed_laws_as_set():
-    """With the env's action_mode="params" the eight values are the action: neither option may change τ."""
-    base = ControllerParams.load(assets_dir() / "params" / "tracking_robust.json")
-    p = base.with_options(tau_lead_gain=1.0, tau_feedback_gain=1.0, tau_feedback_brake_clip=0.0)
+def test_the_feedback_on_tau_leaves_overridden_speed_laws_as_set():
+    """With the env's action_mode="params" the eight values are the action: no τ stage may change τ."""
+    p = ControllerParams.load("tracking")
     sim = Simulation(p, seed=0, duration=4.0, torque_noise=False)
-    values = np.array(base.speed_laws(1.45))
+    values = np.array(p.speed_laws(1.45))
     sim.set_speed_law_values(values, hold_until_switch=False)
     sim.advance(1.35, 2500)
     sim.advance(1.6, 500)                       # a step: the lead and a speed deficit would both act on τ

@@ -59,9 +59,9 @@ def test_the_score_of_several_runs_is_one_minus_their_mean_cost_with_finite_mean
 
 
 def test_stress_objective_scores_the_runs_it_simulates():
-    """A real evaluation of the s16 tracking set: one constant-speed run and one stress-command run per seed, 7 s
+    """A real evaluation of the shipped tracking set: one constant-speed run and one stress-command run per seed, 7 s
     each (2 s of metrics from t = 5 s); the fitness is 1 − the mean cost of those runs, whose parts it reports."""
-    base = ControllerParams.load("assets/params/tracking_s16.json")
+    base = ControllerParams.load("tracking")
     space = make_space("robust", base=base)
     x = tuple(float(v) for v in space.to_unit(base))
     spec = EvalSpec(objective="stress", space="robust", base_params=base.to_dict(), speeds=(1.4,), duration=7.0,

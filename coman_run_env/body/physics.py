@@ -43,6 +43,7 @@ from coman_run_env.body import actuators as A
 from coman_run_env.body import contact as C
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
+from coman_run_env.fidelity import DEFAULT_PHYSICS_STEP, FIDELITIES
 
 # ---------------------------------------------------------------------------------------------- pi (int64) layout
 PI_FN_STEP = R.N_PI_ROBOT + 0
@@ -123,7 +124,6 @@ _RK2_B = (0.0, 1.0, 0.0, 0.0)
 CONTACTS = ("paper", "soft", "mujoco", "none")
 ACTUATORS = ("sea", "ideal")
 INTEGRATORS = ("euler", "implicitfast", "symplectic", "rk2", "rk4", "rk4_frozen")
-FIDELITIES = ("paper", "fast")
 
 SOFT_CONTACT = C.ContactParams(k_n=C.PAPER_CONTACT.k_n / 8.0, k_t=C.PAPER_CONTACT.k_t / 8.0, damping_cap=60.0)
 """[DERIVED, not in the pack] ``contact="soft"`` (fast profile): the paper law with k_n, k_t / 8 and the normal damping
@@ -133,9 +133,11 @@ at 1 ms explodes at the first landing for any k from /4 to ×1). Chosen on the p
 cap 120 fell within 2.7 s, k /4 cap 120 needs 0.5 ms. Standing penetration ≈ 0.9 mm."""
 
 PROFILES: dict[str, dict[str, Any]] = {
-    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4_frozen", "timestep": 62.5e-6,
+    "paper": {"contact": "paper", "actuators": "sea", "integrator": "rk4_frozen",
+              "timestep": DEFAULT_PHYSICS_STEP["paper"],
               "inertia_refresh_interval": 5e-4},
-    "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast", "timestep": 1e-3},
+    "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast",
+             "timestep": DEFAULT_PHYSICS_STEP["fast"]},
 }
 """Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override.
 

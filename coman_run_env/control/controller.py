@@ -5,18 +5,22 @@ Per tick (CONTROLLER.md §0), at sensor time t (first call at t = 1 ms, then eve
 1. gait state machine on the previous tick's filtered forces and foot pitch (strike/take-off events, n_s, s_R);
 2. forward kinematics of the internal model (COM, soles, foot pitch, d̃) and the torso pitch estimate;
 3. foot/toe force filtering (clamp 700 N, 50 ms mean);
-4. lower body: delayed signals (sensor signals of this tick, muscle states of the previous tick) → speed laws
-   (v_ref replaced by v_c until the 6th strike) → CPG → leg stimulations;
+4. lower body: delayed signals (sensor signals of this tick, muscle states of the previous tick) → reference
+   pipeline (control.reference: the set's reference stages, then the speed estimate v̂) → speed laws (v_ref replaced
+   by v_c until the 6th strike) → the set's τ stages → CPG → leg stimulations;
 5. upper body: arm stimulations; then all 24 stimulations: optional noise S ← clamp(S (1 + n)); muscles; joint
    torque references = muscle torques + low-passed soft-limit torques.
 
-Everything lives in three flat float64 arrays: ``cp`` (constants: :func:`build_kernel_params`), ``cs`` (state:
-:func:`initial_controller_state`) and ``cout`` (outputs, layout.C_*). :func:`controller_tick` is callable from other
-numba functions; :class:`NeuromuscularController` is the Python wrapper (two instances never share state).
+Everything lives in three flat float64 arrays, each described by a layout.Block: ``cp`` (constants,
+:data:`CONSTANTS`, then the reference pipeline's stage table: :func:`build_kernel_params`), ``cs`` (state,
+:data:`STATE`, then the stages' state: :func:`initial_controller_state`) and ``cout`` (outputs, layout.COUT).
+:func:`controller_tick` is callable from other numba functions; :class:`NeuromuscularController` is the Python
+wrapper (two instances never share state).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -24,16 +28,33 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
-from ..params import COMMAND_LEAD_WINDOW_RANGE, SPEED, ControllerParams, eval_speed_laws, speed_law_value
+from ..layout import Block, Field
+from ..params import SPEED, ControllerParams
 from . import cpg as C
 from . import delays as D
 from . import gait_state as G
 from . import muscles as M
 from . import reflexes as R
+from .reference import (
+    CONTEXT,
+    PHASE_REFERENCE,
+    PHASE_TAU,
+    RC_ON_LAWS,
+    RC_SIZE,
+    RC_TAU,
+    RC_TAU_V,
+    RC_TICK,
+    RC_V,
+    RC_V_C,
+    RC_V_HAT,
+    run_stages,
+    stage_table,
+)
+from .speed_laws import eval_speed_laws
 
 __all__ = ["NeuromuscularController", "controller_tick", "build_kernel_params", "initial_controller_state",
-           "stim_noise_nodes", "stim_noise_at", "StimNoise", "STIM_NOISE", "CP_SIZE", "CS_SIZE", "cs_layout",
-           "cp_layout"]
+           "stim_noise_nodes", "stim_noise_at", "StimNoise", "STIM_NOISE", "CONSTANTS", "STATE", "CP_SIZE", "CS_SIZE",
+           "cs_layout", "cp_layout"]
 
 DT = M.HILL.dt
 LAW_OVERRIDE_OFF = 0.0            # the parameter set's speed laws
@@ -52,57 +73,59 @@ class StimNoise(NamedTuple):
 STIM_NOISE = StimNoise()
 
 # ------------------------------------------------------------------------------------------------- cp layout
-CP_LAWS = 0                                   # 24 speed-law coefficients (K, L, M per law)
-CP_THETA_REF = CP_LAWS + 3 * L.N_LAWS         # effective θ_ref (≥ 0.005) [rad]
-CP_PHI_H_REF = CP_THETA_REF + 1               # effective φ_h,ref (convention applied) [rad]
-CP_K_PHI_K = CP_PHI_H_REF + 1                 # k_φ,k (≥ 0) [1/rad]
-CP_V_C = CP_K_PHI_K + 1                       # speed-law centre [m/s]
-CP_CPG_HEAD = CP_V_C + 1                      # 1.0 = HEAD CPG input variant
-CP_N_SWITCH = CP_CPG_HEAD + 1                 # strikes before the speed laws use v_ref (6)
-CP_LAW_OVERRIDE = CP_N_SWITCH + 1             # law override mode: LAW_OVERRIDE_* (env action_mode="params")
-CP_V_REF_MAX = CP_LAW_OVERRIDE + 1            # speed limit on v_ref (ControllerParams.v_ref_max; inf = none) [m/s]
-CP_V_REF_RISE = CP_V_REF_MAX + 1              # rise-rate limit on v_ref (ControllerParams.v_ref_rise_rate) [m/s²]
-CP_V_REF_FALL = CP_V_REF_RISE + 1             # fall-rate limit on v_ref (ControllerParams.v_ref_fall_rate) [m/s²]
-CP_V_REF_LEAD = CP_V_REF_FALL + 1             # lead bound of v_ref over v̂ (ControllerParams.v_ref_lead_max) [m/s]
-CP_V_REF_RISE_LEAD = CP_V_REF_LEAD + 1        # rise gate on v_ref (ControllerParams.v_ref_rise_lead_max) [m/s]
-CP_MIN_STANCE = CP_V_REF_RISE_LEAD + 1        # shortest stance before a take-off (ControllerParams.min_stance) [s]
-CP_TAU_LEAD = CP_MIN_STANCE + 1               # gain k of the lead on τ (ControllerParams.tau_lead_gain) [-]
-CP_TAU_LEAD_ALPHA = CP_TAU_LEAD + 1           # 1 − exp(−Δt / tau_lead_time): per-tick update of v_f [-]
-CP_TAU_FB = CP_TAU_LEAD_ALPHA + 1             # gain of the speed feedback on τ (ControllerParams.tau_feedback_gain) [-]
-CP_TAU_FB_CLIP = CP_TAU_FB + 1                # largest v − v̂ of it (ControllerParams.tau_feedback_clip) [m/s]
-CP_TAU_FB_BRAKE = CP_TAU_FB_CLIP + 1          # largest v̂ − v of it (ControllerParams.tau_feedback_brake_clip) [m/s]
-CP_VHAT_ALPHA = CP_TAU_FB_BRAKE + 1           # Δt / speed_estimate_time: per-tick update of v̂ [-]
-CP_CMD_LEAD = CP_VHAT_ALPHA + 1               # lead T on the command's slope (ControllerParams.command_lead_time) [s]
-CP_CMD_LEAD_N = CP_CMD_LEAD + 1               # its slope window in ticks, round(command_lead_window / Δt) [-]
-CP_CMD_LEAD_GAP = CP_CMD_LEAD_N + 1           # bound of the lead by the body's shortfall (command_lead_gap) [m/s]
-CP_LAWS_OVERRIDE = CP_CMD_LEAD_GAP + 1        # 24 coefficients used instead of CP_LAWS when the override is on
-CP_CPG = CP_LAWS_OVERRIDE + 3 * L.N_LAWS      # 13 CPG constants (cpg.CPG_CONST_NAMES)
-CP_REFLEX = CP_CPG + len(C.CPG_CONST_NAMES)   # 40 reflex constants (reflexes.REFLEX_PARAM_NAMES)
-CP_MUSCLE = CP_REFLEX + len(R.REFLEX_PARAM_NAMES)
-CP_SOFT = CP_MUSCLE + M.TAB_SIZE
-CP_KIN = CP_SOFT + 3 * L.N_JOINTS
-CP_SIZE = CP_KIN + G.KIN_SIZE
+CONSTANTS = Block("controller constants cp", (
+    Field("laws", 3 * L.N_LAWS, "phys.", "speed-law coefficients (K, L, M) per law, SPEED_LAW_NAMES order"),
+    Field("theta_ref", 1, "rad", "effective θ_ref (≥ 0.005)"),
+    Field("phi_h_ref", 1, "rad", "effective φ_h,ref (convention applied)"),
+    Field("k_phi_k", 1, "1/rad", "k_φ,k (≥ 0)"),
+    Field("v_c", 1, "m/s", "speed-law centre"),
+    Field("cpg_head", 1, "-", "1.0 = HEAD CPG input variant"),
+    Field("n_switch", 1, "-", "strikes before the speed laws use v_ref (6)"),
+    Field("law_override", 1, "-", "law override mode LAW_OVERRIDE_* (NeuromuscularController.override_speed_laws)"),
+    Field("min_stance", 1, "s", "shortest stance before a take-off (ControllerParams.min_stance)"),
+    Field("v_hat_alpha", 1, "-", "Δt / SPEED.speed_estimate_tau: per-tick update of the speed estimate v̂"),
+    Field("laws_override", 3 * L.N_LAWS, "phys.", "coefficients used instead of 'laws' while the override is on"),
+    Field("cpg", len(C.CPG_CONST_NAMES), "-", "CPG constants (cpg.CPG_CONST_NAMES)"),
+    Field("reflex", len(R.REFLEX_PARAM_NAMES), "-", "reflex constants (reflexes.REFLEX_PARAM_NAMES)"),
+    Field("muscle_table", M.TAB_SIZE, "-", "muscle table (muscles.build_muscle_table)"),
+    Field("soft_limits", 3 * L.N_JOINTS, "-", "soft-limit table (muscles.build_soft_limit_table)"),
+    Field("kinematic_model", G.KIN_SIZE, "-", "internal kinematic model (gait_state.build_kinematic_table)"),
+))
+"""The fixed part of ``cp``; the reference pipeline's stage table (control.reference) follows it, at CP_STAGES."""
+(CP_LAWS, CP_THETA_REF, CP_PHI_H_REF, CP_K_PHI_K, CP_V_C, CP_CPG_HEAD, CP_N_SWITCH, CP_LAW_OVERRIDE, CP_MIN_STANCE,
+ CP_V_HAT_ALPHA, CP_LAWS_OVERRIDE, CP_CPG, CP_REFLEX, CP_MUSCLE_TABLE, CP_SOFT_LIMITS,
+ CP_KINEMATIC_MODEL) = CONSTANTS.offsets()
+CP_SIZE = CONSTANTS.size
+CONSTANTS.export(globals(), "CP_", "CP_SIZE")
+CP_STAGES = CP_SIZE
+CP_MUSCLE, CP_SOFT, CP_KIN = CP_MUSCLE_TABLE, CP_SOFT_LIMITS, CP_KINEMATIC_MODEL
 
 # ------------------------------------------------------------------------------------------------- cs layout
 DL_N = D.DELAY_L.buffer_len
 DM_N = D.DELAY_M.buffer_len
 DS_N = D.DELAY_S.buffer_len
-CMD_BUF_N = int(round(COMMAND_LEAD_WINDOW_RANGE[1] / DT))  # commands kept for the lead on the command's slope
-CS_TICK = 0                                            # ticks done so far
-CS_GAIT = 1
-CS_CPG = CS_GAIT + G.GS_SIZE
-CS_DL = CS_CPG + C.CPG_SIZE                            # L-class buffers, delays.L_SIGNALS order
-CS_DM = CS_DL + DL_N * len(D.L_SIGNALS)
-CS_DS = CS_DM + DM_N * len(D.M_SIGNALS)
-CS_MUS = CS_DS + DS_N * len(D.S_SIGNALS)               # muscle state block (muscles.ST_*)
-CS_SOFT = CS_MUS + M.STATE_SIZE                        # 10 low-passed soft-limit torques [N·m]
-CS_VREF = CS_SOFT + L.N_JOINTS                         # shaped reference: min(v_ref, limit), rate limited [m/s]
-CS_VHAT = CS_VREF + 1                                  # speed estimate v̂: waist forward speed, low-passed [m/s]
-CS_VFILT = CS_VHAT + 1                                 # v_f: shaped reference low-passed (tau_lead_time) [m/s]
-CS_CMD = CS_VFILT + 1                                  # the last CMD_BUF_N commands v_ref (ring buffer) [m/s]
-CS_SCRATCH = CS_CMD + CMD_BUF_N                        # kinematics work space
-CS_MWORK = CS_SCRATCH + 5 * G.N_SEG                    # muscle work space
-CS_SIZE = CS_MWORK + M.MW_SIZE
+STATE = Block("controller state cs", (
+    Field("tick", 1, "-", "ticks done so far"),
+    Field("gait", G.GS_SIZE, "-", "gait state machine (gait_state.G_*)"),
+    Field("cpg", C.CPG_SIZE, "-", "CPG state (cpg.C_*)"),
+    Field("delay_l", DL_N * len(D.L_SIGNALS), "phys.", "L-class delay buffers, delays.L_SIGNALS order"),
+    Field("delay_m", DM_N * len(D.M_SIGNALS), "phys.", "M-class delay buffers, delays.M_SIGNALS order"),
+    Field("delay_s", DS_N * len(D.S_SIGNALS), "phys.", "S-class delay buffers, delays.S_SIGNALS order"),
+    Field("muscles", M.STATE_SIZE, "phys.", "muscle state (muscles.ST_*)"),
+    Field("soft_limits", L.N_JOINTS, "N·m", "low-passed soft-limit torques"),
+    Field("v_ref", 1, "m/s", "the shaped reference: the command after the reference stages"),
+    Field("v_hat", 1, "m/s", "speed estimate v̂: waist forward speed, low-passed"),
+    Field("context", CONTEXT.size, "-", "reference pipeline context (control.reference.CONTEXT), work space"),
+    Field("scratch", 5 * G.N_SEG, "-", "kinematics work space"),
+    Field("mwork", M.MW_SIZE, "-", "muscle work space"),
+))
+"""The fixed part of ``cs``; the reference stages' state follows it, at CS_STAGES."""
+(CS_TICK, CS_GAIT, CS_CPG, CS_DELAY_L, CS_DELAY_M, CS_DELAY_S, CS_MUSCLES, CS_SOFT_LIMITS, CS_V_REF, CS_V_HAT,
+ CS_CONTEXT, CS_SCRATCH, CS_MWORK) = STATE.offsets()
+CS_SIZE = STATE.size
+STATE.export(globals(), "CS_", "CS_SIZE")
+CS_STAGES = CS_SIZE
+CS_DL, CS_DM, CS_DS, CS_MUS, CS_SOFT = CS_DELAY_L, CS_DELAY_M, CS_DELAY_S, CS_MUSCLES, CS_SOFT_LIMITS
 
 _SOFT_F = DT / M.SOFT_LIMIT_TAU
 _INV_LEG = 1.0 / G.GAIT.leg_length
@@ -110,40 +133,24 @@ _LOPT_TA = M.LEG_MUSCLE_TABLE[L.TA].l_opt
 _INV_F = tuple(1.0 / m.F_max for m in M.LEG_MUSCLE_TABLE)
 _INV_F_SOL, _INV_F_TA, _INV_F_GAS, _INV_F_VAS, _INV_F_HAM, _INV_F_GLU, _INV_F_HFL, _INV_F_RF = _INV_F
 _NOISE_PERIOD = STIM_NOISE.node_period
-_TAU_LEAD_FLOOR = 0.01        # smallest τ the lead on τ may give [s] (never reached by the sets of this project)
 
 
 def cp_layout() -> dict[str, tuple[int, int]]:
-    """Blocks of ``cp``: name → (offset, length)."""
-    return {"laws": (CP_LAWS, 3 * L.N_LAWS), "theta_ref": (CP_THETA_REF, 1), "phi_h_ref": (CP_PHI_H_REF, 1),
-            "k_phi_k": (CP_K_PHI_K, 1), "v_c": (CP_V_C, 1), "cpg_head": (CP_CPG_HEAD, 1),
-            "n_switch": (CP_N_SWITCH, 1), "law_override": (CP_LAW_OVERRIDE, 1), "v_ref_max": (CP_V_REF_MAX, 1),
-            "v_ref_rise_rate": (CP_V_REF_RISE, 1), "v_ref_fall_rate": (CP_V_REF_FALL, 1),
-            "v_ref_lead_max": (CP_V_REF_LEAD, 1), "v_ref_rise_lead_max": (CP_V_REF_RISE_LEAD, 1),
-            "min_stance": (CP_MIN_STANCE, 1), "tau_lead_gain": (CP_TAU_LEAD, 1),
-            "tau_lead_alpha": (CP_TAU_LEAD_ALPHA, 1), "tau_feedback_gain": (CP_TAU_FB, 1),
-            "tau_feedback_clip": (CP_TAU_FB_CLIP, 1), "tau_feedback_brake_clip": (CP_TAU_FB_BRAKE, 1),
-            "v_hat_alpha": (CP_VHAT_ALPHA, 1), "command_lead_time": (CP_CMD_LEAD, 1),
-            "command_lead_ticks": (CP_CMD_LEAD_N, 1), "command_lead_gap": (CP_CMD_LEAD_GAP, 1),
-            "laws_override": (CP_LAWS_OVERRIDE, 3 * L.N_LAWS),
-            "cpg": (CP_CPG, len(C.CPG_CONST_NAMES)), "reflex": (CP_REFLEX, len(R.REFLEX_PARAM_NAMES)),
-            "muscle_table": (CP_MUSCLE, CP_SOFT - CP_MUSCLE),
-            "soft_limits": (CP_SOFT, CP_KIN - CP_SOFT), "kinematic_model": (CP_KIN, G.KIN_SIZE)}
+    """Blocks of the fixed part of ``cp``: name → (offset, length)."""
+    return CONSTANTS.layout()
 
 
 def cs_layout() -> dict[str, tuple[int, int]]:
-    """Blocks of ``cs``: name → (offset, length)."""
-    return {"tick": (CS_TICK, 1), "gait": (CS_GAIT, G.GS_SIZE), "cpg": (CS_CPG, C.CPG_SIZE),
-            "delay_L": (CS_DL, CS_DM - CS_DL), "delay_M": (CS_DM, CS_DS - CS_DM), "delay_S": (CS_DS, CS_MUS - CS_DS),
-            "muscles": (CS_MUS, M.STATE_SIZE), "soft_limits": (CS_SOFT, L.N_JOINTS), "v_ref": (CS_VREF, 1),
-            "v_hat": (CS_VHAT, 1), "v_f": (CS_VFILT, 1), "commands": (CS_CMD, CMD_BUF_N),
-            "scratch": (CS_SCRATCH, CS_SIZE - CS_SCRATCH)}  # kinematics + muscle work space (no state)
+    """Blocks of the fixed part of ``cs``: name → (offset, length)."""
+    return STATE.layout()
 
 
 def build_kernel_params(params: ControllerParams) -> np.ndarray:
-    """The constant array ``cp`` of :func:`controller_tick` for a parameter set (parameters + fixed tables)."""
+    """The constant array ``cp`` of :func:`controller_tick` for a parameter set: parameters, fixed tables, then the
+    reference pipeline's stage table."""
     cp = np.zeros(CP_SIZE)
-    cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS] = params.speed_law_coefficients()
+    view = functools.partial(CONSTANTS.view, cp)
+    view("laws")[:] = params.speed_law_coefficients()
     eff = params.effective_constants()
     cp[CP_THETA_REF] = eff["theta_ref"]
     cp[CP_PHI_H_REF] = eff["phi_h_ref"]
@@ -151,35 +158,26 @@ def build_kernel_params(params: ControllerParams) -> np.ndarray:
     cp[CP_V_C] = params.v_c
     cp[CP_CPG_HEAD] = 1.0 if params.cpg_input_variant == "head" else 0.0
     cp[CP_N_SWITCH] = SPEED.switch_after_strikes
-    cp[CP_V_REF_MAX] = params.v_ref_max
-    cp[CP_V_REF_RISE] = params.v_ref_rise_rate
-    cp[CP_V_REF_FALL] = params.v_ref_fall_rate
-    cp[CP_V_REF_LEAD] = params.v_ref_lead_max
-    cp[CP_V_REF_RISE_LEAD] = params.v_ref_rise_lead_max
     cp[CP_MIN_STANCE] = params.min_stance
-    cp[CP_TAU_LEAD] = params.tau_lead_gain
-    cp[CP_TAU_LEAD_ALPHA] = -math.expm1(-DT / params.tau_lead_time)
-    cp[CP_TAU_FB] = params.tau_feedback_gain
-    cp[CP_TAU_FB_CLIP] = params.tau_feedback_clip
-    cp[CP_TAU_FB_BRAKE] = params.tau_feedback_brake_clip
-    cp[CP_VHAT_ALPHA] = DT / params.speed_estimate_time
-    cp[CP_CMD_LEAD] = params.command_lead_time
-    cp[CP_CMD_LEAD_N] = min(max(int(round(params.command_lead_window / DT)), 1), CMD_BUF_N)
-    cp[CP_CMD_LEAD_GAP] = params.command_lead_gap
-    cp[CP_CPG: CP_CPG + len(C.CPG_CONST_NAMES)] = [params[n] for n in C.CPG_CONST_NAMES]
-    cp[CP_REFLEX: CP_REFLEX + len(R.REFLEX_PARAM_NAMES)] = [params[n] for n in R.REFLEX_PARAM_NAMES]
-    cp[CP_MUSCLE: CP_SOFT] = M.build_muscle_table()
-    cp[CP_SOFT: CP_KIN] = M.build_soft_limit_table()
-    cp[CP_KIN: CP_SIZE] = G.build_kinematic_table()
-    return cp
+    cp[CP_V_HAT_ALPHA] = DT / SPEED.speed_estimate_tau
+    view("cpg")[:] = [params[n] for n in C.CPG_CONST_NAMES]
+    view("reflex")[:] = [params[n] for n in R.REFLEX_PARAM_NAMES]
+    view("muscle_table")[:] = M.build_muscle_table()
+    view("soft_limits")[:] = M.build_soft_limit_table()
+    view("kinematic_model")[:] = G.build_kinematic_table()
+    table, _ = stage_table(params.reference)
+    return np.concatenate([cp, table])
 
 
-def initial_controller_state() -> np.ndarray:
-    """The initial state ``cs``: both legs in swing, CPG at rest, delay buffers zero, l_ce = l_opt, A = 0."""
-    cs = np.zeros(CS_SIZE)
-    cs[CS_GAIT: CS_GAIT + G.GS_SIZE] = G.init_gait_state()
-    cs[CS_CPG: CS_CPG + C.CPG_SIZE] = C.init_cpg_state()
-    cs[CS_MUS: CS_MUS + M.STATE_SIZE] = M.init_muscle_state()
+def initial_controller_state(params: ControllerParams | None = None) -> np.ndarray:
+    """The initial state ``cs``: both legs in swing, CPG at rest, delay buffers zero, l_ce = l_opt, A = 0, and the
+    state of ``params``' reference stages (none without ``params``)."""
+    n_stages = stage_table(params.reference)[1] if params is not None else 0
+    cs = np.zeros(CS_SIZE + n_stages)
+    view = functools.partial(STATE.view, cs[:CS_SIZE])
+    view("gait")[:] = G.init_gait_state()
+    view("cpg")[:] = C.init_cpg_state()
+    view("muscles")[:] = M.init_muscle_state()
     return cs
 
 
@@ -192,9 +190,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     Args:
         cp: constants from :func:`build_kernel_params`; cs: state (updated in place).
         sensors: float64[layout.N_SENSORS], true model state at this tick's time t = sensors[S_T].
-        v_ref: target speed [m/s] for this tick. The set's v_ref_max, v_ref_rise_rate, v_ref_fall_rate and
-            the lead options shape it (from the first tick, state cs[CS_VREF], speed estimate cs[CS_VHAT]); the laws
-            use v_c instead until the 6th strike.
+        v_ref: target speed [m/s] for this tick. The set's reference stages shape it from the first tick (result
+            in cs[CS_V_REF], speed estimate in cs[CS_V_HAT]); the laws use v_c instead until the 6th strike.
         stim_noise: float64[24] multiplicative noise n (zeros when off), layout.MUSCLE_NAMES order.
         cout: float64[layout.N_COUT], written fully.
     """
@@ -264,56 +261,37 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     f_glu_r = D.delay_line(cs, CS_DS + 8 * DS_N, DS_N, hs, ms[fm + L.M_LEG_R + L.GLU]) * _INV_F_GLU
     f_glu_l = D.delay_line(cs, CS_DS + 9 * DS_N, DS_N, hs, ms[fm + L.M_LEG_L + L.GLU]) * _INV_F_GLU
 
-    # speed laws (v_c until the 6th strike)
+    # reference pipeline and speed laws (v_c until the 6th strike)
     v_c = cp[CP_V_C]
     switched = n_s >= cp[CP_N_SWITCH] - 0.5
-    if cp[CP_CMD_LEAD] > 0.0:                            # lead on the command's slope (command_lead_time)
-        n_lead = int(cp[CP_CMD_LEAD_N])
-        if k == 0:
-            cs[CS_CMD: CS_CMD + n_lead] = v_ref          # c(t − h) = c(0) for t < h
-        j = CS_CMD + k % n_lead
-        c_past = cs[j]                                   # the command n_lead ticks ago
-        cs[j] = v_ref
-        lead = cp[CP_CMD_LEAD] * (v_ref - c_past) / (n_lead * DT)
-        gap = cp[CP_CMD_LEAD_GAP]
-        if gap < math.inf and k > 0:                     # fades as the body arrives (command_lead_gap)
-            short = v_ref - cs[CS_VHAT]                  # the body's shortfall, previous tick's v̂
-            if lead > 0.0:
-                lead = min(lead, max(short + gap, 0.0))
-            else:
-                lead = max(lead, min(short - gap, 0.0))
-        v_ref = v_ref + lead
-    v_in = min(v_ref, cp[CP_V_REF_MAX])
+    coef = cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS]
+    stages = cp[CP_STAGES:]
+    stage_state = cs[CS_STAGES:]
+    rc = cs[CS_CONTEXT: CS_CONTEXT + RC_SIZE]
+    rc[RC_V] = v_ref
+    rc[RC_V_HAT] = cs[CS_V_HAT]                         # the previous tick's estimate
+    rc[RC_TICK] = k
+    rc[RC_V_C] = v_c
+    run_stages(PHASE_REFERENCE, stages, stage_state, rc, coef)
+    v_in = rc[RC_V]
     vx = sensors[L.S_WAIST_VX]
-    if k > 0:                                            # rate limits, lead bound, rise gate (ControllerParams)
-        prev = cs[CS_VREF]
-        v_hat = cs[CS_VHAT] + cp[CP_VHAT_ALPHA] * (vx - cs[CS_VHAT])
-        v_in = max(min(v_in, prev + cp[CP_V_REF_RISE] * DT), prev - cp[CP_V_REF_FALL] * DT)
-        v_in = min(v_in, v_hat + cp[CP_V_REF_LEAD], max(prev, v_hat + cp[CP_V_REF_RISE_LEAD]))
+    if k > 0:
+        v_hat = cs[CS_V_HAT] + cp[CP_V_HAT_ALPHA] * (vx - cs[CS_V_HAT])
     else:
         v_hat = vx
-        v_in = min(v_in, v_hat + cp[CP_V_REF_LEAD])
-    cs[CS_VHAT] = v_hat
-    cs[CS_VREF] = v_in
+    cs[CS_V_HAT] = v_hat
+    cs[CS_V_REF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
     ov = cp[CP_LAW_OVERRIDE]
     blk = CP_LAWS_OVERRIDE if ov > 1.5 or (ov > 0.5 and switched) else CP_LAWS
     eval_speed_laws(cp[blk: blk + 3 * L.N_LAWS], v_eff - v_c, laws)
-    tau_v = laws[0]                                      # τ(v): its law at the reference, before the terms below
-    on_laws = switched and blk == CP_LAWS                # the lead and the feedback act on the laws only
-    k_lead = cp[CP_TAU_LEAD]
-    if k_lead > 0.0:                                     # transient lead on τ alone (ControllerParams.tau_lead_gain)
-        v_f = v_in if k == 0 else cs[CS_VFILT] + cp[CP_TAU_LEAD_ALPHA] * (v_in - cs[CS_VFILT])
-        cs[CS_VFILT] = v_f
-        if on_laws:
-            tau_f = speed_law_value(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], 0, v_f - v_c)
-            laws[0] = max(laws[0] + k_lead * (tau_v - tau_f), _TAU_LEAD_FLOOR)
-    k_fb = cp[CP_TAU_FB]
-    if k_fb > 0.0 and on_laws:                          # speed feedback on τ alone (ControllerParams.tau_feedback_gain)
-        err = min(max(v_in - v_hat, -cp[CP_TAU_FB_BRAKE]), cp[CP_TAU_FB_CLIP])
-        tau_e = speed_law_value(cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS], 0, v_in - err - v_c)
-        laws[0] = max(laws[0] + k_fb * (tau_v - tau_e), _TAU_LEAD_FLOOR)
+    rc[RC_V_HAT] = v_hat
+    rc[RC_TAU] = laws[0]
+    rc[RC_TAU_V] = laws[0]                               # τ(v): its law at the reference, before the τ stages
+    rc[RC_ON_LAWS] = 1.0 if switched and blk == CP_LAWS else 0.0   # τ stages act on the set's own laws only
+    run_stages(PHASE_TAU, stages, stage_state, rc, coef)
+    laws[0] = rc[RC_TAU]
 
     # CPG
     C.cpg_tick(cg, cp[CP_CPG: CP_REFLEX], laws[0], t, DT, strike_r, strike_l, flight, s_r, n_s,
@@ -424,8 +402,8 @@ class NeuromuscularController:
         if not isinstance(params, ControllerParams):
             raise TypeError(f"params must be a ControllerParams, got {type(params).__name__}")
         self.params = params
-        self.cp = params.as_kernel_array()
-        self._cs0 = initial_controller_state()
+        self.cp = build_kernel_params(params)
+        self._cs0 = initial_controller_state(params)
         self.cs = self._cs0.copy()
         self.cout = np.zeros(L.N_COUT)
         self._no_noise = np.zeros(L.N_MUSCLES)
@@ -447,3 +425,39 @@ class NeuromuscularController:
             raise ValueError(f"stim_noise must have shape ({L.N_MUSCLES},), got {noise.shape}")
         controller_tick(self.cp, self.cs, sensors, float(v_ref), noise, self.cout)
         return self.cout
+
+    @property
+    def shaped_reference(self) -> float:
+        """The reference the speed laws were last given [m/s]: the command after the reference stages."""
+        return float(self.cs[CS_V_REF])
+
+    @property
+    def speed_estimate(self) -> float:
+        """The speed estimate v̂ after the last tick [m/s]: the waist's forward speed, low-passed."""
+        return float(self.cs[CS_V_HAT])
+
+    def override_speed_laws(self, values: np.ndarray, *, hold_until_switch: bool = True) -> None:
+        """Replace the 8 speed laws (SPEED_LAW_NAMES order, physical units) by constants, from the next tick.
+
+        Each law becomes the constant ``value`` (override coefficients K = value, L = M = 0); the §11 clamps (≥ 0)
+        still apply, and the τ stages of the reference pipeline do not act on overridden laws.
+
+        Args:
+            values: float[8], finite.
+            hold_until_switch: True: before the strike that switches the laws to v_ref (the 6th) the controller keeps
+                its own laws at v_c (the paper's start-up rule, CONTROLLER.md §11) and the override acts from that
+                strike on. False: from the next tick, start-up included.
+        """
+        v = np.asarray(values, dtype=np.float64).reshape(-1)
+        if v.shape != (L.N_LAWS,):
+            raise ValueError(f"expected {L.N_LAWS} speed-law values {L.SPEED_LAW_NAMES}, got shape {v.shape}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"speed-law values must be finite, got {v}")
+        block = CONSTANTS.view(self.cp[:CP_SIZE], "laws_override")
+        block[:] = 0.0
+        block[0::3] = v
+        self.cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_AFTER_SWITCH if hold_until_switch else LAW_OVERRIDE_ALWAYS
+
+    def restore_speed_laws(self) -> None:
+        """Undo :meth:`override_speed_laws`: the parameter set's laws act again from the next tick."""
+        self.cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_OFF

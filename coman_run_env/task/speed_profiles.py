@@ -24,6 +24,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..control.reference import slope_lead
+
 
 class TrackingRange(NamedTuple):
     """Speed range of the tracking experiment (REFERENCE_RESULTS.md §1, Fig. 3) and its measured acceleration."""
@@ -343,7 +345,7 @@ class ShapedReference(SpeedProfile):
         c = np.broadcast_to(np.asarray(self.command(t), dtype=np.float64), t.shape).astype(np.float64)
         if self.lead > 0.0:
             c_past = np.asarray(self.command(t - self.slope_window), dtype=np.float64)
-            c = c + self.lead * (c - c_past) / self.slope_window
+            c = c + slope_lead(c, c_past, self.lead, self.slope_window)
         if self.v_min is not None or self.v_max is not None:
             c = np.clip(c, -np.inf if self.v_min is None else self.v_min, np.inf if self.v_max is None else self.v_max)
         return c
@@ -365,7 +367,9 @@ def shaped_reference(command: Any, lead: float = 0.0, slope_window: float = REFE
 
         v_ref(t) = clip(c(t) + lead · (c(t) − c(t − h)) / h, v_min, v_max),   h = ``slope_window``.
 
-    It is causal: v_ref(t) uses the command at t and at t − h only, as an operator's input would allow. With
+    It is causal: v_ref(t) uses the command at t and at t − h only, as an operator's input would allow. The lead is
+    the controller's ``command_lead`` reference stage (``control.reference.slope_lead``, the same function) applied
+    offline, to a command known as a function of time; the stage applies it online, to any command. With
     ``lead = 0`` and no bounds it is the command itself; a constant command within the bounds passes unchanged, and a
     lead acts only while the command has changed within the last h. Not in the paper: the paper's controller gets the
     command (the default of ``simulate``, the env and every eval script).

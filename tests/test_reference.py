@@ -1,0 +1,135 @@
+"""The reference pipeline's compiled stages, one at a time, and the stage table that drives them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from coman_run_env.control.reference import (
+    CONTEXT,
+    PHASE_REFERENCE,
+    PHASE_TAU,
+    STAGE_HEADER,
+    TAU_FLOOR,
+    command_lead_step,
+    run_stages,
+    slope_lead,
+    stage_table,
+    tau_feedback_step,
+)
+from coman_run_env.control.speed_laws import speed_law_value
+from coman_run_env.params import CommandLead, ControllerParams, TauFeedback
+
+COEF = ControllerParams.paper().speed_law_coefficients()
+V_C = 1.5
+
+
+def _context(v: float, v_hat: float, tick: int, tau: float | None = None, on_laws: bool = True) -> np.ndarray:
+    ctx = np.zeros(CONTEXT.size)
+    view = CONTEXT.view
+    view(ctx, "v")[0], view(ctx, "v_hat")[0], view(ctx, "tick")[0], view(ctx, "v_c")[0] = v, v_hat, tick, V_C
+    tau_v = speed_law_value(COEF, 0, v - V_C) if tau is None else tau
+    view(ctx, "tau")[0] = view(ctx, "tau_v")[0] = tau_v
+    view(ctx, "on_laws")[0] = 1.0 if on_laws else 0.0
+    return ctx
+
+
+def _lead(commands, stage: CommandLead, v_hat=None) -> np.ndarray:
+    """The command lead's output for each command, one tick each (v̂ = the command itself unless given)."""
+    table, n_state = stage_table([stage])
+    p = table[1 + STAGE_HEADER.size:]
+    s = np.zeros(n_state)
+    out = []
+    for k, c in enumerate(commands):
+        ctx = _context(c, c if v_hat is None else v_hat[k], k)
+        command_lead_step(p, s, ctx, COEF)
+        out.append(CONTEXT.view(ctx, "v")[0])
+    return np.array(out)
+
+
+def _tau(stage: TauFeedback, v: float, v_hat: float, on_laws: bool = True) -> float:
+    table, _ = stage_table([stage])
+    ctx = _context(v, v_hat, 100, on_laws=on_laws)
+    tau_feedback_step(table[1 + STAGE_HEADER.size:], np.zeros(0), ctx, COEF)
+    return CONTEXT.view(ctx, "tau")[0]
+
+
+def test_a_command_lead_adds_the_commands_slope_over_its_window_and_passes_a_constant_unchanged():
+    t = np.arange(2500) * 1e-3
+    c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)                    # a 0.2 m/s² ramp from t = 1 s
+    ref = _lead(c, CommandLead(time=0.5, window=0.3))
+    np.testing.assert_array_equal(ref[:1001], c[:1001])
+    np.testing.assert_allclose(ref[1300:], c[1300:] + 0.5 * 0.2, rtol=0, atol=1e-12)
+    assert ref[1100] == c[1100] + 0.5 * (c[1100] - c[800]) / (300 * 1e-3)
+
+
+def test_a_command_lead_is_what_shaped_reference_computes_offline():
+    from coman_run_env.task.speed_profiles import piecewise_random, shaped_reference
+
+    cmd = piecewise_random(seed=7, duration=8.0)
+    t = np.arange(8000) * 1e-3
+    online = _lead(np.asarray(cmd(t)), CommandLead(time=0.4, window=0.4))
+    offline = np.asarray(shaped_reference(cmd, lead=0.4, slope_window=0.4)(t))
+    assert np.ptp(np.asarray(cmd(t))) > 0.05
+    np.testing.assert_allclose(online, offline, rtol=0, atol=1e-12)
+
+
+def test_a_zero_gap_lets_the_lead_act_only_while_the_body_trails_the_command():
+    t = np.arange(3000) * 1e-3
+    c = np.clip(1.3 + 0.3 * (t - 1.0), 1.3, 1.6)
+    v_hat = 1.3 + 0.5 * (c - 1.3)                                  # a body that trails the command
+    ref = _lead(c, CommandLead(time=0.4, window=0.4, gap=0.0), v_hat)
+    lead = ref[1:] - c[1:]
+    room = np.maximum(c[1:] - v_hat[:-1], 0.0)                     # the previous tick's shortfall
+    assert np.all(lead >= 0.0) and np.all(lead <= room + 1e-15)
+    assert np.any(lead == room) and np.any(lead > 0.0) and np.any(lead < room)
+    np.testing.assert_array_equal(_lead(c, CommandLead(time=0.4, window=0.4, gap=0.0), c + 1.0)[1:], c[1:])
+
+
+def test_the_slope_lead_is_the_lead_time_times_the_slope():
+    assert slope_lead(1.6, 1.5, 0.4, 0.2) == 0.4 * (1.6 - 1.5) / 0.2
+    np.testing.assert_allclose(slope_lead(np.array([1.5, 1.6]), np.array([1.5, 1.5]), 1.0, 0.5), [0.0, 0.2],
+                               rtol=1e-12, atol=0)
+
+
+def test_tau_feedback_shortens_tau_for_a_slow_body_and_lengthens_it_for_a_fast_one():
+    tau_v = speed_law_value(COEF, 0, 1.45 - V_C)
+    fb = TauFeedback(gain=1.0)
+    assert _tau(fb, 1.45, 1.35) < tau_v < _tau(fb, 1.45, 1.55)
+    e = 0.2                                                        # clipped at 0.2 m/s
+    assert _tau(fb, 1.45, 1.0) == max(tau_v + (tau_v - speed_law_value(COEF, 0, 1.45 - e - V_C)), TAU_FLOOR)
+    assert _tau(fb, 1.45, 1.45) == tau_v
+
+
+def test_tau_feedback_with_a_zero_brake_clip_never_lengthens_tau_and_leaves_overridden_laws_alone():
+    tau_v = speed_law_value(COEF, 0, 1.45 - V_C)
+    assert _tau(TauFeedback(gain=2.0, brake_clip=0.0), 1.45, 1.7) == tau_v
+    assert _tau(TauFeedback(gain=2.0), 1.45, 1.2, on_laws=False) == tau_v
+
+
+def test_the_stage_table_lists_each_stage_with_its_phase_parameters_and_state():
+    table, n_state = stage_table([CommandLead(time=0.4, window=0.4, gap=0.0), TauFeedback(gain=1.75)])
+    assert table[0] == 2 and n_state == 400
+    h = STAGE_HEADER.size
+    lead, fb = table[1:1 + h], table[1 + h + 3:1 + 2 * h + 3]
+    assert lead[STAGE_HEADER.offset("phase")] == PHASE_REFERENCE and fb[STAGE_HEADER.offset("phase")] == PHASE_TAU
+    assert list(table[1 + h:1 + h + 3]) == [0.4, 400.0, 0.0] and list(table[1 + 2 * h + 3:]) == [1.75, 0.2, 0.2]
+    assert fb[STAGE_HEADER.offset("state_size")] == 0 and stage_table([])[0].tolist() == [0.0]
+    assert stage_table([CommandLead(time=0.4)])[0][-1] == math.inf      # no gap: no bound
+
+
+def test_run_stages_runs_only_the_stages_of_the_phase_it_is_given():
+    table, n_state = stage_table([CommandLead(time=1.0, window=0.001), TauFeedback(gain=1.0)])
+    state = np.zeros(n_state)
+    ctx = _context(1.4, 1.2, 0)
+    run_stages(PHASE_REFERENCE, table, state, ctx, COEF)
+    tau_before = CONTEXT.view(ctx, "tau")[0]
+    ctx[CONTEXT.slice("tick")] = 1
+    ctx[CONTEXT.slice("v")] = 1.5                                  # a jump of 0.1 m/s in one tick
+    run_stages(PHASE_REFERENCE, table, state, ctx, COEF)
+    assert CONTEXT.view(ctx, "v")[0] == pytest.approx(1.5 + 0.1 / 1e-3)
+    assert CONTEXT.view(ctx, "tau")[0] == tau_before               # the τ stage did not run
+    run_stages(PHASE_TAU, table, state, ctx, COEF)
+    assert CONTEXT.view(ctx, "tau")[0] != tau_before
