@@ -44,23 +44,32 @@ from coman_run_env.body import contact as C
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
 from coman_run_env.fidelity import DEFAULT_PHYSICS_STEP, FIDELITIES
+from coman_run_env.layout import Block, Field
 
 # ---------------------------------------------------------------------------------------------- pi (int64) layout
-PI_FN_STEP = R.N_PI_ROBOT + 0
-PI_FN_FORWARD = R.N_PI_ROBOT + 1
-PI_MODEL = R.N_PI_ROBOT + 2
-PI_DATA = R.N_PI_ROBOT + 3
-PI_NSUB = R.N_PI_ROBOT + 4          # physics steps per 1 ms tick
-PI_INTEG = R.N_PI_ROBOT + 5         # 0: mj_step (MuJoCo integrator), 1: own RK4
-PI_CONTACT = R.N_PI_ROBOT + 6       # 0: none, 1: penalty law (paper / soft), 2: MuJoCo contacts
-PI_ACT = R.N_PI_ROBOT + 7           # 0: SEA, 1: ideal
-PI_SENSOR_ADDR = R.N_PI_ROBOT + 8   # address of mjData.sensordata (contact="mujoco": 4 touch sensors)
-PI_NSENSOR = R.N_PI_ROBOT + 9
-PI_NFWD = R.N_PI_ROBOT + 10         # number of C stages that compute qacc (1: mj_forward, 7: lean sequence)
-PI_FWD = R.N_PI_ROBOT + 11          # their addresses (up to 8)
-PI_FN_SOLVE = PI_FWD + 8          # address of mj_solveM (integrator "rk4_frozen")
-PI_REFRESH = PI_FWD + 9           # "rk4_frozen": physics steps between refreshes of M and the bias forces
-N_PI = PI_FWD + 10
+NQ_MAX = 24                         # largest model nq (= nv) the kernel arrays hold
+N_FWD_MAX = 8                       # most C stages that compute qacc
+INDICES = Block("physics indices pi (int64)", (
+    Field("robot", R.N_PI_ROBOT, "-", "the model's indices (body.robot PI_*)"),
+    Field("fn_step", 1, "-", "address of mj_step"),
+    Field("fn_forward", 1, "-", "address of mj_forward"),
+    Field("model", 1, "-", "address of mjModel"),
+    Field("data", 1, "-", "address of mjData"),
+    Field("nsub", 1, "-", "physics steps per 1 ms tick"),
+    Field("integ", 1, "-", "integrator code INTEG_*"),
+    Field("contact", 1, "-", "contact code CONTACT_* (none, penalty law (paper / soft), MuJoCo contacts)"),
+    Field("act", 1, "-", "actuator code ACT_* (SEA, ideal)"),
+    Field("sensor_addr", 1, "-", "address of mjData.sensordata (contact='mujoco': 4 touch sensors)"),
+    Field("nsensor", 1, "-", "number of sensor values"),
+    Field("nfwd", 1, "-", "number of C stages that compute qacc (1: mj_forward, 7: lean sequence)"),
+    Field("fwd", N_FWD_MAX, "-", "their addresses"),
+    Field("fn_solve", 1, "-", "address of mj_solveM (integrator 'rk4_frozen')"),
+    Field("refresh", 1, "-", "'rk4_frozen': physics steps between refreshes of M and the bias forces"),
+))
+(_PI_ROBOT, PI_FN_STEP, PI_FN_FORWARD, PI_MODEL, PI_DATA, PI_NSUB, PI_INTEG, PI_CONTACT, PI_ACT, PI_SENSOR_ADDR,
+ PI_NSENSOR, PI_NFWD, PI_FWD, PI_FN_SOLVE, PI_REFRESH) = INDICES.offsets()
+N_PI = INDICES.size
+INDICES.export(globals(), "PI_", "N_PI")
 
 INTEG_MJSTEP = 0
 INTEG_RK4 = 1
@@ -74,46 +83,62 @@ ACT_SEA = 0
 ACT_IDEAL = 1
 
 # ---------------------------------------------------------------------------------------------- pc (float64) layout
-NQ_MAX = 24                         # largest model nq (= nv) the kernel arrays hold
-PC_CONTACT = R.N_PC_ROBOT
-PC_ACT = PC_CONTACT + C.N_CP
-PC_DT = PC_ACT + A.N_AP
-PC_STIFF = PC_DT + 1                # NQ_MAX values: joint spring stiffness per dof [N·m/rad or N/m] ("rk4_frozen")
-PC_SPRINGREF = PC_STIFF + NQ_MAX    # NQ_MAX values: spring reference position per dof
-PC_DAMP = PC_SPRINGREF + NQ_MAX     # NQ_MAX values: joint damping per dof [N·m·s/rad or N·s/m]
-N_PC = PC_DAMP + NQ_MAX
+CONSTANTS = Block("physics constants pc", (
+    Field("robot", R.N_PC_ROBOT, "phys.", "the model's constants (body.robot PC_*)"),
+    Field("contact", C.N_CP, "phys.", "contact law constants (body.contact CP_*)"),
+    Field("act", A.N_AP, "phys.", "actuator constants (body.actuators)"),
+    Field("dt", 1, "s", "physics step"),
+    Field("stiff", NQ_MAX, "N·m/rad or N/m", "joint spring stiffness per dof ('rk4_frozen')"),
+    Field("springref", NQ_MAX, "rad or m", "spring reference position per dof"),
+    Field("damp", NQ_MAX, "N·m·s/rad or N·s/m", "joint damping per dof"),
+))
+_PC_ROBOT, PC_CONTACT, PC_ACT, PC_DT, PC_STIFF, PC_SPRINGREF, PC_DAMP = CONSTANTS.offsets()
+N_PC = CONSTANTS.size
+CONSTANTS.export(globals(), "PC_", "N_PC")
 
 # ---------------------------------------------------------------------------------------------- ps (float64) layout
-PS_TIME = 0
-PS_NSTEP = 1
-PS_FZ_PEAK = 2                      # 4 values: peak plate normal force since reset, per step [N] (diagnostics)
-PS_FZ_MEAN = 6                      # 4 values: plate normal force averaged over the last tick's steps [N]
-PS_CONTACT = 10
-PS_ACT = PS_CONTACT + C.N_CS
-PS_KIN = PS_ACT + A.N_AS            # 2 legs × K_N
-PS_BAK_Q = PS_KIN + 2 * R.K_N
-PS_BAK_V = PS_BAK_Q + NQ_MAX
-PS_RK = PS_BAK_V + NQ_MAX           # RK4 scratch, offsets below (relative to PS_RK)
-RK_Q0 = 0
-RK_V0 = NQ_MAX
-RK_SQ = 2 * NQ_MAX
-RK_SV = 3 * NQ_MAX
-RK_KV = 4 * NQ_MAX
-RK_KA = 5 * NQ_MAX
-RK_QM0 = 6 * NQ_MAX
-RK_QDM0 = RK_QM0 + A.N_ACT
-RK_SQM = RK_QDM0 + A.N_ACT
-RK_SQDM = RK_SQM + A.N_ACT
-RK_QM = RK_SQDM + A.N_ACT           # stage motor states
-RK_QDM = RK_QM + A.N_ACT
-N_RK = RK_QDM + A.N_ACT
-PS_FRZ = PS_RK + N_RK               # "rk4_frozen" state, offsets below (relative to PS_FRZ)
-FRZ_BASE = 0                        # q̈ at the last refresh: M⁻¹(f + passive − bias)
-FRZ_F0 = NQ_MAX                     # f + passive at the last refresh
-FRZ_RHS = 2 * NQ_MAX                # scratch: f + passive − FRZ_F0 of the current stage
-FRZ_DACC = 3 * NQ_MAX               # scratch: M⁻¹·FRZ_RHS
-N_FRZ = 4 * NQ_MAX
-N_PS = PS_FRZ + N_FRZ
+RK4_SCRATCH = Block("RK4 scratch (relative to PS_RK)", (
+    *(Field(n, NQ_MAX, "phys.", d) for n, d in (
+        ("q0", "positions at the step start"), ("v0", "velocities at the step start"),
+        ("sq", "Σ b_s·Δt·q̇ of the stages so far"), ("sv", "Σ b_s·Δt·q̈ of the stages so far"),
+        ("kv", "the previous stage's q̇"), ("ka", "the previous stage's q̈"))),
+    *(Field(n, A.N_ACT, "phys.", d) for n, d in (
+        ("qm0", "motor positions at the step start"), ("qdm0", "motor rates at the step start"),
+        ("sqm", "Σ b_s·Δt·motor rate of the stages so far"), ("sqdm", "Σ b_s·Δt·motor acceleration so far"),
+        ("qm", "stage motor positions"), ("qdm", "stage motor rates"))),
+))
+(RK_Q0, RK_V0, RK_SQ, RK_SV, RK_KV, RK_KA, RK_QM0, RK_QDM0, RK_SQM, RK_SQDM, RK_QM,
+ RK_QDM) = RK4_SCRATCH.offsets()
+N_RK = RK4_SCRATCH.size
+RK4_SCRATCH.export(globals(), "RK_", "N_RK")
+
+FROZEN = Block("'rk4_frozen' state (relative to PS_FRZ)", (
+    Field("base", NQ_MAX, "phys.", "q̈ at the last refresh: M⁻¹(f + passive − bias)"),
+    Field("f0", NQ_MAX, "phys.", "f + passive at the last refresh"),
+    Field("rhs", NQ_MAX, "phys.", "scratch: f + passive − FRZ_F0 of the current stage"),
+    Field("dacc", NQ_MAX, "phys.", "scratch: M⁻¹·FRZ_RHS"),
+))
+FRZ_BASE, FRZ_F0, FRZ_RHS, FRZ_DACC = FROZEN.offsets()
+N_FRZ = FROZEN.size
+FROZEN.export(globals(), "FRZ_", "N_FRZ")
+
+STATE = Block("physics state ps", (
+    Field("time", 1, "s", "simulation time"),
+    Field("nstep", 1, "-", "physics steps done"),
+    Field("fz_peak", 4, "N", "peak plate normal force since reset, per step (diagnostics)"),
+    Field("fz_mean", 4, "N", "plate normal force averaged over the last tick's steps"),
+    Field("contact", C.N_CS, "phys.", "contact state (body.contact CS_*)"),
+    Field("act", A.N_AS, "phys.", "actuator state (body.actuators)"),
+    Field("kin", 2 * R.K_N, "phys.", "foot kinematics, 2 legs × body.robot.K_N"),
+    Field("bak_q", NQ_MAX, "phys.", "positions at the tick's start (restored if the tick ends non-finite)"),
+    Field("bak_v", NQ_MAX, "phys.", "velocities at the tick's start"),
+    Field("rk", N_RK, "phys.", "RK4 scratch (RK4_SCRATCH)"),
+    Field("frz", N_FRZ, "phys.", "'rk4_frozen' state (FROZEN)"),
+))
+(PS_TIME, PS_NSTEP, PS_FZ_PEAK, PS_FZ_MEAN, PS_CONTACT, PS_ACT, PS_KIN, PS_BAK_Q, PS_BAK_V, PS_RK,
+ PS_FRZ) = STATE.offsets()
+N_PS = STATE.size
+STATE.export(globals(), "PS_", "N_PS")
 
 _RK_C = (0.0, 0.5, 0.5, 1.0)                           # classical RK4 (stage s starts from y0 + c_s·Δt·k_{s−1})
 _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
