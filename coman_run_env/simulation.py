@@ -37,6 +37,7 @@ from .control.controller import (
     stim_noise_nodes,
 )
 from .fidelity import FIDELITIES
+from .layout import Block, Field
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update
 from .task.speed_profiles import constant, piecewise_random
@@ -60,11 +61,74 @@ SEA hinges (body.actuators.N_NOISY)."""
 
 
 
+DISTURBANCES = Block("per-run disturbance switches", (
+    Field("stim_noise", 1, "-", "1.0: the stimulation noise nodes act (CONTROLLER.md §10)"),
+    Field("ground", 1, "-", "1.0: the training ground grows (COMAN_MODEL.md §7.5)"),
+    Field("ground_t_start", 1, "s", "when its bumps start growing"),
+    Field("ground_t_final", 1, "s", "when they reach their full height"),
+    Field("ground_h_max", 1, "m", "their full height"),
+))
+"""The float64 switches array of :func:`_advance_kernel`."""
+_D_STIM_NOISE, _D_GROUND, _D_GROUND_T_START, _D_GROUND_T_FINAL, _D_GROUND_H_MAX = DISTURBANCES.offsets()
+DISTURBANCES.export(globals(), "_D_")
+
+
 @njit(cache=True)
-def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp, cs, cout, sensors, mc, ms,
-                    v_ref, v_cmd, tnodes, snodes, tnoise, snoise, use_stim_noise, ground, trace, trace_row):
-    """Run up to ``n_ticks`` ticks; return (ticks run, status). ``trace_row`` is a 1-element int64 cursor;
-    ``ground`` = (on, t_start [s], t_final [s], h_max [m]) of the training ground (COMAN_MODEL.md §7.5)."""
+def _training_ground(ps, cout, sensors, disturbances):
+    """Grow the training ground's bumps to this tick's height and place them at the last strikes."""
+    t_now = sensors[L.S_T]
+    t0, t1 = disturbances[_D_GROUND_T_START], disturbances[_D_GROUND_T_FINAL]
+    h = 0.0
+    if t_now > t0 and t1 > t0:
+        h = disturbances[_D_GROUND_H_MAX] * min(1.0, (t_now - t0) / (t1 - t0))
+    ground_update(ps[PS_CONTACT:PS_CONTACT + N_CS], h, cout[L.C_STRIKE_R] > 0.5, cout[L.C_STRIKE_L] > 0.5,
+                  sensors[L.S_SOLE_X_R], sensors[L.S_SOLE_X_L])
+
+
+@njit(cache=True)
+def _record(trace, trace_row, tick, status, sensors, cout, v_ref_shaped, v_cmd):
+    """Write one tick into the 10 ms trace: strikes and flight are "any within the window", the rest is sampled at
+    the window's end (``trace_row`` is a 1-element int64 cursor)."""
+    r = trace_row[0]
+    if r >= trace.shape[0]:
+        return
+    if cout[L.C_STRIKE_R] > 0.5:
+        trace[r, _TR_STRIKE_R] = 1.0
+    if cout[L.C_STRIKE_L] > 0.5:
+        trace[r, _TR_STRIKE_L] = 1.0
+    if cout[L.C_FLIGHT] > 0.5:
+        trace[r, _TR_FLIGHT] = 1.0
+    if (tick + 1) % _TRACE_EVERY == 0 or status != L.ST_OK:
+        trace[r, _TR_T] = sensors[L.S_T]
+        trace[r, _TR_X] = sensors[L.S_WAIST_X]
+        trace[r, _TR_V] = sensors[L.S_WAIST_VX]
+        trace[r, _TR_VREF] = v_ref_shaped
+        trace[r, _TR_VCMD] = v_cmd
+        trace_row[0] = r + 1
+
+
+@njit(cache=True)
+def _advance_kernel(n_ticks, start_tick, body, controller, metrics, commands, noise, disturbances, record):
+    """Run up to ``n_ticks`` ticks; return (ticks run, status).
+
+    Args (array groups, see :meth:`Simulation.advance`):
+        n_ticks, start_tick: ticks to run, ticks done before.
+        body: (pc, ps, pi, qpos, qvel, qacc, qfrc, sensors), the physics arrays (``Physics.kernel_args`` + sensors).
+        controller: (cp, cs, cout), the controller's arrays.
+        metrics: (mc, ms), the fitness accumulators.
+        commands: (v_ref, v_cmd) per tick [m/s]: fed to the controller, scored.
+        noise: (torque nodes, stimulation nodes, torque noise now, stimulation noise now).
+        disturbances: float64[DISTURBANCES.size], the switches of :data:`DISTURBANCES`.
+        record: (trace, trace_row), the 10 ms trace and its cursor.
+    """
+    pc, ps, pi, qpos, qvel, qacc, qfrc, sensors = body
+    cp, cs, cout = controller
+    mc, ms = metrics
+    v_ref, v_cmd = commands
+    tnodes, snodes, tnoise, snoise = noise
+    trace, trace_row = record
+    use_stim_noise = disturbances[_D_STIM_NOISE] != 0.0
+    ground_on = disturbances[_D_GROUND] != 0.0
     status = L.ST_OK
     k = 0
     tau = np.zeros(L.N_JOINTS)
@@ -79,30 +143,10 @@ def _advance_kernel(n_ticks, start_tick, pc, ps, pi, qpos, qvel, qacc, qfrc, cp,
             if use_stim_noise:
                 stim_noise_at(snodes, sensors[L.S_T], snoise)
             controller_tick(cp, cs, sensors, v_ref[k], snoise, cout)
-            if ground[0] != 0.0:
-                t_now = sensors[L.S_T]
-                h = 0.0
-                if t_now > ground[1] and ground[2] > ground[1]:
-                    h = ground[3] * min(1.0, (t_now - ground[1]) / (ground[2] - ground[1]))
-                ground_update(ps[PS_CONTACT:PS_CONTACT + N_CS], h, cout[L.C_STRIKE_R] > 0.5,
-                              cout[L.C_STRIKE_L] > 0.5, sensors[L.S_SOLE_X_R], sensors[L.S_SOLE_X_L])
+            if ground_on:
+                _training_ground(ps, cout, sensors, disturbances)
         metrics_update(mc, ms, sensors, cout, v_cmd[k], status)
-        r = trace_row[0]
-        if r < trace.shape[0]:
-            # strikes and flight are "any within the 10 ms window", the rest is sampled at the window's end
-            if cout[L.C_STRIKE_R] > 0.5:
-                trace[r, _TR_STRIKE_R] = 1.0
-            if cout[L.C_STRIKE_L] > 0.5:
-                trace[r, _TR_STRIKE_L] = 1.0
-            if cout[L.C_FLIGHT] > 0.5:
-                trace[r, _TR_FLIGHT] = 1.0
-            if (tick + 1) % _TRACE_EVERY == 0 or status != L.ST_OK:
-                trace[r, _TR_T] = sensors[L.S_T]
-                trace[r, _TR_X] = sensors[L.S_WAIST_X]
-                trace[r, _TR_V] = sensors[L.S_WAIST_VX]
-                trace[r, _TR_VREF] = cs[CS_V_REF]
-                trace[r, _TR_VCMD] = v_cmd[k]
-                trace_row[0] = r + 1
+        _record(trace, trace_row, tick, status, sensors, cout, cs[CS_V_REF], v_cmd[k])
         if status != L.ST_OK:
             return k + 1, status
     return n_ticks, status
@@ -201,7 +245,9 @@ class Simulation:
         self.stim_noise = bool(stim_noise)
         self.training_ground = bool(training_ground)
         g = TRAINING_GROUND
-        self._ground = np.array([1.0 if training_ground else 0.0, g.t_start, self.duration, g.h_max])
+        self._disturbances = np.zeros(DISTURBANCES.size)
+        self._disturbances[[_D_STIM_NOISE, _D_GROUND, _D_GROUND_T_START, _D_GROUND_T_FINAL, _D_GROUND_H_MAX]] = (
+            1.0 if self.stim_noise else 0.0, 1.0 if training_ground else 0.0, g.t_start, self.duration, g.h_max)
         self.physics = Physics(fidelity, **dict(physics_kwargs or {}))
         self.controller = NeuromuscularController(self.params)
         # FITNESS.md §5 windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for 20 s)
@@ -319,12 +365,11 @@ class Simulation:
         if self._trace_row[0] + n_ticks // _TRACE_EVERY + 2 > self._trace.shape[0]:
             extra = np.zeros((n_ticks // _TRACE_EVERY + 2 + self._trace.shape[0], _N_TR))
             self._trace = np.vstack([self._trace, extra])
-        pc, ps, pi, qpos, qvel, qacc, qfrc = self.physics.kernel_args()
+        c = self.controller
         ran, status = _advance_kernel(
-            n_ticks, self.ticks, pc, ps, pi, qpos, qvel, qacc, qfrc,
-            self.controller.cp, self.controller.cs, self.controller.cout, self.physics.sensors,
-            self.metrics.mc, self.metrics.ms, v_ref, vc, self._tnodes, self._snodes, self._tnoise, self._snoise,
-            self.stim_noise, self._ground, self._trace, self._trace_row)
+            n_ticks, self.ticks, (*self.physics.kernel_args(), self.physics.sensors), (c.cp, c.cs, c.cout),
+            (self.metrics.mc, self.metrics.ms), (v_ref, vc), (self._tnodes, self._snodes, self._tnoise, self._snoise),
+            self._disturbances, (self._trace, self._trace_row))
         self.ticks += int(ran)
         self.status = int(status)
         return self._state()
