@@ -22,8 +22,8 @@ LAW = dict(zip(L.SPEED_LAW_NAMES, LAWS, strict=True))
 def stims(stance=False, swing_init=False, stance_prep=False, f_sol=0.0, f_gas=0.0, f_vas=0.0, f_ham=0.0, f_glu=0.0,
           l_ta=0.0, qk=0.0, dqk=0.0, qh=0.0, dqh=0.0, th=0.0, om=0.0, y=(0.0, 0.0, 0.0, 0.0, 0.0)):
     out = np.zeros(24)
-    R.leg_stimulations(RP, LAWS, TH_REF, PHI_H, K_PHI, stance, swing_init, stance_prep, f_sol, f_gas, f_vas, f_ham,
-                       f_glu, l_ta, qk, dqk, qh, dqh, th, om, *y, out, L.M_LEG_L)
+    R.leg_stimulations(RP, LAWS, (TH_REF, PHI_H, K_PHI), (stance, swing_init, stance_prep),
+                       (f_sol, f_gas, f_vas, f_ham, f_glu, l_ta, qk, dqk, qh, dqh, th, om), tuple(y), out, L.M_LEG_L)
     return dict(zip(L.LEG_MUSCLES, out[L.M_LEG_L:L.M_LEG_L + 8], strict=True))
 
 

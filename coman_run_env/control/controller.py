@@ -311,12 +311,13 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     d_sp = rp[R.R_D_SP]
     d_si = rp[R.R_D_SI]
     stim = cout[L.C_STIM: L.C_STIM + L.N_MUSCLES]
-    R.leg_stimulations(rp, laws, theta_ref, phi_h_ref, k_phi_k, stance_r, d_r > d_si or (double and d_r > 0.0),
-                       d_r < d_sp, f_sol_r, f_gas_r, f_vas_r, f_ham_r, f_glu_r, l_ta_r, qk_r, dqk_r, qh_r, dqh_r,
-                       th_d, om_d, y5, y1, y2, y4, y6, stim, L.M_LEG_R)
-    R.leg_stimulations(rp, laws, theta_ref, phi_h_ref, k_phi_k, stance_l, d_l > d_si or (double and d_l > 0.0),
-                       d_l < d_sp, f_sol_l, f_gas_l, f_vas_l, f_ham_l, f_glu_l, l_ta_l, qk_l, dqk_l, qh_l, dqh_l,
-                       th_d, om_d, y2, y4, y5, y1, y3, stim, L.M_LEG_L)
+    refs = (theta_ref, phi_h_ref, k_phi_k)
+    R.leg_stimulations(rp, laws, refs, (stance_r, d_r > d_si or (double and d_r > 0.0), d_r < d_sp),
+                       (f_sol_r, f_gas_r, f_vas_r, f_ham_r, f_glu_r, l_ta_r, qk_r, dqk_r, qh_r, dqh_r, th_d, om_d),
+                       (y5, y1, y2, y4, y6), stim, L.M_LEG_R)
+    R.leg_stimulations(rp, laws, refs, (stance_l, d_l > d_si or (double and d_l > 0.0), d_l < d_sp),
+                       (f_sol_l, f_gas_l, f_vas_l, f_ham_l, f_glu_l, l_ta_l, qk_l, dqk_l, qh_l, dqh_l, th_d, om_d),
+                       (y2, y4, y5, y1, y3), stim, L.M_LEG_L)
 
     # 5. upper body
     R.arm_stimulations(q[L.J_HIP_R], q[L.J_HIP_L], q[L.J_SH_R], q[L.J_ELB_R], q[L.J_SH_L], q[L.J_ELB_L], stim)

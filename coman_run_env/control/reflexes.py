@@ -93,23 +93,24 @@ def _neg(x: float) -> float:
 
 
 @njit(cache=True)
-def leg_stimulations(rp: np.ndarray, laws: np.ndarray, theta_ref: float, phi_h_ref: float, k_phi_k: float,
-                     stance: bool, swing_init: bool, stance_prep: bool,
-                     f_sol: float, f_gas: float, f_vas: float, f_ham: float, f_glu: float, l_ta: float,
-                     qk: float, dqk: float, qh: float, dqh: float, th: float, om: float,
-                     y_st: float, y_sw1: float, y_sw2: float, y_sp: float, y_ham: float,
+def leg_stimulations(rp: np.ndarray, laws: np.ndarray, refs: tuple, state: tuple, signals: tuple, y: tuple,
                      out: np.ndarray, base: int) -> None:
     """The 8 clamped leg stimulations of one leg, written to out[base + layout.SOL ... base + layout.RF].
 
     Args:
         rp: reflex constants (:data:`REFLEX_PARAM_NAMES` order); laws: the 8 speed-law values;
-        theta_ref, phi_h_ref, k_phi_k: effective constants [rad, rad, 1/rad];
-        stance: contact-based state; swing_init: stance leg's swing-initiation condition (d̃ > d_si or double
-        support with d̃ > 0); stance_prep: swing leg's stance-preparation condition (d̃ < d_sp);
-        f_sol, f_gas, f_vas, f_ham, f_glu: delayed normalised forces F̃; l_ta: delayed l̃_ce of TA;
-        qk, dqk, qh, dqh: delayed knee/hip angle [rad] and rate [rad/s]; th, om: delayed torso pitch/rate;
-        y_st, y_sw1, y_sw2, y_sp, y_ham: CPG outputs (right leg y5, y1, y2, y4, y6; left leg y2, y4, y5, y1, y3).
+        refs: (theta_ref, phi_h_ref, k_phi_k), the effective constants [rad, rad, 1/rad];
+        state: (stance, swing_init, stance_prep): contact-based state; the stance leg's swing-initiation condition
+            (d̃ > d_si or double support with d̃ > 0); the swing leg's stance-preparation condition (d̃ < d_sp);
+        signals: (f_sol, f_gas, f_vas, f_ham, f_glu, l_ta, qk, dqk, qh, dqh, th, om), the delayed signals:
+            normalised forces F̃, TA's l̃_ce, knee/hip angle [rad] and rate [rad/s], torso pitch [rad] and rate
+            [rad/s];
+        y: (y_st, y_sw1, y_sw2, y_sp, y_ham), CPG outputs (right leg y5, y1, y2, y4, y6; left leg y2, y4, y5, y1, y3).
     """
+    theta_ref, phi_h_ref, k_phi_k = refs
+    stance, swing_init, stance_prep = state
+    f_sol, f_gas, f_vas, f_ham, f_glu, l_ta, qk, dqk, qh, dqh, th, om = signals
+    y_st, y_sw1, y_sw2, y_sp, y_ham = y
     # --- distal muscles and RF/VAS (§9.1)
     if stance:
         s_sol = rp[R_S0_SOL_ST] + laws[LAW_G_SOL] * f_sol
