@@ -8,6 +8,8 @@ import pytest
 from coman_run_env import layout as L
 from coman_run_env.body import physics as P
 from coman_run_env.control import controller as K
+from coman_run_env.control import cpg as CPG
+from coman_run_env.control import gait_state as G
 from coman_run_env.layout import Block, Field
 
 
@@ -57,7 +59,8 @@ def test_the_sensor_and_output_constants_are_the_blocks_offsets():
 
 @pytest.mark.parametrize("module, block, prefix", [
     (K, K.CONSTANTS, "CP_"), (K, K.STATE, "CS_"), (P, P.INDICES, "PI_"), (P, P.CONSTANTS, "PC_"),
-    (P, P.STATE, "PS_"), (P, P.RK4_SCRATCH, "RK_"), (P, P.FROZEN, "FRZ_")])
+    (P, P.STATE, "PS_"), (P, P.RK4_SCRATCH, "RK_"), (P, P.FROZEN, "FRZ_"), (G, G.GAIT_STATE, "G_"),
+    (CPG, CPG.CPG_STATE, "C_")])
 def test_the_kernel_modules_offsets_are_generated_from_their_blocks(module, block, prefix):
     for name, offset in block.constants(prefix).items():
         assert getattr(module, name) == offset, name

@@ -35,6 +35,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from ..layout import Block, Field
+
 __all__ = [
     "MatsuokaConstants", "CPG", "CPG_CONST_NAMES", "CPG_SIZE", "init_cpg_state", "matsuoka_euler", "cpg_inputs",
     "cpg_tick", "leg_phases", "C_X", "C_V", "C_FR", "C_FL", "C_LAST_RIGHT", "C_PENDING", "C_T_FAST", "C_WAITING",
@@ -59,19 +61,23 @@ CPG_CONST_NAMES: tuple[str, ...] = ("beta_a", "beta_b", "beta_c", "gamma_a", "ga
 """ControllerParams names of the 13 network constants, in the order of the ``k`` array of the compiled functions."""
 K_BA, K_BB, K_BC, K_GA, K_GB, K_GC, K_EA, K_EB, K_EC, K_ED, K_EE, K_EF, K_EG = range(13)
 
-# CPG state block (offsets inside the controller state)
-C_X = 0             # 6 firing states x1..x6
-C_V = 6             # 6 adaptation states v1..v6
-C_FR = 12           # f_R: right strike not yet taken over by N5
-C_FL = 13           # f_L: left strike not yet taken over by N2
-C_LAST_RIGHT = 14   # "last stance leg was right"
-C_PENDING = 15      # a too-fast event is pending
-C_T_FAST = 16       # its time [s]
-C_WAITING = 17      # a strike happened, its prediction event is not closed yet
-C_T_STRIKE = 18     # time of that strike [s]
-C_ERR_MEAN = 19     # running mean of the prediction error ē [s]
-C_ERR_COUNT = 20    # number of closed events
-CPG_SIZE = 21
+CPG_STATE = Block("CPG state (inside the controller state)", (
+    Field("x", 6, "-", "firing states x1..x6"),
+    Field("v", 6, "-", "adaptation states v1..v6"),
+    Field("fr", 1, "-", "f_R: right strike not yet taken over by N5"),
+    Field("fl", 1, "-", "f_L: left strike not yet taken over by N2"),
+    Field("last_right", 1, "-", "'last stance leg was right'"),
+    Field("pending", 1, "-", "a too-fast event is pending"),
+    Field("t_fast", 1, "s", "its time"),
+    Field("waiting", 1, "-", "a strike happened, its prediction event is not closed yet"),
+    Field("t_strike", 1, "s", "time of that strike"),
+    Field("err_mean", 1, "s", "running mean of the prediction error ē"),
+    Field("err_count", 1, "-", "number of closed events"),
+))
+(C_X, C_V, C_FR, C_FL, C_LAST_RIGHT, C_PENDING, C_T_FAST, C_WAITING, C_T_STRIKE, C_ERR_MEAN,
+ C_ERR_COUNT) = CPG_STATE.offsets()
+CPG_SIZE = CPG_STATE.size
+CPG_STATE.export(globals(), "C_", "CPG_SIZE")
 
 _INIT_T = CPG.init_duration
 _T_TOL = 1e-6       # time tolerance [s]: the tick at t = 10 ms is already past the initial phase (REFERENCE_RESULTS §4)

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
+from ..layout import Block, Field
 
 __all__ = [
     "GaitConstants", "GAIT", "KinSegment", "KinBody", "KIN_SEGMENTS", "KIN_BODIES", "SHORT_FOOT_MASS",
@@ -248,23 +249,27 @@ def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: flo
 
 
 # ------------------------------------------------------------------------------------------------- state machine
-# Gait state block (offsets inside the controller state); per-leg pairs are (right, left);
-# force channels are (sole_r, toe_r, sole_l, toe_l).
-G_STANCE = 0            # 2: 1.0 = stance
-G_T_STRIKE = 2          # 2: time of the leg's last strike [s]
-G_T_TAKEOFF = 4         # 2: time of the leg's last recorded take-off [s]
-G_T_CONTACT = 6         # 2: time of the leg's last tick with contact [s]
-G_N_STRIKES = 8         # strike counter n_s
-G_SUPPORT_R = 9         # support flag s_R
-G_EV_STRIKE = 10        # 2: strike detected on this tick
-G_EV_TAKEOFF = 12       # 2: take-off detected on this tick
-G_F_INST = 14           # 4: clamped |F_z| of the last filtered tick [N]
-G_F_MEAN = 18           # 4: their 50-sample running means [N]
-G_F_SUM = 22            # 4: running sums [N]
-G_PITCH = 26            # 2: foot pitch of the last kinematics call [rad]
-G_BUF_HEAD = 28         # running-mean ring-buffer write slot
-G_BUF = 29              # 4 × 50 samples
-GS_SIZE = G_BUF + 4 * GAIT.mean_samples
+# Per-leg pairs are (right, left); force channels are (sole_r, toe_r, sole_l, toe_l).
+GAIT_STATE = Block("gait state (inside the controller state)", (
+    Field("stance", 2, "-", "1.0 = stance"),
+    Field("t_strike", 2, "s", "time of the leg's last strike"),
+    Field("t_takeoff", 2, "s", "time of the leg's last recorded take-off"),
+    Field("t_contact", 2, "s", "time of the leg's last tick with contact"),
+    Field("n_strikes", 1, "-", "strike counter n_s"),
+    Field("support_r", 1, "-", "support flag s_R"),
+    Field("ev_strike", 2, "-", "strike detected on this tick"),
+    Field("ev_takeoff", 2, "-", "take-off detected on this tick"),
+    Field("f_inst", 4, "N", "clamped |F_z| of the last filtered tick"),
+    Field("f_mean", 4, "N", "their running means over GAIT.mean_samples"),
+    Field("f_sum", 4, "N", "running sums"),
+    Field("pitch", 2, "rad", "foot pitch of the last kinematics call"),
+    Field("buf_head", 1, "-", "running-mean ring-buffer write slot"),
+    Field("buf", 4 * GAIT.mean_samples, "N", "the ring buffers, 4 channels × GAIT.mean_samples"),
+))
+(G_STANCE, G_T_STRIKE, G_T_TAKEOFF, G_T_CONTACT, G_N_STRIKES, G_SUPPORT_R, G_EV_STRIKE, G_EV_TAKEOFF, G_F_INST,
+ G_F_MEAN, G_F_SUM, G_PITCH, G_BUF_HEAD, G_BUF) = GAIT_STATE.offsets()
+GS_SIZE = GAIT_STATE.size
+GAIT_STATE.export(globals(), "G_", "GS_SIZE")
 
 _F_TH0 = GAIT.force_th_initial
 _F_TH1 = GAIT.force_th_after
