@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -439,3 +440,23 @@ def test_reference_stages_must_come_before_tau_stages():
         PAPER.with_options(reference=[TauFeedback(gain=1.0), CommandLead(time=0.4)])
     with pytest.raises(ValueError, match="list"):
         PAPER.with_options(reference={"stage": "command_lead", "time": 0.4})
+
+
+def test_a_shipped_set_loads_by_name_from_an_installed_package_layout(tmp_path):
+    """The wheel force-includes ``assets`` as ``coman_run_env/assets``: a copy of the package laid out that way, run
+    from an unrelated directory, loads ``"tracking"`` by name."""
+    import shutil
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    site = tmp_path / "site"
+    shutil.copytree(root / "coman_run_env", site / "coman_run_env", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(root / "assets" / "params", site / "coman_run_env" / "assets" / "params")
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    code = ("from coman_run_env import assets_dir; from coman_run_env.params import ControllerParams; "
+            "p = ControllerParams.load('tracking'); print(assets_dir(), [s.STAGE for s in p.reference])")
+    out = subprocess.run([sys.executable, "-c", code], cwd=work, env={"PYTHONPATH": str(site), "PATH": ""},
+                         capture_output=True, text=True, timeout=120, check=True).stdout
+    assert str(site / "coman_run_env" / "assets") in out and "['command_lead', 'tau_feedback']" in out

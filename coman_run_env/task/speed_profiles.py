@@ -360,10 +360,9 @@ def shaped_reference(command: Any, lead: float = 0.0, slope_window: float = REFE
     """The reference fed to the controller in place of the operator's command: a lead on its slope and/or bounds.
 
     The speed laws set the gait parameters of a speed at once, but the body needs about a second to reach that speed:
-    the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s. And the fall hazard of
-    the session-7 ``tracking_s7.json`` rises more than tenfold between 1.6 and 1.65 m/s at the old 125 µs physics step
-    (README, "What limits survival above 1.5 m/s").
-    This shaper offers a remedy for each:
+    the 1 s mean of the running speed trails a ramp of the command by ≈ 1.25 s; and the fall hazard rises steeply
+    with speed above about 1.6 m/s (README, "What limits survival above 1.5 m/s"). This shaper offers a remedy for
+    each, a lead and a cap:
 
         v_ref(t) = clip(c(t) + lead · (c(t) − c(t − h)) / h, v_min, v_max),   h = ``slope_window``.
 
