@@ -33,6 +33,7 @@ from numba import njit
 
 from .. import layout as L
 from ..layout import Block, Field
+from ..params.parameter_set import PAPER_MIN_STANCE
 
 __all__ = [
     "GaitConstants", "GAIT", "KinSegment", "KinBody", "KIN_SEGMENTS", "KIN_BODIES", "SHORT_FOOT_MASS",
@@ -50,8 +51,8 @@ class GaitConstants(NamedTuple):
     force_th_after: float = 20.0        # after the first strike [N]
     fz_clamp: float = 700.0             # |F_z| clamp [N]
     mean_samples: int = 50              # running-mean length [samples] (50 ms at 1 ms)
-    min_stance: float = 0.2             # minimum time since own strike before a take-off [s] (the paper's default
-                                        # of ControllerParams.min_stance)
+    min_stance: float = PAPER_MIN_STANCE  # minimum time since own strike before a take-off [s] (the paper's
+                                          # 0.2 s, the default of ControllerParams.min_stance)
     min_swing: float = 0.15             # minimum time since own take-off before a strike [s]
     wait_no_contact: float = 0.005      # a take-off needs > 5 ms since the last tick with contact [s]
     strike_max_pitch: float = 0.6       # strike needs signed foot pitch < 0.6 rad [rad]
