@@ -69,7 +69,7 @@ def agent_video(policy_path: Path, out: Path, duration: float, seed: int) -> Pat
     from baselines.rl.envs import make_env
     from baselines.rl.protocol import with_task
     from baselines.rl.runs import load_agent
-    from coman_run_env.rendering import record_video
+    from coman_run_env.video import record_video
 
     path = Path(policy_path)
     if path.is_dir():
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         if a.policy is not None:
             agent_video(a.policy, out, a.video_seconds, a.seed)
         else:
-            from coman_run_env.rendering import record_video
+            from coman_run_env.video import record_video
 
             record_video(out, params=params, target_speed=a.speed, duration=min(a.duration, a.video_seconds),
                          seed=a.seed, fidelity=a.fidelity)

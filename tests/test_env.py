@@ -584,7 +584,7 @@ def test_render_without_mode_returns_none():
 def test_record_video_writes_an_mp4(tmp_path):
     pytest.importorskip("imageio")
     pytest.importorskip("imageio_ffmpeg")
-    from coman_run_env.rendering import record_video
+    from coman_run_env.video import record_video
 
     out = record_video(tmp_path / "v.mp4", duration=0.2, fidelity=GAIT_FID, width=160, height=120)
     assert out.is_file() and out.stat().st_size > 1000
@@ -593,7 +593,7 @@ def test_record_video_writes_an_mp4(tmp_path):
 def test_write_mp4_without_imageio_gives_a_clear_error(monkeypatch, tmp_path):
     import builtins
 
-    from coman_run_env import rendering
+    from coman_run_env import video
 
     real_import = builtins.__import__
 
@@ -604,7 +604,7 @@ def test_write_mp4_without_imageio_gives_a_clear_error(monkeypatch, tmp_path):
 
     monkeypatch.setattr(builtins, "__import__", fake_import)
     with pytest.raises(ImportError, match=r"\[video\] extra"):
-        rendering.write_mp4(tmp_path / "x.mp4", [np.zeros((8, 8, 3), np.uint8)])
+        video.write_mp4(tmp_path / "x.mp4", [np.zeros((8, 8, 3), np.uint8)])
 
 
 def test_docstring_params_table_matches_the_computed_bounds():
