@@ -1,4 +1,4 @@
-"""The two simulator fidelities and the physics step each uses by default (DESIGN.md, Fidelity profiles).
+"""The two simulator fidelities and the physics step each uses by default (docs/architecture.md, Fidelity profiles).
 
 ``paper``: the paper's penalty contact and SEA motors, RK4 stages at 62.5 µs (``body.physics.PROFILES`` says why not
 the original's 125 µs). ``fast``: cheaper physics, one 1 ms step per controller tick. A parameter set records the step

@@ -9,7 +9,7 @@ uses its own block's constants unpacks :meth:`Block.offsets` into named constant
 readers and linters) and then calls :meth:`Block.export` with the same prefix, which fails if a name does not match
 its field. Nobody counts offsets by hand: a new field is one line in its block.
 
-Conventions (COMAN_MODEL.md §1): angles in rad, rates in rad/s, positions in m, forces in N, torques in N·m.
+Conventions (docs/model.md#conventions): angles in rad, rates in rad/s, positions in m, forces in N, torques in N·m.
 Hip + = extension, knee + = flexion, ankle + = plantar-flexion, torso/waist pitch + = forward lean,
 shoulder pitch + = arm backward, elbow + = forearm backward (the nominal −0.25 rad is a flexion).
 
@@ -177,7 +177,8 @@ M_ARM_L = 20
 SOL, TA, GAS, VAS, HAM, GLU, HFL, RF = range(8)     # offsets inside a leg block
 SFL, SET, EFL, EET = range(4)                       # offsets inside an arm block
 
-# --- The 8 speed-modulated parameters (CONTROLLER.md §11), in this order everywhere ---------------------------------
+# --- The 8 speed-modulated parameters (docs/controller.md#speed-laws), in this order everywhere
+# ---------------------------------
 SPEED_LAW_NAMES: tuple[str, ...] = ("tau", "k_HFL1", "k_HFL2", "k_HAM", "G_VAS", "G_GAS", "G_SOL", "G_ST")
 N_LAWS = 8
 
@@ -200,25 +201,28 @@ COUT = Block("controller outputs", (
     Field("flight", 1, "-", "1.0 if both legs are in (controller) swing"),
     Field("support_r", 1, "-", "support flag s_R"),
     Field("cpg_x", 6, "-", "Matsuoka firing states x1..x6"),
-    Field("pred_err_mean", 1, "s", "running mean of the strike-prediction error ē (CONTROLLER.md §8.4)"),
+    Field("pred_err_mean", 1, "s",
+          "running mean of the strike-prediction error ē (docs/controller.md#strike-prediction-error)"),
     Field("pred_err_count", 1, "-", "number of closed prediction events"),
     Field("torso_pitch_est", 1, "rad", "controller's (non-delayed) torso pitch estimate"),
     Field("v_ref_eff", 1, "m/s", "target speed fed to the speed laws this tick (v_c before the 6th strike)"),
     Field("laws", N_LAWS, "phys.", "current speed-law values, SPEED_LAW_NAMES order"),
-    Field("d_tilde_r", 1, "-", "COM–foot distance d~ (CONTROLLER.md §3)"),
+    Field("d_tilde_r", 1, "-", "COM–foot distance d~ (docs/controller.md#com-foot-distance)"),
     Field("d_tilde_l", 1, "-", "left leg"),
-    Field("cpg_phase_r", 1, "-", "CPG phase 1..4 of the right leg (CONTROLLER.md §8.5), 0 if none"),
+    Field("cpg_phase_r", 1, "-",
+          "CPG phase 1..4 of the right leg (docs/controller.md#leg-phases-from-the-cpg), 0 if none"),
     Field("cpg_phase_l", 1, "-", "left leg"),
 ))
 COUT.export(globals(), "C_", "N_COUT")
 
 # --- Physics status codes returned by physics_tick ------------------------------------------------------------------
 ST_OK = 0
-ST_FELL_HEIGHT = 1      # waist-to-lowest-sole height <= 0.15 m (FITNESS.md §4.1)
-ST_JOINT_LIMIT = 2      # a joint left its stop range (FITNESS.md §4.2)
-ST_UNSTABLE = 3         # NaN/inf or absurd state (FITNESS.md §4.3)
+ST_FELL_HEIGHT = 1      # waist-to-lowest-sole height <= 0.15 m (docs/model.md#stop-conditions)
+ST_JOINT_LIMIT = 2      # a joint left its stop range (docs/model.md#stop-conditions)
+ST_UNSTABLE = 3         # NaN/inf or absurd state (docs/model.md#stop-conditions)
 
-# --- Initial-state fields (Table I, OPTIMIZED_PARAMS.md §5); ControllerParams carries them under these names ----------
+# --- Initial-state fields (Table I, docs/parameter_sets.md#initial-state); ControllerParams carries them under these
+# names ----------
 INIT_FIELDS: tuple[str, ...] = (
     "vx_w", "z_w", "vz_w", "theta_w", "dtheta_w",
     "q_hip_r", "dq_hip_r", "q_knee_r", "dq_knee_r", "q_ankle_r", "dq_ankle_r",

@@ -1,13 +1,16 @@
 """One run of body + neuromuscular controller + task: ``Simulation``, ``simulate()`` and ``evaluate()``.
 
 The whole 1 ms tick — physics (contact, series-elastic actuators, MuJoCo integration), the controller and the fitness
-accumulators — runs inside one numba-compiled loop per :meth:`Simulation.advance` call (DESIGN.md, Principles).
+accumulators — runs inside one numba-compiled loop per :meth:`Simulation.advance` call (docs/architecture.md,
+Principles).
 Python only prepares the per-tick command arrays and reads results.
 
-Tick order (COMAN_MODEL.md §9, CONTROLLER.md §0): the run starts at t = 0 with zero torque references; each tick
+Tick order (docs/model.md#integration-and-the-physics-step, docs/controller.md#tick-order): the run starts at t = 0 with
+zero torque references; each tick
 first advances the physics by 1 ms (the low-level PI loop runs at the start of every tick except the first, so that
 the controller and PI loop are first called at t = 1 ms as in the original), then calls the controller with the
-sensors at the new time, then updates the metrics. A stop condition (FITNESS.md §4) ends the run at the tick where it
+sensors at the new time, then updates the metrics. A stop condition (docs/model.md#stop-conditions) ends the run at the
+tick where it
 occurs.
 
 Randomness: one seed is split with ``numpy.random.SeedSequence(seed).spawn(4)`` into independent streams for
@@ -46,9 +49,9 @@ from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, track
 __all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "stress_evaluate", "TRACE_KEYS", "TRACE_DT"]
 
 TICK = 1e-3
-"""Controller period [s] (COMAN_MODEL.md §9)."""
+"""Controller period [s] (docs/model.md#integration-and-the-physics-step)."""
 TRACE_DT = 0.01
-"""Trace sampling period [s] (DESIGN.md, Interfaces)."""
+"""Trace sampling period [s] (docs/architecture.md, Interfaces)."""
 _TRACE_EVERY = 10
 # Raw trace columns written by the kernel; ``v_mean_1s`` is derived from ``x`` afterwards.
 _TR_T, _TR_X, _TR_V, _TR_VREF, _TR_STRIKE_R, _TR_STRIKE_L, _TR_FLIGHT, _TR_VCMD = range(8)
@@ -62,8 +65,9 @@ SEA hinges (body.actuators.N_NOISY)."""
 
 
 DISTURBANCES = Block("per-run disturbance switches", (
-    Field("stim_noise", 1, "-", "1.0: the stimulation noise nodes act (CONTROLLER.md §10)"),
-    Field("ground", 1, "-", "1.0: the training ground grows (COMAN_MODEL.md §7.5)"),
+    Field("stim_noise", 1, "-",
+          "1.0: the stimulation noise nodes act (docs/controller.md#stimulation-noise-and-bounds)"),
+    Field("ground", 1, "-", "1.0: the training ground grows (docs/model.md#training-ground)"),
     Field("ground_t_start", 1, "s", "when its bumps start growing"),
     Field("ground_t_final", 1, "s", "when they reach their full height"),
     Field("ground_h_max", 1, "m", "their full height"),
@@ -162,8 +166,9 @@ class SimResult:
         t_end: time the run ended [s].
         status: ``layout.ST_*`` code of the end (0 = reached the horizon).
         unstable: the end was a numerical instability (NaN/inf), not a physical fall.
-        fitness: the paper's fitness (FITNESS.md) with its 7 components.
-        features: gait features of FITNESS.md §5 (stride frequency [Hz], stride length [m], flight ratio [-],
+        fitness: the paper's fitness (docs/fitness.md) with its 7 components.
+        features: gait features of docs/fitness.md#gait-features (stride frequency [Hz], stride length [m], flight ratio
+        [-],
             energy [J/(kg·m)], speed [m/s]).
         trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
             forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller
@@ -216,17 +221,22 @@ class Simulation:
     Args:
         params: controller parameter set (default ``ControllerParams.paper()``).
         fidelity: ``"paper"`` (SEA motors with the 1 kHz PI loop, the paper's penalty contact, reference-grade
-            integration) or ``"fast"`` (cheaper physics for large budgets); see DESIGN.md "Fidelity profiles".
+            integration) or ``"fast"`` (cheaper physics for large budgets); see docs/model.md#fidelity-profiles.
         seed: master seed; split into torque-noise, stimulation-noise, command and reset-noise streams.
-        duration: horizon t_final [s]; the fitness time and distance terms are normalised by it (FITNESS.md §2.4–2.5).
-        torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (COMAN_MODEL.md §8); on in evaluation runs.
-        stim_noise: ±5 % multiplicative stimulation noise (CONTROLLER.md §10); optimisation-only disturbance.
-        training_ground: the growing ground bumps after 10 s (COMAN_MODEL.md §7.5, body.contact.TrainingGround):
+        duration: horizon t_final [s]; the fitness time and distance terms are normalised by it
+        (docs/fitness.md#time-before-the-fall).
+        torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (docs/model.md#torque-noise); on in evaluation
+        runs.
+        stim_noise: ±5 % multiplicative stimulation noise (docs/controller.md#stimulation-noise-and-bounds);
+        optimisation-only disturbance.
+        training_ground: the growing ground bumps after 10 s (docs/model.md#training-ground,
+        body.contact.TrainingGround):
             trapezoids 40 mm long around the other foot's last strike, growing linearly to 15 mm at ``duration``;
             optimisation-only disturbance.
-        fitness_variant: ``"code"`` (as the original computed it, default) or ``"paper"`` (FITNESS.md §6).
+        fitness_variant: ``"code"`` (as the original computed it, default) or ``"paper"``
+        (docs/fitness.md#paper-and-code-variants).
         constant_command: whether the scored command is constant (exact original speed term) or time-varying
-            (speed term on the 1 s running mean, DESIGN.md Principles).
+            (speed term on the 1 s running mean, docs/architecture.md Principles).
         physics_kwargs: extra keyword arguments for :class:`~coman_run_env.body.physics.Physics`.
     """
 
@@ -250,7 +260,8 @@ class Simulation:
             1.0 if self.stim_noise else 0.0, 1.0 if training_ground else 0.0, g.t_start, self.duration, g.h_max)
         self.physics = Physics(fidelity, **dict(physics_kwargs or {}))
         self.controller = NeuromuscularController(self.params)
-        # FITNESS.md §5 windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for 20 s)
+        # docs/fitness.md#gait-features windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for
+        # 20 s)
         window = None if self.duration >= 30.0 else (0.2 * self.duration, 0.95 * self.duration)
         self.metrics = EpisodeMetrics(t_final=self.duration, variant=fitness_variant,
                                       constant_command=constant_command, feature_window=window)
@@ -300,7 +311,8 @@ class Simulation:
 
         Args:
             values: float[8], or ``None`` to restore the polynomial laws of the parameter set.
-            hold_until_switch: True (default, the paper's start-up rule, CONTROLLER.md §11): before the strike that
+            hold_until_switch: True (default, the paper's start-up rule, docs/controller.md#speed-laws): before the
+            strike that
                 switches the laws to v_ref (the 6th) the controller keeps its own laws at v_c, exactly as a speed
                 command is ignored until then, and the override takes effect from that strike on. False: the
                 override applies from the next tick, start-up included.
@@ -496,7 +508,8 @@ def simulate(params: ControllerParams | None = None, speed_profile: Callable | f
 
 @dataclass
 class EvalReport:
-    """Multi-run fitness as the original's ``speed_range_fitness`` computed it (FITNESS.md §1: mean over runs).
+    """Multi-run fitness as the original's ``speed_range_fitness`` computed it (docs/fitness.md#structure: mean over
+    runs).
 
     Attributes:
         fitness: mean total fitness over all (speed, seed) runs.
@@ -532,7 +545,8 @@ def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.
              command_range: tuple[float, float] = (1.25, 1.70), **physics_kwargs) -> EvalReport:
     """The paper's multi-speed fitness: one run per (constant speed, seed), fitness averaged over all runs.
 
-    The default speed sweep is the paper-era code's 1.30 … 1.70 m/s in 0.05 steps (FITNESS.md §1, OPTIMIZED_PARAMS.md
+    The default speed sweep is the paper-era code's 1.30 … 1.70 m/s in 0.05 steps (docs/fitness.md#structure,
+    docs/parameter_sets.md
     §7). Each run's seed is combined with its speed index so that runs at different speeds see independent noise.
 
     ``random_commands`` = K > 0 adds, per seed, K runs under seeded piecewise-random commands in ``command_range``

@@ -1,19 +1,21 @@
 """Gait features against measured speed (the paper's Fig. 5), ours beside the original's.
 
 Constant commands at each ``--speeds`` value, ``--seeds`` torque-noise seeds (90000 + k, never used by optimisation)
-× ``--duration`` s each. From every run's ``SimResult.features`` (FITNESS.md §5): stride frequency [Hz], stride length
+× ``--duration`` s each. From every run's ``SimResult.features`` (docs/fitness.md#gait-features): stride frequency [Hz],
+stride length
 [m], flight ratio [%] and energy of the 16 sagittal leg muscles per kg and metre [J/(kg·m)], against the measured
 speed ``features["speed"]`` (waist displacement from x = 10 m to 30 m over the elapsed time; if that is NaN — a short
 or slow run — the mean trace ``v`` over the analysis time window instead, flagged ``speed_fallback`` in the JSON).
 
-Runs are kept as in the original evaluation (FITNESS.md §5): |v̄ − v_ref| ≤ 0.1 m/s and t_end ≥ duration − 0.5 s;
+Runs are kept as in the original evaluation (docs/fitness.md#gait-features): |v̄ − v_ref| ≤ 0.1 m/s and t_end ≥ duration
+− 0.5 s;
 per speed we report mean ± population std over the kept runs and how many were kept (the original repeated runs
 until 10 were kept; here the number of seeds is fixed, so fewer may be).
 
 Outputs (``--out``, default ``runs/features``): ``features.json`` (rewritten after every finished run; failed runs
 recorded with their error; ``"complete": false`` until the end), ``features.md`` (ours beside the paper's, per
 v_ref), ``features_fig5.png`` (four panels against the measured speed, ours with error bars, the original's
-REFERENCE_RESULTS.md §2.1 values).
+docs/results.md#the-originals-published-results values).
 
 Usage: ``python -m eval.features [--params NAME|PATH] [--speeds 1.25:1.6:0.05] [--seeds 10] [--duration 30]
 [--workers auto] [--fidelity paper] [--out runs/features]``. Exit status 0, 1 if any run failed (recorded in the JSON),
@@ -105,12 +107,15 @@ _DIGITS = {"speed": 4, "stride_frequency": 4, "stride_length": 4, "flight_pct": 
 
 
 def markdown_table(rows: list[dict], config: dict) -> str:
-    """Markdown: per v_ref, ours (mean ± std over kept runs) beside the original's (REFERENCE_RESULTS.md §2.1)."""
+    """Markdown: per v_ref, ours (mean ± std over kept runs) beside the original's
+    (docs/results.md#the-originals-published-results)."""
     lines = ["# Gait features vs speed (Fig. 5): ours vs the original\n",
              f"params `{config['params_arg']}`, fidelity {config['fidelity']}, {config['seeds']} noisy seeds × "
              f"{config['duration']:g} s per v_ref (seeds {SEEDS.features_run}+k); kept = |v̄ − v_ref| ≤ "
-             f"{ACCEPT.max_speed_error} m/s and t_end ≥ duration − {ACCEPT.end_margin} s (FITNESS.md §5). "
-             "Original: 10 accepted 30 s runs per v_ref, REFERENCE_RESULTS.md §2.1. Mean ± population std.\n",
+             f"{ACCEPT.max_speed_error} m/s and t_end ≥ duration − {ACCEPT.end_margin} s "
+             f"(docs/fitness.md#gait-features). "
+             "Original: 10 accepted 30 s runs per v_ref, docs/results.md#the-originals-published-results. Mean ± "
+             "population std.\n",
              "| v_ref | kept | speed [m/s] ours | orig | stride freq [Hz] ours | orig | stride length [m] ours | orig "
              "| flight [%] ours | orig | energy [J/(kg·m)] ours | orig |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -5,8 +5,8 @@ Writes ``fidelity.json`` and ``fidelity.png`` (speed trace with its 1 s mean, an
 
 * noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
 * 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, median time of fall, mean speed while running;
-* gait features at 1.45–1.5 m/s against REFERENCE_RESULTS.md §2.1;
-* the first controller ticks and the first strikes against REFERENCE_RESULTS.md §4 (noise off);
+* gait features at 1.45–1.5 m/s against docs/results.md#the-originals-published-results;
+* the first controller ticks and the first strikes against docs/results.md#the-originals-published-results (noise off);
 * the physics-step study: the same 20 noisy seeds at 1.475 m/s at each step of ``--steps`` (default
   125, 62.5 and 31.25 µs): survival, fall hazard and speed, against the original's "about half survive". Its plot is
   ``fidelity_steps.png``.
@@ -29,7 +29,9 @@ from pathlib import Path
 import numpy as np
 
 from baselines.analysis.falls import hazard_per_100s
-from baselines.analysis.gait import PAPER_FIG5  # REFERENCE_RESULTS.md §2.1, one table for all eval commands
+from baselines.analysis.gait import (
+    PAPER_FIG5,  # docs/results.md#the-originals-published-results, one table for all eval commands
+)
 from baselines.command_line import (
     add_run_arguments,
     add_seeds_argument,
@@ -50,7 +52,8 @@ ORIGINAL_HAZARD_1P475 = 100.0 * np.log(2.0) / 70.0
 PAPER_FEATURES = {r.v_ref: {"speed": r.speed, "stride_frequency": r.stride_frequency,
                             "stride_length": r.stride_length, "flight_ratio": r.flight_pct / 100.0,
                             "energy_per_kg_m": r.energy} for r in PAPER_FIG5 if r.v_ref in (1.45, 1.50)}
-# REFERENCE_RESULTS.md §4: torque references [N·m] at t = 1, 2, 3, 5, 10, 20, 50, 100, 200 ms (noise off, v_ref 1.5)
+# docs/results.md#the-originals-published-results: torque references [N·m] at t = 1, 2, 3, 5, 10, 20, 50, 100, 200 ms
+# (noise off, v_ref 1.5)
 REF_TICKS_MS = (1, 2, 3, 5, 10, 20, 50, 100, 200)
 REF_TAU = {
     1: (120.418, 11.574, 0.000, -3.854, -16.029, 0.000, -4.230, 0.000, -40.041, -40.041),
@@ -181,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                                 "fitness_mean": float(np.mean([r["fitness"] for r in rs]))}
         print(f"  v_ref {v:.3f}: survived {surv}/{len(rs)}, median fall time "
               f"{np.median(tf) if tf else float('nan'):.1f} s, mean speed {np.mean(vs) if vs else float('nan'):.3f}")
-    print("gait features (30 s, 3 noisy seeds) vs the original (REFERENCE_RESULTS.md §2.1):")
+    print("gait features (30 s, 3 noisy seeds) vs the original (docs/results.md#the-originals-published-results):")
     for v in (1.45, 1.5):
         rs = [r for r in results[2 + 2 * args.seeds:] if r["speed"] == v and not r["fell"]]
         feats = {k: float(np.nanmean([r["features"].get(k, np.nan) for r in rs])) if rs else None

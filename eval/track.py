@@ -34,7 +34,8 @@ noise; ground bumps after 10 s, growing to 15 mm at the horizon; ``simulate``'s 
 torque noise. They make falls more frequent, so that a stress screen tells candidates apart in fewer runs than the
 evaluation itself; an evaluation for the issue's bars leaves them off (the default).
 
-Paper values printed beside them (REFERENCE_RESULTS.md §1): |acceleration| ≈ 0.145 m/s², floor ≈ 1.3 m/s for the
+Paper values printed beside them (docs/results.md#the-originals-published-results): |acceleration| ≈ 0.145 m/s², floor ≈
+1.3 m/s for the
 1.25 command, stable tracking 1.3–1.6 m/s.
 
 Seeds never used by optimisation: run seeds 70000 + k, command seeds 80000 + j (both written into the JSON).
@@ -127,7 +128,7 @@ def print_table(summary: dict[str, dict], overall: dict, random: dict | None = N
     p = PAPER_TRACKING
     print(f"{'paper':>10s} {'(70 s)':>9s} {'':>12s} {'':>12s} {p.acceleration:>12.3f} {-p.acceleration:>13.3f} "
           f"{'>' + format(p.floor, '.2f'):>12s} {f'{p.stable_min:.2f}–{p.stable_max:.2f}':>15s}"
-          "   (REFERENCE_RESULTS.md §1)")
+          "   (docs/results.md#the-originals-published-results)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -233,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def plot_fig3(tr: dict, r: dict, path: Path) -> None:
     """Fig. 3 style: command dashed, 1 s centred mean solid (the trailing mean shifted by −0.5 s, as Fig. 3 plots a
-    centred average, REFERENCE_RESULTS.md §2.3), raw waist speed thin; the paper's stable band shaded."""
+    centred average, docs/results.md#the-originals-published-results), raw waist speed thin; the paper's stable band
+    shaded."""
     import matplotlib
 
     matplotlib.use("Agg")

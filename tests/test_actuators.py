@@ -1,4 +1,5 @@
-"""Series-elastic actuators, PI loop, ideal torque and torque noise (COMAN_MODEL.md §5, §8)."""
+"""Series-elastic actuators, PI loop, ideal torque and torque noise (docs/model.md#actuators,
+docs/model.md#torque-noise)."""
 
 from __future__ import annotations
 
@@ -173,7 +174,7 @@ def test_noise_at_nodes_and_beyond_end() -> None:
 
 
 def test_every_actuator_has_a_torque_noise_channel() -> None:
-    # COMAN_MODEL.md §8: one independent noise signal per motor, the SEA-held hinges included
+    # docs/model.md#torque-noise: one independent noise signal per motor, the SEA-held hinges included
     assert A.N_NOISY == A.N_ACT
     phys = P.Physics(contact="none")
     held = A.A_HELD0

@@ -1,4 +1,4 @@
-"""Paper contact law (COMAN_MODEL.md §7.2–7.4): single-point forces, state machine, clamp, planar row equivalence."""
+"""Paper contact law (docs/model.md#feet): single-point forces, state machine, clamp, planar row equivalence."""
 
 from __future__ import annotations
 

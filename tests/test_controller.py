@@ -28,7 +28,8 @@ P = ControllerParams.paper()
 ROOT = Path(__file__).resolve().parents[1]
 LEG_ANGLES = (("hip_r", L.J_HIP_R), ("knee_r", L.J_KNEE_R), ("ankle_r", L.J_ANKLE_R), ("hip_l", L.J_HIP_L),
               ("knee_l", L.J_KNEE_L), ("ankle_l", L.J_ANKLE_L))
-SH_RATE = 4.87004676            # shoulder pitch rates of the initial state [rad/s] (OPTIMIZED_PARAMS.md §5)
+# shoulder pitch rates of the initial state [rad/s] (docs/parameter_sets.md#initial-state)
+SH_RATE = 4.87004676
 
 
 def table_i_sensors(t: float = 1e-3, params: ControllerParams = P, dq_scale: float = 1.0) -> np.ndarray:
@@ -51,7 +52,7 @@ def table_i_sensors(t: float = 1e-3, params: ControllerParams = P, dq_scale: flo
     return x
 
 
-# REFERENCE_RESULTS.md §4, t = 1 ms (torque noise off)
+# docs/results.md#the-originals-published-results, t = 1 ms (torque noise off)
 REF_TAU = {L.J_HIP_R: 120.418, L.J_KNEE_R: 11.574, L.J_ANKLE_R: 0.0, L.J_HIP_L: -3.854, L.J_KNEE_L: -16.029,
            L.J_ANKLE_L: 0.0, L.J_SH_R: -4.230, L.J_SH_L: 0.0, L.J_ELB_R: -40.041, L.J_ELB_L: -40.041}
 REF_S_R = (0.0155, 0.0266, 0.1365, 0.0269, 0.1289, 0.2991, 0.5239, 0.2369)

@@ -31,7 +31,7 @@ def _onsets(t, x, after):
 
 
 def _matsuoka_rhs(_t, s, tau):
-    """Independent restatement of CONTROLLER.md §8.1 (inhibition matrix form) for scipy."""
+    """Independent restatement of docs/controller.md#cpg-dynamics (inhibition matrix form) for scipy."""
     ba, bb, bc, ga, gb, gc, ea, eb, ec, ed, ee, ef, eg = K
     x, v = s[:6], s[6:]
     y = np.maximum(x, 0.0)
@@ -49,7 +49,8 @@ def _matsuoka_rhs(_t, s, tau):
 
 # ------------------------------------------------------------------------------------------------- reference states
 def _scripted_run(t_end_ms, strike_ms=78):
-    """Open-loop CPG of the first ticks of the paper-era run (REFERENCE_RESULTS.md §4): flight until the first right
+    """Open-loop CPG of the first ticks of the paper-era run (docs/results.md#the-originals-published-results): flight
+    until the first right
     strike at 78 ms, then right stance (s_R = 1, n_s = 1); τ = K_τ (first six strikes)."""
     c = C.init_cpg_state()
     out = {}
@@ -97,13 +98,14 @@ def test_free_oscillation_period_matches_an_independent_integration():
     x5 = sol.sol(tt)[4]
     period_ref = np.mean(np.diff(_onsets(tt, x5, 1.5)))
     assert period == pytest.approx(period_ref, rel=2e-3)
-    # at the 1 ms tick the period is ≈ 0.5 s, i.e. a ≈ 2 Hz stride (REFERENCE_RESULTS.md §3 item 4)
+    # at the 1 ms tick the period is ≈ 0.5 s, i.e. a ≈ 2 Hz stride (docs/results.md#the-originals-published-results item
+    # 4)
     t, xs = _free_run(tau, 1e-3, 3.0)
     assert 0.47 <= np.mean(np.diff(_onsets(t, xs[:, 4], 1.5))) <= 0.52
 
 
 def test_natural_firing_order():
-    """N5 → N1/N3 → N2 → N4/N6 → N5 (CONTROLLER.md §8.1)."""
+    """N5 → N1/N3 → N2 → N4/N6 → N5 (docs/controller.md#cpg-dynamics)."""
     t, xs = _free_run(TAU, 1e-4, 3.0)
     t5 = _onsets(t, xs[:, 4], 1.5)[0]
     nxt = [(_onsets(t, xs[:, j], t5)[0]) for j in range(6)]

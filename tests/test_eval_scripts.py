@@ -173,7 +173,8 @@ def test_measured_speed_falls_back_to_the_trace_mean_over_the_window():
 
 def test_paper_fig5_table_covers_fig5_speeds_and_spot_values():
     assert [r.v_ref for r in F.PAPER_FIG5] == list(parse_speeds("1.25:1.6:0.05"))
-    row = F.paper_row(1.45)        # REFERENCE_RESULTS.md §2.1, row v_ref = 1.45, typed in again here
+    # docs/results.md#the-originals-published-results, row v_ref = 1.45, typed in again here
+    row = F.paper_row(1.45)
     assert (row.speed, row.stride_frequency, row.stride_length, row.flight_pct, row.energy) == (
         1.4341, 2.0187, 0.7107, 29.90, 8.4311)
 

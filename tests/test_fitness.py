@@ -1,4 +1,5 @@
-"""The 7 fitness components (FITNESS.md §2, §6) fed with synthetic sensor / controller arrays through the kernel."""
+"""The 7 fitness components (docs/fitness.md#components, docs/fitness.md#paper-and-code-variants) fed with synthetic
+sensor / controller arrays through the kernel."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from coman_run_env.task import metabolics as met
 from coman_run_env.task.speed_profiles import fig3_like, piecewise_random, ramp
 
 DT = 0.001
-FLIGHT_BEFORE_START = 250.0 * math.exp(-450.0 * 0.1**2)     # 2.7772 (FITNESS.md §2.6)
+FLIGHT_BEFORE_START = 250.0 * math.exp(-450.0 * 0.1**2)     # 2.7772 (docs/fitness.md#flight-phase)
 
 
 def arrays() -> tuple[np.ndarray, np.ndarray]:

@@ -1,4 +1,4 @@
-"""Online Fig. 5 gait analysis (FITNESS.md §5) on synthetic 1 kHz traces with known gait features."""
+"""Online Fig. 5 gait analysis (docs/fitness.md#gait-features) on synthetic 1 kHz traces with known gait features."""
 
 from __future__ import annotations
 

@@ -162,7 +162,7 @@ def test_lumped_segments_match_the_pack_table():
     p = G.segment_mass_properties()
     for seg, (m, cx, cz) in {"thigh_r": (3.617306, 0.000740, -0.100464), "shank_l": (2.139739, 0.001922, -0.125144),
                              "upperarm_r": (2.390890, 0.002092, -0.045280)}.items():
-        assert p[seg] == pytest.approx((m, cx, cz), abs=1e-6)                # COMAN_MODEL.md §3 (x, z)
+        assert p[seg] == pytest.approx((m, cx, cz), abs=1e-6)                # docs/model.md#bodies-and-masses (x, z)
     mw, xw, zw = p["waist"]
     mt, xt, zt = p["torso"]
     seg = next(s for s in G.KIN_SEGMENTS if s.name == "torso")

@@ -1,4 +1,5 @@
-"""Bhargava 2004 energy rate (FITNESS.md §2.7) and the 50-muscle energy table (CONTROLLER.md §5)."""
+"""Bhargava 2004 energy rate (docs/fitness.md#metabolic-energy) and the 50-muscle energy table
+(docs/controller.md#muscle-geometry)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from hypothesis import strategies as st
 from coman_run_env import layout
 from coman_run_env.task import metabolics as met
 
-SOL = (0.24, 0.81)      # m_mtu [kg], λ of SOL (CONTROLLER.md §5.1)
+SOL = (0.24, 0.81)      # m_mtu [kg], λ of SOL (docs/controller.md#leg-muscles)
 
 
 def test_length_factor_follows_the_four_pieces():
@@ -82,7 +83,7 @@ def test_held_table_has_the_26_energy_only_muscles():
             assert base + side in names
     for base in ("BFL", "BET", "BTR", "BTL", "BRR", "BRL"):
         assert base in names
-    # 24 sagittal + 26 held = the original's 50 muscles (FITNESS.md §2.7)
+    # 24 sagittal + 26 held = the original's 50 muscles (docs/fitness.md#metabolic-energy)
     assert len(met.SAGITTAL_ENERGY_TABLE) + len(names) == 50
 
 

@@ -1,4 +1,4 @@
-"""Model facts of assets/coman.xml and assets/scene.xml and the robot module (COMAN_MODEL.md §2–§7)."""
+"""Model facts of assets/coman.xml and assets/scene.xml and the robot module (docs/model.md#bodies-and-masses–§7)."""
 
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def test_com_matches_pack_exactly_at_home_with_held_joints_at_zero(model: mujoco
     ("toe_r", 0.2449, 3.316e-05), ("thigh_l", 3.617306, 0.0265146), ("forearm_l", 0.633069, 0.00027781),
 ])
 def test_fused_segments_match_lumped_table(model: mujoco.MjModel, body: str, mass: float, iyy: float) -> None:
-    """COMAN_MODEL.md §3 lumped planar segments: welded children fused into their jointed parent."""
+    """docs/model.md#bodies-and-masses lumped planar segments: welded children fused into their jointed parent."""
     b = model.body(body).id
     assert model.body_mass[b] == pytest.approx(mass, rel=1e-6)
     rot = np.zeros(9)
@@ -208,7 +208,8 @@ def test_initial_state_follows_table_one() -> None:
 
 
 def test_initial_state_is_in_flight_right_leg_landing_first() -> None:
-    """OPTIMIZED_PARAMS.md §5 [DERIVED]: both feet airborne, the right heel about 4.5 cm above the ground."""
+    """docs/parameter_sets.md#initial-state [DERIVED]: both feet airborne, the right heel about 4.5 cm above the
+    ground."""
     m = R.load_model()
     idx = R.RobotIndex.from_model(m)
     d = mujoco.MjData(m)
@@ -243,7 +244,7 @@ PACK_STOP_RANGES_DEG = {
     "shoulder_r": (-90.0, 90.0), "elbow_r": (-120.0, 45.0), "shoulder_l": (-90.0, 90.0), "elbow_l": (-120.0, 45.0),
     "waist": (-60.0, 90.0), "toe_r": (-45.0, 45.0), "toe_l": (-45.0, 45.0),
 }
-"""COMAN_MODEL.md §5 table and §6 (toes ±45°) [deg], in STOP_JOINTS order."""
+"""docs/model.md#actuators table and §6 (toes ±45°) [deg], in STOP_JOINTS order."""
 
 
 def test_stop_ranges_are_read_from_the_model_and_equal_the_pack_table(model: mujoco.MjModel) -> None:

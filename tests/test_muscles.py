@@ -88,7 +88,7 @@ def test_rf_knee_arm_follows_the_coded_law():
     rf_knee = M.LEG_MUSCLE_TABLE[L.RF].arms[0]
     pmax = math.radians(rf_knee.phi_max_deg)
     r = [M.moment_arm(M.LAW_COS, rf_knee.r0, pmax, M.RF_KNEE_K_CODED, math.radians(d)) for d in (0, 40, 55, 135)]
-    np.testing.assert_allclose(r, [-0.0068, -0.0260, -0.0228, 0.026], atol=1e-4)     # CONTROLLER.md §5.1
+    np.testing.assert_allclose(r, [-0.0068, -0.0260, -0.0228, 0.026], atol=1e-4)     # docs/controller.md#leg-muscles
     assert abs(M.moment_arm(M.LAW_COS, 0.026, pmax, M.RF_KNEE_K_CODED, math.radians(87.0))) < 5e-4
 
 
@@ -140,7 +140,7 @@ def test_torque_signs_match_the_muscle_roles():
 
 # ------------------------------------------------------------------------------------------------- the step
 def _reference_hill_tick(a_prev, l_ce, s, l_mtu, m, dt=1e-3, n_sub=5):
-    """Independent plain-Python restatement of CONTROLLER.md §4 built from the element functions."""
+    """Independent plain-Python restatement of docs/controller.md#muscles built from the element functions."""
     a = (dt / 0.01 * s + a_prev) / (1 + dt / 0.01)
     out = None
     for _ in range(n_sub):
@@ -186,7 +186,8 @@ def test_muscles_step_equals_hill_step_and_joint_torques_for_all_24():
 
 
 def test_first_tick_transient_from_l_opt_is_a_saturated_eccentric_stretch():
-    """Right GLU at t = 1 ms (CONTROLLER.md §4): l_ce = l_opt, l_mtu stretched → f_v = 1.5 (v = +v_max) in the first
+    """Right GLU at t = 1 ms (docs/controller.md#muscles): l_ce = l_opt, l_mtu stretched → f_v = 1.5 (v = +v_max) in the
+    first
     four sub-steps, so F_m = F_max((l_mtu − l_opt − 4 h v_max l_opt − l_slack)/(l_slack ε_ref))²."""
     glu = M.LEG_MUSCLE_TABLE[L.GLU]
     q_hip = -0.77071918 - 3.83071851e-3                     # Table I hip angle + rate · 1 ms
@@ -197,7 +198,8 @@ def test_first_tick_transient_from_l_opt_is_a_saturated_eccentric_stretch():
     hand = glu.F_max * ((l_mtu - glu.l_opt - 4 * h * glu.v_max * glu.l_opt - glu.l_slack) / glu.l_slack / 0.04) ** 2
     assert f_m == pytest.approx(hand, rel=1e-12)
     assert v == pytest.approx(glu.v_max * glu.l_opt)
-    assert f_m == pytest.approx(2351.24, rel=2e-3)          # REFERENCE_RESULTS.md §4 (angles extrapolated)
+    # docs/results.md#the-originals-published-results (angles extrapolated)
+    assert f_m == pytest.approx(2351.24, rel=2e-3)
 
 
 def test_initial_state_is_l_opt_and_zero_activation():

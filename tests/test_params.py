@@ -30,7 +30,8 @@ from coman_run_env.params import (
 
 PAPER = ControllerParams.paper()
 
-# OPTIMIZED_PARAMS.md §4, PAPER set (v_c = 1.5): tabulated effective values, printed to 5 significant digits.
+# docs/parameter_sets.md#reduced-optimisation-bounds, PAPER set (v_c = 1.5): tabulated effective values, printed to 5
+# significant digits.
 EFFECTIVE_TABLE = {
     1.25: (0.056149, 7.5021, 7.1518, 7.284, 1.3687, 12.364, 3.7452, 5.1171),
     1.50: (0.05286, 6.6361, 9.5033, 5.9935, 2.5368, 10.804, 4.6046, 6.9135),

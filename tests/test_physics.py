@@ -397,7 +397,8 @@ def test_fresh_process_first_simulation_is_fast_with_cache() -> None:
 
 
 def test_held_torso_yaw_and_shoulder_joints_start_at_zero_and_settle_at_their_references() -> None:
-    """COMAN_MODEL.md §4–5, OPTIMIZED_PARAMS.md §5: WaistYaw and the shoulder roll/yaw joints are SEA position loops
+    """docs/model.md#joints, docs/parameter_sets.md#initial-state: WaistYaw and the shoulder roll/yaw joints are SEA
+    position loops
     that start at 0 and are driven to 0, ∓0.09 and ∓0.14 rad from t = 0; welded variant at the references."""
     phys = P.Physics("paper")
     assert all(j >= 0 for j in phys.index.held)

@@ -176,19 +176,38 @@ def _check_target(source: Path, target: str) -> str | None:
     return None
 
 
-def test_docs_links_and_citation_map_anchors_resolve():
+def _tracked_files(*patterns: str) -> list[Path]:
+    out = subprocess.run(["git", "ls-files", *patterns], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    return [ROOT / line for line in out.splitlines() if (ROOT / line).is_file()]
+
+
+def test_docs_links_resolve():
     problems = []
     for md in [README, ROOT / "CHANGELOG.md", ROOT / "eval" / "results" / "README.md", *sorted(DOCS.glob("*.md"))]:
         for target in re.findall(r"\]\(([^)\s]+)\)", md.read_text(encoding="utf-8")):
             if not target.startswith(("http://", "https://", "mailto:")):
                 problems.append(_check_target(md, target))
-    rows = (DOCS / "citations.tsv").read_text(encoding="utf-8").splitlines()
-    assert rows[0] == "citation\tdocs"
-    for row in rows[1:]:
-        citation, target = row.split("\t")
-        problems.append(_check_target(ROOT / "README.md", target))
     problems = [p for p in problems if p]
     assert not problems, "\n".join(problems)
+
+
+def test_every_docs_citation_in_code_and_data_resolves_to_a_heading():
+    cited = re.compile(r"docs/([a-z_]+\.md)(?:#([a-z0-9_-]+))?")
+    problems = set()
+    for f in _tracked_files("*.py", "*.json", "*.md", "*.toml"):
+        for page, anchor in cited.findall(f.read_text(encoding="utf-8")):
+            problem = _check_target(README, f"docs/{page}" + (f"#{anchor}" if anchor else ""))
+            if problem:
+                problems.add(f"{f.relative_to(ROOT)}: {problem}")
+    assert not problems, "\n".join(sorted(problems))
+
+
+def test_no_file_cites_a_document_outside_the_repository():
+    outside = re.compile(r"(CONTROLLER|COMAN_MODEL|FITNESS|OPTIMIZED_PARAMS|REFERENCE_RESULTS|DESIGN|ERRATA)\.md")
+    hits = [f"{f.relative_to(ROOT)}: {m.group(0)}" for f in _tracked_files()
+            if f.suffix in (".py", ".md", ".json", ".toml", ".yml", ".txt", ".csv", ".tsv", "")
+            for m in outside.finditer(f.read_text(encoding="utf-8", errors="replace"))]
+    assert not hits, hits
 
 
 def test_docs_carry_no_session_or_issue_numbers():

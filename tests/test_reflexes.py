@@ -80,7 +80,8 @@ def test_stance_torso_pd_recruits_extensors_when_leaning_forward():
 
 
 def test_first_tick_hip_stimulations_of_the_reference():
-    """REFERENCE_RESULTS.md §4: delayed pitch 0 → right HFL = S0_HFL,st + K_HFL θ_ref = 0.5239."""
+    """docs/results.md#the-originals-published-results: delayed pitch 0 → right HFL = S0_HFL,st + K_HFL θ_ref =
+    0.5239."""
     assert stims(y=(1e-3 / P["K_tau"], 0, 0, 0, 0))["HFL"] == pytest.approx(0.5239, abs=5e-5)
     # left leg, N5 firing: HFL = k_HFL,2 y5, GLU/HAM by force feedback (zero delayed force)
     s = stims(y=(0.0, 0.0, 1e-3 / P["K_tau"], 0.0, 0.0))

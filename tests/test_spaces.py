@@ -143,7 +143,7 @@ def test_reduced_space_bounds_are_the_pack_bounds_within_controller_params_bound
 
 def test_reduced_space_warns_when_pack_bounds_exceed_controller_params_bounds():
     if not reduced_bound_conflicts():
-        pytest.skip("ControllerParams bounds admit every OPTIMIZED_PARAMS.md §4 bound")
+        pytest.skip("ControllerParams bounds admit every docs/parameter_sets.md#reduced-optimisation-bounds bound")
     with pytest.warns(UserWarning, match="intersection"):
         make_space("reduced")
 

@@ -46,7 +46,7 @@ from coman_run_env.task.speed_profiles import parse_speeds  # noqa: F401  (re-ex
 log = logging.getLogger("train.optimize")
 
 TRACKING_SPEEDS = "1.3:1.7:0.05"
-"""Default speed sweep of the tracking space: the paper-era code's 1.30 … 1.70 m/s (OPTIMIZED_PARAMS.md §7)."""
+"""Default speed sweep of the tracking space: the paper-era code's 1.30 … 1.70 m/s (docs/optimizers.md#pso)."""
 EVAL_TIMEOUT_BASE_S = 120.0
 EVAL_TIMEOUT_PER_SIM_S = 20.0
 """``--eval-timeout auto`` = 120 s + 20 × the nominal simulated seconds of one evaluation (a hang detector that

@@ -25,7 +25,8 @@ class Fig5Row(NamedTuple):
     energy_std: float
 
 
-# REFERENCE_RESULTS.md §2.1 (resultsR/run_features/run_features.py; mean ± population std of 10 accepted runs)
+# docs/results.md#the-originals-published-results (resultsR/run_features/run_features.py; mean ± population std of 10
+# accepted runs)
 PAPER_FIG5: tuple[Fig5Row, ...] = (
     Fig5Row(1.25, 1.3119, 0.0049, 1.9305, 0.0028, 0.6797, 0.0019, 29.22, 1.12, 9.0023, 0.0409),
     Fig5Row(1.30, 1.3370, 0.0035, 1.9479, 0.0018, 0.6863, 0.0010, 29.55, 0.75, 8.8625, 0.0139),
@@ -39,7 +40,7 @@ PAPER_FIG5: tuple[Fig5Row, ...] = (
 
 
 class AcceptRule(NamedTuple):
-    """Which runs the original's Fig. 5 analysis kept (FITNESS.md §5)."""
+    """Which runs the original's Fig. 5 analysis kept (docs/fitness.md#gait-features)."""
 
     max_speed_error: float = 0.1      # |v̄ − v_ref| ≤ this [m/s]
     end_margin: float = 0.5           # t_end ≥ duration − this [s]

@@ -17,7 +17,8 @@ from coman_run_env.task.stress import STRESS_SCORING, step_irregularity, trackin
 
 
 class PaperTracking(NamedTuple):
-    """Published tracking results of Fig. 3 (REFERENCE_RESULTS.md §1, "Speed range and tracking")."""
+    """Published tracking results of Fig. 3 (docs/results.md#the-originals-published-results, "Speed range and
+    tracking")."""
 
     acceleration: float = 0.145            # |acceleration| and |deceleration| during speed changes [m/s²]
     floor: float = 1.30                    # actual speed "hovered above" this for the 1.25 m/s command [m/s]

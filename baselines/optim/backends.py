@@ -4,7 +4,7 @@ generators seeded from the run seed (:func:`coman_run_env.seeding.derive_seed`) 
 resumed from a checkpoint continues exactly.
 
 Constants: PSO uses the original repository's MPI PSO settings ω = 0.9, φ_p = φ_g = 0.6, 50 particles
-(OPTIMIZED_PARAMS.md §7); the paper's own run was 350 particles × 100 generations, see :data:`PAPER_RUN`.
+(docs/optimizers.md#pso); the paper's own run was 350 particles × 100 generations, see :data:`PAPER_RUN`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ ALGORITHMS: tuple[str, ...] = ("pso", "cma")
 
 
 class PSOConstants(NamedTuple):
-    """PSO settings of the original repository's own MPI PSO (OPTIMIZED_PARAMS.md §7)."""
+    """PSO settings of the original repository's own MPI PSO (docs/optimizers.md#pso)."""
 
     omega: float = 0.9      # inertia ω
     phi_p: float = 0.6      # cognitive (particle-best) weight φ_p
@@ -36,7 +36,8 @@ PSO_REPOSITORY = PSOConstants()
 
 
 class PaperRun(NamedTuple):
-    """The cluster PSO job that produced the paper's set (OPTIMIZED_PARAMS.md §2, §7)."""
+    """The cluster PSO job that produced the paper's set (docs/parameter_sets.md#parameters-and-bounds,
+    docs/optimizers.md#pso)."""
 
     particles: int = 350
     generations: int = 100

@@ -101,7 +101,7 @@ def _evaluate_stress(task: EvalTask) -> EvalOutcome:
 
 
 SIM_OBJECTIVES: dict[str, Any] = {"sim": _evaluate_sim, "survival": _evaluate_survival, "stress": _evaluate_stress}
-"""Simulator objectives by name: ``sim`` = the paper's fitness (FITNESS.md), ``survival`` = the survival score of
+"""Simulator objectives by name: ``sim`` = the paper's fitness (docs/fitness.md), ``survival`` = the survival score of
 ``coman_run_env.task.robustness``, ``stress`` = the stress-tracking score of ``coman_run_env.task.stress`` (the last
 two are not in the paper; robustness objectives)."""
 

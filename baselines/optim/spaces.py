@@ -1,7 +1,8 @@
 """Named search spaces over :class:`~coman_run_env.params.ControllerParams`: which parameters an optimiser searches.
 
 Every space maps the unit cube [0, 1]^n to a full parameter set and back, with physical value
-``lower + x·(upper − lower)`` per coordinate (OPTIMIZED_PARAMS.md §2: the original optimisers manipulated exactly
+``lower + x·(upper − lower)`` per coordinate (docs/parameter_sets.md#parameters-and-bounds: the original optimisers
+manipulated exactly
 such normalised values). Parameters a space does not search keep the values of its *base* set (default: the paper's
 set, ``ControllerParams.paper()``; the command line's ``--init`` file replaces it).
 
@@ -9,9 +10,12 @@ Spaces (:data:`SPACES`):
 
 * ``initial`` -- one target speed: every parameter the paper's optimisation searched (the CPG's γ_a..γ_c and
   η_a..η_e, the 20 speed-law coefficients, θ_ref, φ_h,ref, k_φ,k, the 40 reflex parameters) plus the initial state of
-  Table I (all of OPTIMIZED_PARAMS.md §5's fields except ẋ_w, which Table I does not list and the paper fixed at
-  1.5 m/s). Not searched: β_a..β_c, η_f, η_g (fixed code defaults in the paper-era run, OPTIMIZED_PARAMS.md §3) and
-  the dead parameters (no effect, CONTROLLER.md §9.3). Bounds: ``ControllerParams.bounds`` (paper-era code bounds,
+  Table I (all of docs/parameter_sets.md#initial-state's fields except ẋ_w, which Table I does not list and the paper
+  fixed at
+  1.5 m/s). Not searched: β_a..β_c, η_f, η_g (fixed code defaults in the paper-era run,
+  docs/parameter_sets.md#parameters-and-bounds) and
+  the dead parameters (no effect, docs/controller.md#inert-parameters). Bounds: ``ControllerParams.bounds`` (paper-era
+  code bounds,
   Table I ranges), with :data:`~coman_run_env.params.PAPER_ERA_SEARCH_BOUNDS` where this project widened a bound.
 * ``tracking`` -- a list of speeds: the 20 speed-law coefficients (K, L, M of the 8 laws) plus θ_ref, φ_h,ref and
   k_φ,k (23 coordinates), bounds ``ControllerParams.bounds``.
@@ -25,7 +29,8 @@ Spaces (:data:`SPACES`):
   bound 0.1, and the falls we traced start with a short swing whose knee never extends because stance preparation
   waits for the foot to come within d_sp of the COM.
 * ``reduced`` -- one target speed: the 11 key quantities of Fig. 2 / Table I (the 8 speed-law values, θ_ref,
-  φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`, OPTIMIZED_PARAMS.md §4). A searched
+  φ_h,ref, k_φ,k) with the reduced optimisations' bounds (:data:`REDUCED_BOUNDS`,
+  docs/parameter_sets.md#reduced-optimisation-bounds). A searched
   speed-law value becomes the law's constant term K and the law is made constant: its L and M terms are set to 0.
   Where ``ControllerParams`` bounds do not admit 0 for an L or M term, the space instead sets the set's speed-law
   centre v_c to the target speed (then v* = v_ref − v_c = 0 at that speed, so every law equals K there, before and
@@ -253,7 +258,8 @@ def tracking_names(base: ControllerParams) -> list[str]:
 
 
 class BoundConflict(NamedTuple):
-    """A reduced-space bound (OPTIMIZED_PARAMS.md §4) that ControllerParams does not admit."""
+    """A reduced-space bound (docs/parameter_sets.md#reduced-optimisation-bounds) that ControllerParams does not
+    admit."""
 
     coordinate: str
     param: str
@@ -324,7 +330,8 @@ def make_space(name: str, base: ControllerParams | None = None, speed: float | N
         return SearchSpace(name, [_param_coord(base, n) for n in initial_names(base)], base, speed)
     conflicts = reduced_bound_conflicts(base)
     if conflicts:
-        warnings.warn("reduced space: OPTIMIZED_PARAMS.md §4 bounds exceed ControllerParams bounds, using the "
+        warnings.warn("reduced space: docs/parameter_sets.md#reduced-optimisation-bounds bounds exceed "
+                      "ControllerParams bounds, using the "
                       "intersection for " + ", ".join(f"{c.coordinate} {c.reduced} vs {c.param} {c.params_bounds}"
                                                        for c in conflicts), UserWarning, stacklevel=2)
     zero_terms = [t for law in SPEED_LAWS for t in (law.L, law.M) if t is not None]

@@ -1,6 +1,6 @@
 """Low-level actuation: series-elastic motors with the 1 kHz PI torque loop, or ideal torque; torque-sensor noise.
 
-Series-elastic actuator (COMAN_MODEL.md §5 [CODE]), all quantities at the joint side (no gear ratio):
+Series-elastic actuator (docs/model.md#actuators [CODE]), all quantities at the joint side (no gear ratio):
 
 * joint torque  τ = K_s·(q_m − q) + D_s·(q̇_m − q̇)                       [N·m]
 * motor         J·q̈_m = V_T·u − D·q̇_m − τ + s·A_co·sgn(q̇)               (q̇ = joint rate)
@@ -8,7 +8,7 @@ Series-elastic actuator (COMAN_MODEL.md §5 [CODE]), all quantities at the joint
   apparent sign slip of the original) or s = −1 (``"dissipative"``).
 * PI loop, once per 1 ms controller tick, zero-order hold on u:
   τ_des = P_stiff·(q_ref − q_m) − D_damp·q̇_m + τ_ref;  e = τ_des − τ + n  (n = torque-sensor noise added to the
-  error, COMAN_MODEL.md §8);  ∫e += Δt·(e + e_prev)/2 (trapezoidal, never reset, no anti-windup);
+  error, docs/model.md#torque-noise);  ∫e += Δt·(e + e_prev)/2 (trapezoidal, never reset, no anti-windup);
   u = clip(P·e + I·∫e, ±100 V).
 
 Actuators are the 10 torque joints (layout.JOINT_NAMES order; τ_ref from the controller, q_ref = 0) plus WaistSag
@@ -29,17 +29,17 @@ from coman_run_env.body import robot as R
 
 
 class SeaCommon(NamedTuple):
-    """Constants shared by all motors (COMAN_MODEL.md §5 "Common to all rows")."""
+    """Constants shared by all motors (docs/model.md#actuators)."""
 
     J: float = 0.1387            # kg·m², reflected motor inertia
     D: float = 25.52             # N·m·s/rad, back-EMF + rotor friction
     V_T: float = 6.175           # N·m/V
     u_max: float = 100.0         # V, voltage saturation
-    controller_period: float = 0.001   # s, PI update period (COMAN_MODEL.md §9)
+    controller_period: float = 0.001   # s, PI update period (docs/model.md#integration-and-the-physics-step)
 
 
 class SeaJoint(NamedTuple):
-    """Per-joint SEA and PI constants (COMAN_MODEL.md §5 table)."""
+    """Per-joint SEA and PI constants (docs/model.md#actuators table)."""
 
     K_s: float       # N·m/rad, series spring
     D_s: float       # N·m·s/rad, series damper
@@ -79,12 +79,13 @@ A_WAIST = 10
 A_HELD0 = 11
 N_NOISY = N_ACT
 """Actuators with a torque-noise channel (the noise array handed to the kernel): one per actuator, as the original's
-one per motor (COMAN_MODEL.md §8): the 10 joints, WaistSag, then the extra held joints (their channel is drawn but
+one per motor (docs/model.md#torque-noise): the 10 joints, WaistSag, then the extra held joints (their channel is drawn
+but
 unused when they are welded, so welding does not shift the other channels' noise)."""
 
 
 class TorqueNoise(NamedTuple):
-    """Torque-measurement noise (COMAN_MODEL.md §8): piecewise linear between uniform nodes."""
+    """Torque-measurement noise (docs/model.md#torque-noise): piecewise linear between uniform nodes."""
 
     amplitude: float = 0.4       # N·m, nodes uniform in [−a, a]
     node_period: float = 0.01    # s
@@ -139,7 +140,8 @@ def actuator_pc(*, friction_sign: str = "code") -> np.ndarray:
 def reset_actuator_state(as_: np.ndarray, q: np.ndarray, dq: np.ndarray, *, init_quirk: bool = True) -> None:
     """Motors at the joint positions/velocities (q, dq: float64[N_ACT], actuator order), PI states and u zero.
 
-    ``init_quirk`` (default, [CODE] OPTIMIZED_PARAMS.md §5): the left-knee motor starts at zero velocity (the
+    ``init_quirk`` (default, [CODE] docs/parameter_sets.md#initial-state): the left-knee motor starts at zero velocity
+    (the
     original writes it into the hip-yaw motor slot, which does not exist in this planar model).
     """
     as_[:] = 0.0
@@ -235,7 +237,7 @@ def actuator_forces(qfrc: np.ndarray, ap: np.ndarray, as_: np.ndarray, pi: np.nd
 def torque_noise_nodes(rng: np.random.Generator, duration_s: float, n_act: int = N_NOISY,
                        noise: TorqueNoise = TORQUE_NOISE) -> np.ndarray:
     """Random nodes of the piecewise-linear torque noise: float64[n_nodes, n_act], node k at t = k·0.01 s, uniform in
-    [−0.4, 0.4] N·m, covering [0, duration_s] (COMAN_MODEL.md §8). One independent column per actuator."""
+    [−0.4, 0.4] N·m, covering [0, duration_s] (docs/model.md#torque-noise). One independent column per actuator."""
     if not (duration_s >= 0.0 and math.isfinite(duration_s)):
         raise ValueError(f"duration_s must be finite and >= 0, got {duration_s!r}")
     n_nodes = int(math.floor(duration_s / noise.node_period + 1e-9)) + 2

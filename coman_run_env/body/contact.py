@@ -1,4 +1,4 @@
-"""Ground contact: the paper's penalty law with per-point stick/slip states (COMAN_MODEL.md §7.2–7.4).
+"""Ground contact: the paper's penalty law with per-point stick/slip states (docs/model.md#feet).
 
 Each foot has a 4×4 sole grid and a 3×4 toe grid of contact points. In the planar model (hip/ankle roll and yaw
 welded at 0) the four points of one x-row (y ∈ {±0.015, ±0.045}) have identical positions in x–z, identical
@@ -18,13 +18,15 @@ the force filters are driven to 0 in swing. The tangential quantity is the tange
 ``stiction_quirk`` (default, [CODE] paper-era behaviour): there it is Δx·max(0, 1 + d_t·sgn(Δx)·ẋ) in metres (k_t
 missing), so a stuck point practically releases only by lifting off. ``stiction_quirk=False`` uses k_t (physical).
 
-Training ground (COMAN_MODEL.md §7.5, optimisation runs only, off by default): from t_start on, each foot's points
+Training ground (docs/model.md#training-ground, optimisation runs only, off by default): from t_start on, each foot's
+points
 meet a trapezoidal bump around the x of the other foot's last strike (right-foot points, world y < 0, use the left
 foot's strike; left-foot points the right's), 2·half_width wide with ramps of ``ramp`` at both ends, its height growing
 linearly to h_max at the end of the run. On a bump the law above is applied in the surface frame of the ground
 profile at the point's x: penetration (z − h(x))·c and normal velocity (ż − h'·ẋ)·c along the tilted normal,
 tangential velocity (ẋ + h'·ż)·c, c = 1/√(1 + h'²), and the two forces are rotated back to world x–z. The strike x is
-the controller's strike event (CONTROLLER.md §2) with the striking foot's sole point under the ankle
+the controller's strike event (docs/controller.md#gait-state-machine) with the striking foot's sole point under the
+ankle
 (layout.S_SOLE_X_*) [interpretation: the pack does not say which point of the foot]. The 4 points of one x-row share a
 side, hence one bump, so the row reduction still holds.
 
@@ -45,7 +47,7 @@ from coman_run_env.body import robot as R
 
 
 class ContactParams(NamedTuple):
-    """Penalty contact constants (COMAN_MODEL.md §7.3–7.4; coman_model.json ``contact_model``)."""
+    """Penalty contact constants (docs/model.md#contact-law; coman_model.json ``contact_model``)."""
 
     k_n: float = 8.15e4          # N/m, normal stiffness per point
     d_n: float = 30.0            # s/m, normal damping (Hunt–Crossley style factor)
@@ -66,7 +68,7 @@ PAPER_CONTACT = ContactParams()
 
 
 class TrainingGround(NamedTuple):
-    """The original optimisation's growing ground bumps (COMAN_MODEL.md §7.5, [CODE, not in paper])."""
+    """The original optimisation's growing ground bumps (docs/model.md#training-ground, [CODE, not in paper])."""
 
     t_start: float = 10.0        # s, flat ground before this
     h_max: float = 0.015         # m, bump height reached at the end of the run (t_final)
@@ -138,7 +140,7 @@ def contact_pc(params: ContactParams = PAPER_CONTACT, *, dt: float, stiction_qui
 
 
 def reset_contact_state(cs: np.ndarray) -> None:
-    """All points sliding (COMAN_MODEL.md §7.4 initial state), anchors 0, filters 0, plate forces 0."""
+    """All points sliding (docs/model.md#contact-states initial state), anchors 0, filters 0, plate forces 0."""
     cs[:] = 0.0
     for r in range(N_ROWS):
         cs[r * CS_STRIDE + CS_MODE] = MODE_SLIDE

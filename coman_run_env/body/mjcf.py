@@ -19,20 +19,21 @@ import mujoco
 from coman_run_env import layout as L
 
 ROOT_JOINTS = ("root_x", "root_z", "root_pitch")
-"""Floating-base joints: FJ_T1 (x), FJ_T3 (z), FJ_R2 (pitch) of COMAN_MODEL.md §4; qpos = world x, z, pitch."""
+"""Floating-base joints: FJ_T1 (x), FJ_T3 (z), FJ_R2 (pitch) of docs/model.md#joints; qpos = world x, z, pitch."""
 WAIST_JOINT = "waist"
 """The waist pitch hinge (Robotran WaistSag), position-held by its SEA loop."""
 TOE_JOINTS = ("toe_r", "toe_l")
 HELD_JOINTS = ("waist_yaw", "shoulder_roll_r", "shoulder_yaw_r", "shoulder_roll_l", "shoulder_yaw_l")
-"""Compliant position-held joints that the MJCF may keep as hinges (COMAN_MODEL.md §4–5: SEA-held, K_s 395 N·m/rad
+"""Compliant position-held joints that the MJCF may keep as hinges (docs/model.md#joints: SEA-held, K_s 395 N·m/rad
 for waist_yaw and 120 N·m/rad for the shoulder rolls), in the order of actuators ``A_HELD0..`` (actuators.py); a joint
 absent from the model (welded) gets index −1. The MJCF joint names are the code's names (layout.JOINT_NAMES for the
 10 torque-controlled hinges)."""
 HELD_ANGLES = (0.0, -0.09, -0.14, 0.09, 0.14)
-"""Hold references of HELD_JOINTS [rad] (COMAN_MODEL.md §4); the angles they are welded at with ``weld_held``."""
+"""Hold references of HELD_JOINTS [rad] (docs/model.md#joints); the angles they are welded at with ``weld_held``."""
 
 STOP_JOINTS: tuple[str, ...] = (*L.JOINT_NAMES, WAIST_JOINT, *TOE_JOINTS)
-"""Joints whose stop range is checked (FITNESS.md §4.2), in the order of the ``robot.PC_LIM_LO`` / ``PC_LIM_HI``
+"""Joints whose stop range is checked (docs/model.md#stop-conditions), in the order of the ``robot.PC_LIM_LO`` /
+``PC_LIM_HI``
 slots: the 10 JOINT_NAMES, the waist hinge, toes R, L."""
 
 
@@ -45,7 +46,7 @@ class StopRange(NamedTuple):
 
 def stop_ranges(model: mujoco.MjModel) -> dict[str, StopRange]:
     """Stop ranges of STOP_JOINTS [rad], read from the joints' ``range`` in the MJCF (``limited="false"``: a
-    termination, never a limit force; COMAN_MODEL.md §5 table, §6). A joint absent from ``model`` (welded) gets
+    termination, never a limit force; docs/model.md#actuators table, §6). A joint absent from ``model`` (welded) gets
     (−inf, inf): it is not checked.
 
     Raises:

@@ -10,7 +10,7 @@
   noise now [N·m] (10 joints then WaistSag), ``do_pi`` runs the PI update at the start of the tick (False only for the
   first tick of a run: the original's controller first runs at t = 1 ms, u = 0 before).
 * Per physics step: contact-state update at the step-start state, contact forces and actuator torques into
-  ``qfrc_applied``, one integration step, motor ODE, stop checks (FITNESS.md §4) on the new state.
+  ``qfrc_applied``, one integration step, motor ODE, stop checks (docs/model.md#stop-conditions) on the new state.
 * Returns a ``layout.ST_*`` code; stops integrating at the first failure. On ``ST_UNSTABLE`` the state before the
   failed step is restored (entries that were already non-finite are set to 0), so ``sensors`` (refreshed at the end
   of the tick) never hold NaN.
@@ -19,7 +19,8 @@ Integrators: ``"euler"`` = MuJoCo's semi-implicit Euler through ``mj_step`` (for
 damping, i.e. the toe dampers, implicit); ``"implicitfast"`` = MuJoCo's implicitfast through ``mj_step``;
 ``"symplectic"`` = semi-implicit Euler with all forces explicit (q̈ from the forward stages, own update, cheaper);
 ``"rk4"`` =
-classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (COMAN_MODEL.md §7.3, §9),
+classical RK4 over (q, q̇, motor q_m, q̇_m) with contact states frozen within the step (docs/model.md#contact-law,
+docs/model.md#integration-and-the-physics-step),
 one forward evaluation per stage — the accuracy reference at a given step; ``"rk4_frozen"`` (the paper default) = the
 same RK4 stages for the contact, SEA and joint spring/damper forces, with the mass matrix and the bias forces from a
 forward evaluation every ``inertia_refresh`` steps (``_step_rk4``; accuracy and cost in ``PROFILES``).
@@ -164,13 +165,14 @@ PROFILES: dict[str, dict[str, Any]] = {
     "fast": {"contact": "soft", "actuators": "sea", "integrator": "implicitfast",
              "timestep": DEFAULT_PHYSICS_STEP["fast"]},
 }
-"""Defaults per fidelity (DESIGN.md "Fidelity profiles"); explicit kwargs override.
+"""Defaults per fidelity (docs/model.md#fidelity-profiles); explicit kwargs override.
 
 paper: RK4 stages at 62.5 µs, with the mass matrix and the bias forces (gravity, Coriolis) refreshed every 0.5 ms
 (``inertia_refresh_interval``; 8 steps) instead of at every stage (``"rk4_frozen"``); the contact, SEA and joint
 spring forces, which carry the fast dynamics, are evaluated at every stage as in full RK4.
 
-Why 62.5 µs and not the original's 125 µs (COMAN_MODEL.md §9) [DERIVED, session 14]: our integration is not
+Why 62.5 µs and not the original's 125 µs (docs/model.md#integration-and-the-physics-step) [DERIVED, session 14]: our
+integration is not
 converged at 125 µs, and the fall hazard, the quantity every robustness result depends on, is dominated by the
 discretisation error there. The paper set, 20 noisy seeds at 1.475 m/s for 70 s (``python -m eval.fidelity``, its
 step study; seeds 30000+ in the first measurement):
@@ -189,7 +191,8 @@ On ``eval.fidelity``'s own seeds (1000+; ``eval/results/fidelity.json``): 0/20 (
 and 16/20 (0.35) at 125, 62.5 and 31.25 µs. Full RK4 gives the same picture (0/20 at 125 µs, 11/20 at 62.5 µs,
 15/20 at 31.25 µs; seeds 30000+, ``eval/results/step_study/``). The original, at its 125 µs,
 survives 70 s noise-free at 1.475 m/s, about half of its noisy seeds survive there, and most fall at 1.5 m/s after
-5–40 s (REFERENCE_RESULTS.md, issue 4): that is our behaviour at 62.5 µs (1.5 m/s: 0/20, median fall 15.8 s), not at
+5–40 s (docs/results.md#the-originals-published-results, issue 4): that is our behaviour at 62.5 µs (1.5 m/s: 0/20,
+median fall 15.8 s), not at
 125 µs. The default follows the behaviour that produced the paper's results. The converged dynamics (31.25 µs and
 below) are more robust than the original's; ``timestep=31.25e-6`` runs them (3.3× the cost of 125 µs, against 1.8×
 for 62.5 µs). ``timestep=125e-6`` is the default before session 14, with which the results of sessions 1–13 were
@@ -508,7 +511,7 @@ class Physics:
 
     Args:
         fidelity: ``"paper"`` or ``"fast"``: default contact/actuators/integrator/timestep (``PROFILES``).
-        contact: ``"paper"`` (penalty law, COMAN_MODEL.md §7), ``"soft"`` (same law, ``SOFT_CONTACT``),
+        contact: ``"paper"`` (penalty law, docs/model.md#feet), ``"soft"`` (same law, ``SOFT_CONTACT``),
             ``"mujoco"`` (MuJoCo's own contacts; plate sensors give only Fz), ``"none"`` (no ground, diagnostics).
         actuators: ``"sea"`` (series-elastic motors + PI) or ``"ideal"`` (τ = τ_ref + noise).
         integrator: ``"euler"``, ``"implicitfast"``, ``"symplectic"``, ``"rk2"``, ``"rk4"`` or ``"rk4_frozen"``
@@ -517,7 +520,7 @@ class Physics:
             125 µs is under-resolved in our integration, see ``PROFILES``).
         weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
         weld_held: weld WaistYaw and the shoulder roll/yaw joints at their hold angles instead of holding them by
-            their SEA loops (default: SEA-held, as in the original (COMAN_MODEL.md §4–5), for steps up to
+            their SEA loops (default: SEA-held, as in the original (docs/model.md#joints), for steps up to
             ``WELD_HELD_ABOVE_DT``; welded for longer steps such as the fast profile's 1 ms, where the stiff
             shoulder-yaw SEA is unstable).
         stiction_quirk: contact stiction quirk as coded (default) or the physical k_t variant (False).
@@ -623,7 +626,8 @@ class Physics:
         return self.pc, self.ps, self.pi, self._qpos, self._qvel, self._qacc, self._qfrc
 
     def reset(self, init: Mapping[str, float] | None = None) -> None:
-        """Table I state (OPTIMIZED_PARAMS.md §5; ``init`` overrides layout.INIT_FIELDS entries), motors at the
+        """Table I state (docs/parameter_sets.md#initial-state; ``init`` overrides layout.INIT_FIELDS entries), motors
+        at the
         joint state (with the left-knee quirk unless disabled), PI states and u zero, all contact points sliding,
         time 0, sensors refreshed. ValueError on unknown or non-finite fields."""
         q, dq = R.initial_qpos_qvel(self.index, init)

@@ -3,7 +3,8 @@
 The MJCF files, their names, loading and the stop ranges read from the model are in :mod:`coman_run_env.body.mjcf`
 (re-exported here).
 
-Conventions (COMAN_MODEL.md §1): x forward, z up, y to the robot's left. All sagittal hinges turn about +y; a body at
+Conventions (docs/model.md#conventions): x forward, z up, y to the robot's left. All sagittal hinges turn about +y; a
+body at
 world pitch ``phi`` maps a body-frame vector (bx, bz) to world (cos(phi)·bx + sin(phi)·bz, −sin(phi)·bx + cos(phi)·bz).
 Hip + = extension (foot moves backward), knee + = flexion, ankle + = plantar-flexion (toes down), toe + = toe plate
 rotated down, waist/torso pitch + = forward lean. Angles rad, lengths m, forces N, torques N·m.
@@ -43,7 +44,7 @@ from coman_run_env.body.mjcf import (  # the MJCF names and loading, re-exported
 # Tables (every number from the reference pack, with its citation)
 # ------------------------------------------------------------------------------------------------------------------
 class LegGeometry(NamedTuple):
-    """Sagittal leg geometry [m] (COMAN_MODEL.md §2 anchors, §7.1–7.2 feet)."""
+    """Sagittal leg geometry [m] (docs/model.md#bodies-and-masses anchors, §7.1–7.2 feet)."""
 
     hip_to_knee: float = 0.1024 + 0.1234      # RThighUpLeg→RThighLowLeg→RLowLeg anchors (z offsets)
     knee_to_ankle: float = 0.201              # RLowLeg→RFootmot anchor
@@ -58,7 +59,7 @@ GEOMETRY = LegGeometry()
 
 
 class HomePose(NamedTuple):
-    """Home-pose facts (COMAN_MODEL.md §2–3) used by tests."""
+    """Home-pose facts (docs/model.md#bodies-and-masses) used by tests."""
 
     waist_height: float = 0.5268              # m, soles on the ground, all q = 0
     com_height: float = 0.5384                # m, whole-body COM (pack value with shoulder roll/yaw at 0)
@@ -68,12 +69,13 @@ class HomePose(NamedTuple):
 HOME = HomePose()
 
 FALL_HEIGHT = 0.15
-"""Waist-to-lowest-sole height that ends a run [m] (FITNESS.md §4.1)."""
+"""Waist-to-lowest-sole height that ends a run [m] (docs/model.md#stop-conditions)."""
 
 
 @dataclass(frozen=True)
 class InitialStateTable:
-    """Table I initial state as used with the paper's parameter set (OPTIMIZED_PARAMS.md §5) [CODE, paper-era].
+    """Table I initial state as used with the paper's parameter set (docs/parameter_sets.md#initial-state) [CODE,
+    paper-era].
 
     Keys of :data:`INIT_DEFAULTS` are ``layout.INIT_FIELDS``; waist x = 0. Rates in rad/s or m/s.
     """
@@ -98,7 +100,8 @@ class InitialStateTable:
 
 
 class ArmInit(NamedTuple):
-    """Arm initial state (OPTIMIZED_PARAMS.md §5): shoulder = ±gain·(φ_h,L − φ_h,R) + offset (R +, L −)."""
+    """Arm initial state (docs/parameter_sets.md#initial-state): shoulder = ±gain·(φ_h,L − φ_h,R) + offset (R +, L
+    −)."""
 
     shoulder_gain: float = 0.3
     shoulder_offset: float = -0.3         # rad
@@ -240,7 +243,7 @@ def resolve_init(init: Mapping[str, float] | None) -> dict[str, float]:
 
 
 def initial_qpos_qvel(index: RobotIndex, init: Mapping[str, float] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """qpos, qvel of the Table I initial state (OPTIMIZED_PARAMS.md §5), including the arm formula.
+    """qpos, qvel of the Table I initial state (docs/parameter_sets.md#initial-state), including the arm formula.
 
     Waist x = 0; the waist hinge and toes at 0 with zero rate (welded joints are absent).
     """
@@ -393,7 +396,8 @@ def read_sensors(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndar
 
 @njit(cache=True)
 def check_stop(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> int:
-    """Stop conditions of FITNESS.md §4 on a state: NaN/inf or absurd values → ST_UNSTABLE, waist-to-lowest-sole
+    """Stop conditions of docs/model.md#stop-conditions on a state: NaN/inf or absurd values → ST_UNSTABLE,
+    waist-to-lowest-sole
     height ≤ 0.15 m → ST_FELL_HEIGHT, a checked joint outside its stop range → ST_JOINT_LIMIT, else ST_OK.
     """
     nq = pi[PI_NQ]

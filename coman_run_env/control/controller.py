@@ -1,6 +1,6 @@
 """The neuromuscular controller: one compiled 1 ms tick composing gait state, delays, CPG, reflexes and muscles.
 
-Per tick (CONTROLLER.md §0), at sensor time t (first call at t = 1 ms, then every 1 ms):
+Per tick (docs/controller.md#tick-order), at sensor time t (first call at t = 1 ms, then every 1 ms):
 
 1. gait state machine on the previous tick's filtered forces and foot pitch (strike/take-off events, n_s, s_R);
 2. forward kinematics of the internal model (COM, soles, foot pitch, d̃) and the torso pitch estimate;
@@ -64,7 +64,8 @@ N_SUB = M.HILL.n_substeps
 
 
 class StimNoise(NamedTuple):
-    """Optimisation-only stimulation noise (CONTROLLER.md §10; controller_params.json ``muscle_noise...``)."""
+    """Optimisation-only stimulation noise (docs/controller.md#stimulation-noise-and-bounds; controller_params.json
+    ``muscle_noise...``)."""
 
     amplitude: float = 0.05       # nodes uniform in [−0.05, 0.05] [-]
     node_period: float = 0.1      # one node every 0.1 s [s]
@@ -446,7 +447,8 @@ class NeuromuscularController:
         Args:
             values: float[8], finite.
             hold_until_switch: True: before the strike that switches the laws to v_ref (the 6th) the controller keeps
-                its own laws at v_c (the paper's start-up rule, CONTROLLER.md §11) and the override acts from that
+                its own laws at v_c (the paper's start-up rule, docs/controller.md#speed-laws) and the override acts
+                from that
                 strike on. False: from the next tick, start-up included.
         """
         v = np.asarray(values, dtype=np.float64).reshape(-1)

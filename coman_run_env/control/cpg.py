@@ -1,4 +1,5 @@
-"""Six-neuron Matsuoka central pattern generator, strike-aligned inputs, prediction error and phases (CONTROLLER.md §8).
+"""Six-neuron Matsuoka central pattern generator, strike-aligned inputs, prediction error and phases
+(docs/controller.md#cpg).
 
 Dynamics (§8.1), firing x_i, adaptation v_i, outputs y_i = [x_i]⁺, time constant τ (speed law, §11):
 
@@ -10,7 +11,8 @@ Dynamics (§8.1), firing x_i, adaptation v_i, outputs y_i = [x_i]⁺, time const
 explicit Euler at the 1 ms tick, x and v from the same state; x = v = 0 initially.
 
 Inputs (§8.3): u = (0, 0, 0, 0, 1, 0) for t < 10 ms (ticks 1..9 ms; the 10 ms tick already uses the regular
-inputs, which reproduces the reference CPG states of REFERENCE_RESULTS.md §4); then u = 0 while "too fast" (in
+inputs, which reproduces the reference CPG states of docs/results.md#the-originals-published-results); then u = 0 while
+"too fast" (in
 flight and the neuron of the coming strike already fires: x₅ > 0 after a left stance, x₂ > 0 after a right stance);
 otherwise u = 1 with the strike-alignment pushes (f_R, f_L) and the support attenuation, paper-era (default) or HEAD.
 
@@ -45,7 +47,7 @@ __all__ = [
 
 
 class MatsuokaConstants(NamedTuple):
-    """Fixed CPG constants (CONTROLLER.md §8.2–8.3; controller_params.json ``cpg``)."""
+    """Fixed CPG constants (docs/controller.md#cpg-constants; controller_params.json ``cpg``)."""
 
     n_neurons: int = 6
     tonic: float = 1.0              # tonic excitation u₀ [-]
@@ -153,7 +155,7 @@ def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: floa
 
 @njit(cache=True)
 def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, head: bool):
-    """Inputs u1..u6 at time t [s] and whether the too-fast reset is active (CONTROLLER.md §8.3).
+    """Inputs u1..u6 at time t [s] and whether the too-fast reset is active (docs/controller.md#cpg-inputs).
 
     Args:
         c: CPG block (current x and flags); flight: both legs in swing; s_r: support flag; n_s: strike count;
@@ -255,7 +257,8 @@ def cpg_tick(c: np.ndarray, k: np.ndarray, tau: float, t: float, dt: float, stri
 
 @njit(cache=True)
 def leg_phases(c: np.ndarray):
-    """CPG phases (1..4, 0 if none) of the right and left leg (CONTROLLER.md §8.5, §9.2 priority order).
+    """CPG phases (1..4, 0 if none) of the right and left leg (docs/controller.md#leg-phases-from-the-cpg,
+    docs/controller.md#hip-muscles-from-the-cpg priority order).
 
     Right: x5 > 0 → 1 (stance), x1 > 0 → 2 (swing initiation), x2 > 0 → 3 (retraction), x4 > 0 → 4 (stance prep.);
     left: the same with N2, N4, N5, N1.

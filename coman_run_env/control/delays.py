@@ -1,4 +1,4 @@
-"""Neural (sensory) delay lines (CONTROLLER.md §7).
+"""Neural (sensory) delay lines (docs/controller.md#sensory-delays).
 
 Each delayed signal has a ring buffer of N samples, sampled once per 1 ms tick. The value read is the oldest stored
 sample whose time stamp is ≥ t − δ; with N samples spaced by 1 ms this is the sample written N − 1 ticks ago, so the
@@ -23,7 +23,7 @@ __all__ = ["DelayClass", "DELAY_L", "DELAY_M", "DELAY_S", "DELAY_CLASSES", "L_SI
 
 
 class DelayClass(NamedTuple):
-    """One delay class (CONTROLLER.md §7; controller_params.json ``delays``)."""
+    """One delay class (docs/controller.md#sensory-delays; controller_params.json ``delays``)."""
 
     name: str
     nominal_s: float      # nominal delay δ [s] (half of Geyer & Herr's 20/10/5 ms)
@@ -35,7 +35,7 @@ DELAY_M = DelayClass("M", 0.005, 5)
 DELAY_S = DelayClass("S", 0.0025, 3)
 DELAY_CLASSES: tuple[DelayClass, ...] = (DELAY_L, DELAY_M, DELAY_S)
 
-# Signal assignment (CONTROLLER.md §7), in the order the controller stores them ("r"/"l" = leg side).
+# Signal assignment (docs/controller.md#sensory-delays), in the order the controller stores them ("r"/"l" = leg side).
 L_SIGNALS: tuple[str, ...] = ("lce_TA_r", "lce_TA_l", "F_SOL_r", "F_SOL_l", "F_GAS_r", "F_GAS_l")
 M_SIGNALS: tuple[str, ...] = ("q_knee_r", "q_knee_l", "dq_knee_r", "dq_knee_l", "F_VAS_r", "F_VAS_l")
 S_SIGNALS: tuple[str, ...] = ("q_hip_r", "q_hip_l", "dq_hip_r", "dq_hip_l", "torso_pitch", "torso_rate",

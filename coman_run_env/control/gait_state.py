@@ -1,6 +1,7 @@
 """Contact-based stance/swing state machine, strike counter, support flag and the COM–foot distance d̃.
 
-State machine (CONTROLLER.md §2), per leg, evaluated at the start of each tick on the *previous* tick's filtered foot
+State machine (docs/controller.md#gait-state-machine), per leg, evaluated at the start of each tick on the *previous*
+tick's filtered foot
 forces and foot pitch (a one-tick lag):
 
 * "no contact" ⇔ mean and instantaneous sole force and mean and instantaneous toe force are all < F_th, with
@@ -9,13 +10,15 @@ forces and foot pitch (a one-tick lag):
 * take-off (stance → swing): no contact, ≥ 0.2 s since this leg's last strike (the paper's minimum stance; other
   values through ``ControllerParams.min_stance``, not in the paper) and > 5 ms since the last tick with contact; the
   take-off time is recorded only once the first strike has happened;
-* strike (swing → stance): contact, SIGNED world foot pitch < 0.6 rad (toes-up landings always pass; ERRATA.md) and
+* strike (swing → stance): contact, SIGNED world foot pitch < 0.6 rad (toes-up landings always pass;
+docs/controller.md#where-the-original-is-easy-to-misread) and
   ≥ 0.15 s since this leg's last take-off; each strike increments n_s;
 * support flag s_R: 1 at a right strike or a left take-off, 0 at a left strike or a right take-off (right-leg events
   are processed before left-leg events within a tick); flight = both legs in swing; double support = both in stance.
 * initial state: both legs in swing, s_R = 0, n_s = 0.
 
-Internal kinematic model (CONTROLLER.md §3, COMAN_MODEL.md §2–3): the controller's own "short feet" model, i.e.
+Internal kinematic model (docs/controller.md#com-foot-distance, docs/model.md#bodies-and-masses): the controller's own
+"short feet" model, i.e.
 the 2-D sagittal projection of the Robotran bodies with the foot replaced by the older short foot (0.489756 kg,
 COM (0.01, −0.095) in the foot frame) and no toe bodies, total 28.004 kg. Lateral and yaw joints are taken at 0
 (the held shoulder roll/yaw references ±0.09/±0.14 rad move the COM by < 0.1 mm).
@@ -45,7 +48,8 @@ __all__ = [
 
 
 class GaitConstants(NamedTuple):
-    """State-machine constants (CONTROLLER.md §2–3; controller_params.json ``gait_state_machine``)."""
+    """State-machine constants (docs/controller.md#gait-state-machine; controller_params.json
+    ``gait_state_machine``)."""
 
     force_th_initial: float = 50.0      # contact threshold until the first strike [N]
     force_th_after: float = 20.0        # after the first strike [N]
@@ -72,7 +76,7 @@ class KinSegment(NamedTuple):
     name: str
     parent: str | None
     joint: str                 # "waist_pitch" (root), "waistsag", or a layout.JOINT_NAMES entry
-    origin_x: float            # [m] in the parent frame (sum of the Robotran anchors, COMAN_MODEL.md §2)
+    origin_x: float            # [m] in the parent frame (sum of the Robotran anchors, docs/model.md#bodies-and-masses)
     origin_z: float
 
 
@@ -89,9 +93,10 @@ class KinBody(NamedTuple):
 
 
 SHORT_FOOT_MASS = 0.489756
-"""Foot mass of the controller's internal short-feet model [kg] (CONTROLLER.md §3, COMAN_MODEL.md §3)."""
+"""Foot mass of the controller's internal short-feet model [kg] (docs/controller.md#com-foot-distance,
+docs/model.md#bodies-and-masses)."""
 
-# COMAN_MODEL.md §2 anchors; segments in topological order
+# docs/model.md#bodies-and-masses anchors; segments in topological order
 KIN_SEGMENTS: tuple[KinSegment, ...] = (
     KinSegment("waist", None, "waist_pitch", 0.0, 0.0),
     KinSegment("torso", "waist", "waistsag", 0.020281504, 0.11912053),          # Point_Waist_3 (DWL → DWS)
@@ -107,7 +112,8 @@ KIN_SEGMENTS: tuple[KinSegment, ...] = (
     KinSegment("foot_l", "shank_l", "ankle_l", 0.0, -0.201),
 )
 
-# COMAN_MODEL.md §2 masses and COMs (x, z; y offsets do not matter in the sagittal plane); feet: §3 / CONTROLLER.md §3
+# docs/model.md#bodies-and-masses masses and COMs (x, z; y offsets do not matter in the sagittal plane); feet: §3 /
+# docs/controller.md#com-foot-distance
 KIN_BODIES: tuple[KinBody, ...] = (
     KinBody("Waist", "waist", 0.0, 0.0, 1.8008695, -0.026391145, 0.052632312),
     KinBody("DWL", "waist", 0.020281504, 0.11912053, 0.75398402, -0.0021273416, -0.0010076896),
@@ -158,7 +164,7 @@ def segment_mass_properties() -> dict[str, tuple[float, float, float]]:
 
 
 def internal_model_mass() -> float:
-    """Total mass of the internal model [kg] (28.004 per CONTROLLER.md §3)."""
+    """Total mass of the internal model [kg] (28.004 per docs/controller.md#com-foot-distance)."""
     return sum(b.mass for b in KIN_BODIES)
 
 

@@ -1,6 +1,7 @@
 """Hill-type muscle–tendon units (MTU): constants, geometry, one compiled step for all 24 sagittal muscles.
 
-Model (CONTROLLER.md §4, Geyer & Herr 2010): contractile element (CE) with force–length f_l and force–velocity f_v,
+Model (docs/controller.md#muscles, Geyer & Herr 2010): contractile element (CE) with force–length f_l and force–velocity
+f_v,
 parallel element (PE), buffer element (BE, acts in compression below l_min) and series element (SE). Per 1 ms tick:
 
 1. the stimulation S (already clamped to [0.01, 1] by the caller, after optional noise) drives the activation
@@ -8,11 +9,12 @@ parallel element (PE), buffer element (BE, acts in compression below l_min) and 
 2. l_mtu and the moment arms are computed once from the current joint angles (§5);
 3. l_ce is integrated with 5 explicit Euler sub-steps of 0.2 ms (l_ce ≥ 0);
 4. the output force F_m = F_SE is the one evaluated in the 5th sub-step from l_ce *before* that sub-step's increment,
-   and the stored v_ce is that sub-step's velocity (ERRATA.md).
+   and the stored v_ce is that sub-step's velocity (docs/controller.md#where-the-original-is-easy-to-misread).
 
 Initial state: l_ce = l_opt, A = 0, F_m = 0 (this reproduces the original's large first-tick force transient).
 
-Sign conventions (COMAN_MODEL.md §1): joint angles in raw model coordinates (hip + = extension, knee + = flexion,
+Sign conventions (docs/model.md#conventions): joint angles in raw model coordinates (hip + = extension, knee + =
+flexion,
 ankle + = plantar-flexion, shoulder + = arm backward, elbow + = forearm backward); a muscle's torque sign s = +1 if its
 torque increases the joint angle. v_ce < 0 = shortening.
 """
@@ -40,7 +42,7 @@ __all__ = [
 
 # ------------------------------------------------------------------------------------------------- constants tables
 class HillConstants(NamedTuple):
-    """Shared Hill-model constants (CONTROLLER.md §4; controller_params.json ``hill_model``, ``timing``)."""
+    """Shared Hill-model constants (docs/controller.md#muscles; controller_params.json ``hill_model``, ``timing``)."""
 
     eps_ref: float = 0.04                   # SE strain at F_max [-]
     w: float = 0.56                         # width of the force–length curve [-]
@@ -62,13 +64,13 @@ HILL = HillConstants()
 
 
 class JointArm(NamedTuple):
-    """A muscle's action on one joint (CONTROLLER.md §5).
+    """A muscle's action on one joint (docs/controller.md#muscle-geometry).
 
     law "cos": r = r0 cos(q − φ_max), Δl = −s ρ r0 [sin(q − φ_max) − sin(φ_ref − φ_max)];
     law "const": r = r0, Δl = −s ρ r0 (q − φ_ref);
     law "rf": the coded RF knee law r = r0 cos(k(q − φ_max)),
     Δl = −s ρ r0 [sin(k(q − φ_max)) − sin(k(φ_ref − φ_max))]/k,
-    with k = arccos((r_min/r0)/(φ_min − φ_max)) (angles in rad; CONTROLLER.md §5.1, "[CODE, important]").
+    with k = arccos((r_min/r0)/(φ_min − φ_max)) (angles in rad; docs/controller.md#leg-muscles, "[CODE, important]").
     """
 
     joint: str                  # "hip", "knee", "ankle", "shoulder", "elbow"
@@ -83,7 +85,7 @@ class JointArm(NamedTuple):
 
 
 class MuscleSpec(NamedTuple):
-    """Constants of one MTU (CONTROLLER.md §5.1–5.2)."""
+    """Constants of one MTU (docs/controller.md#leg-muscles)."""
 
     name: str
     F_max: float                # maximal isometric force [N]
@@ -95,7 +97,7 @@ class MuscleSpec(NamedTuple):
     arms: tuple[JointArm, ...]
 
 
-# CONTROLLER.md §5.1 (per leg), layout.LEG_MUSCLES order
+# docs/controller.md#leg-muscles (per leg), layout.LEG_MUSCLES order
 LEG_MUSCLE_TABLE: tuple[MuscleSpec, ...] = (
     MuscleSpec("SOL", 1415.0, 9.0, 0.017, 0.110, 0.24, 0.81, (JointArm("ankle", "cos", 0.021, 20, -10, 0.5, 1),)),
     MuscleSpec("TA", 285.0, 18.0, 0.026, 0.100, 0.07, 0.70, (JointArm("ankle", "cos", 0.017, -10, 20, 0.7, -1),)),
@@ -110,7 +112,7 @@ LEG_MUSCLE_TABLE: tuple[MuscleSpec, ...] = (
                                                                       r_min=0.017, phi_min_deg=15),
                                                              JointArm("hip", "const", 0.034, 0, 10, 0.3, -1))),
 )
-# CONTROLLER.md §5.2 (per arm), layout.ARM_MUSCLES order
+# docs/controller.md#arm-muscles (per arm), layout.ARM_MUSCLES order
 ARM_MUSCLE_TABLE: tuple[MuscleSpec, ...] = (
     MuscleSpec("SFL", 525.0, 18.0, 0.043, 0.042, 0.23, 0.57, (JointArm("shoulder", "cos", 0.014, -30, -15, 0.7, -1),)),
     MuscleSpec("SET", 180.0, 18.0, 0.059, 0.038, 0.11, 0.42, (JointArm("shoulder", "cos", 0.018, -70, -120, 0.6, 1),)),
@@ -125,7 +127,7 @@ MUSCLES: tuple[MuscleSpec, ...] = LEG_MUSCLE_TABLE * 2 + ARM_MUSCLE_TABLE * 2
 
 
 def _rf_k(r_max: float, r_min: float, phi_min_deg: float, phi_max_deg: float) -> float:
-    """The RF knee-arm scale as coded: arccos((r_min/r_max)/(φ_min − φ_max)) (CONTROLLER.md §5.1)."""
+    """The RF knee-arm scale as coded: arccos((r_min/r_max)/(φ_min − φ_max)) (docs/controller.md#leg-muscles)."""
     return math.acos((r_min / r_max) / (math.radians(phi_min_deg) - math.radians(phi_max_deg)))
 
 
@@ -136,7 +138,8 @@ RF_KNEE_K_INTENDED = math.acos(0.017 / 0.026) / (math.radians(15.0) - math.radia
 
 
 class SoftLimit(NamedTuple):
-    """Controller soft limit of one torque-controlled joint (CONTROLLER.md §6; controller_params.json)."""
+    """Controller soft limit of one torque-controlled joint (docs/controller.md#joint-torques-and-soft-limits;
+    controller_params.json)."""
 
     joint: str
     q_min_deg: float
@@ -152,7 +155,7 @@ SOFT_LIMITS: tuple[SoftLimit, ...] = (     # layout.JOINT_NAMES order
 )
 assert tuple(s.joint for s in SOFT_LIMITS) == L.JOINT_NAMES
 SOFT_LIMIT_V_THRESH = 0.01745
-"""Velocity threshold of the soft-limit law [rad/s] (CONTROLLER.md §6)."""
+"""Velocity threshold of the soft-limit law [rad/s] (docs/controller.md#joint-torques-and-soft-limits)."""
 SOFT_LIMIT_TAU = 0.05
 """Time constant of the soft-limit torque low-pass [s] (backward Euler at 1 ms)."""
 
@@ -246,7 +249,7 @@ def muscle_constants() -> dict[str, np.ndarray]:
 
 
 def init_muscle_state() -> np.ndarray:
-    """Initial muscle state block: A = 0, l_ce = l_opt, v_ce = F_m = F_ce = 0 (CONTROLLER.md §4)."""
+    """Initial muscle state block: A = 0, l_ce = l_opt, v_ce = F_m = F_ce = 0 (docs/controller.md#muscles)."""
     st = np.zeros(STATE_SIZE)
     st[ST_LCE: ST_LCE + L.N_MUSCLES] = [m.l_opt for m in MUSCLES]
     return st
@@ -315,7 +318,7 @@ def moment_arm(law: float, r0: float, phi_max: float, k: float, q: float) -> flo
 @njit(cache=True)
 def length_change(law: float, r0: float, phi_max: float, phi_ref: float, rho: float, sign: float, k: float,
                   q: float) -> float:
-    """MTU length change Δl [m] relative to q = φ_ref (CONTROLLER.md §5)."""
+    """MTU length change Δl [m] relative to q = φ_ref (docs/controller.md#muscle-geometry)."""
     if law == LAW_CONST:
         return -sign * rho * r0 * (q - phi_ref)
     return -sign * rho * r0 * (math.sin(k * (q - phi_max)) - math.sin(k * (phi_ref - phi_max))) / k
@@ -612,7 +615,7 @@ def joint_torques(tab: np.ndarray, st: np.ndarray, q: np.ndarray, tau: np.ndarra
 
 @njit(cache=True)
 def soft_limit_raw(q: float, dq: float, q_min: float, q_max: float, k: float) -> float:
-    """Raw soft-limit torque τ_s [N·m] (CONTROLLER.md §6), before its 50 ms low-pass."""
+    """Raw soft-limit torque τ_s [N·m] (docs/controller.md#joint-torques-and-soft-limits), before its 50 ms low-pass."""
     if q < q_min and dq < SOFT_LIMIT_V_THRESH:
         return k * (q_min - q) * (SOFT_LIMIT_V_THRESH - dq)
     if q > q_max and dq > -SOFT_LIMIT_V_THRESH:

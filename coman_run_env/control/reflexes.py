@@ -1,4 +1,5 @@
-"""Stimulation rules: leg reflexes by phase, CPG-driven hip muscles, torso PD, arm rules (CONTROLLER.md §9, §12).
+"""Stimulation rules: leg reflexes by phase, CPG-driven hip muscles, torso PD, arm rules (docs/controller.md#reflexes,
+docs/controller.md#arms).
 
 Notation: F̃ = delayed F_m/F_max, l̃ = delayed l_ce/l_opt, [x]⁺ = max(x, 0), [x]⁻ = max(−x, 0); every stimulation is
 finally clamped to [0.01, 1]. Joint angles are raw model coordinates (hip + = extension, knee + = flexion, ankle + =
@@ -25,7 +26,7 @@ __all__ = ["StimConstants", "STIM", "ArmConstants", "ARM", "REFLEX_PARAM_NAMES",
 
 
 class StimConstants(NamedTuple):
-    """Stimulation bounds (CONTROLLER.md §9–10; controller_params.json ``stimulation_bounds``)."""
+    """Stimulation bounds (docs/controller.md#reflexes; controller_params.json ``stimulation_bounds``)."""
 
     s_min: float = 0.01        # minimal prestimulation [-]
     s_max: float = 1.0
@@ -35,7 +36,7 @@ STIM = StimConstants()
 
 
 class ArmConstants(NamedTuple):
-    """Upper-body rule constants (CONTROLLER.md §12; controller_params.json ``upper_body``)."""
+    """Upper-body rule constants (docs/controller.md#arms; controller_params.json ``upper_body``)."""
 
     k_arm: float = 5.0          # stimulation gain [1/rad]
     k_sh: float = 0.3           # shoulder target gain on the hip-angle difference [-]
@@ -194,6 +195,7 @@ def arm_stimulations(q_hip_r: float, q_hip_l: float, q_sh_r: float, q_elb_r: flo
 
 @njit(cache=True)
 def apply_noise(stim: np.ndarray, noise: np.ndarray) -> None:
-    """Multiplicative stimulation noise S ← clamp(S (1 + n)) for the 24 muscles (CONTROLLER.md §10)."""
+    """Multiplicative stimulation noise S ← clamp(S (1 + n)) for the 24 muscles
+    (docs/controller.md#stimulation-noise-and-bounds)."""
     for i in range(L.N_MUSCLES):
         stim[i] = clamp_stim(stim[i] * (1.0 + noise[i]))

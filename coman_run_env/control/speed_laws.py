@@ -1,4 +1,4 @@
-"""The speed laws compiled for the controller kernel (CONTROLLER.md §11).
+"""The speed laws compiled for the controller kernel (docs/controller.md#speed-laws).
 
 Each of the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) is max(K + L v* + M v*², 0) of v* = v_ref − v_c
 [m/s]; the one implementation is :func:`coman_run_env.params.specs.speed_law_value`, compiled here.

@@ -1,8 +1,10 @@
 """``ControllerParams``: one immutable parameter set of the controller, with its options, JSON form and loading.
 
 A set is the values of every :data:`~coman_run_env.params.specs.SPECS` entry plus its options: the fidelity it was
-made for, the three paper-era/HEAD differences (CONTROLLER.md §13 items 1, 3, 4: ``v_c`` 1.5 paper-era / 1.6 HEAD,
-``hip_ref_convention``, ``cpg_input_variant``), the state machine's minimum stance (CONTROLLER.md §2; 0.2 s, the
+made for, the three paper-era/HEAD differences (docs/controller.md#where-the-original-is-easy-to-misread items 1, 3, 4:
+``v_c`` 1.5 paper-era / 1.6 HEAD,
+``hip_ref_convention``, ``cpg_input_variant``), the state machine's minimum stance
+(docs/controller.md#gait-state-machine; 0.2 s, the
 paper's), the reference pipeline (ours, :mod:`coman_run_env.params.reference`) and the physics step it was made
 under. A set carries all of them in its file, so every tool that loads it runs the same controller.
 """
@@ -39,7 +41,8 @@ from .specs import (
 FORMAT = "coman-run/controller-params"
 FORMAT_VERSION = 2
 PAPER_MIN_STANCE = 0.2
-"""The paper's shortest stance before a take-off [s] (CONTROLLER.md §2), the default of ``min_stance``."""
+"""The paper's shortest stance before a take-off [s] (docs/controller.md#gait-state-machine), the default of
+``min_stance``."""
 MIN_STANCE_RANGE = (0.05, 0.5)
 """Accepted values of ``ControllerParams.min_stance`` [s]."""
 
@@ -81,11 +84,13 @@ class ControllerParams:
     """An immutable set of controller parameters (values of every :data:`SPECS` entry) plus its options.
 
     Attributes:
-        fidelity: "paper" or "fast" — the simulator fidelity the set was made for (DESIGN.md, Fidelity profiles).
+        fidelity: "paper" or "fast" — the simulator fidelity the set was made for (docs/architecture.md, Fidelity
+        profiles).
         v_c: speed-law centre [m/s] (1.5 paper-era, 1.6 HEAD).
         hip_ref_convention: "paper-era" (φ_h,ref clamped at ≤ −0.005) or "head" (no clamp).
-        cpg_input_variant: "paper-era" or "head" CPG support attenuation (CONTROLLER.md §8.3).
-        min_stance: shortest stance of the gait state machine before a take-off [s] (CONTROLLER.md §2; the paper's
+        cpg_input_variant: "paper-era" or "head" CPG support attenuation (docs/controller.md#cpg-inputs).
+        min_stance: shortest stance of the gait state machine before a take-off [s]
+        (docs/controller.md#gait-state-machine; the paper's
             0.2 s, :data:`PAPER_MIN_STANCE`). Written to the JSON file only when it differs.
         reference: the reference pipeline, a tuple of stages (:mod:`coman_run_env.params.reference`); empty = the
             paper's controller, which feeds the command to the speed laws as it is.
@@ -212,7 +217,8 @@ class ControllerParams:
 
     # --- normalised vectors
     def to_unit(self, names: Sequence[str]) -> np.ndarray:
-        """Values of ``names`` mapped to [0, 1]: (v − lower)/(upper − lower) (OPTIMIZED_PARAMS.md §2)."""
+        """Values of ``names`` mapped to [0, 1]: (v − lower)/(upper − lower)
+        (docs/parameter_sets.md#parameters-and-bounds)."""
         out = np.empty(len(names))
         for i, n in enumerate(names):
             s = self.spec(n)
@@ -257,7 +263,8 @@ class ControllerParams:
                 "k_phi_k": max(self["k_phi_k"], SPEED.law_min)}
 
     def init_state(self) -> dict[str, float]:
-        """Initial state, layout.INIT_FIELDS → value (with the paper set: the values of OPTIMIZED_PARAMS.md §5)."""
+        """Initial state, layout.INIT_FIELDS → value (with the paper set: the values of
+        docs/parameter_sets.md#initial-state)."""
         return {n: self[n] for n in L.INIT_FIELDS}
 
     # --- serialisation
@@ -329,7 +336,7 @@ class ControllerParams:
 
     @classmethod
     def paper(cls) -> ControllerParams:
-        """The paper's optimised set (assets/params/paper.json, transcribed from OPTIMIZED_PARAMS.md); loaded once
+        """The paper's optimised set (assets/params/paper.json, transcribed from docs/parameter_sets.md); loaded once
         per process (the set is immutable, so the instance is shared)."""
         return _paper_cached()
 

@@ -1,9 +1,11 @@
 """The controller's parameter table: every parameter's name, unit, bounds and default, and the speed laws' form.
 
-Every parameter carries its name from the paper (OPTIMIZED_PARAMS.md §3, "paper name" column with "-" removed, e.g.
+Every parameter carries its name from the paper (docs/parameter_sets.md#parameters-and-bounds, "paper name" column with
+"-" removed, e.g.
 ``K_G_ST`` for K_G,S-T), the original code name, its unit, its bounds and its default (the PAPER set).
 
-Bounds (OPTIMIZED_PARAMS.md §3, optimized_params.json): the paper-era code bounds (``bounds_paper_era_code``, the
+Bounds (docs/parameter_sets.md#parameters-and-bounds, optimized_params.json): the paper-era code bounds
+(``bounds_paper_era_code``, the
 optimisation setup that produced the paper set) where they exist, Table II's (README) for the parameters that setup
 did not optimise (β_a, β_b, β_c, η_f, η_g); the initial-state fields use Table I's ranges (rates [−5, 5], ż_w
 [−0.5, 0.5]); ẋ_w, which Table I does not list, uses [1.0, 2.0] m/s (this project's choice).
@@ -13,13 +15,14 @@ that follow the paper): the stance-preparation threshold d_sp admits up to 0.3 i
 that bound (0.0999) and so does every set we optimised from it; beyond it, falls under torque noise at 1.5–1.6 m/s are
 several times rarer (README, "Why the stage-2 sets fall, and the fix"). Table II gives [−0.3, 0.2].
 
-Hip reference φ_h,ref (CONTROLLER.md §11) is stored as its *effective* value (negative = hip flexed). The paper-era
+Hip reference φ_h,ref (docs/controller.md#speed-laws) is stored as its *effective* value (negative = hip flexed). The
+paper-era
 code stored P_θhip > 0 and used φ_h,ref = −max(P_θhip, 0.005), so the effective value is clamped at −0.005 when the
 paper-era convention is selected (``hip_ref_convention="paper-era"``, the default); HEAD used φ_h,ref = P_θhip without
 clamp (``"head"``). The paper-era code bounds P_θhip ∈ [0, 0.3] become φ_h,ref ∈ [−0.3, 0]. Use
 :func:`stored_hip_ref_to_effective` / :func:`effective_hip_ref_to_stored` to convert the original files' values.
 
-Speed laws (CONTROLLER.md §11): the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) are polynomials of
+Speed laws (docs/controller.md#speed-laws): the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) are polynomials of
 v* = v_ref − v_c; until the 6th controller-detected strike v_ref is replaced by v_c (constant terms only); every law is
 clamped at ≥ 0 (:func:`speed_law_value`, compiled for the controller by ``control.speed_laws``).
 """
@@ -41,7 +44,8 @@ GROUPS: tuple[str, ...] = ("cpg", "speed_law", "constant", "reflex", "init", "de
 
 # ------------------------------------------------------------------------------------------------- pack constants
 class SpeedAdaptation(NamedTuple):
-    """Constants of the speed adaptation (CONTROLLER.md §11, controller_params.json ``speed_adaptation``)."""
+    """Constants of the speed adaptation (docs/controller.md#speed-laws, controller_params.json
+    ``speed_adaptation``)."""
 
     v_c_paper_era: float = 1.5          # speed-law centre v_c [m/s], paper-era / README
     v_c_head: float = 1.6               # [m/s], HEAD
@@ -66,7 +70,8 @@ class SpeedLaw(NamedTuple):
     unit: str
 
 
-SPEED_LAWS: tuple[SpeedLaw, ...] = (      # CONTROLLER.md §11 / OPTIMIZED_PARAMS.md §4, layout.SPEED_LAW_NAMES order
+# docs/controller.md#speed-laws / docs/parameter_sets.md#reduced-optimisation-bounds, layout.SPEED_LAW_NAMES order
+SPEED_LAWS: tuple[SpeedLaw, ...] = (
     SpeedLaw("tau", "K_tau", "L_tau", "M_tau", "s"),
     SpeedLaw("k_HFL1", "K_HFL1", "L_HFL1", None, "-"),
     SpeedLaw("k_HFL2", "K_HFL2", "L_HFL2", "M_HFL2", "-"),
@@ -85,12 +90,13 @@ class ParamSpec:
     """One controller parameter.
 
     Attributes:
-        name: canonical name (paper name of OPTIMIZED_PARAMS.md §3 with "-" removed; layout.INIT_FIELDS for "init").
+        name: canonical name (paper name of docs/parameter_sets.md#parameters-and-bounds with "-" removed;
+        layout.INIT_FIELDS for "init").
         paper_name: the symbol as the pack writes it (e.g. "K_G_S-T").
         code_name: the original C++ name (e.g. "P_G_SOL_TA"); for "init" the original joint-init name.
         unit: physical unit ("-" = dimensionless).
         lower, upper: bounds (see module docstring for their source).
-        default: the PAPER set value (OPTIMIZED_PARAMS.md §3 / §5).
+        default: the PAPER set value (docs/parameter_sets.md#parameters-and-bounds / §5).
         group: "cpg", "speed_law", "constant", "reflex", "init" or "dead".
         doc: meaning, with its pack citation.
     """
@@ -115,10 +121,11 @@ _TII = "fixed code default; Table II bound"
 _CODE = "paper-era code bound"
 _TI = "Table I range"
 
-# Defaults = PAPER set (optimized_params.json candidates["PAPER (most likely)"], OPTIMIZED_PARAMS.md §3 and §5).
+# Defaults = PAPER set (optimized_params.json candidates["PAPER (most likely)"],
+# docs/parameter_sets.md#parameters-and-bounds and §5).
 # Bounds = optimized_params.json bounds_paper_era_code, else bounds_tableII_paper (β, η_f, η_g), bounds_tableI_paper.
 SPECS: tuple[ParamSpec, ...] = (
-    # --- CPG (CONTROLLER.md §8.1–8.2)
+    # --- CPG (docs/controller.md#cpg-dynamics)
     _p("gamma_a", "gamma_a", "gamma_A", "-", 1.28, 1.8, 1.50566969, "cpg", "time-constant ratio of N1, N4"),
     _p("gamma_b", "gamma_b", "gamma_B", "-", 2.35, 2.55, 2.48852412, "cpg", "time-constant ratio of N2, N5"),
     _p("gamma_c", "gamma_c", "gamma_C", "-", 2.55, 3.01, 2.81611728, "cpg", "time-constant ratio of N3, N6"),
@@ -132,7 +139,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("eta_e", "eta_e", "eta_E", "-", 3.64, 3.72, 3.67559364, "cpg", "inhibition N1<->N5, N2<->N4"),
     _p("eta_f", "eta_f", "eta_F", "-", 3.0, 5.5, 4.47337, "cpg", f"inhibition N2->N3, N5->N6 ({_TII})"),
     _p("eta_g", "eta_g", "eta_G", "-", 3.0, 5.5, 3.50107, "cpg", f"inhibition N5->N3, N2->N6 ({_TII})"),
-    # --- speed-law coefficients (CONTROLLER.md §11), v* = v_ref - v_c in m/s
+    # --- speed-law coefficients (docs/controller.md#speed-laws), v* = v_ref - v_c in m/s
     _p("K_tau", "K_tau", "P_tau", "s", 0.01, 0.1, 0.05286006, "speed_law", "CPG time constant, constant term"),
     _p("L_tau", "L_tau", "p_tau", "s/(m/s)", -1.0, 0.5, -0.01738798, "speed_law", "CPG time constant, linear term"),
     _p("M_tau", "M_tau", "p2_tau", "s/(m/s)^2", -1.0, 0.5, -0.0169275, "speed_law", "CPG time constant, quadratic"),
@@ -153,7 +160,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("M_G_SOL", "M_G_SOL", "p2_G_SOL", "1/(m/s)^2", 5.0, 19.0, 5.91220672, "speed_law", "SOL force gain, quadratic"),
     _p("K_G_ST", "K_G_S-T", "P_G_SOL_TA", "-", 0.4, 8.0, 6.91348931, "speed_law", "SOL->TA inhibition gain, constant"),
     _p("L_G_ST", "L_G_S-T", "p_G_SOL_TA", "1/(m/s)", 0.0, 15.0, 7.18550717, "speed_law", "SOL->TA inhibition, linear"),
-    # --- speed-independent constants (CONTROLLER.md §11)
+    # --- speed-independent constants (docs/controller.md#speed-laws)
     _p("theta_ref", "theta_ref", "P_theta_trunk", "rad", -0.05, 0.15, 0.10156826, "constant",
        "torso pitch reference (+ = forward lean), used as max(theta_ref, 0.005)"),
     _p("phi_h_ref", "phi_h_ref", "P_theta_hip", "rad", -0.3, 0.0, -0.28365856, "constant",
@@ -161,7 +168,7 @@ SPECS: tuple[ParamSpec, ...] = (
        "min(phi_h_ref, -0.005) = -max(P_theta_hip, 0.005); bounds from the code bounds P_theta_hip in [0, 0.3]"),
     _p("k_phi_k", "k_phi_k", "P_k_theta", "1/rad", 0.0, 12.0, 7.9817589, "constant",
        "stance VAS knee-overextension gain (code k_theta), clamped at >= 0"),
-    # --- reflex parameters (CONTROLLER.md §9)
+    # --- reflex parameters (docs/controller.md#reflexes)
     _p("S0_SOL_st", "S0_SOL_st", "S0_sol_st", "-", 0.01, 0.05, 0.01505076, "reflex", "SOL stance prestimulation"),
     _p("S0_TA_st", "S0_TA_st", "S0_ta_st", "-", 0.01, 0.05, 0.02757871, "reflex", "TA stance prestimulation"),
     _p("S0_GAS_st", "S0_GAS_st", "S0_gas_st", "-", 0.01, 0.05, 0.01370363, "reflex", "GAS stance prestimulation"),
@@ -203,7 +210,8 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("si_RF", "si_RF", "si_rf", "-", 0.0, 1.0, 0.49977394, "reflex", "RF stimulation added at swing initiation"),
     _p("phi_k_th_sw", "phi_k_th_sw", "theta_k_ref", "rad", 0.0, 0.3, 0.01609366, "reflex", "stance-prep VAS knee ref"),
     _p("phi_k_th_st", "phi_k_th_st", "phi_off_pk", "rad", 0.05, 0.2, 0.05373537, "reflex", "stance VAS knee threshold"),
-    # --- dead parameters (CONTROLLER.md §9.3): exist in the paper-era set, have no effect; optional in files
+    # --- dead parameters (docs/controller.md#inert-parameters): exist in the paper-era set, have no effect; optional in
+    # files
     _p("G_HFL", "G_HFL", "G_hfl", "-", 0.17, 3.0, 1.98667896, "dead", "inert (CPG overrides HFL)"),
     _p("G_HAMHFL", "G_HAM-HFL", "G_ham_hfl", "-", 0.0, 10.0, 5.20267861, "dead", "inert"),
     _p("l_off_HFL", "l_off_HFL", "l_off_hfl", "-", 0.0, 0.85, 0.18255622, "dead", "inert"),
@@ -211,7 +219,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _p("si_GLU", "si_GLU", "si_glu", "-", 0.2, 1.0, 0.55566786, "dead", "inert"),
     _p("si_HFL", "si_HFL", "si_hfl", "-", 0.0, 1.0, 0.41336175, "dead", "inert"),
     _p("k_THETA", "k_THETA", "k_THETA", "-", 1.0, 5.7, 1.73604641, "dead", "inert (HFL torso-swing rule)"),
-    # --- initial state (OPTIMIZED_PARAMS.md §5, code values; bounds = Table I ranges)
+    # --- initial state (docs/parameter_sets.md#initial-state, code values; bounds = Table I ranges)
     _p("vx_w", "xdot_w", "T1_p", "m/s", 1.0, 2.0, 1.5, "init",
        "initial forward waist velocity (HEAD: 1.6); bounds: project choice, Table I omits it"),
     _p("z_w", "z_w", "T3", "m", 0.46, 0.58, 0.51223863, "init", f"initial waist height ({_TI})"),
@@ -247,7 +255,7 @@ meant in the paper-era setup and in this project's earlier runs."""
 
 # ------------------------------------------------------------------------------------------------- hip reference rules
 def stored_hip_ref_to_effective(p_stored: float, convention: str = "paper-era") -> float:
-    """Effective hip reference [rad] from an original file's stored P_θhip (CONTROLLER.md §11).
+    """Effective hip reference [rad] from an original file's stored P_θhip (docs/controller.md#speed-laws).
 
     paper-era: φ_h,ref = −max(P, 0.005); head: φ_h,ref = P.
     """
@@ -295,7 +303,8 @@ def speed_law_coefficients(values: Mapping[str, float]) -> np.ndarray:
 
 
 class ReducedBound(NamedTuple):
-    """Bound of one coordinate of the paper's reduced 11-parameter optimisations (OPTIMIZED_PARAMS.md §4)."""
+    """Bound of one coordinate of the paper's reduced 11-parameter optimisations
+    (docs/parameter_sets.md#reduced-optimisation-bounds)."""
 
     name: str           # a layout.SPEED_LAW_NAMES entry, or a constant's parameter name
     lower: float
@@ -303,7 +312,8 @@ class ReducedBound(NamedTuple):
     unit: str
 
 
-REDUCED_BOUNDS: tuple[ReducedBound, ...] = (   # OPTIMIZED_PARAMS.md §4, "The reduced optimisations ... bounds"
+# docs/parameter_sets.md#reduced-optimisation-bounds, "The reduced optimisations ... bounds"
+REDUCED_BOUNDS: tuple[ReducedBound, ...] = (
     ReducedBound("tau", 0.01, 0.15, "s"),
     ReducedBound("theta_ref", 0.0, 0.25, "rad"),
     ReducedBound("phi_h_ref", -0.9, -0.005, "rad"),

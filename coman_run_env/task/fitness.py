@@ -1,7 +1,7 @@
 """The 7-component running fitness of Harding et al., accumulated online once per 1 ms controller tick.
 
-References: FITNESS.md §2 (components, [CODE] measurement rules), §4 (stop conditions), §6 (paper vs code),
-fitness_params.json; DESIGN.md "Principles" (time-varying command scoring).
+References: docs/fitness.md#components (components, [CODE] measurement rules), §4 (stop conditions), §6 (paper vs code),
+fitness_params.json; docs/architecture.md#principles (time-varying command scoring).
 
 Components (keys of :attr:`FitnessResult.components`, maximum 2600 in total):
 
@@ -28,7 +28,8 @@ energy     200     ε = (E(t) − E(t₃))/(x_waist(t) − 3 m)/28.3574 kg [J/(m
                    200·exp(−0.01 ε²) once started (0 before, and 0 while x_waist ≤ 3 m)
 =========  ======  ===================================================================================================
 
-``variant="paper"`` follows the [PAPER] column of FITNESS.md §6: no flat tops (speed, posture), posture Gaussian in
+``variant="paper"`` follows the [PAPER] column of docs/fitness.md#paper-and-code-variants: no flat tops (speed,
+posture), posture Gaussian in
 degrees (α = 20 °⁻²), distance slope 6 m⁻¹ (maximal beyond 50 m, independent of t_final), energy of the 16 sagittal leg
 muscles only ("leg muscles"), and the flight ratio recomputed on every tick (the paper's definition; no stale value).
 Measurement windows (x > 3 m, x > 2 m, x > 0.5 m, 0.45 m height gate) are the code's in both variants.
@@ -37,7 +38,8 @@ Update rate: the original updates every 125 µs integration step; here the metri
 (the controller state, the flight flag and the muscle states only change at ticks), so flight time and all means are
 counted in 1 ms increments and the metabolic energy is integrated with explicit Euler at 1 ms (as in the original).
 
-Time-varying commands (DESIGN.md Principles): for a constant command the speed term is exactly the original. For a
+Time-varying commands (docs/architecture.md Principles): for a constant command the speed term is exactly the original.
+For a
 time-varying command it is computed from the time mean, over the ticks from the speed start (waist x > 3 m) to the end,
 of e² with e = (1 s running mean of the waist speed) − (reference); the Gaussian argument is that mean square and the
 flat top applies when its square root ≤ 0.025 m/s. The running mean is the trailing mean (x(t) − x(t − 1 s))/1 s from a
@@ -83,7 +85,8 @@ TRACKING_REFERENCES: tuple[str, ...] = ("matched", "raw")
 
 @dataclass(frozen=True)
 class FitnessConstants:
-    """Shapes and measurement thresholds of the 7 components (FITNESS.md §2, §6; fitness_params.json components).
+    """Shapes and measurement thresholds of the 7 components (docs/fitness.md#components,
+    docs/fitness.md#paper-and-code-variants; fitness_params.json components).
 
     Units: speeds m/s, α of the speed term s²/m², posture α per (posture unit)², distances m, ε in J/(m·kg).
     """
@@ -128,7 +131,7 @@ PAPER_FITNESS = FitnessConstants(
 )
 
 RING_N = 1001           # waist-x / command-integral ring buffer: 1 s span at 1 ms ticks (+1 sample)
-CONTROL_DT = 0.001      # metrics update period = controller tick [s] (CONTROLLER.md §0)
+CONTROL_DT = 0.001      # metrics update period = controller tick [s] (docs/controller.md#tick-order)
 
 # --- mc: constants --------------------------------------------------------------------------------------------------
 MC_T_FINAL = 0
@@ -551,10 +554,11 @@ class EpisodeMetrics:
     Args:
         t_final: run horizon [s] (time term 300·t_end/t_final; code distance slope 300/(0.75·t_final)).
         variant: ``"code"`` (default, the original implementation that produced the paper's controller) or
-            ``"paper"`` (the paper's text, FITNESS.md §6).
+            ``"paper"`` (the paper's text, docs/fitness.md#paper-and-code-variants).
         constant_command: True if the command is constant (original speed formula, as long as the command really
             never changes); False forces the time-varying formula.
-        feature_window: gait-analysis windows: None (FITNESS.md §5 defaults for 30 s runs: statistics 9–29 s, flight
+        feature_window: gait-analysis windows: None (docs/fitness.md#gait-features defaults for 30 s runs: statistics
+        9–29 s, flight
             accumulation from 4 s, speed between waist x = 10 and 30 m), a (t0, t1) pair (statistics over t0–t1,
             flight accumulated from max(0, t0 − 5), speed over the same time window; e.g. (4, 19) for a 20 s run), or a
             :class:`~coman_run_env.task.gait_features.FeatureWindows`.
@@ -603,7 +607,8 @@ class EpisodeMetrics:
         return FitnessResult(total=float(sum(comps.values())), components=comps)
 
     def features(self) -> dict[str, float]:
-        """Gait features (FITNESS.md §5) from the accumulators; see :func:`gait_features.read_features`."""
+        """Gait features (docs/fitness.md#gait-features) from the accumulators; see
+        :func:`gait_features.read_features`."""
         return gf.read_features(self.mc, self.ms, MC_GF, MS_GF)
 
     def measurements(self) -> dict[str, float]:
@@ -649,7 +654,8 @@ class EpisodeMetrics:
 
 
 def aggregate(results: Sequence[FitnessResult], how: str = "mean") -> FitnessResult:
-    """Combine per-run results: ``"mean"`` (the original's multi-speed fitness, FITNESS.md §1) or ``"sum"`` (paper)."""
+    """Combine per-run results: ``"mean"`` (the original's multi-speed fitness, docs/fitness.md#structure) or ``"sum"``
+    (paper)."""
     if how not in ("mean", "sum"):
         raise ValueError(f"aggregate: how must be 'mean' or 'sum', got {how!r}")
     results = list(results)

@@ -1,4 +1,4 @@
-"""Online gait-feature analysis of Fig. 5 (FITNESS.md §5, fitness_params.json ``evaluation``).
+"""Online gait-feature analysis of Fig. 5 (docs/fitness.md#gait-features, fitness_params.json ``evaluation``).
 
 The analysis has its own contact detection, independent of the controller's state machine:
 
@@ -42,7 +42,8 @@ from coman_run_env import layout
 
 
 class AnalysisContact(NamedTuple):
-    """Contact-detection constants of the Fig. 5 analysis (FITNESS.md §5; fitness_params.json analysis_contact)."""
+    """Contact-detection constants of the Fig. 5 analysis (docs/fitness.md#gait-features; fitness_params.json
+    analysis_contact)."""
 
     strike_force_n: float = 5.0                 # strike when F_z > this [N]
     strike_min_after_takeoff_s: float = 0.1     # ≥ this since the leg's take-off [s]
@@ -55,13 +56,15 @@ class AnalysisContact(NamedTuple):
 
 ANALYSIS_CONTACT = AnalysisContact()
 
-METABOLIC_MASS_KG = 28.3574     # controller's hard-coded robot mass used to normalise energy (FITNESS.md §2.7, §5)
+# controller's hard-coded robot mass used to normalise energy (docs/fitness.md#metabolic-energy,
+# docs/fitness.md#gait-features)
+METABOLIC_MASS_KG = 28.3574
 TIME_TOL_S = 1e-9               # tolerance of the "≥ Δt since" comparisons [s]
 
 
 @dataclass(frozen=True)
 class FeatureWindows:
-    """Analysis windows (FITNESS.md §5; defaults = the paper's 30 s evaluation runs).
+    """Analysis windows (docs/fitness.md#gait-features; defaults = the paper's 30 s evaluation runs).
 
     Attributes:
         stats: (t0, t1) [s]: strides / flight ratios are sampled at strikes with t0 < t < t1; leg energy accumulated

@@ -1,6 +1,7 @@
 """Metabolic energy rate of a Hill muscle: Bhargava, Pandy & Anderson (2004) as implemented in the original code.
 
-Reference: FITNESS.md §2.7 ("Metabolic rate per muscle ... [CODE]"), fitness_params.json ``metabolic_model``.
+Reference: docs/fitness.md#metabolic-energy ("Metabolic rate per muscle ... [CODE]"), fitness_params.json
+``metabolic_model``.
 
 For one muscle with mass ``m`` [kg], slow-twitch fibre fraction ``lam`` [-], stimulation ``S`` (after clamping to
 [0.01, 1]), activation ``A`` [-], normalised contractile length ``l~ = l_ce / l_opt`` [-], contractile velocity
@@ -18,8 +19,10 @@ The original integrates Ė with explicit Euler at the 1 ms controller tick; :mod
 same. All rate functions are ``@njit(cache=True)`` pure functions of floats (callable from other compiled code, and
 plain Python under ``NUMBA_DISABLE_JIT=1``).
 
-Muscle table: the original simulates 50 muscles. The 24 sagittal ones (layout.MUSCLE_NAMES order; CONTROLLER.md §5.1,
-§5.2) have dynamics; the 26 muscles of the position-held joints (CONTROLLER.md §5.3: per leg HAB, HAD, HER, HIR, EVE,
+Muscle table: the original simulates 50 muscles. The 24 sagittal ones (layout.MUSCLE_NAMES order;
+docs/controller.md#leg-muscles,
+§5.2) have dynamics; the 26 muscles of the position-held joints (docs/controller.md#muscles-of-the-held-joints: per leg
+HAB, HAD, HER, HIR, EVE,
 INV; torso BFL, BET, BTR, BTL, BRR, BRL; per arm SAB, SAD, SER, SIR) always have S = 0.01 and are taken here at
 A = 0.01, l_ce = l_opt, v_ce = 0, so their summed rate is a constant (:data:`HELD_MUSCLES_RATE_W`).
 """
@@ -38,7 +41,8 @@ from coman_run_env.control.muscles import ARM_MUSCLE_TABLE, LEG_MUSCLE_TABLE
 
 
 class BhargavaConstants(NamedTuple):
-    """Coefficients of the Bhargava 2004 heat-rate model as coded (FITNESS.md §2.7; fitness_params.json)."""
+    """Coefficients of the Bhargava 2004 heat-rate model as coded (docs/fitness.md#metabolic-energy;
+    fitness_params.json)."""
 
     activation_slow_w_per_kg: float = 40.0      # slow-twitch activation heat coefficient [W/kg]
     activation_fast_w_per_kg: float = 133.0     # fast-twitch activation heat coefficient [W/kg]
@@ -46,7 +50,9 @@ class BhargavaConstants(NamedTuple):
     maintenance_fast_w_per_kg: float = 111.0    # fast-twitch maintenance heat coefficient [W/kg]
     shortening_coefficient: float = 0.25        # shortening heat per unit of F_m·(−v_ce) [-]
     basal_w_per_kg: float = 0.0225              # basal rate per muscle mass [W/kg]
-    held_muscle_stimulation: float = 0.01       # S = A of the held-joint muscles (CONTROLLER.md §5.3, §10 S_MIN) [-]
+    # S = A of the held-joint muscles (docs/controller.md#muscles-of-the-held-joints,
+    # docs/controller.md#stimulation-noise-and-bounds S_MIN) [-]
+    held_muscle_stimulation: float = 0.01
 
 
 BHARGAVA = BhargavaConstants()
@@ -78,9 +84,10 @@ class MuscleEnergyConstants:
     l_opt_m: float
 
 
-# The 24 sagittal muscles' m_mtu, λ and l_opt live in the controller's muscle table (CONTROLLER.md §5.1–5.2); the
+# The 24 sagittal muscles' m_mtu, λ and l_opt live in the controller's muscle table (docs/controller.md#leg-muscles);
+# the
 # energy model reads them from there so that each constant has one home.
-# CONTROLLER.md §5.3, controller_params.json muscles_other_for_energy_only.
+# docs/controller.md#muscles-of-the-held-joints, controller_params.json muscles_other_for_energy_only.
 _HELD_PER_LEG: dict[str, tuple[float, float, float]] = {
     "HAB": (0.404, 0.50, 0.038),
     "HAD": (0.676, 0.57, 0.043),
@@ -134,7 +141,7 @@ HELD_ENERGY_TABLE: tuple[MuscleEnergyConstants, ...] = _held_table()
 """The 26 muscles of the position-held joints (energy only): 2×6 leg, 6 torso, 2×4 arm."""
 
 N_HELD_MUSCLES = 26
-N_LEG_SAGITTAL = 16     # the first 16 entries of MUSCLE_NAMES are the two legs (FITNESS.md §5, Fig. 5d)
+N_LEG_SAGITTAL = 16     # the first 16 entries of MUSCLE_NAMES are the two legs (docs/fitness.md#gait-features, Fig. 5d)
 
 SAGITTAL_M_MTU = np.array([r.m_mtu_kg for r in SAGITTAL_ENERGY_TABLE], dtype=np.float64)
 SAGITTAL_SLOW_FRACTION = np.array([r.slow_fraction for r in SAGITTAL_ENERGY_TABLE], dtype=np.float64)
@@ -144,7 +151,7 @@ SAGITTAL_L_OPT = np.array([r.l_opt_m for r in SAGITTAL_ENERGY_TABLE], dtype=np.f
 # --- Pure rate functions ---------------------------------------------------------------------------------------------
 @njit(cache=True)
 def length_factor_g(l_tilde: float) -> float:
-    """Maintenance-heat length factor g(l~) [-], l~ = l_ce/l_opt (FITNESS.md §2.7)."""
+    """Maintenance-heat length factor g(l~) [-], l~ = l_ce/l_opt (docs/fitness.md#metabolic-energy)."""
     if l_tilde <= 0.5:
         return 0.5
     if l_tilde <= 1.0:
@@ -235,7 +242,8 @@ def resting_muscle_rate(m: float, lam: float, level: float) -> float:
 
 def held_muscles_rate(table: tuple[MuscleEnergyConstants, ...] = HELD_ENERGY_TABLE,
                       level: float = BHARGAVA.held_muscle_stimulation) -> float:
-    """Summed constant rate [W] of the held-joint muscles at S = A = ``level`` (CONTROLLER.md §5.3)."""
+    """Summed constant rate [W] of the held-joint muscles at S = A = ``level``
+    (docs/controller.md#muscles-of-the-held-joints)."""
     return float(sum(resting_muscle_rate(r.m_mtu_kg, r.slow_fraction, level) for r in table))
 
 

@@ -8,7 +8,8 @@ original constant-command speed formula). Any other callable t → v_ref is acce
 * :func:`steps` — piecewise constant (a staircase).
 * :func:`ramp` — v0, linear change between t0 and t1, then v1.
 * :func:`piecewise_random` — seeded random holds and acceleration-limited ramps within [v_min, v_max].
-* :func:`fig3_like` — a reconstruction of the operator command of the paper's Fig. 3 (REFERENCE_RESULTS.md §1, §2.3).
+* :func:`fig3_like` — a reconstruction of the operator command of the paper's Fig. 3
+(docs/results.md#the-originals-published-results).
 * :func:`shaped_reference` — not a command but the speed fed to the controller in its place: a lead on the command's
   slope and/or a speed cap (not in the paper; off unless asked for).
 
@@ -28,7 +29,8 @@ from ..control.reference import slope_lead
 
 
 class TrackingRange(NamedTuple):
-    """Speed range of the tracking experiment (REFERENCE_RESULTS.md §1, Fig. 3) and its measured acceleration."""
+    """Speed range of the tracking experiment (docs/results.md#the-originals-published-results, Fig. 3) and its measured
+    acceleration."""
 
     v_min: float = 1.25                 # lowest command of Fig. 3 [m/s]
     v_max: float = 1.70                 # highest command of Fig. 3 [m/s]
@@ -39,7 +41,8 @@ TRACKING_RANGE = TrackingRange()
 
 
 class Fig3Operator(NamedTuple):
-    """How the Fig. 3 operator moved the command (REFERENCE_RESULTS.md §1, §2.3; CONTROLLER.md §11)."""
+    """How the Fig. 3 operator moved the command (docs/results.md#the-originals-published-results;
+    docs/controller.md#speed-laws)."""
 
     duration: float = 70.0              # experiment length [s]
     v_initial: float = 1.5              # command until the first move (≈ 1.3 s) [m/s]
@@ -58,7 +61,8 @@ class _Move:
     target: float
 
 
-# Reconstruction of the Fig. 3 command (interpretation of REFERENCE_RESULTS.md §1): 1.5 until ~1.3 s; a rise to ≈ 1.6;
+# Reconstruction of the Fig. 3 command (interpretation of docs/results.md#the-originals-published-results): 1.5 until
+# ~1.3 s; a rise to ≈ 1.6;
 # above 1.65 m/s from ≈ 5.8 s to ≈ 7.0 s (peak 1.70); the lowest command 1.25 from ≈ 8.6 s to 18 s; mid-range 1.45;
 # above 1.55 from ≈ 24.8 s to ≈ 30.2 s (≈ 1.60); mid-range 1.40 then 1.50; above 1.55 from ≈ 43.8 s to ≈ 48.4 s
 # (≈ 1.62); mid-range 1.45, 1.35, and 1.50 until 70 s. Targets are approximate: each move is a whole number of key
@@ -289,7 +293,8 @@ def piecewise_random(
 
 
 def fig3_like() -> Steps:
-    """A reconstruction of the 70 s operator command of the paper's Fig. 3 (REFERENCE_RESULTS.md §1, §2.3).
+    """A reconstruction of the 70 s operator command of the paper's Fig. 3
+    (docs/results.md#the-originals-published-results).
 
     1.5 m/s until 1.3 s, then operator moves made of 0.00225 m/s key steps every 9 ms (≈ 0.25 m/s²), clamped to
     [1.25, 1.70]: above 1.65 around 6–7 s, 1.25 from ≈ 8.6 to 18 s, above 1.55 at ≈ 25–30 s and ≈ 44–48 s, mid-range
