@@ -335,7 +335,7 @@ def follow_camera(viewer: Any, model: Any) -> None:
     import mujoco
 
     viewer.cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
-    viewer.cam.trackbodyid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "Waist"))
+    viewer.cam.trackbodyid = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "waist"))
     viewer.cam.distance, viewer.cam.azimuth, viewer.cam.elevation = 3.0, 90.0, -8.0
 
 
