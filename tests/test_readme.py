@@ -43,6 +43,7 @@ SHORTER: tuple[tuple[str, str], ...] = (
     ("--duration 20", "--duration 2"),
     # evaluations: one seed, one random command, short runs, no step study
     ("--duration 70", "--duration 8"),
+    ("--transient --seeds 40", "--transient --protocols L --seeds 1"),
     ("--seeds 20", "--seeds 1"),
     ("--seeds 10", "--seeds 1"),
     ("--commands 20", "--commands 1"),
