@@ -6,7 +6,7 @@ Per tick (docs/controller.md#tick-order), at sensor time t (first call at t = 1 
 2. forward kinematics of the internal model (COM, soles, foot pitch, d̃) and the torso pitch estimate;
 3. foot/toe force filtering (clamp 700 N, 50 ms mean);
 4. lower body: delayed signals (sensor signals of this tick, muscle states of the previous tick) → reference
-   pipeline (control.reference: the set's reference stages, then the speed estimate v̂) → speed laws (v_ref replaced
+   pipeline (control.reference: the speed estimate v̂, then the set's reference stages) → speed laws (v_ref replaced
    by v_c until the 6th strike) → the set's τ stages → CPG → leg stimulations;
 5. upper body: arm stimulations; then all 24 stimulations: optional noise S ← clamp(S (1 + n)); muscles; joint
    torque references = muscle torques + low-passed soft-limit torques.
@@ -47,6 +47,7 @@ from .reference import (
     RC_V,
     RC_V_C,
     RC_V_HAT,
+    RC_V_HAT_PREV,
     run_stages,
     stage_table,
 )
@@ -268,26 +269,26 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     coef = cp[CP_LAWS: CP_LAWS + 3 * L.N_LAWS]
     stages = cp[CP_STAGES:]
     stage_state = cs[CS_STAGES:]
-    rc = cs[CS_CONTEXT: CS_CONTEXT + RC_SIZE]
-    rc[RC_V] = v_ref
-    rc[RC_V_HAT] = cs[CS_V_HAT]                         # the previous tick's estimate
-    rc[RC_TICK] = k
-    rc[RC_V_C] = v_c
-    run_stages(PHASE_REFERENCE, stages, stage_state, rc, coef)
-    v_in = rc[RC_V]
     vx = sensors[L.S_WAIST_VX]
     if k > 0:
         v_hat = cs[CS_V_HAT] + cp[CP_V_HAT_ALPHA] * (vx - cs[CS_V_HAT])
     else:
         v_hat = vx
+    rc = cs[CS_CONTEXT: CS_CONTEXT + RC_SIZE]
+    rc[RC_V] = v_ref
+    rc[RC_V_HAT] = v_hat
+    rc[RC_V_HAT_PREV] = cs[CS_V_HAT] if k > 0 else vx
+    rc[RC_TICK] = k
+    rc[RC_V_C] = v_c
     cs[CS_V_HAT] = v_hat
+    run_stages(PHASE_REFERENCE, stages, stage_state, rc, coef)
+    v_in = rc[RC_V]
     cs[CS_V_REF] = v_in
     v_eff = v_in if switched else v_c
     laws = cout[L.C_LAWS: L.C_LAWS + L.N_LAWS]
     ov = cp[CP_LAW_OVERRIDE]
     blk = CP_LAWS_OVERRIDE if ov > 1.5 or (ov > 0.5 and switched) else CP_LAWS
     eval_speed_laws(cp[blk: blk + 3 * L.N_LAWS], v_eff - v_c, laws)
-    rc[RC_V_HAT] = v_hat
     rc[RC_TAU] = laws[0]
     rc[RC_TAU_V] = laws[0]                               # τ(v): its law at the reference, before the τ stages
     rc[RC_ON_LAWS] = 1.0 if switched and blk == CP_LAWS else 0.0   # τ stages act on the set's own laws only

@@ -19,12 +19,12 @@ import numpy as np
 from numba import njit
 
 from ..layout import Block, Field
-from ..params.reference import CommandLead, Stage, TauFeedback
+from ..params.reference import CommandLead, LeadLimit, Stage, TauFeedback
 from . import muscles as M
 from .speed_laws import speed_law_value
 
 __all__ = ["CONTEXT", "STAGE_HEADER", "PHASE_REFERENCE", "PHASE_TAU", "stage_table", "run_stages", "slope_lead",
-           "TAU_FLOOR"]
+           "TAU_FLOOR", "command_lead_step", "lead_limit_step", "tau_feedback_step"]
 
 DT = M.HILL.dt
 TAU_FLOOR = 0.01
@@ -35,14 +35,15 @@ _PHASES = {"reference": PHASE_REFERENCE, "tau": PHASE_TAU}
 
 CONTEXT = Block("reference pipeline context", (
     Field("v", 1, "m/s", "reference: the command on entry, the shaped reference after the reference stages"),
-    Field("v_hat", 1, "m/s", "speed estimate v̂: the previous tick's for reference stages, this tick's for τ stages"),
+    Field("v_hat", 1, "m/s", "speed estimate v̂ of this tick (updated with this tick's v_x before any stage)"),
+    Field("v_hat_prev", 1, "m/s", "speed estimate v̂ of the previous tick (v_x at the first tick)"),
     Field("tick", 1, "-", "controller ticks done before this one"),
     Field("v_c", 1, "m/s", "speed-law centre"),
     Field("tau", 1, "s", "CPG time constant τ (τ stages: in and out)"),
     Field("tau_v", 1, "s", "τ's law at the shaped reference, before any τ stage"),
     Field("on_laws", 1, "-", "1.0 from the 6th strike on while the set's own laws act (no override), else 0.0"),
 ))
-RC_V, RC_V_HAT, RC_TICK, RC_V_C, RC_TAU, RC_TAU_V, RC_ON_LAWS = CONTEXT.offsets()
+RC_V, RC_V_HAT, RC_V_HAT_PREV, RC_TICK, RC_V_C, RC_TAU, RC_TAU_V, RC_ON_LAWS = CONTEXT.offsets()
 RC_SIZE = CONTEXT.size
 CONTEXT.export(globals(), "RC_", "RC_SIZE")
 
@@ -59,6 +60,7 @@ STAGE_HEADER.export(globals(), "SH_", "SH_SIZE")
 
 KIND_COMMAND_LEAD = 1
 KIND_TAU_FEEDBACK = 2
+KIND_LEAD_LIMIT = 3
 
 
 # ------------------------------------------------------------------------------------------------- command lead
@@ -93,12 +95,24 @@ def command_lead_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.nd
     lead = _slope_lead(v, c_past, p[0], n * DT)
     gap = p[2]
     if gap < math.inf and k > 0:                    # fades as the body arrives
-        short = v - ctx[RC_V_HAT]                   # the body's shortfall, previous tick's v̂
+        short = v - ctx[RC_V_HAT_PREV]              # the body's shortfall, previous tick's v̂
         if lead > 0.0:
             lead = min(lead, max(short + gap, 0.0))
         else:
             lead = max(lead, min(short - gap, 0.0))
     ctx[RC_V] = v + lead
+
+
+# ------------------------------------------------------------------------------------------------- lead limit
+def _lead_limit_block(stage: LeadLimit) -> tuple[list[float], int]:
+    """Parameters (d [m/s]); no state."""
+    return [stage.max_lead], 0
+
+
+@njit(cache=True)
+def lead_limit_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
+    """:class:`~coman_run_env.params.reference.LeadLimit`: ctx[v] ← min(ctx[v], v̂ + d), v̂ this tick's estimate."""
+    ctx[RC_V] = min(ctx[RC_V], ctx[RC_V_HAT] + p[0])
 
 
 # ------------------------------------------------------------------------------------------------- τ feedback
@@ -119,6 +133,7 @@ def tau_feedback_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.nd
 
 # ------------------------------------------------------------------------------------------------- the table
 _KINDS = {CommandLead: (KIND_COMMAND_LEAD, _command_lead_block),
+          LeadLimit: (KIND_LEAD_LIMIT, _lead_limit_block),
           TauFeedback: (KIND_TAU_FEEDBACK, _tau_feedback_block)}
 
 
@@ -127,6 +142,8 @@ def _step(kind: int, p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.nda
     """Dispatch one stage to the step function of its kind."""
     if kind == KIND_COMMAND_LEAD:
         command_lead_step(p, s, ctx, coef)
+    elif kind == KIND_LEAD_LIMIT:
+        lead_limit_step(p, s, ctx, coef)
     elif kind == KIND_TAU_FEEDBACK:
         tau_feedback_step(p, s, ctx, coef)
 

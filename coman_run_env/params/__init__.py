@@ -4,6 +4,7 @@
 - :mod:`~coman_run_env.params.reference`: the stages of the reference pipeline (ours, not the paper's).
 - :mod:`~coman_run_env.params.parameter_set`: :class:`ControllerParams`, one set with its options and JSON form;
   ``ControllerParams.load("tracking")`` loads a shipped set by name.
+- :mod:`~coman_run_env.params.upgrade`: a file of the older format 1 (flat reference options) in today's format.
 
 Nothing here runs the controller: ``coman_run_env.control`` compiles a set into its kernel arrays.
 """
@@ -22,7 +23,7 @@ from .parameter_set import (
     shipped_set_path,
     shipped_sets,
 )
-from .reference import STAGES, CommandLead, Stage, TauFeedback, parse_reference, reference_to_json
+from .reference import STAGES, CommandLead, LeadLimit, Stage, TauFeedback, parse_reference, reference_to_json
 from .specs import (
     CONVENTIONS,
     GROUPS,
@@ -46,7 +47,8 @@ __all__ = [
     "ParamSpec", "ControllerParams", "SPECS", "GROUPS", "FIDELITIES", "CONVENTIONS", "SPEED", "SPEED_LAWS",
     "SpeedAdaptation", "SpeedLaw", "ReducedBound", "REDUCED_BOUNDS", "PAPER_ERA_SEARCH_BOUNDS", "FORMAT",
     "FORMAT_VERSION", "MIN_STANCE_RANGE", "PAPER_MIN_STANCE", "NUMERIC_OPTIONS", "NumericOption", "shipped_sets",
-    "shipped_set_path", "STAGES", "Stage", "CommandLead", "TauFeedback", "parse_reference", "reference_to_json",
+    "shipped_set_path", "STAGES", "Stage", "CommandLead", "LeadLimit", "TauFeedback", "parse_reference",
+    "reference_to_json",
     "stored_hip_ref_to_effective", "effective_hip_ref_to_stored", "effective_hip_ref", "speed_law_coefficients",
     "speed_law_value",
 ]

@@ -4,14 +4,16 @@ Not in the paper: the paper's controller feeds the operator's command straight t
 list stages that shape that command on its way (JSON key ``"reference"``, a list applied in order)::
 
     "reference": [{"stage": "command_lead", "time": 0.4, "window": 0.4, "gap": 0.0},
+                  {"stage": "lead_limit", "max_lead": 0.05},
                   {"stage": "tau_feedback", "gain": 1.75}]
 
 A stage acts either on the reference (``ACTS_ON = "reference"``: before the speed laws, from the first tick) or on
 the CPG time constant τ (``"tau"``: after the laws, from the 6th strike on, never while the env's
 ``action_mode="params"`` overrides the laws). Reference stages come first in the list. Both kinds may read the
 controller's speed estimate v̂: the waist's forward speed low-passed with time constant
-``SPEED.speed_estimate_tau`` (0.5 s), v̂ = v_x at the first tick. Each stage is compiled into the controller by
-``control.reference``, which holds its step function.
+``SPEED.speed_estimate_tau`` (0.5 s), v̂ = v_x at the first tick, updated with this tick's v_x before any stage runs
+(the previous tick's v̂ is also at hand). Each stage is compiled into the controller by ``control.reference``, which
+holds its step function.
 
 Adding a stage: a frozen dataclass here (validated fields, docstring with units and sign conventions) registered in
 :data:`STAGES`, and its block builder and step function in ``control.reference``.
@@ -24,7 +26,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any, ClassVar
 
-__all__ = ["CommandLead", "TauFeedback", "Stage", "STAGES", "parse_reference", "reference_to_json"]
+__all__ = ["CommandLead", "LeadLimit", "TauFeedback", "Stage", "STAGES", "parse_reference", "reference_to_json"]
 
 
 def _number(stage: str, name: str, v: Any, lo: float, hi: float, unit: str, *, lo_open: bool = False) -> float:
@@ -71,6 +73,29 @@ class CommandLead:
 
 
 @dataclass(frozen=True)
+class LeadLimit:
+    """A bound on how far the reference may lead the body: v ← min(v, v̂ + d).
+
+    v is the reference as the stages before this one left it, v̂ this tick's speed estimate. The reference may ask for
+    at most d more than the body's own speed; a slower reference passes unchanged. It acts from the first tick and
+    under a constant command too, whenever the body runs more than d below it: a stumble does not face a reference
+    far above the speed it can hold, and a rise goes as fast as the body follows. It never raises the reference.
+
+    Attributes:
+        max_lead: d [m/s], in (0, 1].
+    """
+
+    max_lead: float
+
+    STAGE: ClassVar[str] = "lead_limit"
+    ACTS_ON: ClassVar[str] = "reference"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "max_lead", _number(self.STAGE, "max_lead", self.max_lead, 0.0, 1.0, "m/s",
+                                                     lo_open=True))
+
+
+@dataclass(frozen=True)
 class TauFeedback:
     """A feedback from the body's speed on the CPG time constant alone: τ += k·(τ(v) − τ(v − e)).
 
@@ -97,8 +122,8 @@ class TauFeedback:
         object.__setattr__(self, "brake_clip", _number(self.STAGE, "brake_clip", self.brake_clip, 0.0, 1.0, "m/s"))
 
 
-Stage = CommandLead | TauFeedback
-STAGES: dict[str, type] = {cls.STAGE: cls for cls in (CommandLead, TauFeedback)}
+Stage = CommandLead | LeadLimit | TauFeedback
+STAGES: dict[str, type] = {cls.STAGE: cls for cls in (CommandLead, LeadLimit, TauFeedback)}
 """Stage name (the JSON ``"stage"`` key) → its dataclass."""
 _ORDER = ("reference", "tau")
 
