@@ -1,8 +1,8 @@
 """Golden trajectories: what the shipped parameter sets do, recorded bit for bit.
 
 The recording uses the public API only (``simulate`` and ``gym.make("ComanRun-v0")``), with every option spelled out,
-so that a change of a default does not move it. For each of ``paper.json``, ``tracking.json`` and ``fast.json``,
-under the fidelity the file records:
+so that a change of a default does not move it. For each of ``paper.json``, ``tracking.json``, ``fast.json``,
+``tracking_cma.json`` and ``tracking_pso.json``, under the fidelity the file records:
 
 - ``simulate`` for 5 s at a constant 1.5 m/s (torque noise on, seed 2), and for 5 s under a seeded piecewise-random
   command with torque and stimulation noise on (command seed 11, run seed 2): the whole 10 ms trace, the fitness
@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 GOLDEN_FILE = Path(__file__).parent / "data" / "golden_trajectories.npz"
-SETS = ("paper", "tracking", "fast")
+SETS = ("paper", "tracking", "fast", "tracking_cma", "tracking_pso")
 SIM_DURATION = 5.0
 ENV_STEPS = 200
 CONTROL_DT = 0.05
