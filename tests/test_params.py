@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -21,6 +22,7 @@ from coman_run_env.params import (
     SPECS,
     CommandLead,
     ControllerParams,
+    LeadLimit,
     TauFeedback,
     effective_hip_ref,
     effective_hip_ref_to_stored,
@@ -68,7 +70,7 @@ def test_paper_set_options_are_paper_era():
     assert PAPER.fidelity == "paper"
     assert PAPER.v_c == 1.5
     assert PAPER.hip_ref_convention == "paper-era" and PAPER.cpg_input_variant == "paper-era"
-    assert "source" in PAPER.provenance
+    assert "OptiResults.cc" in PAPER.provenance["made"]["how"]            # the original results file
 
 
 def test_group_sizes_match_the_pack():
@@ -255,14 +257,76 @@ def test_the_tracking_set_leads_the_command_and_feeds_the_body_speed_back_on_tau
     assert p.fidelity == "paper" and p.physics_step == 62.5e-6 and p.min_stance == 0.2
 
 
-def test_the_optimised_sets_are_the_paper_controller_with_other_values():
+def test_the_single_speed_sets_are_the_paper_controller_with_other_values():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        sets = {n: ControllerParams.load(n) for n in ("initial_1p5", "tracking_cma", "tracking_pso", "fast")}
+        sets = {n: ControllerParams.load(n) for n in ("initial_1p5", "fast")}
     for name, p in sets.items():
         assert p.reference == () and p.min_stance == 0.2 and p.v_c == PAPER.v_c, name
         assert p.values() != PAPER.values(), name
     assert sets["fast"].fidelity == "fast" and sets["fast"].physics_step == 1e-3
+    assert sets["initial_1p5"].fidelity == "paper" and sets["initial_1p5"].physics_step == 125e-6
+
+
+def test_the_matched_pair_bounds_the_lead_and_speeds_a_slow_body_up_at_the_62_5_us_step():
+    pair = {n: ControllerParams.load(n) for n in ("tracking_cma", "tracking_pso")}
+    for name, p in pair.items():
+        assert p.reference == (LeadLimit(max_lead=0.05), TauFeedback(gain=1.0, clip=0.1, brake_clip=0.0)), name
+        assert p.fidelity == "paper" and p.physics_step == 62.5e-6 and p.min_stance == 0.2, name
+    assert pair["tracking_cma"].values() != pair["tracking_pso"].values()
+    made = {n: p.provenance["made"] for n, p in pair.items()}
+    assert made["tracking_pso"]["budget_sim_seconds"] == math.floor(made["tracking_cma"]["budget_sim_seconds"])
+    assert made["tracking_pso"]["used_sim_seconds"] >= made["tracking_pso"]["budget_sim_seconds"]
+    assert made["tracking_cma"]["start"] == made["tracking_pso"]["start"]
+    assert made["tracking_cma"]["pair"] == made["tracking_pso"]["pair"]
+
+
+@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+def test_every_shipped_set_says_how_it_was_made_and_what_it_measured(name):
+    text = (assets_dir() / "params" / f"{name}.json").read_text(encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = ControllerParams.load(name)
+    made, headline = p.provenance["made"], p.provenance["headline"]
+    assert made["commit"] and made["date"].startswith("20"), name
+    if name != "paper":                                           # transcribed: there is no run to repeat
+        assert "python -m train.optimize" in made["command"] and made["budget_sim_seconds"] > 0, name
+        assert made["fidelity"] == p.fidelity and made["physics_step"] == p.physics_step, name
+    commands = headline.get("commands", [headline.get("command")])
+    assert commands and all(c.startswith("python -m eval.") for c in commands), name
+    assert headline["commit"] and headline["results"], name
+    assert "no longer shipped" in made.get("start", "") or "(shipped)" in made.get("start", "(shipped)")
+    for start in re.findall(r"--params (\S+)", made.get("command", "")):
+        assert start.startswith("/tmp/") or start in shipped_sets(), (name, start)
+    assert not re.search(r"session [0-9]|sessions? [0-9]+|issue [0-9]+|eval/results/s[0-9]", text, re.I), name
+
+
+@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+def test_loading_a_shipped_set_warns_exactly_when_its_physics_step_is_not_its_fidelitys_default(name):
+    from coman_run_env.params import parameter_set
+
+    path = assets_dir() / "params" / f"{name}.json"
+    parameter_set._WARNED_STEPS.clear()
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        p = ControllerParams.load(name)
+        ControllerParams.load(path)
+    steps = [str(w.message) for w in rec if "physics step" in str(w.message)]
+    assert len(steps) == (0 if p.physics_step == DEFAULT_PHYSICS_STEP[p.fidelity] else 1), (name, steps)
+    assert name != "initial_1p5" or "125 µs" in steps[0]
+
+
+def test_the_matched_pair_made_under_another_step_would_warn_once(tmp_path):
+    d = json.loads((assets_dir() / "params" / "tracking_pso.json").read_text(encoding="utf-8"))
+    d["physics_step"] = 125e-6
+    f = _write(tmp_path, d)
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        ControllerParams.load(f)
+        ControllerParams.load(f)
+    assert [str(w.message) for w in rec if "physics step" in str(w.message)] == [
+        "p.json records a 125 µs physics step; the 'paper' default is 62.5 µs (the physics argument timestep sets "
+        "the step)"]
 
 
 def test_loading_a_set_made_under_another_physics_step_warns_once(tmp_path):

@@ -14,22 +14,26 @@ from coman_run_env.control.reference import (
     STAGE_HEADER,
     TAU_FLOOR,
     command_lead_step,
+    lead_limit_step,
     run_stages,
     slope_lead,
     stage_table,
     tau_feedback_step,
 )
 from coman_run_env.control.speed_laws import speed_law_value
-from coman_run_env.params import CommandLead, ControllerParams, TauFeedback
+from coman_run_env.params import CommandLead, ControllerParams, LeadLimit, TauFeedback, parse_reference
 
 COEF = ControllerParams.paper().speed_law_coefficients()
 V_C = 1.5
 
 
-def _context(v: float, v_hat: float, tick: int, tau: float | None = None, on_laws: bool = True) -> np.ndarray:
+def _context(v: float, v_hat: float, tick: int, tau: float | None = None, on_laws: bool = True,
+             v_hat_prev: float | None = None) -> np.ndarray:
+    """A pipeline context: ``v_hat`` this tick's estimate, ``v_hat_prev`` the previous tick's (default: the same)."""
     ctx = np.zeros(CONTEXT.size)
     view = CONTEXT.view
     view(ctx, "v")[0], view(ctx, "v_hat")[0], view(ctx, "tick")[0], view(ctx, "v_c")[0] = v, v_hat, tick, V_C
+    view(ctx, "v_hat_prev")[0] = v_hat if v_hat_prev is None else v_hat_prev
     tau_v = speed_law_value(COEF, 0, v - V_C) if tau is None else tau
     view(ctx, "tau")[0] = view(ctx, "tau_v")[0] = tau_v
     view(ctx, "on_laws")[0] = 1.0 if on_laws else 0.0
@@ -47,6 +51,14 @@ def _lead(commands, stage: CommandLead, v_hat=None) -> np.ndarray:
         command_lead_step(p, s, ctx, COEF)
         out.append(CONTEXT.view(ctx, "v")[0])
     return np.array(out)
+
+
+def _limited(stage: LeadLimit, v: float, v_hat: float, v_hat_prev: float | None = None) -> float:
+    table, n_state = stage_table([stage])
+    assert n_state == 0
+    ctx = _context(v, v_hat, 100, v_hat_prev=v_hat_prev)
+    lead_limit_step(table[1 + STAGE_HEADER.size:], np.zeros(0), ctx, COEF)
+    return CONTEXT.view(ctx, "v")[0]
 
 
 def _tau(stage: TauFeedback, v: float, v_hat: float, on_laws: bool = True) -> float:
@@ -133,3 +145,45 @@ def test_run_stages_runs_only_the_stages_of_the_phase_it_is_given():
     assert CONTEXT.view(ctx, "tau")[0] == tau_before               # the τ stage did not run
     run_stages(PHASE_TAU, table, state, ctx, COEF)
     assert CONTEXT.view(ctx, "tau")[0] != tau_before
+
+
+def test_a_lead_limit_caps_the_reference_at_the_speed_estimate_plus_its_lead_and_never_raises_it():
+    stage = LeadLimit(max_lead=0.05)
+    assert _limited(stage, 1.6, 1.4) == 1.4 + 0.05                 # a reference far above the body is cut
+    assert _limited(stage, 1.42, 1.4) == 1.42                      # within the lead: unchanged
+    assert _limited(stage, 1.2, 1.4) == 1.2                        # below the body: unchanged, never raised
+    assert _limited(LeadLimit(max_lead=0.2), 1.6, 1.3) == 1.3 + 0.2
+
+
+def test_a_lead_limit_reads_this_ticks_speed_estimate_not_the_previous_ones():
+    assert _limited(LeadLimit(max_lead=0.05), 1.6, 1.4, v_hat_prev=1.2) == 1.4 + 0.05
+
+
+def test_a_command_lead_then_a_lead_limit_cut_the_led_reference_in_list_order():
+    """The format-1 controller's order: the lead on the command's slope first, then the bound on v̂."""
+    stages = [CommandLead(time=1.0, window=0.001), LeadLimit(max_lead=0.05)]
+    table, n_state = stage_table(stages)
+    state = np.zeros(n_state)
+    ctx = _context(1.4, 1.4, 0)
+    run_stages(PHASE_REFERENCE, table, state, ctx, COEF)
+    assert CONTEXT.view(ctx, "v")[0] == 1.4
+    ctx[CONTEXT.slice("tick")] = 1
+    ctx[CONTEXT.slice("v")] = 1.401                                # the lead alone would ask for 1.401 + 1.0
+    run_stages(PHASE_REFERENCE, table, state, ctx, COEF)
+    assert CONTEXT.view(ctx, "v")[0] == 1.4 + 0.05
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.05, 1.5, math.inf, math.nan, "0.05", True])
+def test_a_lead_limit_needs_a_lead_in_its_bounds(bad):
+    with pytest.raises(ValueError, match="lead_limit.*max_lead"):
+        LeadLimit(max_lead=bad)
+
+
+def test_a_lead_limit_is_a_reference_stage_in_json_and_must_come_before_the_tau_stages():
+    stages = parse_reference([{"stage": "lead_limit", "max_lead": 0.05}, {"stage": "tau_feedback", "gain": 1.0}])
+    assert stages == (LeadLimit(max_lead=0.05), TauFeedback(gain=1.0))
+    table, _ = stage_table(stages)
+    assert table[1 + STAGE_HEADER.offset("phase")] == PHASE_REFERENCE
+    assert list(table[1 + STAGE_HEADER.size: 2 + STAGE_HEADER.size]) == [0.05]
+    with pytest.raises(ValueError, match="before those acting on τ"):
+        parse_reference([{"stage": "tau_feedback", "gain": 1.0}, {"stage": "lead_limit", "max_lead": 0.05}])
