@@ -39,6 +39,11 @@ def test_trace_is_sampled_every_10_ms_with_equal_lengths():
     assert r.trace["strike_r"].sum() >= 1          # the run starts in flight and lands on the right heel at 78 ms
 
 
+def _stage_free_set() -> ControllerParams:
+    """A 62.5 µs set without reference stages: the CMA-ES half of the matched pair with its stages removed."""
+    return ControllerParams.load("tracking_cma").with_options(reference=())
+
+
 def _kernel_reference(p: ControllerParams, commands: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The controller's shaped reference and its speed estimate v̂ (kernel state) [m/s] at each 1 ms tick while it
     is fed ``commands`` (seed 0, torque noise on)."""
@@ -56,8 +61,7 @@ def test_a_command_lead_adds_the_commands_slope_over_its_window():
     """A ``command_lead`` stage T = 0.5 s, window h = 0.3 s, on a ramp of 0.2 m/s² from 1.5 m/s starting at 1 s: the
     controller uses c + T·(c(t) − c(t − h))/h, i.e. the command plus 0.1 m/s once the window lies on the ramp, and the
     command itself before the ramp."""
-    p = ControllerParams.load("tracking_cma")
-    assert p.reference == ()
+    p = _stage_free_set()
     t = np.arange(2500) * 1e-3
     c = 1.5 + 0.2 * np.clip(t - 1.0, 0.0, None)
     ref, _ = _kernel_reference(p.with_options(reference=[CommandLead(time=0.5, window=0.3)]), c)
@@ -72,7 +76,7 @@ def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails
     [0, max(c − v̂, 0)] (v̂ of the previous tick, read from the kernel), it binds somewhere, and the lead still acts."""
     lead_stage = ControllerParams.load("tracking").reference[0]
     assert lead_stage == CommandLead(time=0.4, window=0.4, gap=0.0)
-    p = ControllerParams.load("tracking_cma").with_options(reference=[lead_stage])
+    p = _stage_free_set().with_options(reference=[lead_stage])
     t = np.arange(5000) * 1e-3
     c = np.clip(1.3 + 0.3 * (t - 3.0), 1.3, 1.6)
     ref, v_hat = _kernel_reference(p, c)
@@ -87,7 +91,7 @@ def test_a_command_lead_gap_of_zero_lets_the_lead_act_only_while_the_body_trails
 def test_a_command_lead_leaves_a_constant_command_run_bit_for_bit_unchanged():
     """Under a constant command the lead term is exactly zero, so every constant-speed result of a set (survival,
     speed error, gait features) holds for the same set with a command lead."""
-    p = ControllerParams.load("tracking_cma")
+    p = _stage_free_set()
     a = simulate(p, constant(1.45), duration=3.0, seed=11)
     for gap in (None, 0.0):
         b = simulate(p.with_options(reference=[CommandLead(time=0.4, window=0.4, gap=gap)]), constant(1.45),
@@ -102,7 +106,7 @@ def test_the_command_lead_in_the_controller_equals_shaped_reference_fed_to_it():
     fed to a controller without the lead, on a piecewise-random command (to rounding)."""
     from coman_run_env.task.speed_profiles import piecewise_random, shaped_reference
 
-    p = ControllerParams.load("tracking_cma")
+    p = _stage_free_set()
     cmd = piecewise_random(seed=7, duration=8.0)
     t = np.arange(8000) * 1e-3
     led, _ = _kernel_reference(p.with_options(reference=[CommandLead(time=0.4, window=0.4)]), np.asarray(cmd(t)))
