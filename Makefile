@@ -1,12 +1,14 @@
 # coman-run: the two commands of the README quickstart.
 #   make demo   set up .venv and run the demo (a 20 s run of tracking.json with a summary, and a video when possible)
 #   make test   set up .venv and run the test suite
+#   make results  regenerate the committed tables and plots of eval/results (hours on 2 cores; `make -n results`
+#                 lists every command; eval/results/README.md gives the time of each)
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean results $(RESULTS)
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -22,6 +24,36 @@ test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -x
+
+RUN := MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m
+R := eval/results
+RESULTS := results-fidelity results-bench results-tracking-survival results-tracking-track \
+	results-tracking-features results-transient results-speed-study
+
+results: $(RESULTS)
+
+results-fidelity: $(STAMP)
+	$(RUN) eval.fidelity --workers 2 --seeds 20 --duration 70 --out $(R)
+
+results-bench: $(STAMP)
+	$(RUN) eval.bench --out $(R)
+
+results-tracking-survival: $(STAMP)
+	$(RUN) eval.survival --params tracking --speeds 1.2,1.25,1.3,1.4,1.5,1.6,1.65,1.7,1.75,1.8 --seeds 20 \
+		--duration 70 --workers 2 --out $(R)/tracking
+
+results-tracking-track: $(STAMP)
+	$(RUN) eval.track --params tracking --seeds 20 --commands 20 --duration 70 --workers 2 --out $(R)/tracking
+
+results-tracking-features: $(STAMP)
+	$(RUN) eval.features --params tracking --speeds 1.2:1.75:0.05 --seeds 10 --duration 30 --workers 2 \
+		--out $(R)/tracking
+
+results-transient: $(STAMP)
+	$(RUN) eval.fidelity --transient --seeds 40 --workers 2 --out $(R)/transient
+
+results-speed-study: $(STAMP)
+	$(RUN) eval.speed_study $(R)/speed_study/results --out $(R)/speed_study/analysis
 
 bench: $(STAMP)
 	$(BIN)/python -m eval.bench
