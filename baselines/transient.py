@@ -36,6 +36,7 @@ from scipy import stats
 from coman_run_env import layout as L
 from coman_run_env.params import SPEED, ControllerParams
 from coman_run_env.simulation import TICK, Simulation, simulate
+from coman_run_env.task.speed_means import mean_speed_between
 from coman_run_env.task.speed_profiles import PiecewiseLinear
 
 REFERENCE_DIR = Path(__file__).resolve().parents[1] / "eval" / "reference" / "transient"
@@ -110,7 +111,7 @@ def centred_mean_speed(t: np.ndarray, x: np.ndarray, t_centre: float, t_fall: fl
         return math.nan
     if len(t) == 0 or lo < t[0] - 1e-9 or hi > t[-1] + 1e-9:
         return math.nan
-    return float((np.interp(hi, t, x) - np.interp(lo, t, x)) / (hi - lo))
+    return mean_speed_between(t, x, lo, hi)
 
 
 def centred_mean_trace(t: np.ndarray, x: np.ndarray, grid: np.ndarray, t_fall: float | None = None) -> np.ndarray:

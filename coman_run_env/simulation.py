@@ -2,16 +2,13 @@
 
 The whole 1 ms tick — physics (contact, series-elastic actuators, MuJoCo integration), the controller and the fitness
 accumulators — runs inside one numba-compiled loop per :meth:`Simulation.advance` call (docs/architecture.md,
-Principles).
-Python only prepares the per-tick command arrays and reads results.
+Principles). Python only prepares the per-tick command arrays and reads results.
 
 Tick order (docs/model.md#integration-and-the-physics-step, docs/controller.md#tick-order): the run starts at t = 0 with
-zero torque references; each tick
-first advances the physics by 1 ms (the low-level PI loop runs at the start of every tick except the first, so that
-the controller and PI loop are first called at t = 1 ms as in the original), then calls the controller with the
-sensors at the new time, then updates the metrics. A stop condition (docs/model.md#stop-conditions) ends the run at the
-tick where it
-occurs.
+zero torque references; each tick first advances the physics by 1 ms (the low-level PI loop runs at the start of
+every tick except the first, so that the controller and PI loop are first called at t = 1 ms as in the original),
+then calls the controller with the sensors at the new time, then updates the metrics. A stop condition
+(docs/model.md#stop-conditions) ends the run at the tick where it occurs.
 
 Randomness: one seed is split with ``numpy.random.SeedSequence(seed).spawn(4)`` into independent streams for
 torque-sensor noise, stimulation noise, the speed command and reset noise, so changing the use of one stream never
@@ -42,9 +39,13 @@ from .control.controller import (
 from .fidelity import FIDELITIES
 from .layout import Block, Field
 from .params import ControllerParams
-from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update, running_mean_speed
-from .task.speed_profiles import constant, piecewise_random
+from .seeding import derive_seed
+from .task.fitness import EpisodeMetrics, FitnessResult, aggregate
+from .task.fitness_accumulators import metrics_update, running_mean_speed
+from .task.speed_means import trailing_mean_speed
+from .task.speed_profiles import constant, piecewise_random, sample_profile
 from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, tracking_rms
+from .validation import check_choice, check_count
 
 __all__ = ["Simulation", "SimResult", "EvalReport", "simulate", "evaluate", "stress_evaluate", "TRACE_KEYS", "TRACE_DT"]
 
@@ -61,7 +62,6 @@ TRACE_KEYS = ("t", "x", "v", "v_mean_1s", "v_ref", "v_cmd", "strike_r", "strike_
 N_NOISY_ACTUATORS = N_NOISY
 """Torque-sensor noise channels: the 10 torque-controlled joints (layout.JOINT_NAMES order), WaistSag, then the held
 SEA hinges (body.actuators.N_NOISY)."""
-
 
 
 DISTURBANCES = Block("per-run disturbance switches", (
@@ -167,13 +167,12 @@ class SimResult:
         status: ``layout.ST_*`` code of the end (0 = reached the horizon).
         unstable: the end was a numerical instability (NaN/inf), not a physical fall.
         fitness: the paper's fitness (docs/fitness.md) with its 7 components.
-        features: gait features of docs/fitness.md#gait-features (stride frequency [Hz], stride length [m], flight ratio
-        [-],
-            energy [J/(kg·m)], speed [m/s]).
+        features: gait features of docs/fitness.md#gait-features (stride frequency [Hz], stride length [m], flight
+            ratio [-], energy [J/(kg·m)], speed [m/s]).
         trace: equal-length arrays sampled every 10 ms, keys ``TRACE_KEYS``: "t" [s], "x" waist [m], "v" waist
             forward speed [m/s], "v_mean_1s" its trailing 1 s mean [m/s], "v_ref" the speed fed to the controller
-            after the set's reference stages (``ControllerParams.reference``), "v_cmd"
-            the scored command [m/s], "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
+            after the set's reference stages (``ControllerParams.reference``), "v_cmd" the scored command [m/s],
+            "strike_r"/"strike_l"/"flight" 0/1 flags (any within the 10 ms).
         sim_seconds: simulated time [s].
     """
 
@@ -202,19 +201,6 @@ class SimState:
     unstable: bool
 
 
-def sample_profile(profile: Callable, t: np.ndarray) -> np.ndarray:
-    """Sample a speed profile (any callable t [s] -> v [m/s], vectorised or not) at the times ``t``; finite check."""
-    try:
-        v = np.asarray(profile(t), dtype=np.float64)
-        if v.shape != t.shape:
-            v = np.broadcast_to(v, t.shape).astype(np.float64)
-    except (TypeError, ValueError):
-        v = np.array([float(profile(float(ti))) for ti in t], dtype=np.float64)
-    if not np.all(np.isfinite(v)):
-        raise ValueError("speed profile returned a non-finite target speed")
-    return v
-
-
 class Simulation:
     """Body + neuromuscular controller + fitness accumulators for one run.
 
@@ -224,17 +210,14 @@ class Simulation:
             integration) or ``"fast"`` (cheaper physics for large budgets); see docs/model.md#fidelity-profiles.
         seed: master seed; split into torque-noise, stimulation-noise, command and reset-noise streams.
         duration: horizon t_final [s]; the fitness time and distance terms are normalised by it
-        (docs/fitness.md#time-before-the-fall).
-        torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (docs/model.md#torque-noise); on in evaluation
-        runs.
+            (docs/fitness.md#time-before-the-fall).
+        torque_noise: torque-sensor noise of ±0.4 N·m in the PI loop (docs/model.md#torque-noise); on in evaluation.
         stim_noise: ±5 % multiplicative stimulation noise (docs/controller.md#stimulation-noise-and-bounds);
-        optimisation-only disturbance.
-        training_ground: the growing ground bumps after 10 s (docs/model.md#training-ground,
-        body.contact.TrainingGround):
-            trapezoids 40 mm long around the other foot's last strike, growing linearly to 15 mm at ``duration``;
             optimisation-only disturbance.
+        training_ground: the growing ground bumps after 10 s (docs/model.md#training-ground): trapezoids 40 mm long
+            around the other foot's last strike, growing linearly to 15 mm at ``duration``; optimisation-only.
         fitness_variant: ``"code"`` (as the original computed it, default) or ``"paper"``
-        (docs/fitness.md#paper-and-code-variants).
+            (docs/fitness.md#paper-and-code-variants).
         constant_command: whether the scored command is constant (exact original speed term) or time-varying
             (speed term on the 1 s running mean, docs/architecture.md Principles).
         physics_kwargs: extra keyword arguments for :class:`~coman_run_env.body.physics.Physics`.
@@ -244,8 +227,7 @@ class Simulation:
                  duration: float = 70.0, torque_noise: bool = True, stim_noise: bool = False,
                  training_ground: bool = False, fitness_variant: str = "code", constant_command: bool = True,
                  physics_kwargs: dict | None = None) -> None:
-        if fidelity not in FIDELITIES:
-            raise ValueError(f"unknown fidelity {fidelity!r}; expected one of {FIDELITIES}")
+        check_choice("fidelity", fidelity, FIDELITIES)
         if not (duration > 0 and math.isfinite(duration)):
             raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
         self.fidelity = fidelity
@@ -260,8 +242,7 @@ class Simulation:
             1.0 if self.stim_noise else 0.0, 1.0 if training_ground else 0.0, g.t_start, self.duration, g.h_max)
         self.physics = Physics(fidelity, **dict(physics_kwargs or {}))
         self.controller = NeuromuscularController(self.params)
-        # docs/fitness.md#gait-features windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon (4–19 s for
-        # 20 s)
+        # docs/fitness.md#gait-features windows are for 30 s runs; shorter runs use 20 %–95 % of the horizon
         window = None if self.duration >= 30.0 else (0.2 * self.duration, 0.95 * self.duration)
         self.metrics = EpisodeMetrics(t_final=self.duration, variant=fitness_variant,
                                       constant_command=constant_command, feature_window=window)
@@ -312,10 +293,9 @@ class Simulation:
         Args:
             values: float[8], or ``None`` to restore the polynomial laws of the parameter set.
             hold_until_switch: True (default, the paper's start-up rule, docs/controller.md#speed-laws): before the
-            strike that
-                switches the laws to v_ref (the 6th) the controller keeps its own laws at v_c, exactly as a speed
-                command is ignored until then, and the override takes effect from that strike on. False: the
-                override applies from the next tick, start-up included.
+                strike that switches the laws to v_ref (the 6th) the controller keeps its own laws at v_c, exactly
+                as a speed command is ignored until then, and the override takes effect from that strike on. False:
+                the override applies from the next tick, start-up included.
         """
         if values is None:
             self.controller.restore_speed_laws()
@@ -405,10 +385,7 @@ class Simulation:
         """The 10 ms trace so far (see :class:`SimResult`)."""
         raw = self._trace[: int(self._trace_row[0])]
         t, x = raw[:, _TR_T], raw[:, _TR_X]
-        v_mean = np.full_like(x, np.nan)
-        lag = int(round(1.0 / TRACE_DT))
-        if len(x) > lag:
-            v_mean[lag:] = (x[lag:] - x[:-lag]) / (t[lag:] - t[:-lag])
+        v_mean = trailing_mean_speed(t, x, int(round(1.0 / TRACE_DT)))
         return {"t": t.copy(), "x": x.copy(), "v": raw[:, _TR_V].copy(), "v_mean_1s": v_mean,
                 "v_ref": raw[:, _TR_VREF].copy(), "v_cmd": raw[:, _TR_VCMD].copy(),
                 "strike_r": raw[:, _TR_STRIKE_R].copy(), "strike_l": raw[:, _TR_STRIKE_L].copy(),
@@ -421,9 +398,7 @@ class Simulation:
                          features=self.metrics.features(), trace=self.trace(), sim_seconds=self.t, seed=self.seed,
                          meta={"fidelity": self.fidelity, "physics": dict(self.physics.settings)})
 
-    # ------------------------------------------------------------------------------------------------ public accessors
-    # What the Gymnasium environment (coman_run_env.env) reads and sets, so that it uses no attribute of the physics,
-    # controller or metrics objects. No behaviour of their own.
+    # ------------------------------------ public accessors: what the env reads and sets (no behaviour of their own)
     @property
     def model(self) -> Any:
         """The body's ``mujoco.MjModel`` (only its ``vis`` settings may be changed, for rendering)."""
@@ -533,9 +508,9 @@ class EvalReport:
 
 
 COMMAND_SEED_OFFSET = 1000
-"""``evaluate``'s random command j of seed s is ``piecewise_random(_run_seed(s, 1000 + j))``."""
+"""``evaluate``'s random command j of seed s is ``piecewise_random(derive_seed(s, 1000 + j))``."""
 RANDOM_RUN_SEED_OFFSET = 2000
-"""... and its run (noise) seed is ``_run_seed(s, 2000 + j)``."""
+"""... and its run (noise) seed is ``derive_seed(s, 2000 + j)``."""
 
 
 def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.40, 1.45, 1.50, 1.55, 1.60, 1.65, 1.70),
@@ -546,8 +521,8 @@ def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.
     """The paper's multi-speed fitness: one run per (constant speed, seed), fitness averaged over all runs.
 
     The default speed sweep is the paper-era code's 1.30 … 1.70 m/s in 0.05 steps (docs/fitness.md#structure,
-    docs/parameter_sets.md
-    §7). Each run's seed is combined with its speed index so that runs at different speeds see independent noise.
+    docs/parameter_sets.md §7). Each run's seed is combined with its speed index (``derive_seed(s, i)``) so that
+    runs at different speeds see independent noise.
 
     ``random_commands`` = K > 0 adds, per seed, K runs under seeded piecewise-random commands in ``command_range``
     [m/s] (``speed_profiles.piecewise_random`` over ``duration``; not in the paper: a robustness objective for speed
@@ -560,47 +535,42 @@ def evaluate(params: ControllerParams, speeds: Sequence[float] = (1.30, 1.35, 1.
         raise ValueError("evaluate() needs at least one speed or random command")
     if not seeds:
         raise ValueError("evaluate() needs at least one seed")
-    if isinstance(random_commands, bool) or not isinstance(random_commands, (int, np.integer)) or random_commands < 0:
-        raise ValueError(f"random_commands must be an integer >= 0, got {random_commands!r}")
+    check_count("random_commands", random_commands)
     lo, hi = (float(v) for v in command_range)
     if not (0.0 < lo <= hi and math.isfinite(hi)):
         raise ValueError(f"command_range must be (v_min, v_max) with 0 < v_min <= v_max, got {command_range!r}")
     kw = dict(duration=duration, fidelity=fidelity, torque_noise=torque_noise, stim_noise=stim_noise,
               training_ground=training_ground, fitness_variant=fitness_variant, **physics_kwargs)
-    runs = []
-    for i, v in enumerate(speeds):
-        for s in seeds:
-            r = simulate(params, constant(v), seed=_run_seed(s, i), **kw)
-            if not keep_traces:
-                r.trace = {}
-            r.meta["v_ref"] = v
-            runs.append(r)
+    plan = [(constant(v), derive_seed(s, i), {"v_ref": v}) for i, v in enumerate(speeds) for s in seeds]
     for j in range(int(random_commands)):
         for s in seeds:
-            cmd = piecewise_random(_run_seed(s, COMMAND_SEED_OFFSET + j), v_min=lo, v_max=hi, duration=duration)
-            r = simulate(params, cmd, seed=_run_seed(s, RANDOM_RUN_SEED_OFFSET + j), **kw)
-            if not keep_traces:
-                r.trace = {}
-            r.meta["v_ref"] = None
-            r.meta["command"] = repr(cmd)
-            runs.append(r)
+            cmd = piecewise_random(derive_seed(s, COMMAND_SEED_OFFSET + j), v_min=lo, v_max=hi, duration=duration)
+            plan.append((cmd, derive_seed(s, RANDOM_RUN_SEED_OFFSET + j), {"v_ref": None, "command": repr(cmd)}))
+    runs = []
+    for cmd, run_seed, meta in plan:
+        r = simulate(params, cmd, seed=run_seed, **kw)
+        if not keep_traces:
+            r.trace = {}
+        r.meta.update(meta)
+        runs.append(r)
     agg = aggregate([r.fitness for r in runs])
     return EvalReport(fitness=agg.total, components=dict(agg.components), runs=runs,
                       sim_seconds=float(sum(r.sim_seconds for r in runs)), speeds=speeds, seeds=seeds)
 
 
 STRESS_COMMAND_SEED_OFFSET = 3000
-"""``stress_evaluate``'s stress command j of seed s is ``piecewise_random(_run_seed(s, 3000 + j), **STRESS_COMMANDS)``
-(other offsets than ``evaluate``'s random commands, so that the two never share a command) ..."""
+"""``stress_evaluate``'s stress command j of seed s is
+``piecewise_random(derive_seed(s, 3000 + j), **STRESS_COMMANDS)`` (other offsets than ``evaluate``'s random
+commands, so that the two never share a command) ..."""
 STRESS_RUN_SEED_OFFSET = 4000
-"""... and its run (noise) seed is ``_run_seed(s, 4000 + j)``."""
+"""... and its run (noise) seed is ``derive_seed(s, 4000 + j)``."""
 
 
 def stress_evaluate(params: ControllerParams, speeds: Sequence[float] = (1.3,), seeds: Sequence[int] = (0,),
                     duration: float = 40.0, random_commands: int = 4,
                     **simulate_kwargs) -> tuple[dict[str, float], list[dict[str, Any]]]:
     """The stress-tracking score (``task.stress``; not in the paper) of ``params``: per seed, one run at each constant
-    speed of ``speeds`` [m/s] (run seed ``_run_seed(s, i)``, as ``evaluate``) and ``random_commands`` runs under
+    speed of ``speeds`` [m/s] (run seed ``derive_seed(s, i)``, as ``evaluate``) and ``random_commands`` runs under
     stress commands (``task.stress.STRESS_COMMANDS``: 1.4–1.7 m/s, holds of 1–3 s, ramps of 0.3 m/s²), each
     ``duration`` [s]. ``simulate_kwargs`` go to ``simulate`` (fidelity, noise switches, physics step).
 
@@ -610,16 +580,15 @@ def stress_evaluate(params: ControllerParams, speeds: Sequence[float] = (1.3,), 
     seeds = tuple(int(s) for s in seeds)
     if not seeds:
         raise ValueError("stress_evaluate() needs at least one seed")
-    if isinstance(random_commands, bool) or not isinstance(random_commands, (int, np.integer)) or random_commands < 0:
-        raise ValueError(f"random_commands must be an integer >= 0, got {random_commands!r}")
+    check_count("random_commands", random_commands)
     if not speeds and random_commands == 0:
         raise ValueError("stress_evaluate() needs at least one speed or stress command")
     runs: list[dict[str, Any]] = []
     for s in seeds:
-        plan = [(f"const:{float(v)}", constant(float(v)), _run_seed(s, i)) for i, v in enumerate(speeds)]
-        plan += [(f"stress:{j}", piecewise_random(_run_seed(s, STRESS_COMMAND_SEED_OFFSET + j), duration=duration,
+        plan = [(f"const:{float(v)}", constant(float(v)), derive_seed(s, i)) for i, v in enumerate(speeds)]
+        plan += [(f"stress:{j}", piecewise_random(derive_seed(s, STRESS_COMMAND_SEED_OFFSET + j), duration=duration,
                                                   **STRESS_COMMANDS._asdict()),
-                  _run_seed(s, STRESS_RUN_SEED_OFFSET + j)) for j in range(int(random_commands))]
+                  derive_seed(s, STRESS_RUN_SEED_OFFSET + j)) for j in range(int(random_commands))]
         for name, cmd, run_seed in plan:
             r = simulate(params, cmd, duration=duration, seed=run_seed, **simulate_kwargs)
             tr = r.trace
@@ -628,8 +597,3 @@ def stress_evaluate(params: ControllerParams, speeds: Sequence[float] = (1.3,), 
                          "t_end": float(r.t_end), "duration": float(duration), "fell": bool(r.fell),
                          "sim_seconds": float(r.sim_seconds), "seed": s, "command": name})
     return stress_score(runs), runs
-
-
-def _run_seed(seed: int, speed_index: int) -> int:
-    """Independent per-(seed, speed) seed, stable across versions."""
-    return int(np.random.SeedSequence([seed, speed_index]).generate_state(1)[0])

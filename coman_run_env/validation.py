@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Collection
+from numbers import Integral
 from typing import Any
 
 
@@ -15,3 +16,10 @@ def check_choice(name: str, value: Any, choices: Collection[Any], *, alternative
     if value not in choices:
         extra = f" or {alternative}" if alternative else ""
         raise ValueError(f"unknown {name} {value!r}; expected one of {choices}{extra}")
+
+
+def check_count(name: str, value: Any, minimum: int = 0) -> None:
+    """Raise ValueError "{name} must be an integer >= {minimum}, got {value!r}" unless ``value`` is such an integer
+    (Python or numpy; a bool is not a count)."""
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")

@@ -21,8 +21,8 @@ from coman_run_env.control.controller import (
     stim_noise_at,
     stim_noise_nodes,
 )
+from coman_run_env.control.open_loop import run_trace, synthetic_sensor_trace
 from coman_run_env.params import ControllerParams
-from eval.bench_controller import run_trace, synthetic_sensor_trace
 
 P = ControllerParams.paper()
 ROOT = Path(__file__).resolve().parents[1]
@@ -303,7 +303,7 @@ import sys, numpy as np
 sys.path.insert(0, {root!r})
 from coman_run_env.params import ControllerParams
 from coman_run_env.control.controller import NeuromuscularController
-from eval.bench_controller import synthetic_sensor_trace
+from coman_run_env.control.open_loop import synthetic_sensor_trace
 import numba
 assert numba.config.DISABLE_JIT
 c = NeuromuscularController(ControllerParams.paper())

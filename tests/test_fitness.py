@@ -18,6 +18,7 @@ from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.task import fitness as F
+from coman_run_env.task import fitness_accumulators as FA
 from coman_run_env.task import metabolics as met
 from coman_run_env.task.speed_profiles import fig3_like, piecewise_random, ramp
 
@@ -366,17 +367,17 @@ def test_total_is_sum_and_kernel_total_agrees():
     drive(m, linear_x(1.5, 6.0), hook=_flight_every(4))
     r = m.fitness()
     assert r.total == pytest.approx(sum(r.components.values()))
-    assert F.fitness_total(m.mc, m.ms) == pytest.approx(r.total)
+    assert FA.fitness_total(m.mc, m.ms) == pytest.approx(r.total)
 
 
 def test_dense_reward_increments_telescope_to_the_final_fitness():
     m = F.EpisodeMetrics()
-    prev = F.fitness_total(m.mc, m.ms)
+    prev = FA.fitness_total(m.mc, m.ms)
     total_reward = 0.0
     x = linear_x(1.5, 6.0)
     for i in range(0, x.size, 50):                 # 50 ms env steps
         drive(m, x[i:i + 50], hook=_flight_every(4), first_tick=i + 1)
-        r, prev = F.dense_reward_increment(m.mc, m.ms, prev)
+        r, prev = FA.dense_reward_increment(m.mc, m.ms, prev)
         total_reward += r
     assert total_reward == pytest.approx(m.fitness().total - FLIGHT_BEFORE_START)
 
@@ -469,8 +470,8 @@ def _compiled_loop(mc, ms, s, c, n):
         s[L.S_T] = k * 1e-3
         s[L.S_WAIST_X] = 1.45 * k * 1e-3
         c[L.C_FLIGHT] = 1.0 if k % 4 == 0 else 0.0
-        F.metrics_update(mc, ms, s, c, 1.5, 0)
-    return F.fitness_total(mc, ms)
+        FA.metrics_update(mc, ms, s, c, 1.5, 0)
+    return FA.fitness_total(mc, ms)
 
 
 def test_kernel_is_callable_from_compiled_code():

@@ -7,6 +7,7 @@ import pytest
 
 from coman_run_env import layout as L
 from coman_run_env.task import fitness as F
+from coman_run_env.task import fitness_accumulators as FA
 from coman_run_env.task import gait_features as gf
 from coman_run_env.task import metabolics as met
 
@@ -113,7 +114,7 @@ def test_features_are_nan_before_any_stride():
 
 # --- contact rules -------------------------------------------------------------------------------------------------
 def _leg_state(m: F.EpisodeMetrics, leg: int, field: int) -> float:
-    return float(m.ms[F.MS_GF + gf.GF_MS_LEG + leg * gf.GF_LEG_STRIDE + field])
+    return float(m.ms[FA.MS_GF + gf.GF_MS_LEG + leg * gf.GF_LEG_STRIDE + field])
 
 
 def _feed(m: F.EpisodeMetrics, k0: int, forces: list[float], pitch_parts=(0.0, 0.0, 0.0, 0.0)) -> list[float]:

@@ -169,20 +169,8 @@ def test_unreachable_dask_scheduler_exits_with_code_2(tmp_path, capsys):
 
 
 # --- the real simulator --------------------------------------------------------------------------------------------
-def _simulator_ready() -> str | None:
-    try:
-        from coman_run_env.simulation import evaluate
-
-        evaluate(ControllerParams.paper(), speeds=(1.5,), seeds=(0,), duration=0.01)
-    except Exception as e:  # noqa: BLE001 - any failure means the simulator is not there yet
-        return f"{type(e).__name__}: {e}"
-    return None
-
-
 def test_tiny_real_run_writes_outputs_and_resumes(tmp_path):
-    why = _simulator_ready()
-    if why is not None:
-        pytest.skip(f"simulator not available: {why}")
+    # A simulator error fails this test (non-zero exit of the command, with its stderr), it never skips it.
     out = tmp_path / "real"
     base = [sys.executable, "-m", "train.optimize", "--algo", "pso", "--space", "reduced", "--speeds", "1.5",
             "--duration", "1.0", "--popsize", "4", "--workers", "2", "--params", str(PAPER), "--out", str(out),

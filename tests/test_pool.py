@@ -158,15 +158,13 @@ def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
     assert seen == [None, 1.25e-4]
 
 
-def test_derive_seed_is_the_simulation_rule_for_a_seed_and_an_index():
+def test_derive_seed_is_the_first_word_of_the_seed_sequence_of_seed_and_index():
     import numpy as np
 
     from coman_run_env.seeding import derive_seed
-    from coman_run_env.simulation import _run_seed
 
     for seed, index in ((0, 0), (7, 3), (123456, 41)):
         assert derive_seed(seed, index) == int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
-        assert derive_seed(seed, index) == _run_seed(seed, index)
 
 
 def test_check_choice_names_the_value_and_the_choices():

@@ -11,9 +11,8 @@ Examples::
         --budget-sim-seconds 2e6 --out runs/cma_reduced_1.4
 
 Outputs in ``--out`` (default ``runs/optimize/ALGO_SPACE_sSEED``): ``checkpoint.pkl`` (after every generation),
-``evaluations.csv`` (every evaluation),
-``tensorboard/`` (per-generation curves), ``best.json`` (best parameter set so far, with provenance),
-``summary.json`` (at the end), ``run.json`` (the command line), ``optimize.log``.
+``evaluations.csv`` (every evaluation), ``tensorboard/`` (per-generation curves), ``best.json`` (best parameter set so
+far, with provenance), ``summary.json`` (at the end), ``run.json`` (the command line), ``optimize.log``.
 """
 
 from __future__ import annotations
@@ -74,7 +73,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "paper's fitness (or, with --objective survival, a survival score). Resumable: a checkpoint is "
                     "written after every generation.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    g = p.add_argument_group("optimiser")
+    _add_optimiser_arguments(p.add_argument_group("optimiser"))
+    _add_budget_arguments(
+        p.add_argument_group("budget (checked before each generation; the run may exceed it by < 1 generation)"))
+    _add_problem_arguments(p.add_argument_group("problem"))
+    _add_execution_arguments(p.add_argument_group("execution"))
+    _add_output_arguments(p.add_argument_group("output"))
+    return p
+
+
+def _add_optimiser_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--algo", choices=ALGORITHMS, default="pso",
                    help="pso: nevergrad ConfPSO with omega/phi_p/phi_g below; cma: pycma CMA-ES")
     g.add_argument("--popsize", type=int, default=None,
@@ -94,11 +102,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameter set (a shipped name such as paper or tracking, or a file): the base set for "
                         "the parameters not searched, and the warm start (the CMA-ES mean / one PSO particle of "
                         "the first generation). Default: base = the paper set, no warm start")
-    g = p.add_argument_group("budget (checked before each generation; the run may exceed it by < 1 generation)")
+
+
+def _add_budget_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--budget-evals", type=int, default=None,
                    help=f"evaluations (default, if no budget is given: {PAPER_RUN.generations} generations)")
     g.add_argument("--budget-sim-seconds", type=float, default=None, help="simulated seconds")
-    g = p.add_argument_group("problem")
+
+
+def _add_problem_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--space", choices=SPACES, default="tracking",
                    help="initial: all optimised parameters + Table I initial state, one speed; tracking: the 20 "
                         "speed-law coefficients + theta_ref, phi_h_ref, k_phi_k over a list of speeds; full: the "
@@ -136,7 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "irregular-stride share), falls costing 0.5 m/s per share of the horizon lost; "
                         "coman_run_env.task.stress; not in the paper), or analytic:sphere / analytic:noisy_sphere "
                         "(cheap test functions of the unit vector, for testing and benchmarking this machinery)")
-    g = p.add_argument_group("execution")
+
+
+def _add_execution_arguments(g: argparse._ArgumentGroup) -> None:
     add_workers_argument(g)
     g.add_argument("--dask-address", default=None,
                    help="dask.distributed scheduler (tcp://host:8786); start workers with --nthreads 1")
@@ -145,7 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wall-clock seconds per evaluation attempt before it is killed and retried; auto = "
                         f"{EVAL_TIMEOUT_BASE_S:g} + {EVAL_TIMEOUT_PER_SIM_S:g} x simulated seconds per evaluation; "
                         "0 = none")
-    g = p.add_argument_group("output")
+
+
+def _add_output_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--out", type=Path, default=None,
                    help="run folder (checkpoint, CSV, TensorBoard, best.json); default runs/optimize/ALGO_SPACE_sSEED")
     g.add_argument("--resume", action="store_true",
@@ -154,7 +170,6 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="tqdm progress bar")
     g.add_argument("--tensorboard", action=argparse.BooleanOptionalAction, default=True, help="TensorBoard logs")
     g.add_argument("--log-level", default="INFO", choices=("DEBUG", "INFO", "WARNING", "ERROR"))
-    return p
 
 
 def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> dict[str, Any]:
@@ -264,7 +279,31 @@ def main(argv: list[str] | None = None) -> int:
     a = parser.parse_args(argv)
     logging.basicConfig(level=getattr(logging, a.log_level), format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     d = _validate(parser, a)
+    space, spec, cfg, budget, timeout = _problem(parser, a, d)
+    out, fh, git, command = _open_run_folder(parser, a, spec, argv)
 
+    def save_best(best: Best, state: RunState, final: bool) -> None:
+        params = space.to_params(best.x)
+        tmp = out / ".best.json.tmp"
+        params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git, command))
+        os.replace(tmp, out / "best.json")
+
+    state = _optimise(parser, a, d["workers"], space, spec, cfg, budget, timeout, out, fh, save_best)
+    if state.best is not None:
+        log.info("best fitness %.6g (generation %d, index %d) -> %s", state.best.fitness, state.best.generation,
+                 state.best.index, out / "best.json")
+        comps = ", ".join(f"{k}={v:.4g}" for k, v in state.best.components.items())
+        log.info("components: %s", comps)
+    print(json.dumps({"best_fitness": None if state.best is None else state.best.fitness,
+                      "n_evals": state.n_evals, "generations": state.generation,
+                      "sim_seconds": state.sim_seconds, "stop_reason": state.stop_reason,
+                      "best": str(out / "best.json")}))
+    return 0
+
+
+def _problem(parser: argparse.ArgumentParser, a: argparse.Namespace,
+             d: dict[str, Any]) -> tuple[Any, EvalSpec, OptimizerConfig, Budget, float | None]:
+    """The search space, the evaluation spec, the optimiser settings, the budget and the evaluation timeout [s]."""
     space = make_space(a.space, base=d["init"], speed=d["speeds"][0] if a.space in SINGLE_SPEED_SPACES else None,
                        fidelity=a.fidelity)
     base = space.base.to_dict()
@@ -299,7 +338,13 @@ def main(argv: list[str] | None = None) -> int:
     timeout = d["timeout"]
     if a.eval_timeout == "auto":
         timeout = EVAL_TIMEOUT_BASE_S + EVAL_TIMEOUT_PER_SIM_S * spec.nominal_sim_seconds(a.seeds_per_eval)
+    return space, spec, cfg, budget, timeout
 
+
+def _open_run_folder(parser: argparse.ArgumentParser, a: argparse.Namespace, spec: EvalSpec,
+                     argv: list[str] | None) -> tuple[Path, logging.Handler, dict[str, Any], list[str]]:
+    """Create the run folder, start its log file and write ``run.json``; returns (folder, log handler, git commit,
+    command line)."""
     out: Path = a.out if a.out is not None else RUNS / "optimize" / f"{a.algo}_{a.space}_s{a.seed}"
     if (out / "checkpoint.pkl").exists() and not a.resume:
         parser.error(f"{out}/checkpoint.pkl exists: add --resume to continue that run, or choose another --out")
@@ -314,22 +359,22 @@ def main(argv: list[str] | None = None) -> int:
                                                              for k, v in vars(a).items()},
                                                     "physics_step_s": physics_step(spec),
                                                     "git": git}, indent=2) + "\n")
+    return out, fh, git, command
 
-    def save_best(best: Best, state: RunState, final: bool) -> None:
-        params = space.to_params(best.x)
-        tmp = out / ".best.json.tmp"
-        params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git, command))
-        os.replace(tmp, out / "best.json")
 
+def _optimise(parser: argparse.ArgumentParser, a: argparse.Namespace, n_workers: int, space: Any, spec: EvalSpec,
+              cfg: OptimizerConfig, budget: Budget, timeout: float | None, out: Path, fh: logging.Handler,
+              save_best: Any) -> RunState:
+    """Run the optimisation on the chosen backend (SIGTERM unwinds and keeps the checkpoint); closes ``fh``."""
     previous_sigterm = signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # unwind, keep the checkpoint
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     if a.dask_address:
         backend, workers = "dask", None
-    elif d["workers"] == 0:
+    elif n_workers == 0:
         backend, workers = "serial", None
     else:
-        backend, workers = "process", d["workers"]
+        backend, workers = "process", n_workers
     log.info("%s on %s space (%d coordinates), popsize %d, speeds %s, budget %s", a.algo, a.space, space.dim,
              cfg.population, list(spec.speeds), budget)
     try:
@@ -342,24 +387,14 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--dask-address: cannot use the scheduler at {a.dask_address}: {e}")
         with pool:
             log.info("evaluating on %s", pool.description)
-            state = run_optimization(cfg, spec, pool, out, budget, resume=a.resume, save_best=save_best,
-                                     physical=space.to_physical, progress=a.progress, tensorboard=a.tensorboard)
+            return run_optimization(cfg, spec, pool, out, budget, resume=a.resume, save_best=save_best,
+                                    physical=space.to_physical, progress=a.progress, tensorboard=a.tensorboard)
     except ResumeMismatch as e:
         parser.error(str(e))
     finally:
         signal.signal(signal.SIGTERM, previous_sigterm)
         logging.getLogger().removeHandler(fh)
         fh.close()
-    if state.best is not None:
-        log.info("best fitness %.6g (generation %d, index %d) -> %s", state.best.fitness, state.best.generation,
-                 state.best.index, out / "best.json")
-        comps = ", ".join(f"{k}={v:.4g}" for k, v in state.best.components.items())
-        log.info("components: %s", comps)
-    print(json.dumps({"best_fitness": None if state.best is None else state.best.fitness,
-                      "n_evals": state.n_evals, "generations": state.generation,
-                      "sim_seconds": state.sim_seconds, "stop_reason": state.stop_reason,
-                      "best": str(out / "best.json")}))
-    return 0
 
 
 if __name__ == "__main__":

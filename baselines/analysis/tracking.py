@@ -154,7 +154,7 @@ def speed_floor(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, c_min: flo
 
 def profile_minimum(profile: Callable, duration: float, dt: float = 1e-3) -> float:
     """Minimum [m/s] of a speed profile over [0, duration] sampled every ``dt`` s (the controller tick)."""
-    from coman_run_env.simulation import sample_profile
+    from coman_run_env.task.speed_profiles import sample_profile
 
     return float(np.min(sample_profile(profile, np.arange(0.0, duration + dt / 2, dt))))
 

@@ -26,7 +26,8 @@ are counted in 1 ms ticks (the flight time grows by Δt per tick), since the met
 comparisons use a 1e-9 s tolerance so that "≥ 0.1 s since" is not lost to floating-point rounding of tick times.
 
 This module owns the *layout of its block*: indices ``GF_MC_*`` / ``GF_MS_*`` are relative to the block start, and the
-compiled functions take the block's base offsets, so :mod:`coman_run_env.task.fitness` can place the block anywhere.
+compiled functions take the block's base offsets, so :mod:`coman_run_env.task.fitness_accumulators` can place the
+block anywhere.
 """
 
 from __future__ import annotations

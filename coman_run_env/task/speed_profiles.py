@@ -13,13 +13,15 @@ original constant-command speed formula). Any other callable t → v_ref is acce
 * :func:`shaped_reference` — not a command but the speed fed to the controller in its place: a lead on the command's
   slope and/or a speed cap (not in the paper; off unless asked for).
 
+:func:`sample_profile` samples any of them (or any callable t → v) at the ticks of a run.
+
 Bad arguments raise ``ValueError`` with a message naming the argument.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -107,6 +109,19 @@ def _fmt(seq: np.ndarray, limit: int = 8) -> str:
     if len(seq) > limit:
         items.append(f"... ({len(seq)} total)")
     return "[" + ", ".join(items) + "]"
+
+
+def sample_profile(profile: Callable, t: np.ndarray) -> np.ndarray:
+    """Sample a speed profile (any callable t [s] -> v [m/s], vectorised or not) at the times ``t``; finite check."""
+    try:
+        v = np.asarray(profile(t), dtype=np.float64)
+        if v.shape != t.shape:
+            v = np.broadcast_to(v, t.shape).astype(np.float64)
+    except (TypeError, ValueError):
+        v = np.array([float(profile(float(ti))) for ti in t], dtype=np.float64)
+    if not np.all(np.isfinite(v)):
+        raise ValueError("speed profile returned a non-finite target speed")
+    return v
 
 
 class SpeedProfile:
