@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+from coman_run_env.validation import check_choice
+
 ORDERS: tuple[int, ...] = (0, 1, 2)
 HIGHEST_P = "highest_p"
 """Selection rule: the order with the highest p-value (ties: the lower order). The paper's rule."""
@@ -162,8 +164,7 @@ def select_order(tests: Sequence[LackOfFit], rule: str = HIGHEST_P, threshold: f
     ``HIGHEST_P``: the highest p-value, the lower order on ties (NaN p-values never win). ``FIRST_ABOVE``: the lowest
     order with p > ``threshold``, or ``None``.
     """
-    if rule not in SELECTION_RULES:
-        raise ValueError(f"unknown selection rule {rule!r}; known: {', '.join(SELECTION_RULES)}")
+    check_choice("selection rule", rule, SELECTION_RULES)
     cands = [t for t in sorted(tests, key=lambda t: t.order) if max_order is None or t.order <= max_order]
     if not cands:
         return None

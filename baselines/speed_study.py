@@ -40,6 +40,7 @@ from baselines.optim.spaces import SearchSpace, make_space
 from baselines.optim.tasks import EvalSpec
 from coman_run_env.params import REDUCED_BOUNDS, SPEED_LAWS, ControllerParams
 from coman_run_env.seeding import derive_seed
+from coman_run_env.validation import check_choice
 
 log = logging.getLogger(__name__)
 
@@ -98,8 +99,7 @@ class StudySettings:
             raise ValueError(f"speeds must be distinct, got {self.speeds!r}")
         if self.repeats < 1:
             raise ValueError(f"repeats must be >= 1, got {self.repeats}")
-        if self.algo not in ALGORITHMS:
-            raise ValueError(f"unknown algorithm {self.algo!r}; known: {', '.join(ALGORITHMS)}")
+        check_choice("algorithm", self.algo, ALGORITHMS)
         for name in ("budget_sim_seconds", "duration", "sigma0"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):

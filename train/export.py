@@ -42,8 +42,8 @@ def cma_mean_params(run_dir: Path) -> tuple[ControllerParams, dict[str, Any]]:
                   "command": run.get("command"), "generation": state.generation, "n_evals": state.n_evals,
                   "sim_seconds": state.sim_seconds, "sigma": float(es.sigma), "space": spec["space"],
                   "speeds": list(spec["speeds"]), "duration_s": spec["duration"], "fidelity": spec["fidelity"],
-                  # run.json has recorded the step since session 15; None: an older run (before session 14 the
-                  # paper profile's step was 125 µs, since then 62.5 µs unless its command gives --timestep)
+                  # None: a run.json from before the step was recorded (the paper profile's step was then
+                  # 125 µs or 62.5 µs, unless its command gives --timestep)
                   "physics_step_s": run.get("physics_step_s"),
                   "best_fitness_seen": None if state.best is None else state.best.fitness}
     return space.to_params(x), provenance

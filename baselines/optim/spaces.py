@@ -208,7 +208,7 @@ class SearchSpace:
 
         Why: the paper-era bounds are far wider for some coordinates than for others. L_tau and M_tau span
         [−1, 0.5] s per (m/s)ⁿ around a τ of about 0.05 s, so an isotropic unit step of 0.01 moves τ by up to 6 %
-        at 1.3 or 1.7 m/s, while 1 % of τ alone moves the running speed by about 5 % (README, session 11); the same
+        at 1.3 or 1.7 m/s, while 1 % of τ alone moves the running speed by about 5 % (README); the same
         step moves each of the other speed laws by 0.2–1.7 % (tracking_robust.json). (In the reduced space every
         coordinate is a law value carried by its K term, so each gets |value|.)
 

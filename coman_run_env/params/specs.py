@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .. import layout as L
+from ..validation import check_choice
 
 CONVENTIONS: tuple[str, ...] = ("paper-era", "head")
 GROUPS: tuple[str, ...] = ("cpg", "speed_law", "constant", "reflex", "init", "dead")
@@ -280,8 +281,7 @@ def effective_hip_ref(phi_param: float, convention: str = "paper-era") -> float:
 
 
 def _check_convention(value: str, what: str) -> None:
-    if value not in CONVENTIONS:
-        raise ValueError(f"{what} must be one of {CONVENTIONS}, got {value!r}")
+    check_choice(what, value, CONVENTIONS)
 
 
 def speed_law_value(coef: np.ndarray, i: int, v_star: float) -> float:

@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit
 
 from coman_run_env import layout
+from coman_run_env.validation import check_choice
 
 
 class AnalysisContact(NamedTuple):
@@ -91,8 +92,7 @@ class FeatureWindows:
             raise ValueError(f"FeatureWindows.stats must satisfy 0 <= t0 < t1, got {self.stats!r}")
         if not a < b:
             raise ValueError(f"FeatureWindows.speed must satisfy a < b, got {self.speed!r}")
-        if self.speed_by not in ("x", "t"):
-            raise ValueError(f"FeatureWindows.speed_by must be 'x' or 't', got {self.speed_by!r}")
+        check_choice("FeatureWindows.speed_by", self.speed_by, ("x", "t"))
         if not 0.0 <= self.flight_accumulation_start <= t0:
             raise ValueError(
                 "FeatureWindows.flight_accumulation_start must lie in [0, t0], "

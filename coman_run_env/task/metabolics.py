@@ -15,9 +15,9 @@ For one muscle with mass ``m`` [kg], slow-twitch fibre fraction ``lam`` [-], sti
 * mechanical work   Ẇ = F_ce·(−v_ce) if v_ce < 0 else 0 (no credit for negative work)              [W]
 * total             Ė = Ȧ + Ṁ + Ṡ + Ḃ + Ẇ                                                         [W]
 
-The original integrates Ė with explicit Euler at the 1 ms controller tick; :mod:`coman_run_env.task.fitness_accumulators`
-does the same. All rate functions are ``@njit(cache=True)`` pure functions of floats (callable from other compiled
-code, and plain Python under ``NUMBA_DISABLE_JIT=1``).
+The original integrates Ė with explicit Euler at the 1 ms controller tick;
+:mod:`coman_run_env.task.fitness_accumulators` does the same. All rate functions are ``@njit(cache=True)`` pure
+functions of floats (callable from other compiled code, and plain Python under ``NUMBA_DISABLE_JIT=1``).
 
 Muscle table: the original simulates 50 muscles. The 24 sagittal ones (layout.MUSCLE_NAMES order;
 docs/controller.md#leg-muscles,

@@ -1,9 +1,9 @@
-"""A stress-tracking score for speed-tracking searches (not in the paper; session 18).
+"""A stress-tracking score for speed-tracking searches (not in the paper).
 
-Why: the tracking issue's random commands (1.25–1.7 m/s, holds of 2–6 s, ramps of 0.145 m/s²) make a tracking set
-fall in only 1–2 % of its runs, too rarely to rank candidates by. Session 17 found that falls follow *stride
-irregularity*: before a fall one leg's stride durations alternate long and short after a command change (a period-2
-limp), and across sets the share of strides that change by more than 30 ms ranks the fall rates the same way.
+Why: the tracking experiment's random commands (1.25–1.7 m/s, holds of 2–6 s, ramps of 0.145 m/s²) make a tracking
+set fall in only 1–2 % of its runs, too rarely to rank candidates by. Falls follow *stride irregularity*: before a
+fall one leg's stride durations alternate long and short after a command change (a period-2 limp), and across sets
+the share of strides that change by more than 30 ms ranks the fall rates the same way.
 Commands that change faster and run faster (:data:`STRESS_COMMANDS`) give many more falls and irregular strides.
 
 Per run (:func:`run_stress_cost`), in m/s-equivalents (lower is better), with s = t_end / duration the share of the
@@ -31,7 +31,7 @@ import numpy as np
 
 
 class StressCommands(NamedTuple):
-    """``speed_profiles.piecewise_random`` settings of the stress commands (session 17's hard-command screens)."""
+    """``speed_profiles.piecewise_random`` settings of the stress commands (faster changes at faster speeds)."""
 
     v_min: float = 1.4                                  # [m/s]
     v_max: float = 1.7                                  # [m/s]
