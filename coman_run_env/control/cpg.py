@@ -267,24 +267,19 @@ def leg_phases(c: np.ndarray):
     x2 = c[C_X + 1]
     x4 = c[C_X + 3]
     x5 = c[C_X + 4]
-    if x5 > 0.0:
-        pr = 1
-    elif x1 > 0.0:
-        pr = 2
-    elif x2 > 0.0:
-        pr = 3
-    elif x4 > 0.0:
-        pr = 4
-    else:
-        pr = 0
-    if x2 > 0.0:
-        pl = 1
-    elif x4 > 0.0:
-        pl = 2
-    elif x5 > 0.0:
-        pl = 3
-    elif x1 > 0.0:
-        pl = 4
-    else:
-        pl = 0
-    return pr, pl
+    return _first_firing(x5, x1, x2, x4), _first_firing(x2, x4, x5, x1)
+
+
+@njit(cache=True, inline="always")
+def _first_firing(x_stance: float, x_swing_init: float, x_retraction: float, x_stance_prep: float) -> int:
+    """Phase of one leg from its four neurons' firing states: 1 (stance), 2 (swing initiation), 3 (retraction) or
+    4 (stance preparation) for the first of them, in that order, that is > 0; 0 if none fires."""
+    if x_stance > 0.0:
+        return 1
+    if x_swing_init > 0.0:
+        return 2
+    if x_retraction > 0.0:
+        return 3
+    if x_stance_prep > 0.0:
+        return 4
+    return 0
