@@ -107,12 +107,7 @@ def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: floa
         k: the 13 constants in :data:`CPG_CONST_NAMES` order; tau: firing time constant [s]; dt: step [s];
         u1..u6: inputs.
     """
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x3 = c[C_X + 2]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
-    x6 = c[C_X + 5]
+    x1, x2, x3, x4, x5, x6 = _firing_states(c)
     y1 = _pos(x1)
     y2 = _pos(x2)
     y3 = _pos(x3)
@@ -166,12 +161,7 @@ def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, he
     """
     if t < _INIT_T - _T_TOL:
         return 0.0, 0.0, 0.0, 0.0, _U5_INIT, 0.0, False
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x3 = c[C_X + 2]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
-    x6 = c[C_X + 5]
+    x1, x2, x3, x4, x5, x6 = _firing_states(c)
     last_right = c[C_LAST_RIGHT] > 0.5
     if flight and ((not last_right and x5 > 0.0) or (last_right and x2 > 0.0)):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True
@@ -255,6 +245,12 @@ def cpg_tick(c: np.ndarray, k: np.ndarray, tau: float, t: float, dt: float, stri
             c[C_PENDING] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _firing_states(c: np.ndarray):
+    """The six firing states x1..x6 of the CPG block ``c``."""
+    return c[C_X], c[C_X + 1], c[C_X + 2], c[C_X + 3], c[C_X + 4], c[C_X + 5]
+
+
 @njit(cache=True)
 def leg_phases(c: np.ndarray):
     """CPG phases (1..4, 0 if none) of the right and left leg (docs/controller.md#leg-phases-from-the-cpg,
@@ -263,10 +259,7 @@ def leg_phases(c: np.ndarray):
     Right: x5 > 0 → 1 (stance), x1 > 0 → 2 (swing initiation), x2 > 0 → 3 (retraction), x4 > 0 → 4 (stance prep.);
     left: the same with N2, N4, N5, N1.
     """
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
+    x1, x2, _, x4, x5, _ = _firing_states(c)
     return _first_firing(x5, x1, x2, x4), _first_firing(x2, x4, x5, x1)
 
 
