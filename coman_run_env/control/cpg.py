@@ -108,12 +108,7 @@ def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: floa
         u1..u6: inputs.
     """
     x1, x2, x3, x4, x5, x6 = _firing_states(c)
-    y1 = _pos(x1)
-    y2 = _pos(x2)
-    y3 = _pos(x3)
-    y4 = _pos(x4)
-    y5 = _pos(x5)
-    y6 = _pos(x6)
+    y1, y2, y3, y4, y5, y6 = _pos(x1), _pos(x2), _pos(x3), _pos(x4), _pos(x5), _pos(x6)
     ba = k[K_BA]
     bb = k[K_BB]
     bc = k[K_BC]
@@ -167,12 +162,7 @@ def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, he
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True
     fr = c[C_FR]
     fl = c[C_FL]
-    y1 = _pos(x1)
-    y2 = _pos(x2)
-    y3 = _pos(x3)
-    y4 = _pos(x4)
-    y5 = _pos(x5)
-    y6 = _pos(x6)
+    y1, y2, y3, y4, y5, y6 = _pos(x1), _pos(x2), _pos(x3), _pos(x4), _pos(x5), _pos(x6)
     u1 = _U0 - fl * y1
     u2 = _U0 + fl * _pos(-x2)
     u3 = _U0
