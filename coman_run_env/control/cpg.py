@@ -107,18 +107,8 @@ def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: floa
         k: the 13 constants in :data:`CPG_CONST_NAMES` order; tau: firing time constant [s]; dt: step [s];
         u1..u6: inputs.
     """
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x3 = c[C_X + 2]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
-    x6 = c[C_X + 5]
-    y1 = _pos(x1)
-    y2 = _pos(x2)
-    y3 = _pos(x3)
-    y4 = _pos(x4)
-    y5 = _pos(x5)
-    y6 = _pos(x6)
+    x1, x2, x3, x4, x5, x6 = _firing_states(c)
+    y1, y2, y3, y4, y5, y6 = _pos(x1), _pos(x2), _pos(x3), _pos(x4), _pos(x5), _pos(x6)
     ba = k[K_BA]
     bb = k[K_BB]
     bc = k[K_BC]
@@ -166,23 +156,13 @@ def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, he
     """
     if t < _INIT_T - _T_TOL:
         return 0.0, 0.0, 0.0, 0.0, _U5_INIT, 0.0, False
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x3 = c[C_X + 2]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
-    x6 = c[C_X + 5]
+    x1, x2, x3, x4, x5, x6 = _firing_states(c)
     last_right = c[C_LAST_RIGHT] > 0.5
     if flight and ((not last_right and x5 > 0.0) or (last_right and x2 > 0.0)):
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True
     fr = c[C_FR]
     fl = c[C_FL]
-    y1 = _pos(x1)
-    y2 = _pos(x2)
-    y3 = _pos(x3)
-    y4 = _pos(x4)
-    y5 = _pos(x5)
-    y6 = _pos(x6)
+    y1, y2, y3, y4, y5, y6 = _pos(x1), _pos(x2), _pos(x3), _pos(x4), _pos(x5), _pos(x6)
     u1 = _U0 - fl * y1
     u2 = _U0 + fl * _pos(-x2)
     u3 = _U0
@@ -255,6 +235,12 @@ def cpg_tick(c: np.ndarray, k: np.ndarray, tau: float, t: float, dt: float, stri
             c[C_PENDING] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _firing_states(c: np.ndarray):
+    """The six firing states x1..x6 of the CPG block ``c``."""
+    return c[C_X], c[C_X + 1], c[C_X + 2], c[C_X + 3], c[C_X + 4], c[C_X + 5]
+
+
 @njit(cache=True)
 def leg_phases(c: np.ndarray):
     """CPG phases (1..4, 0 if none) of the right and left leg (docs/controller.md#leg-phases-from-the-cpg,
@@ -263,28 +249,20 @@ def leg_phases(c: np.ndarray):
     Right: x5 > 0 → 1 (stance), x1 > 0 → 2 (swing initiation), x2 > 0 → 3 (retraction), x4 > 0 → 4 (stance prep.);
     left: the same with N2, N4, N5, N1.
     """
-    x1 = c[C_X]
-    x2 = c[C_X + 1]
-    x4 = c[C_X + 3]
-    x5 = c[C_X + 4]
-    if x5 > 0.0:
-        pr = 1
-    elif x1 > 0.0:
-        pr = 2
-    elif x2 > 0.0:
-        pr = 3
-    elif x4 > 0.0:
-        pr = 4
-    else:
-        pr = 0
-    if x2 > 0.0:
-        pl = 1
-    elif x4 > 0.0:
-        pl = 2
-    elif x5 > 0.0:
-        pl = 3
-    elif x1 > 0.0:
-        pl = 4
-    else:
-        pl = 0
-    return pr, pl
+    x1, x2, _, x4, x5, _ = _firing_states(c)
+    return _first_firing(x5, x1, x2, x4), _first_firing(x2, x4, x5, x1)
+
+
+@njit(cache=True, inline="always")
+def _first_firing(x_stance: float, x_swing_init: float, x_retraction: float, x_stance_prep: float) -> int:
+    """Phase of one leg from its four neurons' firing states: 1 (stance), 2 (swing initiation), 3 (retraction) or
+    4 (stance preparation) for the first of them, in that order, that is > 0; 0 if none fires."""
+    if x_stance > 0.0:
+        return 1
+    if x_swing_init > 0.0:
+        return 2
+    if x_retraction > 0.0:
+        return 3
+    if x_stance_prep > 0.0:
+        return 4
+    return 0
