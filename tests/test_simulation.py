@@ -228,8 +228,8 @@ def test_non_finite_target_speed_is_rejected():
 
 
 def test_paper_parameters_run_20_s_noise_free_at_1p475():
-    """Regression guard for the paper gait (issue 4): no fall, alternating strikes, speed and flight in the paper's
-    bands. Under the paper profile's 62.5 µs step (session 14); at the original's nominal 125 µs our integration is
+    """Regression guard for the paper gait: no fall, alternating strikes, speed and flight in the paper's
+    bands. Under the paper profile's 62.5 µs step; at the original's nominal 125 µs our integration is
     under-resolved and this run falls after 4.3 s (README, "Fidelity profiles")."""
     r = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0, torque_noise=False)
     tr = r.trace

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import layout as L
 from ..fidelity import DEFAULT_PHYSICS_STEP, FIDELITIES
+from ..validation import check_choice
 from .reference import Stage, parse_reference, reference_to_json
 from .specs import (
     _INDEX,
@@ -116,8 +117,7 @@ class ControllerParams:
                 raise ValueError(f"unknown controller parameter(s) {unknown}")
             for name, v in values.items():
                 vals[_INDEX[name]] = _checked_value(name, v)
-        if fidelity not in FIDELITIES:
-            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        check_choice("fidelity", fidelity, FIDELITIES)
         _check_convention(hip_ref_convention, "hip_ref_convention")
         _check_convention(cpg_input_variant, "cpg_input_variant")
         if isinstance(v_c, bool) or not isinstance(v_c, (int, float, np.floating)) or not math.isfinite(v_c) \
@@ -383,8 +383,7 @@ def _checked_header(d: Any, fidelity: str | None) -> str:
     if fid not in FIDELITIES:
         raise ValueError(f"field 'fidelity' has unknown value {fid!r} (expected one of {FIDELITIES})")
     if fidelity is not None:
-        if fidelity not in FIDELITIES:
-            raise ValueError(f"fidelity must be one of {FIDELITIES}, got {fidelity!r}")
+        check_choice("fidelity", fidelity, FIDELITIES)
         if fidelity != fid:
             warnings.warn(f"parameter set was made for fidelity {fid!r} but is loaded for {fidelity!r}",
                           UserWarning, stacklevel=4)
