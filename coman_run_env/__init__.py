@@ -1,7 +1,8 @@
 """coman-run: the Harding et al. neuromuscular running controller for COMAN, in MuJoCo, as ``ComanRun-v0``.
 
-Importing the package registers the Gymnasium environment ``ComanRun-v0`` (70 s paper horizon at the default
-``control_dt`` of 0.05 s, i.e. ``max_episode_steps=1400``). The simulation layer is usable without Gymnasium::
+Importing the package registers the Gymnasium environment ``ComanRun-v0``: the tracking benchmark, 70 s episodes
+(the paper's horizon) of 280 steps at the default ``control_dt`` of 0.25 s. The episode limit follows ``control_dt``
+(the registered :class:`~coman_run_env.wrappers.EpisodeDurationLimit`). The simulation layer is usable without Gymnasium::
 
     from coman_run_env import ControllerParams, simulate, evaluate, constant
     result = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0)
@@ -15,8 +16,9 @@ from typing import Any
 
 __version__ = "0.1.0"
 
-MAX_EPISODE_STEPS = 1400
-"""Default ``max_episode_steps`` of ``ComanRun-v0``: 70 s / 0.05 s (the paper's horizon at the default control_dt)."""
+MAX_EPISODE_STEPS = 280
+"""Steps of a default ``ComanRun-v0`` episode: 70 s / 0.25 s (the paper's horizon at the default control_dt). The
+registered limit is not this fixed number but ⌈duration / control_dt⌉ of each env (EpisodeDurationLimit)."""
 
 
 def assets_dir() -> Path:
@@ -58,10 +60,12 @@ _configure_numba_cache()
 
 
 def _register() -> None:
-    from gymnasium.envs.registration import register, registry
+    from gymnasium.envs.registration import WrapperSpec, register, registry
 
     if "ComanRun-v0" not in registry:
-        register(id="ComanRun-v0", entry_point="coman_run_env.env:ComanRunEnv", max_episode_steps=MAX_EPISODE_STEPS)
+        # no fixed max_episode_steps: a fixed TimeLimit would cut episodes of another control_dt before `duration`
+        limit = WrapperSpec("EpisodeDurationLimit", "coman_run_env.wrappers:EpisodeDurationLimit", {})
+        register(id="ComanRun-v0", entry_point="coman_run_env.env:ComanRunEnv", additional_wrappers=(limit,))
 
 
 _register()

@@ -36,8 +36,24 @@ from .env_config import (
     check_speed,
     initial_state,
 )
-from .env_params import default_params, default_params_path, resolve_params, speed_law_action_bounds
-from .observation import N_OBS, OBS_LAYOUT, ObservationReader, observation_structure
+from .env_params import (
+    default_params,
+    default_params_path,
+    params_residual_half_widths,
+    resolve_params,
+    speed_law_action_bounds,
+)
+from .observation import (
+    COMMAND_SLOPE_WINDOW,
+    N_OBS,
+    OBS_LAYOUT,
+    PREVIEW_TIMES,
+    ObservationReader,
+    TaskSignals,
+    observation_layout,
+    observation_structure,
+    task_values,
+)
 from .params import ControllerParams
 from .rendering import EnvFrames
 from .simulation import TICK, SimState, Simulation, sample_profile
@@ -46,6 +62,7 @@ from .task import speed_profiles as sp
 __all__ = [
     "ComanRunEnv", "default_params", "default_params_path", "speed_law_action_bounds", "ENV_DEFAULTS",
     "REDUCED_LAW_BOUNDS", "OBS_LAYOUT", "N_OBS", "ACTION_MODES", "REWARD_MODES", "SPEED_PROFILES", "RESET_OPTIONS",
+    "observation_layout", "observation_structure",
 ]
 
 
@@ -333,8 +350,10 @@ class ComanRunEnv(gym.Env, EzPickle):
         self.sim = self._make_simulation()
         self.action_space = self._make_action_space()
         clip = ENV_DEFAULTS.obs_clip
-        self.observation_space = spaces.Box(-clip, clip, shape=(N_OBS,), dtype=np.float32)
-        self.observation_structure: dict[str, slice] = observation_structure()
+        n_act, preview = self.action_space.shape[0], bool(cfg.task.command_preview)
+        self.observation_structure: dict[str, slice] = observation_structure(n_act, preview)
+        n_obs = sum(b.size for b in observation_layout(n_act, preview))
+        self.observation_space = spaces.Box(-clip, clip, shape=(n_obs,), dtype=np.float32)
         model = self.sim.model
         self._obs_reader = ObservationReader(float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2])), clip)
         self._frames = EnvFrames(self.sim, self.render_mode, self.width, self.height, self._resolve_camera())
@@ -342,6 +361,8 @@ class ComanRunEnv(gym.Env, EzPickle):
         self._needs_reset = True
         self._cmd_now = self._cmd_next = cfg.task.command_speed
         self._f_prev = 0.0
+        self._last_action = np.zeros(n_act)
+        self._t_change = 0.0
 
     # ------------------------------------------------------------------------------------------- construction
     def _make_simulation(self) -> Simulation:
@@ -360,6 +381,11 @@ class ComanRunEnv(gym.Env, EzPickle):
         d = ENV_DEFAULTS
         if self.action_mode == "speed":
             low, high = np.array([d.speed_action_low]), np.array([d.speed_action_high])
+        elif self.action_mode == "speed_residual":
+            low, high = np.array([-d.speed_residual]), np.array([d.speed_residual])
+        elif self.action_mode == "params_residual":
+            high = params_residual_half_widths(self._base_params, self.config.action.params_residual_fraction)
+            low = -high
         else:
             low, high = speed_law_action_bounds(self._base_params)
         space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
@@ -489,6 +515,25 @@ class ComanRunEnv(gym.Env, EzPickle):
         """Run one control interval (the last one is shorter if ``control_dt`` does not divide ``duration``) under
         the task's command, sampled at the interval's ticks t = (ticks + 1 … ticks + n) ms."""
         sim = self.sim
+        mode = self.action_mode
+        if mode == "speed_residual":
+            u = self._last_action
+            u += self.config.action.filter_gain * (action - u)          # first-order low-pass, per step
+            sim.set_residuals(v_residual=float(u[0]))
+        elif mode == "params_residual":
+            sim.set_residuals(law_residual=action)
+            self._last_action[:] = action
+        else:
+            self._last_action[:] = action
+        if mode == "params":
+            sim.set_speed_law_values(action, hold_until_switch=self.params_startup == "hold")
+        return self._run_interval(float(action[0]) if mode == "speed" else None)
+
+    def _run_interval(self, v_ref: float | None) -> SimState:
+        """Advance one control interval: the controller gets ``v_ref`` [m/s] held for the interval (speed mode) or,
+        with ``None``, the task's command at every tick (the shipped controller); the fitness scores the command.
+        Updates the command read-outs (now, next tick, last change)."""
+        sim = self.sim
         ticks_before = sim.ticks
         n = min(self._ticks_per_step, self._n_total - ticks_before)
         profile = self.speed_profile
@@ -498,19 +543,52 @@ class ComanRunEnv(gym.Env, EzPickle):
         else:                                               # ... and the next interval's first tick
             v = sample_profile(profile, (ticks_before + 1 + self._arange[: n + 1]) * TICK)
             v_cmd, v_next = v[:n], float(v[n])
-        if self.action_mode == "speed":
-            state = sim.advance(float(action[0]), n, v_cmd)
-        else:
-            sim.set_speed_law_values(action, hold_until_switch=self.params_startup == "hold")
-            state = sim.advance(v_cmd, n, v_cmd)
+        state = sim.advance(v_cmd if v_ref is None else v_ref, n, v_cmd)
         if not constant:
-            v_now = float(v_cmd[max(state.ticks - ticks_before, 1) - 1])   # last tick run (< n after a stop)
+            ran = max(state.ticks - ticks_before, 1)                       # < n after a stop
+            v_now = float(v_cmd[ran - 1])                                  # last tick run
+            changed = np.flatnonzero(np.diff(np.concatenate([[self._cmd_next], v[: ran + 1]])) != 0.0)
+            if changed.size:                                               # tick of the last change, up to the next
+                self._t_change = (ticks_before + 1 + int(changed[-1])) * TICK
         self._cmd_now, self._cmd_next = v_now, v_next
         return state
 
+    def _run_startup(self) -> None:
+        """``start="after_startup"``: run the shipped controller (zero action, the command fed through) in whole
+        control intervals until the strike that switches the laws to v_ref (the 6th), a stop or the horizon."""
+        n_switch = 6
+        while self.sim.strikes < n_switch and not self.sim.done and self.sim.ticks < self._n_total:
+            self._run_interval(None)
+
     def _get_obs(self) -> tuple[np.ndarray, bool]:
         """The observation (float32, finite) and whether the raw values were all finite."""
-        return self._obs_reader.read(self.sim.sensors, self.sim.cout, self._cmd_next)
+        sim = self.sim
+        return self._obs_reader.read(sim.sensors, sim.cout, self._cmd_next,
+                                     task_values(self._task_signals(), sim.cout[L.C_CPG_X: L.C_CPG_X + 6]))
+
+    def _task_signals(self) -> TaskSignals:
+        """The values of the task blocks now (before the second tick the 1 s means are the waist speed and the
+        command themselves)."""
+        sim = self.sim
+        t_next = sim.ticks * TICK + TICK                    # time of the next tick, where commanded_speed is read
+        mean_v, mean_c = sim.running_mean_speed(), sim.running_mean_command()
+        if not math.isfinite(mean_c):
+            mean_v, mean_c = float(sim.sensors[L.S_WAIST_VX]), self._cmd_next
+        profile = self.speed_profile
+        preview = None
+        if type(profile) is sp.Constant:
+            slope = 0.0
+            if self.config.task.command_preview:
+                preview = np.full(len(PREVIEW_TIMES), profile.v)
+        else:
+            h = min(COMMAND_SLOPE_WINDOW, t_next)
+            past = float(sample_profile(profile, np.array([t_next - h]))[0])
+            slope = (self._cmd_next - past) / COMMAND_SLOPE_WINDOW
+            if self.config.task.command_preview:
+                preview = sample_profile(profile, t_next + np.array(PREVIEW_TIMES))
+        return TaskSignals(mean_speed=mean_v, mean_command=mean_c, command_slope=slope,
+                           time_since_change=t_next - self._t_change, speed_estimate=sim.speed_estimate,
+                           last_action=self._last_action, preview=preview)
 
     def _get_rew(self) -> tuple[float, dict[str, Any]]:
         """The reward of the step just run and its reward info (``fitness_so_far``, ``fitness_components``).
@@ -538,6 +616,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         s, c = sim.sensors, sim.cout
         vx = float(s[L.S_WAIST_VX])
         v_mean = sim.running_mean_speed()
+        sq_sum, n_scored = sim.speed_error_sums()
         status = sim.status
         return {
             "t": float(s[L.S_T]),
@@ -552,6 +631,10 @@ class ComanRunEnv(gym.Env, EzPickle):
             "unstable": status == L.ST_UNSTABLE,
             "fell": status != L.ST_OK,
             "status": status,
+            "strikes": sim.strikes,
+            "speed_estimate": sim.speed_estimate,
+            "tracking_sq_sum": sq_sum,
+            "tracking_ticks": n_scored,
         }
 
     # ------------------------------------------------------------------------------------------- reset parts
@@ -574,7 +657,12 @@ class ComanRunEnv(gym.Env, EzPickle):
         sim.reset(sim_seed, params=params if params is not sim.params else None, init=init or None)
         if self.action_mode == "params":
             sim.set_speed_law_values(None)
+        sim.set_residuals()
         v = sample_profile(self.speed_profile, np.array([0.0, TICK]))
         self._cmd_now, self._cmd_next = float(v[0]), float(v[1])
         self._f_prev = 0.0
+        self._last_action[:] = 0.0
+        self._t_change = 0.0
         self._needs_reset = False
+        if self.config.action.start == "after_startup":
+            self._run_startup()

@@ -22,20 +22,30 @@ from .params import FIDELITIES, REDUCED_BOUNDS, ControllerParams
 from .simulation import TICK
 from .task import speed_profiles as sp
 from .task.fitness import VARIANTS as FITNESS_VARIANTS
+from .task.stress import STRESS_COMMANDS
 from .validation import check_choice
 
 __all__ = [
-    "EnvDefaults", "ENV_DEFAULTS", "LawBound", "REDUCED_LAW_BOUNDS", "ACTION_MODES", "PARAMS_STARTUPS",
+    "EnvDefaults", "ENV_DEFAULTS", "LawBound", "REDUCED_LAW_BOUNDS", "ACTION_MODES", "RESIDUAL_MODES",
+    "PARAMS_STARTUPS", "STARTS",
     "REWARD_MODES", "SPEED_PROFILES", "RENDER_MODES", "TaskConfig", "ActionConfig", "SimConfig", "RenderConfig",
     "EnvConfig", "whole_ticks", "check_speed", "RESET_OPTIONS", "NOISY_INIT_FIELDS", "check_reset_options",
     "initial_state",
 ]
 
-ACTION_MODES: tuple[str, ...] = ("speed", "params")
-"""What the agent sets: the target speed fed to the speed laws, or the eight speed-modulated parameters."""
+ACTION_MODES: tuple[str, ...] = ("speed", "params", "speed_residual", "params_residual")
+"""What the agent sets: the target speed fed to the speed laws, the eight speed-modulated parameters, a residual on
+the shaped reference, or residuals on the eight law outputs (see the env's Action Space)."""
+RESIDUAL_MODES: tuple[str, ...] = ("speed_residual", "params_residual")
+"""The action modes whose zero action is the shipped controller driven by the task's command, bit for bit."""
 PARAMS_STARTUPS: tuple[str, ...] = ("hold", "action")
+STARTS: tuple[str, ...] = ("reset", "after_startup")
+"""When the agent takes over: at reset, or after the controller's start-up (the env runs it up to the strike that
+switches the laws to v_ref, the 6th, with a zero action)."""
 REWARD_MODES: tuple[str, ...] = ("dense", "episodic")
-SPEED_PROFILES: tuple[str, ...] = ("constant", "steps", "random", "fig3")
+SPEED_PROFILES: tuple[str, ...] = ("random", "constant", "stress", "steps", "fig3")
+"""The named tasks: "random" (the tracking benchmark, default), "constant", "stress" (faster ramps, shorter holds),
+"steps" and "fig3"."""
 RENDER_MODES: tuple[str, ...] = ("human", "rgb_array")
 RESET_OPTIONS: tuple[str, ...] = ("params", "target_speed", "initial_speed", "sim_seed")
 NOISY_INIT_FIELDS: tuple[str, ...] = tuple(f for f in L.INIT_FIELDS if f not in ("vx_w", "z_w", "vz_w"))
@@ -52,7 +62,11 @@ class EnvDefaults(NamedTuple):
     law_speed_high: float = 2.0
     law_samples: int = 201              # number of evenly spaced speeds in that sweep (5 mm/s apart)
     target_speed: float = 1.5           # default constant command [m/s] (paper-era speed-law centre v_c)
-    control_dt: float = 0.05            # default action period [s] (70 s / 1400 = MAX_EPISODE_STEPS)
+    control_dt: float = 0.25            # default action period [s], about one footstep (70 s / 280 steps)
+    speed_residual: float = 0.15        # half-width of the "speed_residual" action [m/s]
+    residual_filter_tau: float = 0.5    # time constant of the "speed_residual" low-pass [s] (0: none)
+    params_residual_fraction: float = 0.25  # "params_residual" half-width / span of each law over law_span [-]
+    law_span: tuple[float, float] = (1.25, 1.70)  # speeds over which a law's span is measured [m/s] (tracking range)
     duration: float = 70.0              # default horizon t_final [s] (the paper's 70 s)
     obs_clip: float = 1.0e6             # observations are clipped to ±obs_clip (keeps float32 finite)
     # "steps" profile: these values, each held for an equal share of the horizon (a staircase through the tracking
@@ -120,7 +134,7 @@ class TaskConfig:
     The values are kept as given; :attr:`n_ticks` and :attr:`command_speed` are the checked forms.
     """
 
-    speed_profile: str | Callable = "constant"
+    speed_profile: str | Callable = "random"
     target_speed: float = ENV_DEFAULTS.target_speed
     duration: float = ENV_DEFAULTS.duration
     reward_mode: str = "dense"
@@ -129,8 +143,11 @@ class TaskConfig:
     torque_noise: bool = True
     stim_noise: bool = False
     training_ground: bool = False
+    command_preview: bool = False
 
     def __post_init__(self) -> None:
+        if not isinstance(self.command_preview, (bool, np.bool_)):
+            raise ValueError(f"command_preview must be a bool, got {self.command_preview!r}")
         if not callable(self.speed_profile):
             check_choice("speed_profile", self.speed_profile, SPEED_PROFILES, alternative="a callable t -> v [m/s]")
         check_speed("target_speed", self.target_speed)
@@ -174,6 +191,10 @@ class TaskConfig:
         if spec == "random":
             tr = sp.TRACKING_RANGE
             return sp.piecewise_random(seed, v_min=tr.v_min, v_max=tr.v_max, duration=duration)
+        if spec == "stress":
+            st = STRESS_COMMANDS
+            return sp.piecewise_random(seed, v_min=st.v_min, v_max=st.v_max, segment_duration=st.segment_duration,
+                                       duration=duration, max_acceleration=st.max_acceleration)
         return sp.fig3_like()
 
 
@@ -184,11 +205,35 @@ class ActionConfig:
     action_mode: str = "speed"
     params_startup: str = "hold"
     control_dt: float = ENV_DEFAULTS.control_dt
+    start: str = "reset"
+    residual_filter_tau: float = ENV_DEFAULTS.residual_filter_tau
+    params_residual_fraction: float = ENV_DEFAULTS.params_residual_fraction
 
     def __post_init__(self) -> None:
         check_choice("action_mode", self.action_mode, ACTION_MODES)
         check_choice("params_startup", self.params_startup, PARAMS_STARTUPS)
+        check_choice("start", self.start, STARTS)
         whole_ticks(self.control_dt, "control_dt")
+        for name, lo in (("residual_filter_tau", 0.0), ("params_residual_fraction", None)):
+            try:
+                v = float(getattr(self, name))
+            except (TypeError, ValueError):
+                v = math.nan
+            if not (math.isfinite(v) and (v >= 0.0 if lo is not None else v > 0.0)):
+                raise ValueError(f"{name} must be a finite number {'>= 0' if lo is not None else '> 0'}, got "
+                                 f"{getattr(self, name)!r}")
+
+    @property
+    def residual(self) -> bool:
+        """Whether the action is a residual on the shipped controller (:data:`RESIDUAL_MODES`)."""
+        return self.action_mode in RESIDUAL_MODES
+
+    @property
+    def filter_gain(self) -> float:
+        """Per-step gain g of the speed residual's first-order low-pass u ← u + g (a − u): 1 − exp(−Δt/τ) (1 with
+        τ = 0)."""
+        tau = float(self.residual_filter_tau)
+        return 1.0 if tau == 0.0 else 1.0 - math.exp(-float(self.control_dt) / tau)
 
     @property
     def ticks_per_step(self) -> int:

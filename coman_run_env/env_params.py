@@ -17,7 +17,8 @@ from .env_config import ENV_DEFAULTS, REDUCED_LAW_BOUNDS
 from .params import FIDELITIES, FORMAT, ControllerParams
 from .validation import check_choice
 
-__all__ = ["default_params_path", "default_params", "resolve_params", "speed_law_action_bounds"]
+__all__ = ["default_params_path", "default_params", "resolve_params", "speed_law_action_bounds", "law_spans",
+           "params_residual_half_widths"]
 
 
 def _file_fidelity(path: Path) -> str | None:
@@ -99,3 +100,22 @@ def speed_law_action_bounds(params: ControllerParams) -> tuple[np.ndarray, np.nd
     low = np.minimum(np.array([b.low for b in REDUCED_LAW_BOUNDS]), laws.min(axis=0))
     high = np.maximum(np.array([b.high for b in REDUCED_LAW_BOUNDS]), laws.max(axis=0))
     return low, high
+
+
+def law_spans(params: ControllerParams, speeds: tuple[float, float] = ENV_DEFAULTS.law_span) -> np.ndarray:
+    """max − min of each of ``params``'s 8 speed laws over target speeds in ``speeds`` [m/s] (physical units,
+    layout.SPEED_LAW_NAMES order; sampled every 5 mm/s, ends included)."""
+    lo, hi = speeds
+    v = np.linspace(lo, hi, max(int(round((hi - lo) / 0.005)) + 1, 2))
+    laws = np.array([params.speed_laws(float(vi)) for vi in v])
+    return laws.max(axis=0) - laws.min(axis=0)
+
+
+def params_residual_half_widths(params: ControllerParams,
+                                fraction: float = ENV_DEFAULTS.params_residual_fraction) -> np.ndarray:
+    """Half-widths of the ``"params_residual"`` action: ``fraction`` × :func:`law_spans` (the range each law spans
+    over the tracking range 1.25–1.7 m/s), each at least ``fraction`` × 1 % of the law's value at v_c (so that a
+    law flat over the range keeps a usable residual); physical units, layout.SPEED_LAW_NAMES order."""
+    span = law_spans(params)
+    at_vc = np.abs(np.asarray(params.speed_laws(float(params.v_c)), dtype=np.float64))
+    return float(fraction) * np.maximum(span, 0.01 * at_vc)

@@ -1,5 +1,9 @@
-"""The observation of ``ComanRun-v0``: its named blocks (:data:`OBS_LAYOUT`) and the compiled read-out that fills it
-from a :class:`~coman_run_env.simulation.Simulation`'s sensors and controller outputs.
+"""The observation of ``ComanRun-v0``: its named blocks and the read-out that fills them.
+
+The state blocks (:data:`OBS_LAYOUT`) come first, filled in one compiled call from a
+:class:`~coman_run_env.simulation.Simulation`'s sensors and controller outputs; the task blocks
+(:func:`task_layout`: what the fitness scores, the command's shape, the speed estimate, the last action, the gait
+phase and an optional command preview) follow them, in that order (:func:`observation_layout`).
 
 The observation is float32, noise-free (the true model state after a step's last tick) and always finite: a
 non-finite value (only an unstable simulation produces one) becomes 0 (NaN) or ±``clip`` (±inf), and every value is
@@ -16,7 +20,13 @@ from numba import njit
 
 from . import layout as L
 
-__all__ = ["ObsSlice", "OBS_LAYOUT", "N_OBS", "observation_structure", "ObservationReader"]
+__all__ = ["ObsSlice", "OBS_LAYOUT", "N_OBS", "COMMAND_SLOPE_WINDOW", "PREVIEW_TIMES", "task_layout",
+           "observation_layout", "observation_structure", "ObservationReader", "TaskSignals", "task_values"]
+
+COMMAND_SLOPE_WINDOW = 0.5
+"""Window of the ``command_slope`` block [s]: (c(t) − c(t − 0.5 s)) / 0.5 s."""
+PREVIEW_TIMES = (0.5, 1.0)
+"""Look-ahead of the ``command_preview`` block [s] (the command at t + 0.5 s and t + 1 s)."""
 
 
 class ObsSlice(NamedTuple):
@@ -44,15 +54,64 @@ OBS_LAYOUT: tuple[ObsSlice, ...] = (
     ObsSlice("time", 1, "s", "simulated time"),
 )
 N_OBS = sum(s.size for s in OBS_LAYOUT)
+"""Size of the state blocks (:data:`OBS_LAYOUT`); the whole observation is ``observation_layout``'s."""
 
 
-def observation_structure() -> dict[str, slice]:
-    """Block name → its slice of the observation vector (:data:`OBS_LAYOUT` order; the slices tile it)."""
+def task_layout(action_dim: int = 1, command_preview: bool = False) -> tuple[ObsSlice, ...]:
+    """The task blocks that follow :data:`OBS_LAYOUT`, for an action of ``action_dim`` values."""
+    blocks = (
+        ObsSlice("mean_speed_1s", 1, "m/s", "1 s trailing mean of the waist speed (what the fitness scores)"),
+        ObsSlice("mean_command_1s", 1, "m/s", "1 s trailing mean of the command (the speed term's reference)"),
+        ObsSlice("mean_speed_error_1s", 1, "m/s", "mean_speed_1s − mean_command_1s: the speed term's error e"),
+        ObsSlice("command_slope", 1, "m/s²", "(c(t) − c(t − 0.5 s)) / 0.5 s of the command"),
+        ObsSlice("time_since_command_change", 1, "s", "time since the command last changed (since reset if never)"),
+        ObsSlice("speed_estimate", 1, "m/s", "the controller's speed estimate v̂ (waist speed, low-passed)"),
+        ObsSlice("last_action", int(action_dim), "action", "the previous step's action as applied (0 at reset)"),
+        ObsSlice("cpg_direction", 6, "-", "CPG states x1..x6 / their Euclidean norm: the gait phase, continuous"),
+    )
+    if command_preview:
+        blocks += (ObsSlice("command_preview", len(PREVIEW_TIMES), "m/s",
+                            "the command at t + 0.5 s and t + 1 s (the controller's law does not see it)"),)
+    return blocks
+
+
+def observation_layout(action_dim: int = 1, command_preview: bool = False) -> tuple[ObsSlice, ...]:
+    """Every block of the observation, in order: :data:`OBS_LAYOUT` then :func:`task_layout`."""
+    return OBS_LAYOUT + task_layout(action_dim, command_preview)
+
+
+def observation_structure(action_dim: int = 1, command_preview: bool = False) -> dict[str, slice]:
+    """Block name → its slice of the observation vector (:func:`observation_layout` order; the slices tile it)."""
     out, i = {}, 0
-    for s in OBS_LAYOUT:
+    for s in observation_layout(action_dim, command_preview):
         out[s.name] = slice(i, i + s.size)
         i += s.size
     return out
+
+
+class TaskSignals(NamedTuple):
+    """The values behind the task blocks (units as in :func:`task_layout`)."""
+
+    mean_speed: float
+    mean_command: float
+    command_slope: float
+    time_since_change: float
+    speed_estimate: float
+    last_action: np.ndarray
+    preview: np.ndarray | None
+
+
+def task_values(sig: TaskSignals, cpg_states: np.ndarray) -> np.ndarray:
+    """The task blocks as one float64 vector (:func:`task_layout` order; may hold non-finite values, which the
+    reader replaces). The CPG direction is x / ‖x‖ (zeros while x = 0, at reset)."""
+    norm = float(np.sqrt(np.dot(cpg_states, cpg_states)))
+    direction = cpg_states / norm if norm > 0.0 else np.zeros_like(cpg_states)
+    head = [sig.mean_speed, sig.mean_command, sig.mean_speed - sig.mean_command, sig.command_slope,
+            sig.time_since_change, sig.speed_estimate]
+    parts = [np.array(head), np.asarray(sig.last_action, dtype=np.float64).reshape(-1), direction]
+    if sig.preview is not None:
+        parts.append(np.asarray(sig.preview, dtype=np.float64))
+    return np.concatenate(parts)
 
 
 def _gather_map() -> np.ndarray:
@@ -116,9 +175,17 @@ class ObservationReader:
         self._scale = np.ones(N_OBS)
         self._scale[observation_structure()["foot_forces"]] = 1.0 / weight
 
-    def read(self, sensors: np.ndarray, cout: np.ndarray, commanded_speed: float) -> tuple[np.ndarray, bool]:
+    def read(self, sensors: np.ndarray, cout: np.ndarray, commanded_speed: float,
+             task: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """The observation (float32, finite) and whether the raw values were all finite; ``commanded_speed`` [m/s]
-        is the command for the coming control interval."""
-        obs = np.empty(N_OBS, dtype=np.float32)
+        is the command for the coming control interval, ``task`` the task blocks (:func:`task_values`) appended
+        after the state blocks."""
+        n_task = 0 if task is None else task.shape[0]
+        obs = np.empty(N_OBS + n_task, dtype=np.float32)
         finite = _read(sensors, cout, float(commanded_speed), self._gather, self._scale, self.clip, obs)
+        if task is not None:
+            ok = np.isfinite(task)
+            vals = np.where(ok, task, np.where(np.isnan(task), 0.0, np.sign(task) * self.clip))
+            obs[N_OBS:] = np.clip(vals, -self.clip, self.clip)
+            finite = finite and bool(ok.all())
         return obs, bool(finite)

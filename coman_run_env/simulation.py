@@ -42,6 +42,7 @@ from .control.controller import (
 from .fidelity import FIDELITIES
 from .layout import Block, Field
 from .params import ControllerParams
+from .task import fitness as _fit
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate, metrics_update, running_mean_speed
 from .task.speed_profiles import constant, piecewise_random
 from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, tracking_rms
@@ -456,6 +457,39 @@ class Simulation:
     def running_mean_speed(self) -> float:
         """1 s trailing mean of the waist forward speed [m/s] at the last tick (NaN before the second tick)."""
         return float(running_mean_speed(self.metrics.mc, self.metrics.ms))
+
+    def running_mean_command(self) -> float:
+        """1 s trailing mean of the scored command [m/s] at the last tick, over the same span as
+        :meth:`running_mean_speed` (the time-varying speed term's matched reference); NaN before the second tick."""
+        ms = self.metrics.ms
+        count = int(ms[_fit.MS_RING_COUNT])
+        if count < 2:
+            return math.nan
+        head = int(ms[_fit.MS_RING_HEAD])
+        old = (head - (count - 1)) % _fit.RING_N
+        c = _fit.MS_RING_C
+        return float((ms[c + head] - ms[c + old]) / ((count - 1) * self.metrics.mc[_fit.MC_DT]))
+
+    def speed_error_sums(self) -> tuple[float, int]:
+        """(Σ e², number of ticks) of the time-varying speed term so far: e = 1 s mean speed − 1 s mean command
+        [m/s], summed over the ticks from the speed start (docs/fitness.md#time-varying-commands)."""
+        ms = self.metrics.ms
+        return float(ms[_fit.MS_SPD_SQ_SUM]), int(ms[_fit.MS_SPD_N])
+
+    @property
+    def speed_estimate(self) -> float:
+        """The controller's speed estimate v̂ after the last tick [m/s] (the waist speed, low-passed)."""
+        return self.controller.speed_estimate
+
+    @property
+    def strikes(self) -> int:
+        """Foot strikes the controller has detected so far (the speed laws follow v_ref from the 6th on)."""
+        return int(self.controller.cout[L.C_N_STRIKES])
+
+    def set_residuals(self, v_residual: float = 0.0, law_residual: np.ndarray | None = None) -> None:
+        """The controller's residual hook (:meth:`NeuromuscularController.set_residuals`), from the next tick; zero
+        residuals change no bit of the run. Kept across :meth:`reset` unless the parameter set changes."""
+        self.controller.set_residuals(v_residual, law_residual)
 
     def copy_state_to(self, data: Any) -> Any:
         """Write qpos, qvel (non-finite -> 0) and time into ``data`` (a ``mujoco.MjData`` of :attr:`model`) and run

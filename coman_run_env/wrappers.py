@@ -3,7 +3,10 @@
 * :class:`SeedSchedule` gives every episode a reproducible seed (training workers never share episodes; the
   evaluation env replays the same fixed episodes every time).
 * :class:`ResidualAction` makes the action a correction around the paper's controller driven by the command.
-* :func:`wrap_protocol` stacks them as the baselines do: SeedSchedule → [ResidualAction] →
+* :class:`TrainingReward` replaces the fitness increments by a Markov training reward (tracking, smoothness, falls)
+  scaled to follow the fitness's speed term; the fitness stays in ``info``.
+* :class:`EpisodeDurationLimit` is the registered step limit of ``ComanRun-v0``: ⌈duration / control_dt⌉ steps.
+* :func:`wrap_protocol` stacks them as the baselines do: SeedSchedule → [ResidualAction] → [TrainingReward] →
   ``gymnasium.wrappers.RescaleAction`` to [-1, 1].
 
 The wrappers read the env only through its public attributes: ``env.unwrapped.observation_structure`` (where the
@@ -17,12 +20,16 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import math
+from typing import NamedTuple
+
 import gymnasium as gym
 import numpy as np
-from gymnasium.wrappers import RescaleAction
+from gymnasium.wrappers import RescaleAction, TimeLimit
 
-__all__ = ["DEFAULT_RESIDUAL_SCALE", "SeedSchedule", "ResidualAction", "command_slice", "episode_seed",
-           "speed_law_values", "wrap_protocol"]
+__all__ = ["DEFAULT_RESIDUAL_SCALE", "SeedSchedule", "ResidualAction", "TrainingReward", "TrainingRewardWeights",
+           "TRAINING_REWARD", "EpisodeDurationLimit", "command_slice", "episode_seed", "speed_law_values",
+           "wrap_protocol"]
 
 DEFAULT_RESIDUAL_SCALE = 0.5
 """Half-width of the :class:`ResidualAction` correction as a fraction of the action box half-width [-]
@@ -174,9 +181,108 @@ class ResidualAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         return np.clip(full, self._low, self._high).astype(np.float32)
 
 
+class EpisodeDurationLimit(TimeLimit):
+    """``TimeLimit`` at ⌈duration / control_dt⌉ steps of the wrapped ``ComanRun-v0`` (280 at the defaults), so that
+    the limit follows ``control_dt``; the env truncates itself at ``duration`` first, this is a safety net.
+    ``max_episode_steps`` given explicitly wins."""
+
+    def __init__(self, env: gym.Env, max_episode_steps: int | None = None) -> None:
+        if max_episode_steps is None:
+            u = env.unwrapped
+            max_episode_steps = int(math.ceil(float(u.duration) / float(u.control_dt) - 1e-9))
+        super().__init__(env, int(max_episode_steps))
+
+
+class TrainingRewardWeights(NamedTuple):
+    """Constants of :class:`TrainingReward`.
+
+    Attributes:
+        beta: weight of the fitness's speed term (700, docs/fitness.md#components).
+        alpha: its Gaussian coefficient [s²/m²] (85).
+        smoothness: weight λ of the action-change penalty, relative to the largest tracking reward of one step [-].
+        fall_penalty: reward of a fall (a stop condition), once [-]; 700 = one whole speed term.
+    """
+
+    beta: float = 700.0
+    alpha: float = 85.0
+    smoothness: float = 0.1
+    fall_penalty: float = 700.0
+
+
+TRAINING_REWARD = TrainingRewardWeights()
+
+
+class TrainingReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    r"""A Markov training reward in place of the fitness increments; the fitness itself stays in ``info``.
+
+    Per step k, with n_k the ticks the step adds to the fitness's time-varying speed term and Σ_k e² their squared
+    errors (e = 1 s mean speed − 1 s mean command [m/s], ``info["tracking_sq_sum"]`` / ``["tracking_ticks"]``),
+    N the episode's ticks (duration / 1 ms) and Δa the change of the action in units of the action box's half-width:
+
+    .. math::
+        r_k = rac{eta}{N}\,(n_k - lpha\,\Sigma_k e^2)
+              - \lambda\,rac{eta\,\Delta t_k}{T}\,\overline{\Delta a^2}
+              - P\,[	ext{the step ended on a stop condition}]
+
+    Scaling: the tracking terms of an episode sum to (β n/N)(1 − α·msq), msq = Σe²/n the mean square error that the
+    speed term scores: the tangent at msq = 0 of the speed term β·exp(−α·msq), times the share of the horizon n/N
+    scored. A step's tracking reward is at most β·Δt/T (2.5 at 0.25 s of 70 s), whatever the time since the start:
+    credit does not fade like 1/(t − t₀), and a step late in the episode counts as much as an early one. The
+    smoothness term costs λ times that at a mean squared change of one half-width; a fall costs P once (plus the
+    tracking reward of the unrun horizon). No normalisation of the reward. Ticks run by the env before the agent's
+    first step (``start="after_startup"``) are not rewarded. ``info["training_reward_terms"]`` holds the three terms,
+    ``info["fitness_reward"]`` the env's own reward.
+    """
+
+    def __init__(self, env: gym.Env, weights: TrainingRewardWeights = TRAINING_REWARD) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, weights=weights)
+        gym.Wrapper.__init__(self, env)
+        box = env.action_space
+        if not isinstance(box, gym.spaces.Box):
+            raise TypeError(f"TrainingReward needs a Box action space, got {box!r}")
+        self.weights = TrainingRewardWeights(*weights)
+        self._half = (box.high.astype(np.float64) - box.low.astype(np.float64)) / 2.0
+        self._n_ticks = int(round(float(env.unwrapped.duration) / 1e-3))
+        self._prev_sq = 0.0
+        self._prev_n = 0
+        self._prev_a: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._prev_sq, self._prev_n = float(info["tracking_sq_sum"]), int(info["tracking_ticks"])
+        self._prev_a = None
+        return obs, info
+
+    def terms(self, sq_sum: float, n_scored: int, action: np.ndarray, dt: float, fell: bool) -> dict[str, float]:
+        """The three reward terms of a step ending with the running sums ``sq_sum`` [m²/s²] and ``n_scored``, after
+        ``action`` (the env's units) over ``dt`` simulated seconds."""
+        w = self.weights
+        d_sq, d_n = sq_sum - self._prev_sq, n_scored - self._prev_n
+        track = w.beta / self._n_ticks * (d_n - w.alpha * d_sq)
+        if self._prev_a is None:
+            smooth = 0.0
+        else:
+            change = float(np.mean(((action - self._prev_a) / self._half) ** 2))
+            smooth = -w.smoothness * w.beta * dt / (self._n_ticks * 1e-3) * change
+        return {"track": track, "smooth": smooth, "fall": -w.fall_penalty if fell else 0.0}
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        t_before = float(self.env.unwrapped.sim.t)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        terms = self.terms(float(info["tracking_sq_sum"]), int(info["tracking_ticks"]), a,
+                           float(info["t"]) - t_before, bool(terminated))
+        self._prev_sq, self._prev_n, self._prev_a = float(info["tracking_sq_sum"]), int(info["tracking_ticks"]), a
+        info["fitness_reward"] = reward
+        info["training_reward_terms"] = terms
+        return obs, float(sum(terms.values())), terminated, truncated, info
+
+
 def wrap_protocol(env: gym.Env, *, residual: bool = False, schedule: bool = True, base_seed: int = 0,
-                  rank: int = 0, session: int = 0, fixed_seeds: Sequence[int] | None = None) -> gym.Env:
-    """The protocol stack of the RL baselines: [SeedSchedule] → [ResidualAction] → RescaleAction to [-1, 1].
+                  rank: int = 0, session: int = 0, fixed_seeds: Sequence[int] | None = None,
+                  training_reward: bool = False) -> gym.Env:
+    """The protocol stack of the RL baselines: [SeedSchedule] → [ResidualAction] → [TrainingReward] →
+    RescaleAction to [-1, 1].
 
     The agent acts in [-1, 1] per dimension (affinely mapped onto the env's box, or the residual box). With
     ``schedule=False`` the caller's ``reset(seed=...)`` picks every episode.
@@ -185,5 +291,7 @@ def wrap_protocol(env: gym.Env, *, residual: bool = False, schedule: bool = True
         env = SeedSchedule(env, base_seed=base_seed, rank=rank, session=session, fixed_seeds=fixed_seeds)
     if residual:
         env = ResidualAction(env)
+    if training_reward:
+        env = TrainingReward(env)
     shape = env.action_space.shape
     return RescaleAction(env, min_action=np.full(shape, -1.0, np.float32), max_action=np.full(shape, 1.0, np.float32))

@@ -47,6 +47,7 @@ from .reference import (
     RC_V,
     RC_V_C,
     RC_V_HAT,
+    TAU_FLOOR,
     run_stages,
     stage_table,
 )
@@ -86,6 +87,8 @@ CONSTANTS = Block("controller constants cp", (
     Field("min_stance", 1, "s", "shortest stance before a take-off (ControllerParams.min_stance)"),
     Field("v_hat_alpha", 1, "-", "Δt / SPEED.speed_estimate_tau: per-tick update of the speed estimate v̂"),
     Field("laws_override", 3 * L.N_LAWS, "phys.", "coefficients used instead of 'laws' while the override is on"),
+    Field("v_residual", 1, "m/s", "residual added to the shaped reference after the reference stages (0: none)"),
+    Field("law_residual", L.N_LAWS, "phys.", "residuals added to the 8 law outputs after the τ stages (0: none)"),
     Field("cpg", len(C.CPG_CONST_NAMES), "-", "CPG constants (cpg.CPG_CONST_NAMES)"),
     Field("reflex", len(R.REFLEX_PARAM_NAMES), "-", "reflex constants (reflexes.REFLEX_PARAM_NAMES)"),
     Field("muscle_table", M.TAB_SIZE, "-", "muscle table (muscles.build_muscle_table)"),
@@ -94,7 +97,7 @@ CONSTANTS = Block("controller constants cp", (
 ))
 """The fixed part of ``cp``; the reference pipeline's stage table (control.reference) follows it, at CP_STAGES."""
 (CP_LAWS, CP_THETA_REF, CP_PHI_H_REF, CP_K_PHI_K, CP_V_C, CP_CPG_HEAD, CP_N_SWITCH, CP_LAW_OVERRIDE, CP_MIN_STANCE,
- CP_V_HAT_ALPHA, CP_LAWS_OVERRIDE, CP_CPG, CP_REFLEX, CP_MUSCLE_TABLE, CP_SOFT_LIMITS,
+ CP_V_HAT_ALPHA, CP_LAWS_OVERRIDE, CP_V_RESIDUAL, CP_LAW_RESIDUAL, CP_CPG, CP_REFLEX, CP_MUSCLE_TABLE, CP_SOFT_LIMITS,
  CP_KINEMATIC_MODEL) = CONSTANTS.offsets()
 CP_SIZE = CONSTANTS.size
 CONSTANTS.export(globals(), "CP_", "CP_SIZE")
@@ -183,6 +186,16 @@ def initial_controller_state(params: ControllerParams | None = None) -> np.ndarr
 
 
 # ------------------------------------------------------------------------------------------------- the kernel
+@njit(cache=True)
+def _add_law_residual(cp: np.ndarray, laws: np.ndarray) -> None:
+    """laws[i] += r_i for the non-zero residuals r of cp's law_residual block, floored at TAU_FLOOR (τ) or 0 (the
+    gains, the laws' own clamp); a zero residual leaves its law untouched (bit for bit)."""
+    for i in range(L.N_LAWS):
+        r = cp[CP_LAW_RESIDUAL + i]
+        if r != 0.0:
+            laws[i] = max(laws[i] + r, TAU_FLOOR if i == 0 else 0.0)
+
+
 @njit(cache=True)
 def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: float, stim_noise: np.ndarray,
                     cout: np.ndarray) -> None:
@@ -274,7 +287,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     rc[RC_TICK] = k
     rc[RC_V_C] = v_c
     run_stages(PHASE_REFERENCE, stages, stage_state, rc, coef)
-    v_in = rc[RC_V]
+    v_in = rc[RC_V] + cp[CP_V_RESIDUAL]                 # residual hook (+ 0.0 changes no bit)
+    rc[RC_V] = v_in
     vx = sensors[L.S_WAIST_VX]
     if k > 0:
         v_hat = cs[CS_V_HAT] + cp[CP_V_HAT_ALPHA] * (vx - cs[CS_V_HAT])
@@ -293,6 +307,8 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     rc[RC_ON_LAWS] = 1.0 if switched and blk == CP_LAWS else 0.0   # τ stages act on the set's own laws only
     run_stages(PHASE_TAU, stages, stage_state, rc, coef)
     laws[0] = rc[RC_TAU]
+    if switched:                                         # residual hook: law outputs, after the τ stages
+        _add_law_residual(cp, laws)
 
     # CPG
     C.cpg_tick(cg, cp[CP_CPG: CP_REFLEX], laws[0], t, DT, strike_r, strike_l, flight, s_r, n_s,
@@ -460,6 +476,20 @@ class NeuromuscularController:
         block[:] = 0.0
         block[0::3] = v
         self.cp[CP_LAW_OVERRIDE] = LAW_OVERRIDE_AFTER_SWITCH if hold_until_switch else LAW_OVERRIDE_ALWAYS
+
+    def set_residuals(self, v_residual: float = 0.0, law_residual: np.ndarray | None = None) -> None:
+        """The residual hook, from the next tick: ``v_residual`` [m/s] is added to the shaped reference after the
+        reference stages (the reference the speed laws and the τ stages see), ``law_residual`` (float[8],
+        SPEED_LAW_NAMES order, physical units) to the 8 law outputs after the τ stages, floored at TAU_FLOOR for τ
+        and 0 for the gains. Both act on the laws only from the 6th strike on (before it the laws hold at v_c).
+        Zero residuals (the default) leave every bit of the trajectory unchanged."""
+        if not math.isfinite(v_residual):
+            raise ValueError(f"v_residual must be finite, got {v_residual!r}")
+        r = np.zeros(L.N_LAWS) if law_residual is None else np.asarray(law_residual, dtype=np.float64).reshape(-1)
+        if r.shape != (L.N_LAWS,) or not np.all(np.isfinite(r)):
+            raise ValueError(f"law_residual must be {L.N_LAWS} finite values {L.SPEED_LAW_NAMES}, got {r}")
+        self.cp[CP_V_RESIDUAL] = float(v_residual)
+        CONSTANTS.view(self.cp[:CP_SIZE], "law_residual")[:] = r
 
     def restore_speed_laws(self) -> None:
         """Undo :meth:`override_speed_laws`: the parameter set's laws act again from the next tick."""
