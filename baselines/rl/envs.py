@@ -19,8 +19,9 @@ __all__ = ["make_env", "make_vec_env"]
 
 def make_env(task: TaskSpec, *, seed: int = 0, rank: int = 0, session: int = 0,
              fixed_seeds: Sequence[int] | None = None, schedule: bool = True, monitor: bool = True,
-             render_mode: str | None = None) -> gym.Env:
-    """One env: ``ComanRun-v0`` → [SeedSchedule] → [ResidualAction] → RescaleAction(-1, 1) → [Monitor].
+             render_mode: str | None = None, training_reward: bool = True) -> gym.Env:
+    """One env: ``ComanRun-v0`` → [SeedSchedule] → [ResidualAction] → [TrainingReward] → RescaleAction(-1, 1) →
+    [Monitor]. ``training_reward=False`` keeps the fitness increments whatever the task says (evaluation envs).
 
     With ``schedule=False`` the caller's ``reset(seed=...)`` is honoured (as in :func:`~baselines.rl.episodes.
     run_episode`).
@@ -28,9 +29,9 @@ def make_env(task: TaskSpec, *, seed: int = 0, rank: int = 0, session: int = 0,
     kw = task.env_kwargs()
     if render_mode is not None:
         kw["render_mode"] = render_mode
-    env = gym.make(ENV_ID, max_episode_steps=task.max_episode_steps + 1, **kw)
+    env = gym.make(ENV_ID, **kw)                    # its step limit follows control_dt (EpisodeDurationLimit)
     env = wrap_protocol(env, residual=task.residual, schedule=schedule, base_seed=seed, rank=rank, session=session,
-                        fixed_seeds=fixed_seeds)
+                        fixed_seeds=fixed_seeds, training_reward=task.training_reward and training_reward)
     return Monitor(env) if monitor else env
 
 

@@ -1,7 +1,8 @@
 """RL Zoo-format hyperparameter files (``train/hyperparams/<algo>.yml``), read without ``eval``.
 
-One entry per env id and action mode (``ComanRun-v0-speed``, ``ComanRun-v0-params``). As in the RL Zoo, the keys
-``n_envs``, ``n_timesteps``, ``policy``, ``normalize`` and ``policy_kwargs`` are ours and everything else goes to
+One entry per env id and action mode (``ComanRun-v0-speed_residual``, ``ComanRun-v0-params_residual``,
+``ComanRun-v0-speed``, ``ComanRun-v0-params``). As in the RL Zoo, the keys ``n_envs``, ``n_timesteps``, ``policy``,
+``normalize``, ``frame_stack`` (VecFrameStack of that many observations) and ``policy_kwargs`` are ours and everything else goes to
 the algorithm's constructor; ``"lin_<x>"`` is a linear schedule from x to 0 (SB3's ``LinearSchedule``);
 ``normalize`` is a bool or a dict of ``VecNormalize`` kwargs (given as a mapping or as the Zoo's Python string) and
 receives the agent's ``gamma``. The Zoo ``eval``s its Python strings; here they go through :func:`literal_python`,
@@ -36,7 +37,8 @@ class AgentConfig:
 
     Attributes:
         n_envs: parallel envs; n_timesteps: default training budget [agent steps]; policy: SB3 policy name;
-        normalize: ``VecNormalize`` kwargs, or ``None`` for no normalisation; policy_kwargs: parsed dict;
+        normalize: ``VecNormalize`` kwargs, or ``None`` for no normalisation; frame_stack: observations stacked
+        (``VecFrameStack``; 1: none); policy_kwargs: parsed dict;
         algo_kwargs: everything else, passed to the algorithm's constructor (schedules already built);
         raw: the entry as read (stored in the run's config.json).
     """
@@ -45,6 +47,7 @@ class AgentConfig:
     n_timesteps: int = 1_000_000
     policy: str = "MlpPolicy"
     normalize: dict[str, Any] | None = None
+    frame_stack: int = 1
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     raw: dict[str, Any] = field(default_factory=dict)
@@ -159,6 +162,9 @@ def parse_hyperparams(raw: Mapping[str, Any]) -> AgentConfig:
     cfg.n_envs = int(d.pop("n_envs", 1))
     cfg.n_timesteps = int(float(d.pop("n_timesteps", 1e6)))
     cfg.policy = str(d.pop("policy", "MlpPolicy"))
+    cfg.frame_stack = int(d.pop("frame_stack", 1))
+    if cfg.frame_stack < 1:
+        raise ValueError(f"frame_stack must be >= 1, got {cfg.frame_stack}")
     cfg.policy_kwargs = parse_policy_kwargs(d.pop("policy_kwargs", None))
     cfg.normalize = _normalize_kwargs(d.pop("normalize", False), d.pop("normalize_kwargs", None),
                                       float(d.get("gamma", 0.99)))

@@ -23,17 +23,19 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.rl.agents import ALGOS
-from baselines.rl.protocol import TaskSpec
+from baselines.rl.protocol import LEGACY_TASK, TaskSpec
 
 __all__ = ["CKPT_PREFIX", "FROZEN_OPTIONS", "OLD_PAPER_TIMESTEP", "LoadedAgent", "latest_checkpoint",
            "list_checkpoints", "load_agent", "read_run_config", "resolve_options", "write_checkpoint_budget"]
 
 CKPT_PREFIX = "model"
 FROZEN_OPTIONS = ("algo", "action_mode", "fidelity", "duration", "reward_mode", "control_dt", "speed_profile",
-                  "params", "residual", "seed", "timestep")
+                  "params", "residual", "seed", "timestep", "start", "training_reward", "command_preview")
 """Options stored in config.json that a ``--resume`` must not change (they define what is being trained)."""
-DEFAULT_OPTIONS: dict[str, Any] = dict(fidelity="paper", duration=70.0, reward_mode="dense", control_dt=0.05,
-                                       speed_profile="random", params=None, residual=False, seed=0, timestep=None)
+DEFAULT_OPTIONS: dict[str, Any] = dict(fidelity="paper", duration=70.0, reward_mode="dense", control_dt=0.25,
+                                       speed_profile="random", params=None, residual=False, seed=0, timestep=None,
+                                       start="after_startup", training_reward=True, command_preview=False)
+
 OLD_PAPER_TIMESTEP = 1.25e-4
 """[s] The paper profile's former physics step: the step of runs whose config.json records none."""
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
@@ -82,6 +84,8 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     cfg = json.loads((Path(run_dir) / "config.json").read_text())
     flat = {"algo": cfg["algo"], "seed": cfg["seed"]}
     flat.update({k: cfg["task"][k] for k in FROZEN_OPTIONS if k in cfg["task"]})
+    for k, v in LEGACY_TASK.items():
+        flat.setdefault(k, v)
     if "timestep" not in cfg["task"]:
         flat["timestep"] = OLD_PAPER_TIMESTEP if flat.get("fidelity", "paper") == "paper" else None
     return {"flat": flat, "full": cfg}

@@ -39,3 +39,40 @@ ComanRun-v0-params:
   vf_coef: 0.5
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-1.5, ortho_init=False, activation_fn=nn.Tanh, lstm_hidden_size=64, enable_critic_lstm=True, net_arch=dict(pi=[128], vf=[128]))"
+
+# The benchmark entries: the PPO ones (ppo.yml) with an LSTM of 64 units in front of actor and critic instead of a
+# frame history.
+
+ComanRun-v0-speed_residual:
+  n_envs: 2
+  n_timesteps: !!float 2.8e5
+  policy: 'MlpLstmPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  n_steps: 512
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.92
+  learning_rate: !!float 5e-5
+  clip_range: 0.1
+  ent_coef: 0.0
+  vf_coef: 0.58
+  max_grad_norm: 0.8
+  policy_kwargs: "dict(log_std_init=-2.0, ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, enable_critic_lstm=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+
+ComanRun-v0-params_residual:
+  n_envs: 2
+  n_timesteps: !!float 2.8e5
+  policy: 'MlpLstmPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  n_steps: 512
+  batch_size: 64
+  n_epochs: 10
+  gamma: 0.98
+  gae_lambda: 0.92
+  learning_rate: !!float 5e-5
+  clip_range: 0.1
+  ent_coef: 0.0
+  vf_coef: 0.58
+  max_grad_norm: 0.8
+  policy_kwargs: "dict(log_std_init=-2.0, ortho_init=False, activation_fn=nn.ReLU, lstm_hidden_size=64, enable_critic_lstm=True, net_arch=dict(pi=[256, 256], vf=[256, 256]))"

@@ -40,3 +40,46 @@ ComanRun-v0-params:
   gradient_steps: 1
   ent_coef: 'auto'
   policy_kwargs: "dict(log_std_init=-2.0, net_arch=[128, 128])"
+
+# The benchmark entries (residual modes, 0.25 s steps, TrainingReward, agent from the 6th strike): the RL Zoo's
+# gSDE MuJoCo/PyBullet locomotion SAC (use_sde, low log_std_init, train_freq = gradient_steps = 8, gamma 0.98,
+# tau 0.02) with ReLU [256, 256] and learning rate 7e-5. Observations normalised, rewards not.
+# Replay buffer 280 000 steps = the whole 7e4 simulated s budget.
+
+ComanRun-v0-speed_residual:
+  n_envs: 1
+  n_timesteps: !!float 2.8e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 7e-5
+  buffer_size: 280000
+  learning_starts: 2000            # 500 simulated s of zero-mean gSDE exploration around the law
+  batch_size: 256
+  tau: 0.02
+  gamma: 0.98
+  train_freq: 8
+  gradient_steps: 8
+  ent_coef: 'auto'
+  use_sde: true
+  sde_sample_freq: -1
+  use_sde_at_warmup: true          # warm-up acts with the (zero-mean) policy, not uniform random actions
+  policy_kwargs: "dict(log_std_init=-3.0, net_arch=[256, 256])"
+
+ComanRun-v0-params_residual:
+  n_envs: 1
+  n_timesteps: !!float 2.8e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': False}"
+  learning_rate: !!float 7e-5
+  buffer_size: 280000
+  learning_starts: 2000            # 500 simulated s of zero-mean gSDE exploration around the law
+  batch_size: 256
+  tau: 0.02
+  gamma: 0.98
+  train_freq: 8
+  gradient_steps: 8
+  ent_coef: 'auto'
+  use_sde: true
+  sde_sample_freq: -1
+  use_sde_at_warmup: true          # warm-up acts with the (zero-mean) policy, not uniform random actions
+  policy_kwargs: "dict(log_std_init=-3.0, net_arch=[256, 256])"
