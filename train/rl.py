@@ -1,10 +1,11 @@
-"""Train an SB3 / sb3-contrib agent on ``ComanRun-v0`` (speed or params action mode) on the piecewise-random
-speed-tracking task.
+"""Train an SB3 / sb3-contrib agent on ``ComanRun-v0``'s tracking benchmark (docs/rl.md).
 
-Usage::
+Usage (the benchmark: a budget and checkpoints in simulated seconds)::
 
-    python -m train.rl --algo {ppo,sac,tqc,ppo_lstm} --action-mode {speed,params} --fidelity {paper,fast} \\
-        --timesteps N --seed S --n-envs K --out runs/NAME [--resume] [--duration 70] [--eval-freq 25000]
+    python -m train.rl --algo {ppo,sac,tqc,ppo_lstm} --action-mode {speed_residual,params_residual} \\
+        --budget-sim-s 70000 --checkpoint-sim-s 5000 --seed S --out runs/NAME [--resume]
+
+or by agent steps (``--timesteps N``, checkpoints every ``--save-freq`` steps, evaluations every ``--eval-freq``).
 
 Hyperparameters come from ``train/hyperparams/<algo>.yml`` (RL Zoo format, key ``ComanRun-v0-<mode>``);
 ``--hp key=value`` overrides one entry (value parsed as YAML). ``--timesteps`` and ``--n-envs`` default to the file's
@@ -40,7 +41,13 @@ import yaml
 
 from baselines.rl.agents import ALGOS, is_off_policy, make_agent
 from baselines.rl.budget import BudgetTracker
-from baselines.rl.callbacks import BudgetCallback, EpisodeFitnessLogger, FitnessEvalCallback, RollingCheckpoint
+from baselines.rl.callbacks import (
+    BudgetCallback,
+    EpisodeFitnessLogger,
+    FitnessEvalCallback,
+    RollingCheckpoint,
+    SimSecondMarks,
+)
 from baselines.rl.envs import make_vec_env
 from baselines.rl.hyperparams import AgentConfig, load_hyperparams, parse_hyperparams
 from baselines.rl.protocol import ACTION_MODES, PROTOCOL, TaskSpec
@@ -52,6 +59,7 @@ from baselines.rl.runs import (
     resolve_options,
 )
 from coman_run_env.body.physics import timestep_argument
+from coman_run_env.env_config import RESIDUAL_MODES
 
 
 @dataclass
@@ -85,6 +93,11 @@ class Args:
     torch_threads: int = 1
     verbose: int = 0
     no_final_eval: bool = False
+    budget_sim_s: float | None = None
+    checkpoint_sim_s: float = 5000.0
+    start: str | None = None
+    training_reward: bool | None = None
+    command_preview: bool | None = None
 
     def frozen(self) -> dict[str, Any]:
         """The options that define what is trained, as given on the command line."""
@@ -114,7 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", required=True, help="run directory, e.g. runs/ppo-speed-paper-s0")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out from its newest checkpoint")
     ap.add_argument("--duration", type=float, help="episode horizon [s] (default 70)")
-    ap.add_argument("--control-dt", type=float, help="agent period [s] (default 0.05)")
+    ap.add_argument("--control-dt", type=float, help="agent period [s] (default 0.25)")
+    ap.add_argument("--start", choices=("reset", "after_startup"), help="when the agent takes over (default: "
+                    "after_startup, the 6th strike)")
+    ap.add_argument("--training-reward", action=argparse.BooleanOptionalAction, default=None,
+                    help="learn from coman_run_env.wrappers.TrainingReward (default: on) or the fitness increments")
+    ap.add_argument("--command-preview", action=argparse.BooleanOptionalAction, default=None,
+                    help="observe the command 0.5 s and 1 s ahead (default: off)")
+    ap.add_argument("--budget-sim-s", type=float, help="training budget in simulated seconds (stops there; "
+                    "replaces --timesteps; checkpoints and evaluations at --checkpoint-sim-s marks)")
+    ap.add_argument("--checkpoint-sim-s", type=float, default=5000.0,
+                    help="with --budget-sim-s: checkpoint + evaluation every this many simulated seconds")
     ap.add_argument("--reward-mode", choices=("dense", "episodic"), help="default: dense")
     ap.add_argument("--speed-profile", help="env speed_profile (default: random)")
     ap.add_argument("--params", help="controller parameter JSON or 'paper' (default: env default)")
@@ -167,6 +190,9 @@ def open_run(args: Args) -> Run:
         raise SystemExit(f"{out} already holds a run; use --resume to continue it or choose another --out")
     opts = resolve_options(args.frozen(), stored["flat"] if stored else None)
     full = stored["full"] if stored else None
+    if full is not None and args.budget_sim_s is None and full.get("budget_sim_s") is not None:
+        args.budget_sim_s = float(full["budget_sim_s"])                 # --resume keeps the run's budget and marks
+        args.checkpoint_sim_s = float(full.get("checkpoint_sim_s", args.checkpoint_sim_s))
     if full is not None:
         raw = dict(full["hyperparams"])
     else:
@@ -177,11 +203,22 @@ def open_run(args: Args) -> Run:
     task = TaskSpec(action_mode=opts["action_mode"], fidelity=opts["fidelity"], duration=float(opts["duration"]),
                     speed_profile=opts["speed_profile"], reward_mode=opts["reward_mode"],
                     control_dt=float(opts["control_dt"]), params=opts["params"], residual=bool(opts["residual"]),
-                    timestep=opts["timestep"])
+                    timestep=opts["timestep"], start=opts["start"], training_reward=bool(opts["training_reward"]),
+                    command_preview=bool(opts["command_preview"]))
     out.mkdir(parents=True, exist_ok=True)
     return Run(out=out, algo=opts["algo"], seed=int(opts["seed"]), task=task, raw_hp=raw, hp=hp, n_envs=n_envs,
-               total=int(args.timesteps or (full["timesteps"] if full else hp.n_timesteps)), stored=full,
+               total=_total_steps(args, full, hp, task, n_envs), stored=full,
                budget=BudgetTracker(out / "budget.json", task.control_dt, n_envs))
+
+
+def _total_steps(args: Args, full: dict[str, Any] | None, hp: AgentConfig, task: TaskSpec, n_envs: int) -> int:
+    """The agent-step budget: ``--timesteps``, else enough steps for ``--budget-sim-s`` (the marks callback stops
+    at the simulated-second budget first), else the stored run's or the yml's."""
+    if args.timesteps:
+        return int(args.timesteps)
+    if args.budget_sim_s:
+        return int(args.budget_sim_s / task.control_dt) + 2 * n_envs
+    return int(full["timesteps"] if full else hp.n_timesteps)
 
 
 def _versions() -> dict[str, str]:
@@ -203,6 +240,8 @@ def write_config(run: Run, args: Args) -> None:
               "task": run.task.to_dict(), "hyperparams": run.raw_hp, "normalize": run.hp.normalize,
               "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes,
               "eval_seeds": list(PROTOCOL.seeds("eval", args.eval_episodes)), "save_freq": args.save_freq,
+              "budget_sim_s": args.budget_sim_s, "checkpoint_sim_s": args.checkpoint_sim_s,
+              "frame_stack": run.hp.frame_stack,
               "versions": _versions(),
               "created": run.stored["created"] if run.stored else time.strftime("%Y-%m-%dT%H:%M:%S"),
               "commands": (run.stored.get("commands", []) if run.stored else []) + [" ".join(sys.argv)]}
@@ -218,15 +257,19 @@ def make_envs(run: Run, args: Args, ck: dict[str, Any] | None) -> tuple[Any, Any
     venv = make_vec_env(run.task, run.n_envs, seed=run.seed, session=len(run.budget.sessions), subproc=subproc)
     eval_env = make_vec_env(run.task, 1, fixed_seeds=PROTOCOL.seeds("eval", args.eval_episodes))
     norm = run.hp.normalize
-    if norm is None:
-        return venv, eval_env
-    if ck is not None and "vecnormalize" in ck:
-        venv = VecNormalize.load(str(ck["vecnormalize"]), venv)
-        venv.training = True
-    else:
-        venv = VecNormalize(venv, **norm)
-    eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
-                            clip_obs=norm.get("clip_obs", 10.0), gamma=norm.get("gamma", 0.99))
+    if norm is not None:
+        if ck is not None and "vecnormalize" in ck:
+            venv = VecNormalize.load(str(ck["vecnormalize"]), venv)
+            venv.training = True
+        else:
+            venv = VecNormalize(venv, **norm)
+        eval_env = VecNormalize(eval_env, training=False, norm_obs=norm.get("norm_obs", True), norm_reward=False,
+                                clip_obs=norm.get("clip_obs", 10.0), gamma=norm.get("gamma", 0.99))
+    if run.hp.frame_stack > 1:                  # the RL Zoo's order: normalise, then stack
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        venv = VecFrameStack(venv, run.hp.frame_stack)
+        eval_env = VecFrameStack(eval_env, run.hp.frame_stack)
     return venv, eval_env
 
 
@@ -236,7 +279,8 @@ def make_model(run: Run, args: Args, venv: Any, ck: dict[str, Any] | None) -> An
     if ck is None:
         # residual actions: start at the polynomial law itself (zero action mean), not at a random correction
         return make_agent(run.algo, venv, run.hp, seed=run.seed, tensorboard_log=tb, verbose=args.verbose,
-                          device=args.device, zero_action_mean=run.task.residual)
+                          device=args.device, zero_action_mean=run.task.residual or run.task.action_mode in
+                          RESIDUAL_MODES)
     model = ALGOS[run.algo].load(str(ck["model"]), env=venv, tensorboard_log=tb, device=args.device)
     if "replay_buffer" in ck:
         model.load_replay_buffer(str(ck["replay_buffer"]))
@@ -251,21 +295,26 @@ def make_callbacks(run: Run, args: Args, eval_env: Any, ck: dict[str, Any] | Non
     def every(agent_steps: int) -> int:                     # one callback call = n_envs agent steps
         return max(agent_steps // run.n_envs, 1)
 
+    by_sim = args.budget_sim_s is not None
     eval_cb = FitnessEvalCallback(eval_env, control_dt=run.task.control_dt, log_dir=run.out,
                                   n_eval_episodes=args.eval_episodes,
-                                  eval_freq=every(args.eval_freq) if args.eval_freq > 0 else 0,
+                                  eval_freq=every(args.eval_freq) if args.eval_freq > 0 and not by_sim else 0,
                                   best_model_save_path=run.out / "best", budget=run.budget, verbose=1)
     if args.resume:
         eval_cb.restore(start_steps)
         run.budget.eval_sim_s = sum(r["eval_sim_seconds"] for r in eval_cb.history)
         side = json.loads(Path(ck["budget"]).read_text()) if ck is not None and "budget" in ck else None
         run.budget.train_sim_s = float(side["train_sim_seconds"]) if side else start_steps * run.task.control_dt
-    ckpt_cb = RollingCheckpoint(every(args.save_freq), run.out / "checkpoints", name_prefix=CKPT_PREFIX,
+    ckpt_cb = RollingCheckpoint(every(args.save_freq) if not by_sim else 2**62, run.out / "checkpoints",
+                                name_prefix=CKPT_PREFIX,
                                 save_replay_buffer=is_off_policy(run.algo),
                                 save_vecnormalize=run.hp.normalize is not None, keep_last=args.keep_checkpoints,
                                 budget=run.budget)
-    return eval_cb, ckpt_cb, [EpisodeFitnessLogger(run.task.control_dt, run.budget), eval_cb, ckpt_cb,
-                              BudgetCallback(run.budget)]
+    callbacks = [EpisodeFitnessLogger(run.task.control_dt, run.budget), eval_cb, ckpt_cb, BudgetCallback(run.budget)]
+    if by_sim:
+        callbacks.append(SimSecondMarks(run.budget, args.checkpoint_sim_s, args.budget_sim_s, ckpt_cb,
+                                        eval_cb if args.eval_episodes > 0 else None))
+    return eval_cb, ckpt_cb, callbacks
 
 
 def learn(model: Any, run: Run, callbacks: list[Any], remaining: int, fresh: bool) -> bool:

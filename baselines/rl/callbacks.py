@@ -19,7 +19,8 @@ from baselines.rl.budget import BudgetTracker
 from baselines.rl.metrics import EpisodeAccumulator, is_fall
 from baselines.rl.runs import list_checkpoints, write_checkpoint_budget
 
-__all__ = ["BudgetCallback", "EpisodeFitnessLogger", "FitnessEvalCallback", "RollingCheckpoint"]
+__all__ = ["BudgetCallback", "EpisodeFitnessLogger", "FitnessEvalCallback", "RollingCheckpoint", "SimSecondMarks",
+           "next_mark"]
 
 
 class EpisodeFitnessLogger(BaseCallback):
@@ -281,3 +282,47 @@ class FitnessEvalCallback(EvalCallback):
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
             self.evaluate_now()
         return True
+
+
+def next_mark(sim_seconds: float, every_s: float) -> float:
+    """The first checkpoint mark (a multiple of ``every_s`` simulated seconds) above ``sim_seconds``."""
+    return (math.floor(sim_seconds / every_s + 1e-9) + 1) * every_s
+
+
+class SimSecondMarks(BaseCallback):
+    """Checkpoint and evaluate at fixed training simulated seconds (``every_s``, 2·every_s, …), so that every learner
+    shares one learning-curve axis, and stop training at ``budget_s`` simulated seconds.
+
+    The budget is the :class:`BudgetTracker`'s ``train_sim_s`` (exact, summed from ``info["t"]`` by
+    :class:`EpisodeFitnessLogger`, which must run before this callback). At a mark: a checkpoint
+    (:meth:`RollingCheckpoint.save_now`, whose sidecar records the simulated seconds) then, if given, an evaluation.
+    A checkpoint lands on the first step at or past the mark (within one step of n_envs × control_dt), and a
+    ``--resume`` restarts from the newest one: at most one interval is lost.
+    """
+
+    def __init__(self, budget: BudgetTracker, every_s: float, budget_s: float, checkpoint: RollingCheckpoint,
+                 evaluation: FitnessEvalCallback | None = None) -> None:
+        super().__init__(0)
+        if not (every_s > 0 and budget_s > 0):
+            raise ValueError(f"every_s and budget_s must be > 0 simulated seconds, got {every_s}, {budget_s}")
+        self.budget = budget
+        self.every_s = float(every_s)
+        self.budget_s = float(budget_s)
+        self.checkpoint = checkpoint
+        self.evaluation = evaluation
+        self.mark = next_mark(budget.train_sim_s, self.every_s)
+        self.reached = budget.train_sim_s >= self.budget_s
+
+    def _on_step(self) -> bool:
+        done = self.budget.train_sim_s
+        if done >= min(self.mark, self.budget_s):
+            print(f"mark {min(self.mark, self.budget_s):.0f} sim-s reached at {done:.1f} sim-s "
+                  f"({self.num_timesteps} steps): checkpoint", flush=True)
+            self.checkpoint.save_now(self.model)
+            if self.evaluation is not None:
+                self.evaluation.init_callback(self.model)
+                self.evaluation.num_timesteps = self.model.num_timesteps
+                self.evaluation.evaluate_now()
+            self.mark = next_mark(done, self.every_s)
+        self.reached = done >= self.budget_s
+        return not self.reached

@@ -116,11 +116,20 @@ class LoadedAgent:
     obs_normalizer: Callable[[np.ndarray], np.ndarray] | None
     run_dir: Path
     which: str
+    frame_stack: int = 1
+    _history: list[np.ndarray] | None = None
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """``predict`` on raw observations (normalised here when the run used VecNormalize)."""
+        """``predict`` on raw observations of one env (normalised here when the run used VecNormalize; stacked
+        with the previous ``frame_stack`` − 1 of the episode, zeros before its start, as ``VecFrameStack``)."""
         o = self.obs_normalizer(observation) if self.obs_normalizer is not None else observation
+        if self.frame_stack > 1:
+            o = np.asarray(o, dtype=np.float32).reshape(-1)
+            if self._history is None or (episode_start is not None and bool(np.asarray(episode_start).any())):
+                self._history = [np.zeros_like(o) for _ in range(self.frame_stack)]
+            self._history = self._history[1:] + [o]
+            o = np.concatenate(self._history)
         return self.model.predict(o, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
@@ -168,4 +177,6 @@ def load_agent(run_dir: str | Path, which: str = "final", device: str = "cpu") -
     norm = _vecnorm_normalizer(vn_path) if vn_path is not None and vn_path.exists() else None
     if cfg.get("normalize") and norm is None:
         raise FileNotFoundError(f"{run_dir} was trained with VecNormalize but its statistics are missing")
-    return LoadedAgent(model=model, task=task, algo=algo, obs_normalizer=norm, run_dir=run_dir, which=which)
+    stack = int(cfg.get("frame_stack", 1))
+    return LoadedAgent(model=model, task=task, algo=algo, obs_normalizer=norm, run_dir=run_dir, which=which,
+                       frame_stack=stack)
