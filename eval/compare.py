@@ -32,6 +32,14 @@ Usage::
     python -m eval.compare runs/ppo-speed-s0 runs/sac-params-s0 ... [--fidelity paper] [--timestep S] [--seeds 10]
         [--duration 70] [--workers 2] [--which final|best] [--pso-run runs/pso] [--cma-run runs/cma]
         [--out runs/compare]
+
+The benchmark's evaluation (docs/rl.md#evaluation)::
+
+    python -m eval.compare --benchmark runs/ppo-speed_residual-s* runs/sac-speed_residual-s* ... --workers 2
+
+scores every run and the law of its action mode on the 100 held-out episodes (baselines.rl.heldout), pools the runs
+of each (algorithm, action mode) row, and prints and writes (``benchmark.json``, ``benchmark.md``) each row's
+statistics and the verdict of the acceptance test (baselines.rl.evaluation.benchmark_verdict).
 """
 
 from __future__ import annotations
@@ -434,8 +442,56 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
     return report
 
 
+def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration: float = 70.0, workers: int = 2,
+                  out: str | Path = Path("runs") / "benchmark", n_commands: int | None = None,
+                  n_noise: int | None = None) -> dict[str, Any]:
+    """The held-out evaluation of every row (runs pooled by algorithm and action mode) against the law of its action
+    mode on the same episodes, with the verdict; writes ``benchmark.{json,md}`` to ``out``."""
+    from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, format_summary, summarise
+    from baselines.rl.heldout import evaluate_contenders
+    from baselines.rl.protocol import PROTOCOL, TaskSpec
+
+    rows: dict[str, list[str]] = {}
+    modes: dict[str, str] = {}
+    for rd in run_dirs:
+        label, mode, _ = run_label(rd)
+        rows.setdefault(label, []).append(str(rd))
+        modes[label] = mode
+    episodes = PROTOCOL.heldout_episodes(n_commands, n_noise)
+    done = [0]
+
+    def progress(job: dict, r: dict) -> None:
+        done[0] += 1
+        print(f"  {done[0]} {job['run_dir'] or 'law'} {job['seed']}/{job['sim_seed']}: fitness {r['fitness']:.1f}",
+              flush=True)
+
+    announce_compilation()
+    laws = {m: evaluate_contenders([None], TaskSpec(action_mode=m, fidelity=fidelity, duration=duration),
+                                   episodes=episodes, workers=workers, progress=progress)[0]
+            for m in sorted(set(modes.values()))}
+    report: dict[str, Any] = {"episodes": episodes, "fidelity": fidelity, "duration": duration, "rows": {}}
+    text = []
+    for label, dirs in rows.items():
+        task = TaskSpec(action_mode=modes[label], fidelity=fidelity, duration=duration)
+        scores = EpisodeScores.stack(evaluate_contenders(dirs, task, episodes=episodes, workers=workers,
+                                                         progress=progress))
+        summary = summarise(scores, laws[modes[label]])
+        verdict = benchmark_verdict(summary)
+        report["rows"][label] = {"runs": dirs, "summary": summary, "passed": verdict.passed,
+                                 "checks": verdict.checks}
+        text += [format_summary(label, summary), str(verdict), ""]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "benchmark.json").write_text(json.dumps(report, indent=1, default=float))
+    (out / "benchmark.md").write_text("```\n" + "\n".join(text) + "```\n")
+    print("\n".join(text), flush=True)
+    return report
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.compare", description=__doc__.splitlines()[0])
+    ap.add_argument("--benchmark", action="store_true",
+                    help="the benchmark's held-out evaluation and verdict (see the module docstring)")
     ap.add_argument("runs", nargs="*", help="train.rl run directories (runs/NAME)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
     add_timestep_argument(ap)
@@ -448,6 +504,11 @@ def main(argv: list[str] | None = None) -> int:
     add_out_argument(ap, "compare")
     ap.add_argument("--no-plot", action="store_true")
     args = ap.parse_args(argv)
+    if args.benchmark:
+        out = args.out if Path(args.out).name != "compare" else Path(args.out).parent / "benchmark"
+        bench = run_benchmark(args.runs, fidelity=args.fidelity, duration=args.duration, workers=args.workers,
+                              out=out)
+        return 0 if bench["rows"] else 1
     report = run_compare(args.runs, fidelity=args.fidelity, n_seeds=args.seeds, duration=args.duration,
                          timestep=args.timestep, workers=args.workers, which=args.which, out=args.out,
                          opt_runs={"pso": args.pso_run, "cma": args.cma_run}, plot=not args.no_plot)

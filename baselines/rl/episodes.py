@@ -91,14 +91,15 @@ def _roll_out(policy: Any, env: gym.Env, obs: Any, normalize: Callable[[np.ndarr
 
 
 def run_episode(policy: Any, env: gym.Env, seed: int, *, obs_normalizer: Callable[[np.ndarray], np.ndarray] | None
-                = None, deterministic: bool = True) -> EpisodeResult:
+                = None, deterministic: bool = True, sim_seed: int | None = None) -> EpisodeResult:
     """One episode of ``policy`` (anything with SB3's ``predict(obs, state, episode_start, deterministic)``) on
     ``env`` (built with ``schedule=False``, so that ``seed`` picks the episode).
 
     ``obs_normalizer`` maps the raw observation to what the policy expects (``VecNormalize.normalize_obs`` for a
-    model trained under VecNormalize). Reproducible: same policy, env config and seed → same result.
+    model trained under VecNormalize). ``sim_seed`` (the env's reset option) fixes the noise streams apart from the
+    command, which ``seed`` fixes. Reproducible: same policy, env config and seeds → same result.
     """
-    obs, _ = env.reset(seed=int(seed))
+    obs, _ = env.reset(seed=int(seed), options=None if sim_seed is None else {"sim_seed": int(sim_seed)})
     rec, info, terminated = _roll_out(policy, env, obs, obs_normalizer, deterministic)
     tr = _trace_of(env)
     if tr is not None:

@@ -59,6 +59,11 @@ class EpisodeScores:
     fell: np.ndarray
 
     @classmethod
+    def stack(cls, runs: Sequence[EpisodeScores]) -> EpisodeScores:
+        """The runs of one learner (each with the same episodes) as one (runs, episodes) set."""
+        return cls(*(np.concatenate([getattr(r, f) for r in runs]) for f in ("fitness", "rms", "fell")))
+
+    @classmethod
     def from_results(cls, results: Sequence[Sequence[dict[str, Any]]]) -> EpisodeScores:
         """From ``[run][episode]`` dicts of :class:`~baselines.rl.episodes.EpisodeResult` fields."""
         return cls(*score_matrix(results))

@@ -20,7 +20,21 @@ import numpy as np
 
 from coman_run_env.wrappers import command_slice, speed_law_values
 
-__all__ = ["CommandDrivenPolicy", "PassThroughPolicy", "SpeedLawPolicy", "baseline_policy"]
+__all__ = ["CommandDrivenPolicy", "PassThroughPolicy", "SpeedLawPolicy", "ZeroResidualPolicy", "baseline_policy"]
+
+
+class ZeroResidualPolicy:
+    """The law in the residual action modes: action 0 (in any affinely rescaled symmetric box), i.e. the shipped
+    controller driven by the command, bit for bit."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.shape = tuple(shape)
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, None]:
+        obs = np.asarray(observation)
+        shape = self.shape if obs.ndim == 1 else (obs.shape[0], *self.shape)
+        return np.zeros(shape, dtype=np.float32), None
 
 
 class CommandDrivenPolicy:
@@ -95,8 +109,12 @@ class SpeedLawPolicy(CommandDrivenPolicy):
                    laws=laws, **kw)
 
 
-def baseline_policy(env: gym.Env) -> CommandDrivenPolicy:
-    """The command-driven baseline for ``env``'s action mode (``env`` as built by ``make_env``)."""
-    if getattr(env.unwrapped, "action_mode", "speed") == "params":
+def baseline_policy(env: gym.Env) -> CommandDrivenPolicy | ZeroResidualPolicy:
+    """The command-driven baseline for ``env``'s action mode (``env`` as built by ``make_env``): the zero residual in
+    the residual modes."""
+    mode = getattr(env.unwrapped, "action_mode", "speed")
+    if mode in ("speed_residual", "params_residual"):
+        return ZeroResidualPolicy(env.action_space.shape)
+    if mode == "params":
         return SpeedLawPolicy.from_env(env)
     return PassThroughPolicy.from_env(env)

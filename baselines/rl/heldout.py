@@ -1,0 +1,79 @@
+"""Running the held-out evaluation: every contender (a trained run, or the law) on every held-out episode
+(:meth:`~baselines.rl.protocol.Protocol.heldout_episodes`), in worker processes, into :class:`~baselines.rl.
+evaluation.EpisodeScores`.
+
+A contender is a run directory of ``train.rl`` / ``train.linear_policy`` or ``None`` for the law: the zero residual
+of the task's action mode, i.e. the shipped controller driven by the command. All are scored on the paper's
+fitness with deterministic actions, on the same (command, noise) episodes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from baselines.rl.evaluation import EpisodeScores
+from baselines.rl.protocol import PROTOCOL, TaskSpec, with_task
+
+__all__ = ["heldout_job", "evaluate_contenders", "load_contender"]
+
+_CACHE: dict[tuple, tuple[Any, Any]] = {}
+
+
+def load_contender(run_dir: str | None, task: TaskSpec) -> tuple[Any, Any]:
+    """(policy with ``predict``, env without schedule or training reward) of a run directory or of the law, at
+    ``task``'s fidelity and duration; cached per process."""
+    key = (run_dir, task)
+    if key in _CACHE:
+        return _CACHE[key]
+    from baselines.rl.envs import make_env
+    from baselines.rl.policies import baseline_policy
+
+    if run_dir is None:
+        env = make_env(task, schedule=False, monitor=False, training_reward=False)
+        built = (baseline_policy(env), env)
+    else:
+        from baselines.rl.linear import is_linear_run, load_linear_policy
+        from baselines.rl.runs import load_agent
+
+        policy = load_linear_policy(run_dir) if is_linear_run(run_dir) else load_agent(run_dir)
+        run_task = with_task(policy.task, fidelity=task.fidelity, duration=task.duration,
+                             speed_profile=task.speed_profile, timestep=task.timestep)
+        built = (policy, make_env(run_task, schedule=False, monitor=False, training_reward=False))
+    _CACHE[key] = built
+    return built
+
+
+def heldout_job(job: dict[str, Any]) -> dict[str, Any]:
+    """One (contender, episode): the :class:`~baselines.rl.episodes.EpisodeResult` as a dict (+ wall seconds)."""
+    import torch
+
+    from baselines.rl.episodes import run_episode
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    policy, env = load_contender(job["run_dir"], job["task"])
+    res = run_episode(policy, env, job["seed"], sim_seed=job["sim_seed"]).to_dict()
+    res["wall_s"] = time.perf_counter() - t0
+    return res
+
+
+def evaluate_contenders(run_dirs: Sequence[str | None], task: TaskSpec, *, episodes: Sequence[tuple[int, int]]
+                        | None = None, workers: int = 0,
+                        progress: Callable[[dict, dict], None] | None = None) -> list[EpisodeScores]:
+    """The scores of each contender (``None``: the law) on the held-out episodes, in ``run_dirs`` order.
+
+    ``task`` fixes the evaluation's fidelity, duration and command family (the runs keep their action mode and
+    observation); ``workers`` processes (0: this one).
+    """
+    from baselines.optim.pool import JobFailure, run_jobs
+
+    eps = list(episodes if episodes is not None else PROTOCOL.heldout_episodes())
+    jobs = [{"run_dir": rd, "task": task, "seed": s, "sim_seed": n} for rd in run_dirs for s, n in eps]
+    results = run_jobs(heldout_job, jobs, workers, on_result=progress)
+    failed = [r.reason for r in results if isinstance(r, JobFailure)]
+    if failed:
+        raise RuntimeError(f"{len(failed)} held-out episodes failed, first: {failed[0]}")
+    per = [results[i * len(eps):(i + 1) * len(eps)] for i in range(len(run_dirs))]
+    return [EpisodeScores.from_results([r]) for r in per]
