@@ -107,35 +107,44 @@ class ComanRunEnv(gym.Env, EzPickle):
     that :func:`coman_run_env.evaluate` computes.
 
     ## Action Space
-    Actions are in physical units, held for ``control_dt`` (default 0.05 s = 50 controller ticks of 1 ms). Actions
-    outside the Box are clipped (``info["action_clipped"]`` is then True); a NaN or infinite action raises
-    ``ValueError``.
+    Actions are in physical units, held for ``control_dt`` (default 0.25 s ≈ one footstep; 0.05 s is kept as an
+    ablation). Actions outside the Box are clipped (``info["action_clipped"]`` is then True); a NaN or infinite
+    action raises ``ValueError``. Four modes; the two residual ones are the benchmark's: their zero action is the
+    shipped controller driven by the task's command, bit for bit (the same trajectory as ``simulate()`` with that
+    command and the episode's Simulation seed).
 
-    ``action_mode="speed"`` (default): ``Box(1.0, 2.0, (1,), float32)``.
+    | Mode                | Box                         | The action is                                               |
+    |---------------------|-----------------------------|-------------------------------------------------------------|
+    | `"speed"` (default) | [1.0, 2.0] m/s, (1,)        | the target speed v_ref fed to the speed laws, held per step |
+    | `"params"`          | see below, (8,)             | the 8 speed-modulated parameters, overriding the laws       |
+    | `"speed_residual"`  | [−0.15, 0.15] m/s, (1,)     | a residual on the reference the speed laws see              |
+    | `"params_residual"` | ±0.25 × each law's span, (8,) | residuals on the 8 law outputs                            |
 
-    | Num | Action                                  | Min | Max | Unit |
-    |-----|-----------------------------------------|-----|-----|------|
-    | 0   | target speed v_ref fed to the speed laws | 1.0 | 2.0 | m/s  |
+    ``"speed"``: passing the observed command through (``info["commanded_speed"]``) is the paper's controller, up
+    to holding it for the step. A set with a speed limit (``ControllerParams.v_ref_max``) feeds min(action,
+    v_ref_max) to the laws from the 6th strike on; a set with a command lead (``command_lead_time``) leads the
+    action as any command.
 
-    Passing the observed command through (``action = obs[observation_structure["commanded_speed"]]``, or exactly
-    ``info["commanded_speed"]``) is the paper's controller. A parameter set with a speed limit
-    (``ControllerParams.v_ref_max``, e.g. ``tracking_s7.json``'s 1.575 m/s; the default ``tracking.json`` has
-    none) feeds min(action, v_ref_max) to the laws from the 6th strike on. A set with a lead on the command's
-    slope (``ControllerParams.command_lead_time``) applies it to the action as to any command: a changing action is
-    led by T times its slope over the last ``command_lead_window`` seconds.
+    ``"speed_residual"``: the controller gets the task's command at every tick; the residual u is added to the
+    reference AFTER the set's reference stages (the command lead), i.e. to the reference the speed laws and the τ
+    feedback see (the controller's residual hook, ``Simulation.set_residuals``). The action is low-passed per step,
+    u ← u + g (a − u) with g = 1 − exp(−control_dt / τ_u), τ_u = ``residual_filter_tau`` (default 0.5 s; 0: no
+    filter, e.g. with gSDE exploration); ``last_action`` observes u.
 
-    ``action_mode="params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters
-    (layout.SPEED_LAW_NAMES order), overriding the polynomial speed laws through ``Simulation.set_speed_law_values``
-    (the target speed fed to the controller is then the task's command). Start-up (`params_startup`): with `"hold"`
-    (default) the controller keeps its own laws at v_c until the 6th detected strike and the action takes effect
-    from that strike on, so both modes share the paper's start-up rule (docs/controller.md#speed-laws: in speed mode
-    the commanded v_ref is ignored until then too) and the speed-law baseline
-    ``action = params.speed_laws(command)`` reproduces the speed-mode pass-through exactly. `"action"`: the action
-    applies from the first step, start-up included.
-    The bounds are the union of the reduced-optimisation bounds (``params.REDUCED_BOUNDS``) and the range the
-    construction-time parameter set's own laws take for v_ref in [1.0, 2.0] m/s (:func:`speed_law_action_bounds`),
-    so that every value the shipped controller would use is reachable. With the default set
-    (``assets/params/paper.json``, v_c = 1.5 m/s):
+    ``"params_residual"``: the controller gets the task's command; the residual r_i is added to law i's output
+    AFTER the command lead and the τ feedback (τ floored at 0.01 s, the gains at 0). Its half-width is
+    ``params_residual_fraction`` (default 0.25) × the range law i of the construction-time set spans over
+    1.25–1.7 m/s (at least that fraction of 1 % of its value at v_c; :func:`~coman_run_env.env_params.
+    params_residual_half_widths`). Both residual modes act on the laws from the 6th strike on only (before it the
+    laws hold at v_c, docs/controller.md#speed-laws).
+
+    ``"params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters (layout.SPEED_LAW_NAMES
+    order), overriding the polynomial laws and the τ stages through ``Simulation.set_speed_law_values`` (the target
+    speed fed to the controller is then the task's command). Start-up (`params_startup`): with `"hold"` (default)
+    the controller keeps its own laws at v_c until the 6th detected strike and the action takes effect from that
+    strike on; `"action"`: from the first step. The bounds are the union of the reduced-optimisation bounds
+    (``params.REDUCED_BOUNDS``) and the range the construction-time set's own laws take for v_ref in [1.0, 2.0] m/s
+    (:func:`speed_law_action_bounds`). With ``assets/params/paper.json`` (v_c = 1.5 m/s):
 
     | Num | Parameter | Reduced bounds | paper.json laws, 1.0–2.0 m/s | Box low | Box high | Unit |
     |-----|-----------|----------------|-------------------------------|---------|----------|------|
@@ -149,52 +158,61 @@ class ComanRunEnv(gym.Env, EzPickle):
     | 7   | G_ST      | [0.4, 7]       | [3.321, 10.51]                | 0.4     | 10.51    | -    |
 
     (At v_ref = 1.5 m/s the paper set's laws give τ 0.05286 s, k_HFL1 6.636, k_HFL2 9.503, k_HAM 5.994, G_VAS 2.537,
-    G_GAS 10.80, G_SOL 4.605, G_ST 6.913.) The Box is fixed at construction: a different set passed later through
-    ``reset(options={"params": ...})`` does not change it.
+    G_GAS 10.80, G_SOL 4.605, G_ST 6.913.) The Boxes are fixed at construction: a different set passed later through
+    ``reset(options={"params": ...})`` does not change them.
 
     ## Observation Space
-    A flat ``Box(-1e6, 1e6, (71,), float32)``; ``env.unwrapped.observation_structure`` maps each block name to its
-    slice (``OBS_LAYOUT`` lists sizes and units). Values are noise-free, read from the true model state after the
-    step's last tick. Observations are always finite: non-finite values (only an unstable simulation produces them)
-    are replaced by 0 / ±1e6 and the episode terminates with ``info["unstable"]``.
+    A flat ``Box(-1e6, 1e6, (n,), float32)``: the state blocks (``OBS_LAYOUT``, 71 values), then the task blocks
+    (:func:`~coman_run_env.observation.task_layout`); n = 84 with a 1-value action, 91 with 8, + 2 with
+    ``command_preview``. ``env.unwrapped.observation_structure`` maps each block name to its slice. Values are
+    noise-free, read from the true model state after the step's last tick. Observations are always finite:
+    non-finite values (only an unstable simulation produces them) are replaced by 0 / ±1e6 and the episode
+    terminates with ``info["unstable"]``. Indices for a 1-value action:
 
-    | Num   | Key                  | Size | Observation                                                    | Unit  |
-    |-------|----------------------|------|----------------------------------------------------------------|-------|
-    | 0–9   | `joint_angles`       | 10   | hip, knee, ankle R; hip, knee, ankle L; shoulder, elbow R, L   | rad   |
-    | 10–19 | `joint_rates`        | 10   | their rates                                                    | rad/s |
-    | 20    | `torso_pitch`        | 1    | world pitch of the torso, + = forward lean                     | rad   |
-    | 21    | `torso_pitch_rate`   | 1    | its rate                                                       | rad/s |
-    | 22    | `forward_speed`      | 1    | waist forward velocity                                         | m/s   |
-    | 23    | `height`             | 1    | waist (hip-axis) height                                        | m     |
-    | 24–27 | `foot_forces`        | 4    | vertical ground force on sole R, toe R, sole L, toe L / (m·g)  | -     |
-    | 28–33 | `cpg_states`         | 6    | Matsuoka CPG firing states x1..x6                              | -     |
-    | 34–57 | `muscle_activations` | 24   | muscle activations, layout.MUSCLE_NAMES order                  | -     |
-    | 58–60 | `gait_phase`         | 3    | 0/1 flags: stance R, stance L, flight (controller state)       | -     |
-    | 61    | `commanded_speed`    | 1    | the task's command at the next tick                            | m/s   |
-    | 62–69 | `speed_law_values`   | 8    | current τ, k_HFL1, k_HFL2, k_HAM, G_VAS, G_GAS, G_SOL, G_ST    | phys. |
-    | 70    | `time`               | 1    | simulated time                                                 | s     |
+    | Num   | Key                         | Size | Observation                                                | Unit  |
+    |-------|-----------------------------|------|------------------------------------------------------------|-------|
+    | 0–9   | `joint_angles`              | 10   | hip, knee, ankle R; hip, knee, ankle L; shoulder, elbow R, L | rad |
+    | 10–19 | `joint_rates`               | 10   | their rates                                                | rad/s |
+    | 20    | `torso_pitch`               | 1    | world pitch of the torso, + = forward lean                 | rad   |
+    | 21    | `torso_pitch_rate`          | 1    | its rate                                                   | rad/s |
+    | 22    | `forward_speed`             | 1    | waist forward velocity                                     | m/s   |
+    | 23    | `height`                    | 1    | waist (hip-axis) height                                    | m     |
+    | 24–27 | `foot_forces`               | 4    | vertical force on sole R, toe R, sole L, toe L / (m·g)     | -     |
+    | 28–33 | `cpg_states`                | 6    | Matsuoka CPG firing states x1..x6                          | -     |
+    | 34–57 | `muscle_activations`        | 24   | muscle activations, layout.MUSCLE_NAMES order              | -     |
+    | 58–60 | `gait_phase`                | 3    | 0/1 flags: stance R, stance L, flight (controller state)   | -     |
+    | 61    | `commanded_speed`           | 1    | the task's command at the next tick                        | m/s   |
+    | 62–69 | `speed_law_values`          | 8    | current τ, k_HFL1, k_HFL2, k_HAM, G_VAS, G_GAS, G_SOL, G_ST | phys. |
+    | 70    | `time`                      | 1    | simulated time                                             | s     |
+    | 71    | `mean_speed_1s`             | 1    | 1 s trailing mean of the waist speed (what is scored)      | m/s   |
+    | 72    | `mean_command_1s`           | 1    | 1 s trailing mean of the command (the scored reference)    | m/s   |
+    | 73    | `mean_speed_error_1s`       | 1    | their difference e, the speed term's error                 | m/s   |
+    | 74    | `command_slope`             | 1    | (c(t) − c(t − 0.5 s)) / 0.5 s                              | m/s²  |
+    | 75    | `time_since_command_change` | 1    | since the command last changed (since t = 0 if never)      | s     |
+    | 76    | `speed_estimate`            | 1    | the controller's speed estimate v̂                          | m/s   |
+    | 77    | `last_action`               | 1    | the previous action as applied (speed_residual: u); 8 values in the params modes | action |
+    | 78–83 | `cpg_direction`             | 6    | x1..x6 / ‖x‖: the gait phase as continuous values          | -     |
 
-    Joint order is layout.JOINT_NAMES; hip + = extension, knee + = flexion, ankle + = plantar-flexion, shoulder + =
-    arm backward. m·g is the model's total weight. `commanded_speed` is what to track during the coming interval.
-    `speed_law_values` are the values the controller uses (the laws at v_c before the 6th strike, in params mode too
-    unless `params_startup="action"`; after it the laws at the command, or the action in params mode; 0 at reset
-    before the first controller tick); τ in s, the gains dimensionless.
+    With ``command_preview=True`` a last block `command_preview` (2) holds the command at t + 0.5 s and t + 1 s:
+    information the controller's law does not have. Joint order is layout.JOINT_NAMES; hip + = extension, knee + =
+    flexion, ankle + = plantar-flexion, shoulder + = arm backward. m·g is the model's total weight. Before the
+    second tick the 1 s means are the waist speed and the command themselves. `speed_law_values` are the values
+    the controller uses (0 at reset before the first tick).
 
     ## Rewards
     The fitness F (docs/fitness.md#components; 7 components: speed 700, CPG prediction 500, posture 350, time 300,
     distance 300, flight 250, energy 200) always scores the *task's commanded speed*, never the action. A constant
-    command (the profile's ``is_constant`` is True) uses the original formula; a time-varying one ("steps",
-    "random", "fig3", a plain callable) scores the 1 s running mean speed against the command
-    (docs/fitness.md#time-varying-commands).
+    command uses the original formula; a time-varying one scores the 1 s running mean speed against the 1 s mean
+    command (docs/fitness.md#time-varying-commands).
 
-    - ``reward_mode="dense"`` (default): reward_k = F(t_{k+1}) − F(t_k), where F(t) is the fitness "so far" computed
-      from the accumulators and F(t_0) := 0 at reset. The increments telescope: the undiscounted return of an episode
-      equals its final fitness (exactly, up to floating-point summation). Increments can be negative (e.g. when the
-      mean speed drifts away from the command). The first reward includes the flight term's pre-start value (≈ 2.78).
+    - ``reward_mode="dense"`` (default): reward_k = F(t_{k+1}) − F(t_k), F(t_0) := 0 at reset (also with
+      ``start="after_startup"``: the first step's reward includes the start-up). The undiscounted return equals
+      the final fitness (up to floating-point summation). This is the evaluation signal, not a good training one:
+      use :class:`coman_run_env.wrappers.TrainingReward` (a Markov reward scaled to follow the speed term) to learn.
     - ``reward_mode="episodic"``: 0 on every step, then the exact fitness on the last one.
 
     In both modes ``info["fitness"]`` on the last step is the exact fitness of ``Simulation.fitness()``, the
-    code path of :func:`~coman_run_env.evaluate`, so agents trained on either reward are compared on the same number.
+    code path of :func:`~coman_run_env.evaluate`.
 
     ## Starting State
     The initial state of the parameter set (``ControllerParams.init_state()``, the paper's Table I; waist forward
@@ -209,9 +227,8 @@ class ComanRunEnv(gym.Env, EzPickle):
     ### Truncation
     When the simulated time reaches ``duration``: the environment truncates itself there whatever ``control_dt`` is
     (the last step is shortened if ``control_dt`` does not divide ``duration``). ``ComanRun-v0`` is registered with
-    ``max_episode_steps=1400`` (70 s at 0.05 s); with another ``control_dt``, pass
-    ``max_episode_steps=math.ceil(duration / control_dt)`` to ``gym.make``, else the TimeLimit wrapper may cut the
-    episode before ``duration`` (it then carries no ``info["fitness"]``; ``info["fitness_so_far"]`` is always there).
+    the step limit :class:`~coman_run_env.wrappers.EpisodeDurationLimit`, ⌈duration / control_dt⌉ steps (280 at the
+    defaults), so no control_dt cuts an episode before ``duration``.
 
     ## Arguments
     All keyword-only; an unknown keyword or mode name raises at ``gym.make`` time.
@@ -219,15 +236,19 @@ class ComanRunEnv(gym.Env, EzPickle):
     ```python
     import gymnasium as gym
     import coman_run_env  # registers ComanRun-v0
-    env = gym.make("ComanRun-v0", action_mode="speed", speed_profile="random", fidelity="fast")
+    env = gym.make("ComanRun-v0", action_mode="speed_residual", start="after_startup", fidelity="fast")
     ```
 
     | Parameter           | Type                | Default      | Description                                         |
     |---------------------|---------------------|--------------|-----------------------------------------------------|
-    | `action_mode`       | **str**             | `"speed"`    | `"speed"` or `"params"` (see Action Space)          |
+    | `action_mode`       | **str**             | `"speed"`    | `"speed"`, `"params"`, `"speed_residual"`, `"params_residual"` |
     | `params_startup`    | **str**             | `"hold"`     | params mode before the 6th strike (Action Space)    |
-    | `control_dt`        | **float**           | `0.05`       | action period [s], a positive multiple of 1 ms      |
-    | `speed_profile`     | **str \| callable** | `"constant"` | the task's command (see below)                      |
+    | `control_dt`        | **float**           | `0.25`       | action period [s], a positive multiple of 1 ms      |
+    | `start`             | **str**             | `"reset"`    | `"after_startup"`: the env runs the start-up to the 6th strike |
+    | `residual_filter_tau` | **float**         | `0.5`        | speed_residual low-pass time constant [s] (0: none) |
+    | `params_residual_fraction` | **float**    | `0.25`       | params_residual half-width / each law's span        |
+    | `speed_profile`     | **str \| callable** | `"random"`   | the task (see below)                                |
+    | `command_preview`   | **bool**            | `False`      | observe the command at t + 0.5 s and t + 1 s        |
     | `target_speed`      | **float**           | `1.5`        | command of `"constant"` [m/s]                       |
     | `duration`          | **float**           | `70.0`       | horizon t_final [s], a positive multiple of 1 ms    |
     | `reward_mode`       | **str**             | `"dense"`    | `"dense"` or `"episodic"` (see Rewards)             |
@@ -247,9 +268,12 @@ class ComanRunEnv(gym.Env, EzPickle):
     docs/controller.md#stimulation-noise-and-bounds and docs/model.md#training-ground, the fitness variants in
     docs/fitness.md#paper-and-code-variants, the fidelity profiles in docs/model.md#fidelity-profiles.
 
-    - `speed_profile`: `"constant"` (`target_speed`); `"steps"` (the staircase 1.50, 1.60, 1.70, 1.55, 1.40, 1.25,
-      1.45 m/s, each value held for 1/7 of `duration`); `"random"` (`piecewise_random` in [1.25, 1.70] m/s over
-      `duration`, re-drawn at every reset from `np_random`); `"fig3"` (`fig3_like()`, 70 s); or any callable
+    - `speed_profile`, the task: `"random"`, the tracking benchmark (default: `piecewise_random` in
+      [1.25, 1.70] m/s, holds of 2–6 s, ramps of 0.145 m/s², over `duration`, re-drawn at every reset from
+      `np_random`); `"constant"` (`target_speed`); `"stress"` (the stress commands of
+      ``task.stress.STRESS_COMMANDS``: [1.4, 1.7] m/s, holds of 1–3 s, ramps of 0.3 m/s²); `"steps"` (the staircase
+      1.50, 1.60, 1.70, 1.55, 1.40, 1.25, 1.45 m/s, each value held for 1/7 of `duration`); `"fig3"`
+      (`fig3_like()`, 70 s); or any callable
       t [s] → v [m/s], vectorised or scalar, whose `is_constant` attribute (default False) selects the
       constant-command formula. ``env.unwrapped.speed_profile`` is the profile of the current episode.
     - `params`: a `ControllerParams`; a path to a parameter file (loaded for `fidelity`, with a warning if it was
@@ -266,7 +290,8 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     The keywords form four typed groups (``coman_run_env.env_config``): :class:`TaskConfig` (`speed_profile`,
     `target_speed`, `duration`, `reward_mode`, `fitness_variant`, `reset_noise_scale` and the noise/disturbance
-    switches), :class:`ActionConfig` (`action_mode`, `params_startup`, `control_dt`), :class:`SimConfig`
+    switches, `command_preview`), :class:`ActionConfig` (`action_mode`, `params_startup`, `control_dt`, `start`,
+    `residual_filter_tau`, `params_residual_fraction`), :class:`SimConfig`
     (`fidelity`, `params`, `physics_kwargs`) and :class:`RenderConfig` (`render_mode`, `width`, `height`,
     `camera`), bundled by :class:`EnvConfig`. ``ComanRunEnv(config=EnvConfig(...))`` builds from a configuration;
     flat keywords given with it replace its fields. ``env.unwrapped.config`` is the environment's configuration.
@@ -302,6 +327,8 @@ class ComanRunEnv(gym.Env, EzPickle):
     | `commanded_speed`                | always    | command at the next tick, float64 (= the observation's) [m/s] |
     | `tracking_error`                 | always    | `x_velocity` − the command at the current time [m/s]          |
     | `stance_r`, `stance_l`, `flight` | always    | gait phase flags (bool)                                       |
+    | `strikes`, `speed_estimate`      | always    | strikes detected so far; the controller's v̂ [m/s]            |
+    | `tracking_sq_sum`, `tracking_ticks` | always | Σe² [m²/s²] and ticks of the time-varying speed term so far  |
     | `fitness_so_far`                 | always    | F(t): the fitness if the run ended now                        |
     | `fitness_components`             | always    | its 7 components, dict name → value                           |
     | `unstable`, `fell`, `status`     | always    | numerical instability; any stop condition; layout.ST_* code   |

@@ -17,11 +17,9 @@ Units follow the env: speeds in m/s (+ = forward), parameters in their physical 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
-
 import math
-from typing import NamedTuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np

@@ -34,15 +34,17 @@ from coman_run_env.env import (
     speed_law_action_bounds,
 )
 from coman_run_env.env_config import ActionConfig, EnvConfig, RenderConfig, SimConfig, TaskConfig
+from coman_run_env.observation import task_layout
 from coman_run_env.params import ControllerParams
 from coman_run_env.simulation import Simulation, simulate
 
 FID = "fast"
-FAST = dict(fidelity=FID, duration=0.5)
+# the former defaults (constant command, 0.05 s steps): these tests check the env's mechanics, not the benchmark task
+FAST = dict(fidelity=FID, duration=0.5, speed_profile="constant", control_dt=0.05)
 # Tests that need the robot to keep running for a while (several steps, a command change, a non-trivial fitness) use
 # the reference fidelity: its gait is the one the project validates against the paper; "fast" may fall early.
 GAIT_FID = "paper"
-GAIT = dict(fidelity=GAIT_FID, duration=0.5)
+GAIT = dict(fidelity=GAIT_FID, duration=0.5, speed_profile="constant", control_dt=0.05)
 
 
 @pytest.fixture(autouse=True)
@@ -108,13 +110,14 @@ def test_params_mode_without_simulation_support_raises_not_implemented(monkeypat
 
 def test_spaces_and_observation_structure_are_consistent():
     env = ComanRunEnv(**FAST)
-    assert env.observation_space.shape == (N_OBS,) == (71,)
+    n = env.observation_space.shape[0]
+    assert N_OBS == 71 and n == N_OBS + sum(b.size for b in task_layout(1))
     assert env.observation_space.dtype == np.float32
     assert env.action_space.shape == (1,)
     assert env.action_space.low[0] == 1.0 and env.action_space.high[0] == 2.0
     struct = env.observation_structure
-    assert list(struct) == [s.name for s in OBS_LAYOUT]
-    covered = np.zeros(N_OBS, dtype=int)
+    assert list(struct)[:len(OBS_LAYOUT)] == [s.name for s in OBS_LAYOUT]     # the state blocks first, in order
+    covered = np.zeros(n, dtype=int)
     for sl in struct.values():
         covered[sl] += 1
     assert np.all(covered == 1), "the named slices must tile the observation exactly once"
