@@ -2,7 +2,8 @@
 
 Importing the package registers the Gymnasium environment ``ComanRun-v0``: the tracking benchmark, 70 s episodes
 (the paper's horizon) of 280 steps at the default ``control_dt`` of 0.25 s. The episode limit follows ``control_dt``
-(the registered :class:`~coman_run_env.wrappers.EpisodeDurationLimit`). The simulation layer is usable without Gymnasium::
+(the registered :class:`~coman_run_env.wrappers.EpisodeDurationLimit`). The simulation layer is usable without
+Gymnasium::
 
     from coman_run_env import ControllerParams, simulate, evaluate, constant
     result = simulate(ControllerParams.paper(), constant(1.475), duration=20.0, seed=0)

@@ -190,7 +190,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     | 74    | `command_slope`             | 1    | (c(t) − c(t − 0.5 s)) / 0.5 s                              | m/s²  |
     | 75    | `time_since_command_change` | 1    | since the command last changed (since t = 0 if never)      | s     |
     | 76    | `speed_estimate`            | 1    | the controller's speed estimate v̂                          | m/s   |
-    | 77    | `last_action`               | 1    | the previous action as applied (speed_residual: u); 8 values in the params modes | action |
+    | 77    | `last_action`               | 1    | the previous action as applied (speed_residual: u)        | action |
     | 78–83 | `cpg_direction`             | 6    | x1..x6 / ‖x‖: the gait phase as continuous values          | -     |
 
     With ``command_preview=True`` a last block `command_preview` (2) holds the command at t + 0.5 s and t + 1 s:
@@ -241,10 +241,10 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     | Parameter           | Type                | Default      | Description                                         |
     |---------------------|---------------------|--------------|-----------------------------------------------------|
-    | `action_mode`       | **str**             | `"speed"`    | `"speed"`, `"params"`, `"speed_residual"`, `"params_residual"` |
+    | `action_mode`       | **str**             | `"speed"`    | see Action Space (four modes)                       |
     | `params_startup`    | **str**             | `"hold"`     | params mode before the 6th strike (Action Space)    |
     | `control_dt`        | **float**           | `0.25`       | action period [s], a positive multiple of 1 ms      |
-    | `start`             | **str**             | `"reset"`    | `"after_startup"`: the env runs the start-up to the 6th strike |
+    | `start`             | **str**             | `"reset"`    | `"after_startup"`: agent from the 6th strike        |
     | `residual_filter_tau` | **float**         | `0.5`        | speed_residual low-pass time constant [s] (0: none) |
     | `params_residual_fraction` | **float**    | `0.25`       | params_residual half-width / each law's span        |
     | `speed_profile`     | **str \| callable** | `"random"`   | the task (see below)                                |
@@ -563,6 +563,8 @@ class ComanRunEnv(gym.Env, EzPickle):
         sim = self.sim
         ticks_before = sim.ticks
         n = min(self._ticks_per_step, self._n_total - ticks_before)
+        if n <= 0:                                          # the start-up reached the horizon: nothing to run
+            return sim.advance(self._cmd_next, 0)
         profile = self.speed_profile
         constant = type(profile) is sp.Constant
         if constant:                                        # the command is one number: no sampling needed

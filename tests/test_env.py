@@ -185,7 +185,7 @@ def test_reset_noise_perturbs_only_when_scaled():
 
 # --------------------------------------------------------------------------------------------------- fitness / reward
 def test_passing_a_constant_command_through_reproduces_simulate():
-    env = ComanRunEnv(fidelity=GAIT_FID, duration=1.0)
+    env = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, speed_profile="constant", control_dt=0.05)
     _, info0, steps = _run_episode(env, seed=11)
     final = steps[-1][4]
     assert final["t_end"] > 0.5, "the comparison needs a non-trivial episode"
@@ -215,8 +215,8 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
 
 
 def test_dense_return_telescopes_to_the_episodic_fitness():
-    dense = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="dense")
-    epi = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="episodic")
+    dense = ComanRunEnv(**dict(GAIT, duration=1.0), reward_mode="dense")
+    epi = ComanRunEnv(**dict(GAIT, duration=1.0), reward_mode="episodic")
     _, _, sd = _run_episode(dense, seed=5)
     _, _, se = _run_episode(epi, seed=5)
     f_dense, f_epi = sd[-1][4]["fitness"], se[-1][4]["fitness"]
@@ -232,7 +232,7 @@ def test_fitness_scores_the_command_not_the_action():
     act = lambda k, o, i: [1.5]  # noqa: E731
     runs = {}
     for v_cmd in (1.5, 1.3):
-        env = ComanRunEnv(fidelity=GAIT_FID, duration=3.0, target_speed=v_cmd)
+        env = ComanRunEnv(**dict(GAIT, duration=3.0), target_speed=v_cmd)
         _, _, steps = _run_episode(env, seed=3, actions=act)
         assert all(s[4]["commanded_speed"] == v_cmd for s in steps)
         runs[v_cmd] = steps[-1]
@@ -273,7 +273,7 @@ def test_truncates_at_duration_when_control_dt_does_not_divide_it():
 
 
 def test_step_after_the_end_requires_reset():
-    env = ComanRunEnv(fidelity=FID, duration=0.1)
+    env = ComanRunEnv(fidelity=FID, duration=0.1, speed_profile="constant")
     _run_episode(env, seed=0)
     with pytest.raises(RuntimeError, match="reset"):
         env.step([1.5])
@@ -282,7 +282,7 @@ def test_step_after_the_end_requires_reset():
 def test_unstable_episode_terminates_cleanly():
     """An absurd initial waist speed drives the state to the instability check: the episode terminates with
     info['unstable'], finite obs and reward, and the exact fitness."""
-    env = ComanRunEnv(fidelity=FID, duration=0.5)
+    env = ComanRunEnv(fidelity=FID, duration=0.5, speed_profile="constant", control_dt=0.05)
     obs, info = env.reset(seed=0, options={"initial_speed": 1.0e9})
     steps = []
     for _ in range(20):

@@ -45,7 +45,7 @@ def test_default_env_is_the_tracking_task_at_footstep_steps():
     u = env.unwrapped
     assert u.config.task.speed_profile == "random" and u.control_dt == 0.25 and u.duration == 70.0
     assert u.fidelity == "paper" and u._base_params_source.endswith("tracking.json")
-    assert env.spec.max_episode_steps is None and coman_run_env.MAX_EPISODE_STEPS == 280
+    assert env.spec.max_episode_steps == coman_run_env.MAX_EPISODE_STEPS == 280
     assert env._max_episode_steps == 280                      # the registered EpisodeDurationLimit
 
 
@@ -163,7 +163,7 @@ def test_training_reward_penalises_action_changes_and_falls():
 
 @pytest.mark.parametrize("mode", ["speed_residual", "params_residual"])
 def test_wrapped_residual_env_passes_check_env(mode):
-    env = TrainingReward(ComanRunEnv(action_mode=mode, fidelity="fast", duration=1.0, command_preview=True,
+    env = TrainingReward(ComanRunEnv(action_mode=mode, fidelity="fast", duration=3.0, command_preview=True,
                                      start="after_startup"))
     check_env(env, skip_render_check=True)
 

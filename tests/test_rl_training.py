@@ -47,6 +47,7 @@ def _train(tmp_path: Path, algo: str, steps: int, *extra: str, resume: bool = Fa
         argv += ["--resume"]
     else:
         argv += ["--algo", algo, "--action-mode", "speed", "--fidelity", SMOKE_FID, "--duration", str(DURATION),
+                 "--start", "reset",
                  "--seed", "1", "--n-envs", "1" if algo in ("sac", "tqc") else "2"]
         for item in SMALL_HP[algo]:
             argv += ["--hp", item]
@@ -165,20 +166,33 @@ def test_fitness_eval_callback_scores_the_same_episodes_every_evaluation(ppo_run
     np.testing.assert_array_equal(eval_env.obs_rms.mean, venv.obs_rms.mean)   # statistics synced, not learned
 
 
-def test_compare_scores_every_agent_on_the_same_protocol(ppo_run, tmp_path):
-    from eval.compare import run_compare
+def test_heldout_evaluation_scores_a_run_and_the_law_on_the_same_episodes(ppo_run):
+    from baselines.rl.evaluation import benchmark_verdict, summarise
+    from baselines.rl.heldout import evaluate_contenders
 
-    report = run_compare([str(ppo_run)], fidelity="paper", n_seeds=1, duration=DURATION, workers=1, out=tmp_path,
-                         params_dir=tmp_path / "no-params", plot=False)
-    rows = {r["row"]: r for r in report["rows"]}
-    assert "PPO (speed)" in rows and "pass-through baseline (speed)" in rows and "paper set (pass-through)" in rows
-    assert all(r["n_episodes"] == 1 and np.isfinite(r["fitness_mean"]) for r in rows.values())
-    budget = json.loads((ppo_run / "budget.json").read_text())
-    assert rows["PPO (speed)"]["budget"]["sim_seconds"] == pytest.approx(budget["train_sim_seconds"])
-    assert sum("does not exist" in s for s in report["skipped"]) == 2
-    if not HAS_PARAMS_MODE:
-        assert any("speed-law baseline" in s for s in report["skipped"])
-    assert (tmp_path / "compare.md").exists() and (tmp_path / "compare.json").exists()
+    task = TaskSpec(action_mode="speed", fidelity=SMOKE_FID, duration=DURATION, start="reset")
+    episodes = PROTOCOL.heldout_episodes(2, 1)
+    law, agent = evaluate_contenders([None, str(ppo_run)], task, episodes=episodes)
+    again = evaluate_contenders([str(ppo_run)], task, episodes=episodes)[0]
+    assert np.array_equal(agent.fitness, again.fitness)                 # deterministic: the same fitness twice
+    assert law.fitness.shape == agent.fitness.shape == (1, 2) and np.all(np.isfinite(law.fitness))
+    summary = summarise(agent, law, reps=200)
+    assert summary["episodes"] == 2 and isinstance(benchmark_verdict(summary).passed, bool)
+
+
+def test_sim_second_budget_checkpoints_at_marks_and_resumes(tmp_path):
+    from train.rl import main
+
+    out = tmp_path / "marks"
+    argv = ["--out", str(out), "--algo", "ppo", "--action-mode", "speed_residual", "--fidelity", SMOKE_FID,
+            "--duration", "3", "--budget-sim-s", "12", "--checkpoint-sim-s", "6", "--eval-episodes", "0",
+            "--keep-checkpoints", "0", "--vec", "dummy", "--hp", "n_steps=8", "--hp", "batch_size=8",
+            "--hp", "n_epochs=1"]
+    assert main(argv) == 0
+    sides = [json.loads(p.read_text()) for p in (out / "checkpoints").glob("model_budget_*_steps.json")]
+    assert min(s["train_sim_seconds"] for s in sides) >= 6.0 and max(s["train_sim_seconds"] for s in sides) >= 12.0
+    assert main(["--out", str(out), "--resume", "--budget-sim-s", "18"]) == 0
+    assert json.loads((out / "budget.json").read_text())["train_sim_seconds"] >= 18.0
 
 
 def test_a_task_physics_step_reaches_the_env_and_old_runs_resume_at_their_step(tmp_path):

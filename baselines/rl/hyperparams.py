@@ -2,7 +2,8 @@
 
 One entry per env id and action mode (``ComanRun-v0-speed_residual``, ``ComanRun-v0-params_residual``,
 ``ComanRun-v0-speed``, ``ComanRun-v0-params``). As in the RL Zoo, the keys ``n_envs``, ``n_timesteps``, ``policy``,
-``normalize``, ``frame_stack`` (VecFrameStack of that many observations) and ``policy_kwargs`` are ours and everything else goes to
+``normalize``, ``frame_stack`` (VecFrameStack of that many observations) and ``policy_kwargs`` are ours and
+everything else goes to
 the algorithm's constructor; ``"lin_<x>"`` is a linear schedule from x to 0 (SB3's ``LinearSchedule``);
 ``normalize`` is a bool or a dict of ``VecNormalize`` kwargs (given as a mapping or as the Zoo's Python string) and
 receives the agent's ``gamma``. The Zoo ``eval``s its Python strings; here they go through :func:`literal_python`,
