@@ -514,7 +514,7 @@ def test_make_vec_runs(mode):
     venv = gym.make_vec("ComanRun-v0", num_envs=2, vectorization_mode=mode, **dict(FAST, duration=0.2))
     try:
         obs, info = venv.reset(seed=0)
-        assert obs.shape == (2, N_OBS) and obs.dtype == np.float32
+        assert obs.shape == (2, N_OBS + sum(b.size for b in task_layout(1))) and obs.dtype == np.float32
         assert info["sim_seed"][0] != info["sim_seed"][1]
         for _ in range(5):
             obs, r, term, trunc, info = venv.step(np.full((2, 1), 1.5, dtype=np.float32))
