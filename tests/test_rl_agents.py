@@ -12,9 +12,9 @@ import pytest
 from baselines.rl.agents import ALGOS, is_off_policy, make_agent
 from baselines.rl.envs import make_vec_env
 from baselines.rl.hyperparams import load_hyperparams, parse_hyperparams
-from baselines.rl.protocol import TaskSpec, with_task
+from baselines.rl.protocol import LEGACY_TASK, TaskSpec, with_task
 
-TASK = TaskSpec(fidelity="fast", duration=1.0)
+TASK = TaskSpec(**LEGACY_TASK, fidelity="fast", duration=1.0)
 SMALL = {"ppo": {"n_steps": 32, "batch_size": 16, "n_epochs": 1},
          "ppo_lstm": {"n_steps": 32, "batch_size": 16, "n_epochs": 1},
          "sac": {"learning_starts": 16, "batch_size": 16, "buffer_size": 500},

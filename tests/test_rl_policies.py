@@ -12,7 +12,7 @@ import pytest
 from baselines.rl.envs import make_env
 from baselines.rl.episodes import run_episode
 from baselines.rl.policies import PassThroughPolicy, SpeedLawPolicy, baseline_policy
-from baselines.rl.protocol import TaskSpec, with_task
+from baselines.rl.protocol import LEGACY_TASK, TaskSpec, with_task
 
 DURATION = 1.0
 
@@ -25,7 +25,7 @@ def _quiet():
 
 
 def test_pass_through_policy_returns_the_commanded_speed_in_rescaled_units():
-    env = make_env(TaskSpec(fidelity="paper", duration=DURATION), schedule=False, monitor=False)
+    env = make_env(TaskSpec(**LEGACY_TASK, fidelity="paper", duration=DURATION), schedule=False, monitor=False)
     pol = PassThroughPolicy.from_env(env)
     obs, info = env.reset(seed=3)
     a, state = pol.predict(obs, deterministic=True)
@@ -44,7 +44,7 @@ def test_speed_law_policy_maps_the_laws_of_the_command_into_the_box():
 
 
 def test_baseline_policy_follows_the_action_mode():
-    task = TaskSpec(fidelity="fast", duration=DURATION)
+    task = TaskSpec(**LEGACY_TASK, fidelity="fast", duration=DURATION)
     assert isinstance(baseline_policy(make_env(task, schedule=False)), PassThroughPolicy)
     params_env = make_env(with_task(task, action_mode="params"), schedule=False)
     pol = baseline_policy(params_env)
@@ -55,7 +55,7 @@ def test_baseline_policy_follows_the_action_mode():
 
 
 def test_baseline_episode_is_reproducible_and_scored_from_the_trace():
-    env = make_env(TaskSpec(fidelity="paper", duration=DURATION), schedule=False, monitor=False)
+    env = make_env(TaskSpec(**LEGACY_TASK, fidelity="paper", duration=DURATION), schedule=False, monitor=False)
     pol = PassThroughPolicy.from_env(env)
     a, b = run_episode(pol, env, seed=7), run_episode(pol, env, seed=7)
     assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())          # NaN-aware: tracking starts at t = 5 s
@@ -63,7 +63,7 @@ def test_baseline_episode_is_reproducible_and_scored_from_the_trace():
 
 
 def test_zero_residual_action_reproduces_the_pass_through_baseline():
-    task = TaskSpec(fidelity="paper", duration=DURATION)
+    task = TaskSpec(**LEGACY_TASK, fidelity="paper", duration=DURATION)
     plain = make_env(task, schedule=False, monitor=False)
     residual = make_env(with_task(task, residual=True), schedule=False, monitor=False)
 
@@ -77,7 +77,7 @@ def test_zero_residual_action_reproduces_the_pass_through_baseline():
 
 
 def test_run_episode_carries_a_recurrent_policy_state_and_flags_the_episode_start():
-    env = make_env(TaskSpec(fidelity="fast", duration=0.3), schedule=False, monitor=False)
+    env = make_env(TaskSpec(**LEGACY_TASK, fidelity="fast", duration=0.3), schedule=False, monitor=False)
     seen = []
 
     class Counting:

@@ -47,7 +47,7 @@ def _train(tmp_path: Path, algo: str, steps: int, *extra: str, resume: bool = Fa
         argv += ["--resume"]
     else:
         argv += ["--algo", algo, "--action-mode", "speed", "--fidelity", SMOKE_FID, "--duration", str(DURATION),
-                 "--start", "reset",
+                 "--start", "reset", "--control-dt", "0.05", "--no-training-reward",
                  "--seed", "1", "--n-envs", "1" if algo in ("sac", "tqc") else "2"]
         for item in SMALL_HP[algo]:
             argv += ["--hp", item]
