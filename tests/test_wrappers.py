@@ -20,7 +20,7 @@ from coman_run_env.wrappers import (
     wrap_protocol,
 )
 
-FAST = dict(fidelity="fast", duration=0.5, speed_profile="random")
+FAST = dict(fidelity="fast", duration=0.5, speed_profile="random", control_dt=0.05)
 
 
 @pytest.fixture(autouse=True)
