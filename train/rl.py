@@ -255,7 +255,7 @@ def make_envs(run: Run, args: Args, ck: dict[str, Any] | None) -> tuple[Any, Any
 
     subproc = args.vec == "subproc" or (args.vec == "auto" and run.n_envs > 1)
     venv = make_vec_env(run.task, run.n_envs, seed=run.seed, session=len(run.budget.sessions), subproc=subproc)
-    eval_env = make_vec_env(run.task, 1, fixed_seeds=PROTOCOL.seeds("eval", args.eval_episodes))
+    eval_env = make_vec_env(run.task, 1, fixed_seeds=PROTOCOL.seeds("eval", max(args.eval_episodes, 1)))
     norm = run.hp.normalize
     if norm is not None:
         if ck is not None and "vecnormalize" in ck:
