@@ -36,8 +36,24 @@ from .env_config import (
     check_speed,
     initial_state,
 )
-from .env_params import default_params, default_params_path, resolve_params, speed_law_action_bounds
-from .observation import N_OBS, OBS_LAYOUT, ObservationReader, observation_structure
+from .env_params import (
+    default_params,
+    default_params_path,
+    params_residual_half_widths,
+    resolve_params,
+    speed_law_action_bounds,
+)
+from .observation import (
+    COMMAND_SLOPE_WINDOW,
+    N_OBS,
+    OBS_LAYOUT,
+    PREVIEW_TIMES,
+    ObservationReader,
+    TaskSignals,
+    observation_layout,
+    observation_structure,
+    task_values,
+)
 from .params import ControllerParams
 from .rendering import EnvFrames
 from .simulation import TICK, SimState, Simulation, sample_profile
@@ -46,6 +62,7 @@ from .task import speed_profiles as sp
 __all__ = [
     "ComanRunEnv", "default_params", "default_params_path", "speed_law_action_bounds", "ENV_DEFAULTS",
     "REDUCED_LAW_BOUNDS", "OBS_LAYOUT", "N_OBS", "ACTION_MODES", "REWARD_MODES", "SPEED_PROFILES", "RESET_OPTIONS",
+    "observation_layout", "observation_structure",
 ]
 
 
@@ -90,35 +107,44 @@ class ComanRunEnv(gym.Env, EzPickle):
     that :func:`coman_run_env.evaluate` computes.
 
     ## Action Space
-    Actions are in physical units, held for ``control_dt`` (default 0.05 s = 50 controller ticks of 1 ms). Actions
-    outside the Box are clipped (``info["action_clipped"]`` is then True); a NaN or infinite action raises
-    ``ValueError``.
+    Actions are in physical units, held for ``control_dt`` (default 0.25 s ≈ one footstep; 0.05 s is kept as an
+    ablation). Actions outside the Box are clipped (``info["action_clipped"]`` is then True); a NaN or infinite
+    action raises ``ValueError``. Four modes; the two residual ones are the benchmark's: their zero action is the
+    shipped controller driven by the task's command, bit for bit (the same trajectory as ``simulate()`` with that
+    command and the episode's Simulation seed).
 
-    ``action_mode="speed"`` (default): ``Box(1.0, 2.0, (1,), float32)``.
+    | Mode                | Box                         | The action is                                               |
+    |---------------------|-----------------------------|-------------------------------------------------------------|
+    | `"speed"` (default) | [1.0, 2.0] m/s, (1,)        | the target speed v_ref fed to the speed laws, held per step |
+    | `"params"`          | see below, (8,)             | the 8 speed-modulated parameters, overriding the laws       |
+    | `"speed_residual"`  | [−0.15, 0.15] m/s, (1,)     | a residual on the reference the speed laws see              |
+    | `"params_residual"` | ±0.25 × each law's span, (8,) | residuals on the 8 law outputs                            |
 
-    | Num | Action                                  | Min | Max | Unit |
-    |-----|-----------------------------------------|-----|-----|------|
-    | 0   | target speed v_ref fed to the speed laws | 1.0 | 2.0 | m/s  |
+    ``"speed"``: passing the observed command through (``info["commanded_speed"]``) is the paper's controller, up
+    to holding it for the step. A set with a speed limit (``ControllerParams.v_ref_max``) feeds min(action,
+    v_ref_max) to the laws from the 6th strike on; a set with a command lead (``command_lead_time``) leads the
+    action as any command.
 
-    Passing the observed command through (``action = obs[observation_structure["commanded_speed"]]``, or exactly
-    ``info["commanded_speed"]``) is the paper's controller. A parameter set with a speed limit
-    (``ControllerParams.v_ref_max``, e.g. ``tracking_s7.json``'s 1.575 m/s; the default ``tracking.json`` has
-    none) feeds min(action, v_ref_max) to the laws from the 6th strike on. A set with a lead on the command's
-    slope (``ControllerParams.command_lead_time``) applies it to the action as to any command: a changing action is
-    led by T times its slope over the last ``command_lead_window`` seconds.
+    ``"speed_residual"``: the controller gets the task's command at every tick; the residual u is added to the
+    reference AFTER the set's reference stages (the command lead), i.e. to the reference the speed laws and the τ
+    feedback see (the controller's residual hook, ``Simulation.set_residuals``). The action is low-passed per step,
+    u ← u + g (a − u) with g = 1 − exp(−control_dt / τ_u), τ_u = ``residual_filter_tau`` (default 0.5 s; 0: no
+    filter, e.g. with gSDE exploration); ``last_action`` observes u.
 
-    ``action_mode="params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters
-    (layout.SPEED_LAW_NAMES order), overriding the polynomial speed laws through ``Simulation.set_speed_law_values``
-    (the target speed fed to the controller is then the task's command). Start-up (`params_startup`): with `"hold"`
-    (default) the controller keeps its own laws at v_c until the 6th detected strike and the action takes effect
-    from that strike on, so both modes share the paper's start-up rule (docs/controller.md#speed-laws: in speed mode
-    the commanded v_ref is ignored until then too) and the speed-law baseline
-    ``action = params.speed_laws(command)`` reproduces the speed-mode pass-through exactly. `"action"`: the action
-    applies from the first step, start-up included.
-    The bounds are the union of the reduced-optimisation bounds (``params.REDUCED_BOUNDS``) and the range the
-    construction-time parameter set's own laws take for v_ref in [1.0, 2.0] m/s (:func:`speed_law_action_bounds`),
-    so that every value the shipped controller would use is reachable. With the default set
-    (``assets/params/paper.json``, v_c = 1.5 m/s):
+    ``"params_residual"``: the controller gets the task's command; the residual r_i is added to law i's output
+    AFTER the command lead and the τ feedback (τ floored at 0.01 s, the gains at 0). Its half-width is
+    ``params_residual_fraction`` (default 0.25) × the range law i of the construction-time set spans over
+    1.25–1.7 m/s (at least that fraction of 1 % of its value at v_c; :func:`~coman_run_env.env_params.
+    params_residual_half_widths`). Both residual modes act on the laws from the 6th strike on only (before it the
+    laws hold at v_c, docs/controller.md#speed-laws).
+
+    ``"params"``: ``Box(low, high, (8,), float32)``, the eight speed-modulated parameters (layout.SPEED_LAW_NAMES
+    order), overriding the polynomial laws and the τ stages through ``Simulation.set_speed_law_values`` (the target
+    speed fed to the controller is then the task's command). Start-up (`params_startup`): with `"hold"` (default)
+    the controller keeps its own laws at v_c until the 6th detected strike and the action takes effect from that
+    strike on; `"action"`: from the first step. The bounds are the union of the reduced-optimisation bounds
+    (``params.REDUCED_BOUNDS``) and the range the construction-time set's own laws take for v_ref in [1.0, 2.0] m/s
+    (:func:`speed_law_action_bounds`). With ``assets/params/paper.json`` (v_c = 1.5 m/s):
 
     | Num | Parameter | Reduced bounds | paper.json laws, 1.0–2.0 m/s | Box low | Box high | Unit |
     |-----|-----------|----------------|-------------------------------|---------|----------|------|
@@ -132,52 +158,61 @@ class ComanRunEnv(gym.Env, EzPickle):
     | 7   | G_ST      | [0.4, 7]       | [3.321, 10.51]                | 0.4     | 10.51    | -    |
 
     (At v_ref = 1.5 m/s the paper set's laws give τ 0.05286 s, k_HFL1 6.636, k_HFL2 9.503, k_HAM 5.994, G_VAS 2.537,
-    G_GAS 10.80, G_SOL 4.605, G_ST 6.913.) The Box is fixed at construction: a different set passed later through
-    ``reset(options={"params": ...})`` does not change it.
+    G_GAS 10.80, G_SOL 4.605, G_ST 6.913.) The Boxes are fixed at construction: a different set passed later through
+    ``reset(options={"params": ...})`` does not change them.
 
     ## Observation Space
-    A flat ``Box(-1e6, 1e6, (71,), float32)``; ``env.unwrapped.observation_structure`` maps each block name to its
-    slice (``OBS_LAYOUT`` lists sizes and units). Values are noise-free, read from the true model state after the
-    step's last tick. Observations are always finite: non-finite values (only an unstable simulation produces them)
-    are replaced by 0 / ±1e6 and the episode terminates with ``info["unstable"]``.
+    A flat ``Box(-1e6, 1e6, (n,), float32)``: the state blocks (``OBS_LAYOUT``, 71 values), then the task blocks
+    (:func:`~coman_run_env.observation.task_layout`); n = 84 with a 1-value action, 91 with 8, + 2 with
+    ``command_preview``. ``env.unwrapped.observation_structure`` maps each block name to its slice. Values are
+    noise-free, read from the true model state after the step's last tick. Observations are always finite:
+    non-finite values (only an unstable simulation produces them) are replaced by 0 / ±1e6 and the episode
+    terminates with ``info["unstable"]``. Indices for a 1-value action:
 
-    | Num   | Key                  | Size | Observation                                                    | Unit  |
-    |-------|----------------------|------|----------------------------------------------------------------|-------|
-    | 0–9   | `joint_angles`       | 10   | hip, knee, ankle R; hip, knee, ankle L; shoulder, elbow R, L   | rad   |
-    | 10–19 | `joint_rates`        | 10   | their rates                                                    | rad/s |
-    | 20    | `torso_pitch`        | 1    | world pitch of the torso, + = forward lean                     | rad   |
-    | 21    | `torso_pitch_rate`   | 1    | its rate                                                       | rad/s |
-    | 22    | `forward_speed`      | 1    | waist forward velocity                                         | m/s   |
-    | 23    | `height`             | 1    | waist (hip-axis) height                                        | m     |
-    | 24–27 | `foot_forces`        | 4    | vertical ground force on sole R, toe R, sole L, toe L / (m·g)  | -     |
-    | 28–33 | `cpg_states`         | 6    | Matsuoka CPG firing states x1..x6                              | -     |
-    | 34–57 | `muscle_activations` | 24   | muscle activations, layout.MUSCLE_NAMES order                  | -     |
-    | 58–60 | `gait_phase`         | 3    | 0/1 flags: stance R, stance L, flight (controller state)       | -     |
-    | 61    | `commanded_speed`    | 1    | the task's command at the next tick                            | m/s   |
-    | 62–69 | `speed_law_values`   | 8    | current τ, k_HFL1, k_HFL2, k_HAM, G_VAS, G_GAS, G_SOL, G_ST    | phys. |
-    | 70    | `time`               | 1    | simulated time                                                 | s     |
+    | Num   | Key                         | Size | Observation                                                | Unit  |
+    |-------|-----------------------------|------|------------------------------------------------------------|-------|
+    | 0–9   | `joint_angles`              | 10   | hip, knee, ankle R; hip, knee, ankle L; shoulder, elbow R, L | rad |
+    | 10–19 | `joint_rates`               | 10   | their rates                                                | rad/s |
+    | 20    | `torso_pitch`               | 1    | world pitch of the torso, + = forward lean                 | rad   |
+    | 21    | `torso_pitch_rate`          | 1    | its rate                                                   | rad/s |
+    | 22    | `forward_speed`             | 1    | waist forward velocity                                     | m/s   |
+    | 23    | `height`                    | 1    | waist (hip-axis) height                                    | m     |
+    | 24–27 | `foot_forces`               | 4    | vertical force on sole R, toe R, sole L, toe L / (m·g)     | -     |
+    | 28–33 | `cpg_states`                | 6    | Matsuoka CPG firing states x1..x6                          | -     |
+    | 34–57 | `muscle_activations`        | 24   | muscle activations, layout.MUSCLE_NAMES order              | -     |
+    | 58–60 | `gait_phase`                | 3    | 0/1 flags: stance R, stance L, flight (controller state)   | -     |
+    | 61    | `commanded_speed`           | 1    | the task's command at the next tick                        | m/s   |
+    | 62–69 | `speed_law_values`          | 8    | current τ, k_HFL1, k_HFL2, k_HAM, G_VAS, G_GAS, G_SOL, G_ST | phys. |
+    | 70    | `time`                      | 1    | simulated time                                             | s     |
+    | 71    | `mean_speed_1s`             | 1    | 1 s trailing mean of the waist speed (what is scored)      | m/s   |
+    | 72    | `mean_command_1s`           | 1    | 1 s trailing mean of the command (the scored reference)    | m/s   |
+    | 73    | `mean_speed_error_1s`       | 1    | their difference e, the speed term's error                 | m/s   |
+    | 74    | `command_slope`             | 1    | (c(t) − c(t − 0.5 s)) / 0.5 s                              | m/s²  |
+    | 75    | `time_since_command_change` | 1    | since the command last changed (since t = 0 if never)      | s     |
+    | 76    | `speed_estimate`            | 1    | the controller's speed estimate v̂                          | m/s   |
+    | 77    | `last_action`               | 1    | the previous action as applied (speed_residual: u)        | action |
+    | 78–83 | `cpg_direction`             | 6    | x1..x6 / ‖x‖: the gait phase as continuous values          | -     |
 
-    Joint order is layout.JOINT_NAMES; hip + = extension, knee + = flexion, ankle + = plantar-flexion, shoulder + =
-    arm backward. m·g is the model's total weight. `commanded_speed` is what to track during the coming interval.
-    `speed_law_values` are the values the controller uses (the laws at v_c before the 6th strike, in params mode too
-    unless `params_startup="action"`; after it the laws at the command, or the action in params mode; 0 at reset
-    before the first controller tick); τ in s, the gains dimensionless.
+    With ``command_preview=True`` a last block `command_preview` (2) holds the command at t + 0.5 s and t + 1 s:
+    information the controller's law does not have. Joint order is layout.JOINT_NAMES; hip + = extension, knee + =
+    flexion, ankle + = plantar-flexion, shoulder + = arm backward. m·g is the model's total weight. Before the
+    second tick the 1 s means are the waist speed and the command themselves. `speed_law_values` are the values
+    the controller uses (0 at reset before the first tick).
 
     ## Rewards
     The fitness F (docs/fitness.md#components; 7 components: speed 700, CPG prediction 500, posture 350, time 300,
     distance 300, flight 250, energy 200) always scores the *task's commanded speed*, never the action. A constant
-    command (the profile's ``is_constant`` is True) uses the original formula; a time-varying one ("steps",
-    "random", "fig3", a plain callable) scores the 1 s running mean speed against the command
-    (docs/fitness.md#time-varying-commands).
+    command uses the original formula; a time-varying one scores the 1 s running mean speed against the 1 s mean
+    command (docs/fitness.md#time-varying-commands).
 
-    - ``reward_mode="dense"`` (default): reward_k = F(t_{k+1}) − F(t_k), where F(t) is the fitness "so far" computed
-      from the accumulators and F(t_0) := 0 at reset. The increments telescope: the undiscounted return of an episode
-      equals its final fitness (exactly, up to floating-point summation). Increments can be negative (e.g. when the
-      mean speed drifts away from the command). The first reward includes the flight term's pre-start value (≈ 2.78).
+    - ``reward_mode="dense"`` (default): reward_k = F(t_{k+1}) − F(t_k), F(t_0) := 0 at reset (also with
+      ``start="after_startup"``: the first step's reward includes the start-up). The undiscounted return equals
+      the final fitness (up to floating-point summation). This is the evaluation signal, not a good training one:
+      use :class:`coman_run_env.wrappers.TrainingReward` (a Markov reward scaled to follow the speed term) to learn.
     - ``reward_mode="episodic"``: 0 on every step, then the exact fitness on the last one.
 
     In both modes ``info["fitness"]`` on the last step is the exact fitness of ``Simulation.fitness()``, the
-    code path of :func:`~coman_run_env.evaluate`, so agents trained on either reward are compared on the same number.
+    code path of :func:`~coman_run_env.evaluate`.
 
     ## Starting State
     The initial state of the parameter set (``ControllerParams.init_state()``, the paper's Table I; waist forward
@@ -192,9 +227,8 @@ class ComanRunEnv(gym.Env, EzPickle):
     ### Truncation
     When the simulated time reaches ``duration``: the environment truncates itself there whatever ``control_dt`` is
     (the last step is shortened if ``control_dt`` does not divide ``duration``). ``ComanRun-v0`` is registered with
-    ``max_episode_steps=1400`` (70 s at 0.05 s); with another ``control_dt``, pass
-    ``max_episode_steps=math.ceil(duration / control_dt)`` to ``gym.make``, else the TimeLimit wrapper may cut the
-    episode before ``duration`` (it then carries no ``info["fitness"]``; ``info["fitness_so_far"]`` is always there).
+    the step limit :class:`~coman_run_env.wrappers.EpisodeDurationLimit`, ⌈duration / control_dt⌉ steps (280 at the
+    defaults), so no control_dt cuts an episode before ``duration``.
 
     ## Arguments
     All keyword-only; an unknown keyword or mode name raises at ``gym.make`` time.
@@ -202,15 +236,19 @@ class ComanRunEnv(gym.Env, EzPickle):
     ```python
     import gymnasium as gym
     import coman_run_env  # registers ComanRun-v0
-    env = gym.make("ComanRun-v0", action_mode="speed", speed_profile="random", fidelity="fast")
+    env = gym.make("ComanRun-v0", action_mode="speed_residual", start="after_startup", fidelity="fast")
     ```
 
     | Parameter           | Type                | Default      | Description                                         |
     |---------------------|---------------------|--------------|-----------------------------------------------------|
-    | `action_mode`       | **str**             | `"speed"`    | `"speed"` or `"params"` (see Action Space)          |
+    | `action_mode`       | **str**             | `"speed"`    | see Action Space (four modes)                       |
     | `params_startup`    | **str**             | `"hold"`     | params mode before the 6th strike (Action Space)    |
-    | `control_dt`        | **float**           | `0.05`       | action period [s], a positive multiple of 1 ms      |
-    | `speed_profile`     | **str \| callable** | `"constant"` | the task's command (see below)                      |
+    | `control_dt`        | **float**           | `0.25`       | action period [s], a positive multiple of 1 ms      |
+    | `start`             | **str**             | `"reset"`    | `"after_startup"`: agent from the 6th strike        |
+    | `residual_filter_tau` | **float**         | `0.5`        | speed_residual low-pass time constant [s] (0: none) |
+    | `params_residual_fraction` | **float**    | `0.25`       | params_residual half-width / each law's span        |
+    | `speed_profile`     | **str \| callable** | `"random"`   | the task (see below)                                |
+    | `command_preview`   | **bool**            | `False`      | observe the command at t + 0.5 s and t + 1 s        |
     | `target_speed`      | **float**           | `1.5`        | command of `"constant"` [m/s]                       |
     | `duration`          | **float**           | `70.0`       | horizon t_final [s], a positive multiple of 1 ms    |
     | `reward_mode`       | **str**             | `"dense"`    | `"dense"` or `"episodic"` (see Rewards)             |
@@ -230,9 +268,12 @@ class ComanRunEnv(gym.Env, EzPickle):
     docs/controller.md#stimulation-noise-and-bounds and docs/model.md#training-ground, the fitness variants in
     docs/fitness.md#paper-and-code-variants, the fidelity profiles in docs/model.md#fidelity-profiles.
 
-    - `speed_profile`: `"constant"` (`target_speed`); `"steps"` (the staircase 1.50, 1.60, 1.70, 1.55, 1.40, 1.25,
-      1.45 m/s, each value held for 1/7 of `duration`); `"random"` (`piecewise_random` in [1.25, 1.70] m/s over
-      `duration`, re-drawn at every reset from `np_random`); `"fig3"` (`fig3_like()`, 70 s); or any callable
+    - `speed_profile`, the task: `"random"`, the tracking benchmark (default: `piecewise_random` in
+      [1.25, 1.70] m/s, holds of 2–6 s, ramps of 0.145 m/s², over `duration`, re-drawn at every reset from
+      `np_random`); `"constant"` (`target_speed`); `"stress"` (the stress commands of
+      ``task.stress.STRESS_COMMANDS``: [1.4, 1.7] m/s, holds of 1–3 s, ramps of 0.3 m/s²); `"steps"` (the staircase
+      1.50, 1.60, 1.70, 1.55, 1.40, 1.25, 1.45 m/s, each value held for 1/7 of `duration`); `"fig3"`
+      (`fig3_like()`, 70 s); or any callable
       t [s] → v [m/s], vectorised or scalar, whose `is_constant` attribute (default False) selects the
       constant-command formula. ``env.unwrapped.speed_profile`` is the profile of the current episode.
     - `params`: a `ControllerParams`; a path to a parameter file (loaded for `fidelity`, with a warning if it was
@@ -249,7 +290,8 @@ class ComanRunEnv(gym.Env, EzPickle):
 
     The keywords form four typed groups (``coman_run_env.env_config``): :class:`TaskConfig` (`speed_profile`,
     `target_speed`, `duration`, `reward_mode`, `fitness_variant`, `reset_noise_scale` and the noise/disturbance
-    switches), :class:`ActionConfig` (`action_mode`, `params_startup`, `control_dt`), :class:`SimConfig`
+    switches, `command_preview`), :class:`ActionConfig` (`action_mode`, `params_startup`, `control_dt`, `start`,
+    `residual_filter_tau`, `params_residual_fraction`), :class:`SimConfig`
     (`fidelity`, `params`, `physics_kwargs`) and :class:`RenderConfig` (`render_mode`, `width`, `height`,
     `camera`), bundled by :class:`EnvConfig`. ``ComanRunEnv(config=EnvConfig(...))`` builds from a configuration;
     flat keywords given with it replace its fields. ``env.unwrapped.config`` is the environment's configuration.
@@ -285,6 +327,8 @@ class ComanRunEnv(gym.Env, EzPickle):
     | `commanded_speed`                | always    | command at the next tick, float64 (= the observation's) [m/s] |
     | `tracking_error`                 | always    | `x_velocity` − the command at the current time [m/s]          |
     | `stance_r`, `stance_l`, `flight` | always    | gait phase flags (bool)                                       |
+    | `strikes`, `speed_estimate`      | always    | strikes detected so far; the controller's v̂ [m/s]            |
+    | `tracking_sq_sum`, `tracking_ticks` | always | Σe² [m²/s²] and ticks of the time-varying speed term so far  |
     | `fitness_so_far`                 | always    | F(t): the fitness if the run ended now                        |
     | `fitness_components`             | always    | its 7 components, dict name → value                           |
     | `unstable`, `fell`, `status`     | always    | numerical instability; any stop condition; layout.ST_* code   |
@@ -333,8 +377,10 @@ class ComanRunEnv(gym.Env, EzPickle):
         self.sim = self._make_simulation()
         self.action_space = self._make_action_space()
         clip = ENV_DEFAULTS.obs_clip
-        self.observation_space = spaces.Box(-clip, clip, shape=(N_OBS,), dtype=np.float32)
-        self.observation_structure: dict[str, slice] = observation_structure()
+        n_act, preview = self.action_space.shape[0], bool(cfg.task.command_preview)
+        self.observation_structure: dict[str, slice] = observation_structure(n_act, preview)
+        n_obs = sum(b.size for b in observation_layout(n_act, preview))
+        self.observation_space = spaces.Box(-clip, clip, shape=(n_obs,), dtype=np.float32)
         model = self.sim.model
         self._obs_reader = ObservationReader(float(np.sum(model.body_mass)) * abs(float(model.opt.gravity[2])), clip)
         self._frames = EnvFrames(self.sim, self.render_mode, self.width, self.height, self._resolve_camera())
@@ -342,6 +388,8 @@ class ComanRunEnv(gym.Env, EzPickle):
         self._needs_reset = True
         self._cmd_now = self._cmd_next = cfg.task.command_speed
         self._f_prev = 0.0
+        self._last_action = np.zeros(n_act)
+        self._t_change = 0.0
 
     # ------------------------------------------------------------------------------------------- construction
     def _make_simulation(self) -> Simulation:
@@ -360,6 +408,11 @@ class ComanRunEnv(gym.Env, EzPickle):
         d = ENV_DEFAULTS
         if self.action_mode == "speed":
             low, high = np.array([d.speed_action_low]), np.array([d.speed_action_high])
+        elif self.action_mode == "speed_residual":
+            low, high = np.array([-d.speed_residual]), np.array([d.speed_residual])
+        elif self.action_mode == "params_residual":
+            high = params_residual_half_widths(self._base_params, self.config.action.params_residual_fraction)
+            low = -high
         else:
             low, high = speed_law_action_bounds(self._base_params)
         space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
@@ -489,8 +542,29 @@ class ComanRunEnv(gym.Env, EzPickle):
         """Run one control interval (the last one is shorter if ``control_dt`` does not divide ``duration``) under
         the task's command, sampled at the interval's ticks t = (ticks + 1 … ticks + n) ms."""
         sim = self.sim
+        mode = self.action_mode
+        if mode == "speed_residual":
+            u = self._last_action
+            u += self.config.action.filter_gain * (action - u)          # first-order low-pass, per step
+            sim.set_residuals(v_residual=float(u[0]))
+        elif mode == "params_residual":
+            sim.set_residuals(law_residual=action)
+            self._last_action[:] = action
+        else:
+            self._last_action[:] = action
+        if mode == "params":
+            sim.set_speed_law_values(action, hold_until_switch=self.params_startup == "hold")
+        return self._run_interval(float(action[0]) if mode == "speed" else None)
+
+    def _run_interval(self, v_ref: float | None) -> SimState:
+        """Advance one control interval: the controller gets ``v_ref`` [m/s] held for the interval (speed mode) or,
+        with ``None``, the task's command at every tick (the shipped controller); the fitness scores the command.
+        Updates the command read-outs (now, next tick, last change)."""
+        sim = self.sim
         ticks_before = sim.ticks
         n = min(self._ticks_per_step, self._n_total - ticks_before)
+        if n <= 0:                                          # the start-up reached the horizon: nothing to run
+            return sim.advance(self._cmd_next, 0)
         profile = self.speed_profile
         constant = type(profile) is sp.Constant
         if constant:                                        # the command is one number: no sampling needed
@@ -498,19 +572,52 @@ class ComanRunEnv(gym.Env, EzPickle):
         else:                                               # ... and the next interval's first tick
             v = sample_profile(profile, (ticks_before + 1 + self._arange[: n + 1]) * TICK)
             v_cmd, v_next = v[:n], float(v[n])
-        if self.action_mode == "speed":
-            state = sim.advance(float(action[0]), n, v_cmd)
-        else:
-            sim.set_speed_law_values(action, hold_until_switch=self.params_startup == "hold")
-            state = sim.advance(v_cmd, n, v_cmd)
+        state = sim.advance(v_cmd if v_ref is None else v_ref, n, v_cmd)
         if not constant:
-            v_now = float(v_cmd[max(state.ticks - ticks_before, 1) - 1])   # last tick run (< n after a stop)
+            ran = max(state.ticks - ticks_before, 1)                       # < n after a stop
+            v_now = float(v_cmd[ran - 1])                                  # last tick run
+            changed = np.flatnonzero(np.diff(np.concatenate([[self._cmd_next], v[: ran + 1]])) != 0.0)
+            if changed.size:                                               # tick of the last change, up to the next
+                self._t_change = (ticks_before + 1 + int(changed[-1])) * TICK
         self._cmd_now, self._cmd_next = v_now, v_next
         return state
 
+    def _run_startup(self) -> None:
+        """``start="after_startup"``: run the shipped controller (zero action, the command fed through) in whole
+        control intervals until the strike that switches the laws to v_ref (the 6th), a stop or the horizon."""
+        n_switch = 6
+        while self.sim.strikes < n_switch and not self.sim.done and self.sim.ticks < self._n_total:
+            self._run_interval(None)
+
     def _get_obs(self) -> tuple[np.ndarray, bool]:
         """The observation (float32, finite) and whether the raw values were all finite."""
-        return self._obs_reader.read(self.sim.sensors, self.sim.cout, self._cmd_next)
+        sim = self.sim
+        return self._obs_reader.read(sim.sensors, sim.cout, self._cmd_next,
+                                     task_values(self._task_signals(), sim.cout[L.C_CPG_X: L.C_CPG_X + 6]))
+
+    def _task_signals(self) -> TaskSignals:
+        """The values of the task blocks now (before the second tick the 1 s means are the waist speed and the
+        command themselves)."""
+        sim = self.sim
+        t_next = sim.ticks * TICK + TICK                    # time of the next tick, where commanded_speed is read
+        mean_v, mean_c = sim.running_mean_speed(), sim.running_mean_command()
+        if not math.isfinite(mean_c):
+            mean_v, mean_c = float(sim.sensors[L.S_WAIST_VX]), self._cmd_next
+        profile = self.speed_profile
+        preview = None
+        if type(profile) is sp.Constant:
+            slope = 0.0
+            if self.config.task.command_preview:
+                preview = np.full(len(PREVIEW_TIMES), profile.v)
+        else:
+            h = min(COMMAND_SLOPE_WINDOW, t_next)
+            past = float(sample_profile(profile, np.array([t_next - h]))[0])
+            slope = (self._cmd_next - past) / COMMAND_SLOPE_WINDOW
+            if self.config.task.command_preview:
+                preview = sample_profile(profile, t_next + np.array(PREVIEW_TIMES))
+        return TaskSignals(mean_speed=mean_v, mean_command=mean_c, command_slope=slope,
+                           time_since_change=t_next - self._t_change, speed_estimate=sim.speed_estimate,
+                           last_action=self._last_action, preview=preview)
 
     def _get_rew(self) -> tuple[float, dict[str, Any]]:
         """The reward of the step just run and its reward info (``fitness_so_far``, ``fitness_components``).
@@ -538,6 +645,7 @@ class ComanRunEnv(gym.Env, EzPickle):
         s, c = sim.sensors, sim.cout
         vx = float(s[L.S_WAIST_VX])
         v_mean = sim.running_mean_speed()
+        sq_sum, n_scored = sim.speed_error_sums()
         status = sim.status
         return {
             "t": float(s[L.S_T]),
@@ -552,6 +660,10 @@ class ComanRunEnv(gym.Env, EzPickle):
             "unstable": status == L.ST_UNSTABLE,
             "fell": status != L.ST_OK,
             "status": status,
+            "strikes": sim.strikes,
+            "speed_estimate": sim.speed_estimate,
+            "tracking_sq_sum": sq_sum,
+            "tracking_ticks": n_scored,
         }
 
     # ------------------------------------------------------------------------------------------- reset parts
@@ -574,7 +686,12 @@ class ComanRunEnv(gym.Env, EzPickle):
         sim.reset(sim_seed, params=params if params is not sim.params else None, init=init or None)
         if self.action_mode == "params":
             sim.set_speed_law_values(None)
+        sim.set_residuals()
         v = sample_profile(self.speed_profile, np.array([0.0, TICK]))
         self._cmd_now, self._cmd_next = float(v[0]), float(v[1])
         self._f_prev = 0.0
+        self._last_action[:] = 0.0
+        self._t_change = 0.0
         self._needs_reset = False
+        if self.config.action.start == "after_startup":
+            self._run_startup()

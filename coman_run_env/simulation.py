@@ -41,7 +41,7 @@ from .layout import Block, Field
 from .params import ControllerParams
 from .seeding import derive_seed
 from .task.fitness import EpisodeMetrics, FitnessResult, aggregate
-from .task.fitness_accumulators import metrics_update, running_mean_speed
+from .task.fitness_accumulators import metrics_update, running_mean_command, running_mean_speed, speed_error_sums
 from .task.speed_means import trailing_mean_speed
 from .task.speed_profiles import constant, piecewise_random, sample_profile
 from .task.stress import STRESS_COMMANDS, step_irregularity, stress_score, tracking_rms
@@ -431,6 +431,29 @@ class Simulation:
     def running_mean_speed(self) -> float:
         """1 s trailing mean of the waist forward speed [m/s] at the last tick (NaN before the second tick)."""
         return float(running_mean_speed(self.metrics.mc, self.metrics.ms))
+
+    def running_mean_command(self) -> float:
+        """1 s trailing mean of the scored command [m/s] at the last tick (NaN before the second tick)."""
+        return float(running_mean_command(self.metrics.mc, self.metrics.ms))
+
+    def speed_error_sums(self) -> tuple[float, int]:
+        """(Σ e², ticks) of the time-varying speed term so far (docs/fitness.md#time-varying-commands)."""
+        return speed_error_sums(self.metrics.ms)
+
+    @property
+    def speed_estimate(self) -> float:
+        """The controller's speed estimate v̂ after the last tick [m/s] (the waist speed, low-passed)."""
+        return self.controller.speed_estimate
+
+    @property
+    def strikes(self) -> int:
+        """Foot strikes the controller has detected so far (the speed laws follow v_ref from the 6th on)."""
+        return int(self.controller.cout[L.C_N_STRIKES])
+
+    def set_residuals(self, v_residual: float = 0.0, law_residual: np.ndarray | None = None) -> None:
+        """The controller's residual hook (:meth:`NeuromuscularController.set_residuals`), from the next tick; zero
+        residuals change no bit of the run. Kept across :meth:`reset` unless the parameter set changes."""
+        self.controller.set_residuals(v_residual, law_residual)
 
     def copy_state_to(self, data: Any) -> Any:
         """Write qpos, qvel (non-finite -> 0) and time into ``data`` (a ``mujoco.MjData`` of :attr:`model`) and run

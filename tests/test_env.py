@@ -34,15 +34,17 @@ from coman_run_env.env import (
     speed_law_action_bounds,
 )
 from coman_run_env.env_config import ActionConfig, EnvConfig, RenderConfig, SimConfig, TaskConfig
+from coman_run_env.observation import task_layout
 from coman_run_env.params import ControllerParams
 from coman_run_env.simulation import Simulation, simulate
 
 FID = "fast"
-FAST = dict(fidelity=FID, duration=0.5)
+# the former defaults (constant command, 0.05 s steps): these tests check the env's mechanics, not the benchmark task
+FAST = dict(fidelity=FID, duration=0.5, speed_profile="constant", control_dt=0.05)
 # Tests that need the robot to keep running for a while (several steps, a command change, a non-trivial fitness) use
 # the reference fidelity: its gait is the one the project validates against the paper; "fast" may fall early.
 GAIT_FID = "paper"
-GAIT = dict(fidelity=GAIT_FID, duration=0.5)
+GAIT = dict(fidelity=GAIT_FID, duration=0.5, speed_profile="constant", control_dt=0.05)
 
 
 @pytest.fixture(autouse=True)
@@ -108,13 +110,14 @@ def test_params_mode_without_simulation_support_raises_not_implemented(monkeypat
 
 def test_spaces_and_observation_structure_are_consistent():
     env = ComanRunEnv(**FAST)
-    assert env.observation_space.shape == (N_OBS,) == (71,)
+    n = env.observation_space.shape[0]
+    assert N_OBS == 71 and n == N_OBS + sum(b.size for b in task_layout(1))
     assert env.observation_space.dtype == np.float32
     assert env.action_space.shape == (1,)
     assert env.action_space.low[0] == 1.0 and env.action_space.high[0] == 2.0
     struct = env.observation_structure
-    assert list(struct) == [s.name for s in OBS_LAYOUT]
-    covered = np.zeros(N_OBS, dtype=int)
+    assert list(struct)[:len(OBS_LAYOUT)] == [s.name for s in OBS_LAYOUT]     # the state blocks first, in order
+    covered = np.zeros(n, dtype=int)
     for sl in struct.values():
         covered[sl] += 1
     assert np.all(covered == 1), "the named slices must tile the observation exactly once"
@@ -182,7 +185,7 @@ def test_reset_noise_perturbs_only_when_scaled():
 
 # --------------------------------------------------------------------------------------------------- fitness / reward
 def test_passing_a_constant_command_through_reproduces_simulate():
-    env = ComanRunEnv(fidelity=GAIT_FID, duration=1.0)
+    env = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, speed_profile="constant", control_dt=0.05)
     _, info0, steps = _run_episode(env, seed=11)
     final = steps[-1][4]
     assert final["t_end"] > 0.5, "the comparison needs a non-trivial episode"
@@ -212,8 +215,8 @@ def test_passing_a_piecewise_constant_command_through_reproduces_simulate_with_g
 
 
 def test_dense_return_telescopes_to_the_episodic_fitness():
-    dense = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="dense")
-    epi = ComanRunEnv(fidelity=GAIT_FID, duration=1.0, reward_mode="episodic")
+    dense = ComanRunEnv(**dict(GAIT, duration=1.0), reward_mode="dense")
+    epi = ComanRunEnv(**dict(GAIT, duration=1.0), reward_mode="episodic")
     _, _, sd = _run_episode(dense, seed=5)
     _, _, se = _run_episode(epi, seed=5)
     f_dense, f_epi = sd[-1][4]["fitness"], se[-1][4]["fitness"]
@@ -229,7 +232,7 @@ def test_fitness_scores_the_command_not_the_action():
     act = lambda k, o, i: [1.5]  # noqa: E731
     runs = {}
     for v_cmd in (1.5, 1.3):
-        env = ComanRunEnv(fidelity=GAIT_FID, duration=3.0, target_speed=v_cmd)
+        env = ComanRunEnv(**dict(GAIT, duration=3.0), target_speed=v_cmd)
         _, _, steps = _run_episode(env, seed=3, actions=act)
         assert all(s[4]["commanded_speed"] == v_cmd for s in steps)
         runs[v_cmd] = steps[-1]
@@ -270,7 +273,7 @@ def test_truncates_at_duration_when_control_dt_does_not_divide_it():
 
 
 def test_step_after_the_end_requires_reset():
-    env = ComanRunEnv(fidelity=FID, duration=0.1)
+    env = ComanRunEnv(fidelity=FID, duration=0.1, speed_profile="constant")
     _run_episode(env, seed=0)
     with pytest.raises(RuntimeError, match="reset"):
         env.step([1.5])
@@ -279,7 +282,7 @@ def test_step_after_the_end_requires_reset():
 def test_unstable_episode_terminates_cleanly():
     """An absurd initial waist speed drives the state to the instability check: the episode terminates with
     info['unstable'], finite obs and reward, and the exact fitness."""
-    env = ComanRunEnv(fidelity=FID, duration=0.5)
+    env = ComanRunEnv(fidelity=FID, duration=0.5, speed_profile="constant", control_dt=0.05)
     obs, info = env.reset(seed=0, options={"initial_speed": 1.0e9})
     steps = []
     for _ in range(20):
@@ -511,7 +514,7 @@ def test_make_vec_runs(mode):
     venv = gym.make_vec("ComanRun-v0", num_envs=2, vectorization_mode=mode, **dict(FAST, duration=0.2))
     try:
         obs, info = venv.reset(seed=0)
-        assert obs.shape == (2, N_OBS) and obs.dtype == np.float32
+        assert obs.shape == (2, N_OBS + sum(b.size for b in task_layout(1))) and obs.dtype == np.float32
         assert info["sim_seed"][0] != info["sim_seed"][1]
         for _ in range(5):
             obs, r, term, trunc, info = venv.step(np.full((2, 1), 1.5, dtype=np.float32))

@@ -23,17 +23,19 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.vec_env import VecNormalize
 
 from baselines.rl.agents import ALGOS
-from baselines.rl.protocol import TaskSpec
+from baselines.rl.protocol import LEGACY_TASK, TaskSpec
 
 __all__ = ["CKPT_PREFIX", "FROZEN_OPTIONS", "OLD_PAPER_TIMESTEP", "LoadedAgent", "latest_checkpoint",
            "list_checkpoints", "load_agent", "read_run_config", "resolve_options", "write_checkpoint_budget"]
 
 CKPT_PREFIX = "model"
 FROZEN_OPTIONS = ("algo", "action_mode", "fidelity", "duration", "reward_mode", "control_dt", "speed_profile",
-                  "params", "residual", "seed", "timestep")
+                  "params", "residual", "seed", "timestep", "start", "training_reward", "command_preview")
 """Options stored in config.json that a ``--resume`` must not change (they define what is being trained)."""
-DEFAULT_OPTIONS: dict[str, Any] = dict(fidelity="paper", duration=70.0, reward_mode="dense", control_dt=0.05,
-                                       speed_profile="random", params=None, residual=False, seed=0, timestep=None)
+DEFAULT_OPTIONS: dict[str, Any] = dict(fidelity="paper", duration=70.0, reward_mode="dense", control_dt=0.25,
+                                       speed_profile="random", params=None, residual=False, seed=0, timestep=None,
+                                       start="after_startup", training_reward=True, command_preview=False)
+
 OLD_PAPER_TIMESTEP = 1.25e-4
 """[s] The paper profile's former physics step: the step of runs whose config.json records none."""
 _CKPT = re.compile(r"^(?P<prefix>.+)_(?P<steps>\d+)_steps\.zip$")
@@ -82,6 +84,8 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     cfg = json.loads((Path(run_dir) / "config.json").read_text())
     flat = {"algo": cfg["algo"], "seed": cfg["seed"]}
     flat.update({k: cfg["task"][k] for k in FROZEN_OPTIONS if k in cfg["task"]})
+    for k, v in LEGACY_TASK.items():
+        flat.setdefault(k, v)
     if "timestep" not in cfg["task"]:
         flat["timestep"] = OLD_PAPER_TIMESTEP if flat.get("fidelity", "paper") == "paper" else None
     return {"flat": flat, "full": cfg}
@@ -112,11 +116,20 @@ class LoadedAgent:
     obs_normalizer: Callable[[np.ndarray], np.ndarray] | None
     run_dir: Path
     which: str
+    frame_stack: int = 1
+    _history: list[np.ndarray] | None = None
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """``predict`` on raw observations (normalised here when the run used VecNormalize)."""
+        """``predict`` on raw observations of one env (normalised here when the run used VecNormalize; stacked
+        with the previous ``frame_stack`` − 1 of the episode, zeros before its start, as ``VecFrameStack``)."""
         o = self.obs_normalizer(observation) if self.obs_normalizer is not None else observation
+        if self.frame_stack > 1:
+            o = np.asarray(o, dtype=np.float32).reshape(-1)
+            if self._history is None or (episode_start is not None and bool(np.asarray(episode_start).any())):
+                self._history = [np.zeros_like(o) for _ in range(self.frame_stack)]
+            self._history = self._history[1:] + [o]
+            o = np.concatenate(self._history)
         return self.model.predict(o, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
@@ -164,4 +177,6 @@ def load_agent(run_dir: str | Path, which: str = "final", device: str = "cpu") -
     norm = _vecnorm_normalizer(vn_path) if vn_path is not None and vn_path.exists() else None
     if cfg.get("normalize") and norm is None:
         raise FileNotFoundError(f"{run_dir} was trained with VecNormalize but its statistics are missing")
-    return LoadedAgent(model=model, task=task, algo=algo, obs_normalizer=norm, run_dir=run_dir, which=which)
+    stack = int(cfg.get("frame_stack", 1))
+    return LoadedAgent(model=model, task=task, algo=algo, obs_normalizer=norm, run_dir=run_dir, which=which,
+                       frame_stack=stack)

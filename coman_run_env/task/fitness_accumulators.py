@@ -423,3 +423,21 @@ def running_mean_speed(mc: np.ndarray, ms: np.ndarray) -> float:
     head = int(ms[MS_RING_HEAD])
     old = (head - (count - 1)) % RING_N
     return (ms[MS_RING_X + head] - ms[MS_RING_X + old]) / ((count - 1) * mc[MC_DT])
+
+
+@njit(cache=True)
+def running_mean_command(mc: np.ndarray, ms: np.ndarray) -> float:
+    """1 s trailing mean of the scored command [m/s] at the last tick, over the same span as
+    :func:`running_mean_speed` (the time-varying speed term's matched reference); NaN before 2 ticks."""
+    count = int(ms[MS_RING_COUNT])
+    if count < 2:
+        return math.nan
+    head = int(ms[MS_RING_HEAD])
+    old = (head - (count - 1)) % RING_N
+    return (ms[MS_RING_C + head] - ms[MS_RING_C + old]) / ((count - 1) * mc[MC_DT])
+
+
+def speed_error_sums(ms: np.ndarray) -> tuple[float, int]:
+    """(Σ e², number of ticks) of the time-varying speed term so far: e = 1 s mean speed − 1 s mean command [m/s],
+    summed over the ticks from the speed start (docs/fitness.md#time-varying-commands)."""
+    return float(ms[MS_SPD_SQ_SUM]), int(ms[MS_SPD_N])
