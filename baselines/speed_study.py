@@ -187,7 +187,7 @@ def measure_speed(params: ControllerParams, speed: float, settings: StudySetting
     no stimulation noise and flat ground (the conditions of the original's evaluation runs). NaN if every run fell
     before ``measure_start``.
     """
-    from coman_run_env.simulation import evaluate
+    from coman_run_env.evaluation import evaluate
 
     seeds = [derive_seed(seed, 7, k) for k in range(settings.measure_seeds)]
     report = evaluate(params, speeds=(speed,), seeds=seeds, duration=settings.duration, fidelity=settings.fidelity,

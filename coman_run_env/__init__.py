@@ -15,7 +15,7 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 MAX_EPISODE_STEPS = 280
 """Steps of a default ``ComanRun-v0`` episode: 70 s / 0.25 s (the paper's horizon at the default control_dt). The
@@ -75,9 +75,10 @@ _LAZY = {
     "ControllerParams": ("coman_run_env.params", "ControllerParams"),
     "Simulation": ("coman_run_env.simulation", "Simulation"),
     "SimResult": ("coman_run_env.simulation", "SimResult"),
-    "EvalReport": ("coman_run_env.simulation", "EvalReport"),
+    "EvalReport": ("coman_run_env.evaluation", "EvalReport"),
     "simulate": ("coman_run_env.simulation", "simulate"),
-    "evaluate": ("coman_run_env.simulation", "evaluate"),
+    "evaluate": ("coman_run_env.evaluation", "evaluate"),
+    "stress_evaluate": ("coman_run_env.evaluation", "stress_evaluate"),
     "ComanRunEnv": ("coman_run_env.env", "ComanRunEnv"),
     "EnvConfig": ("coman_run_env.env_config", "EnvConfig"),
     "TaskConfig": ("coman_run_env.env_config", "TaskConfig"),

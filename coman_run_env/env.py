@@ -19,9 +19,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
-from numba import njit
 
 from . import layout as L
+from .actions import action_bounds, checked_action
 from .env_config import (
     ACTION_MODES,
     ENV_DEFAULTS,
@@ -36,27 +36,12 @@ from .env_config import (
     check_speed,
     initial_state,
 )
-from .env_params import (
-    default_params,
-    default_params_path,
-    params_residual_half_widths,
-    resolve_params,
-    speed_law_action_bounds,
-)
-from .observation import (
-    COMMAND_SLOPE_WINDOW,
-    N_OBS,
-    OBS_LAYOUT,
-    PREVIEW_TIMES,
-    ObservationReader,
-    TaskSignals,
-    observation_layout,
-    observation_structure,
-    task_values,
-)
+from .env_params import default_params, default_params_path, resolve_params, speed_law_action_bounds
+from .episode_command import EpisodeCommand
+from .observation import N_OBS, OBS_LAYOUT, ObservationReader, observation_layout, observation_structure, task_values
 from .params import ControllerParams
 from .rendering import EnvFrames
-from .simulation import TICK, SimState, Simulation, sample_profile
+from .simulation import TICK, SimState, Simulation
 from .task import speed_profiles as sp
 
 __all__ = [
@@ -64,24 +49,6 @@ __all__ = [
     "REDUCED_LAW_BOUNDS", "OBS_LAYOUT", "N_OBS", "ACTION_MODES", "REWARD_MODES", "SPEED_PROFILES", "RESET_OPTIONS",
     "observation_layout", "observation_structure",
 ]
-
-
-@njit(cache=True)
-def _clip_action(a: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> int:
-    """Clip ``a`` into ``out`` (float64); return −1 if ``a`` has a non-finite value, 1 if clipped, else 0."""
-    flag = 0
-    for i in range(a.shape[0]):
-        x = float(a[i])
-        if not math.isfinite(x):
-            return -1
-        if x < low[i]:
-            x = low[i]
-            flag = 1
-        elif x > high[i]:
-            x = high[i]
-            flag = 1
-        out[i] = x
-    return flag
 
 
 def _describe(profile: Callable) -> str:
@@ -371,7 +338,6 @@ class ComanRunEnv(gym.Env, EzPickle):
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.control_dt}
         self._n_total = cfg.task.n_ticks
         self._ticks_per_step = cfg.action.ticks_per_step
-        self._arange = np.arange(self._ticks_per_step + 1, dtype=np.int64)
         self._base_params, self._base_params_source = resolve_params(cfg.sim.params, self.fidelity)
         self.speed_profile: Callable = cfg.task.make_profile(seed=0)
         self.sim = self._make_simulation()
@@ -386,10 +352,10 @@ class ComanRunEnv(gym.Env, EzPickle):
         self._frames = EnvFrames(self.sim, self.render_mode, self.width, self.height, self._resolve_camera())
         # episode state
         self._needs_reset = True
-        self._cmd_now = self._cmd_next = cfg.task.command_speed
+        self._command = EpisodeCommand(self.speed_profile, self._ticks_per_step)
+        self._command.now = self._command.next = cfg.task.command_speed
         self._f_prev = 0.0
         self._last_action = np.zeros(n_act)
-        self._t_change = 0.0
 
     # ------------------------------------------------------------------------------------------- construction
     def _make_simulation(self) -> Simulation:
@@ -399,22 +365,10 @@ class ComanRunEnv(gym.Env, EzPickle):
                          training_ground=bool(task.training_ground), fitness_variant=task.fitness_variant,
                          constant_command=bool(getattr(self.speed_profile, "is_constant", False)),
                          physics_kwargs=dict(sim_cfg.physics_kwargs) if sim_cfg.physics_kwargs else None)
-        if self.action_mode == "params" and not hasattr(sim, "set_speed_law_values"):
-            raise NotImplementedError("action_mode='params' needs Simulation.set_speed_law_values(values), which this "
-                                      "version of coman_run_env.simulation does not provide yet")
         return sim
 
     def _make_action_space(self) -> spaces.Box:
-        d = ENV_DEFAULTS
-        if self.action_mode == "speed":
-            low, high = np.array([d.speed_action_low]), np.array([d.speed_action_high])
-        elif self.action_mode == "speed_residual":
-            low, high = np.array([-d.speed_residual]), np.array([d.speed_residual])
-        elif self.action_mode == "params_residual":
-            high = params_residual_half_widths(self._base_params, self.config.action.params_residual_fraction)
-            low = -high
-        else:
-            low, high = speed_law_action_bounds(self._base_params)
+        low, high = action_bounds(self.action_mode, self._base_params, self.config.action.params_residual_fraction)
         space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._act_low, self._act_high = space.low.astype(np.float64), space.high.astype(np.float64)
         return space
@@ -522,21 +476,7 @@ class ComanRunEnv(gym.Env, EzPickle):
     # ------------------------------------------------------------------------------------------- step parts
     def _check_action(self, action: Any) -> tuple[np.ndarray, bool]:
         """The action clipped to the Box (float64) and whether clipping changed it; ValueError on bad input."""
-        shape = self.action_space.shape
-        if not (isinstance(action, np.ndarray) and action.shape == shape and action.dtype.kind == "f"):
-            try:
-                action = np.asarray(action, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(f"action must be numeric with shape {shape}, got {action!r}") from None
-            if action.size != shape[0]:
-                raise ValueError(f"action must have shape {shape} ({self.action_mode!r} mode), got shape "
-                                 f"{action.shape}")
-            action = action.reshape(shape)
-        out = np.empty(shape[0])
-        flag = _clip_action(action, self._act_low, self._act_high, out)
-        if flag < 0:
-            raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
-        return out, flag == 1
+        return checked_action(action, self.action_space.shape, self._act_low, self._act_high, self.action_mode)
 
     def _do_simulation(self, action: np.ndarray) -> SimState:
         """Run one control interval (the last one is shorter if ``control_dt`` does not divide ``duration``) under
@@ -557,30 +497,11 @@ class ComanRunEnv(gym.Env, EzPickle):
         return self._run_interval(float(action[0]) if mode == "speed" else None)
 
     def _run_interval(self, v_ref: float | None) -> SimState:
-        """Advance one control interval: the controller gets ``v_ref`` [m/s] held for the interval (speed mode) or,
-        with ``None``, the task's command at every tick (the shipped controller); the fitness scores the command.
-        Updates the command read-outs (now, next tick, last change)."""
-        sim = self.sim
-        ticks_before = sim.ticks
-        n = min(self._ticks_per_step, self._n_total - ticks_before)
-        if n <= 0:                                          # the start-up reached the horizon: nothing to run
-            return sim.advance(self._cmd_next, 0)
-        profile = self.speed_profile
-        constant = type(profile) is sp.Constant
-        if constant:                                        # the command is one number: no sampling needed
-            v_cmd = v_next = v_now = profile.v
-        else:                                               # ... and the next interval's first tick
-            v = sample_profile(profile, (ticks_before + 1 + self._arange[: n + 1]) * TICK)
-            v_cmd, v_next = v[:n], float(v[n])
-        state = sim.advance(v_cmd if v_ref is None else v_ref, n, v_cmd)
-        if not constant:
-            ran = max(state.ticks - ticks_before, 1)                       # < n after a stop
-            v_now = float(v_cmd[ran - 1])                                  # last tick run
-            changed = np.flatnonzero(np.diff(np.concatenate([[self._cmd_next], v[: ran + 1]])) != 0.0)
-            if changed.size:                                               # tick of the last change, up to the next
-                self._t_change = (ticks_before + 1 + int(changed[-1])) * TICK
-        self._cmd_now, self._cmd_next = v_now, v_next
-        return state
+        """Advance one control interval (the last one is shorter if ``control_dt`` does not divide ``duration``):
+        the controller gets ``v_ref`` [m/s] held for the interval or, with ``None``, the task's command at every tick
+        (the shipped controller); the fitness scores the command (:meth:`EpisodeCommand.run_interval`)."""
+        n = min(self._ticks_per_step, self._n_total - self.sim.ticks)
+        return self._command.run_interval(self.sim, n, v_ref)
 
     def _run_startup(self) -> None:
         """``start="after_startup"``: run the shipped controller (zero action, the command fed through) in whole
@@ -592,32 +513,9 @@ class ComanRunEnv(gym.Env, EzPickle):
     def _get_obs(self) -> tuple[np.ndarray, bool]:
         """The observation (float32, finite) and whether the raw values were all finite."""
         sim = self.sim
-        return self._obs_reader.read(sim.sensors, sim.cout, self._cmd_next,
-                                     task_values(self._task_signals(), sim.cout[L.C_CPG_X: L.C_CPG_X + 6]))
-
-    def _task_signals(self) -> TaskSignals:
-        """The values of the task blocks now (before the second tick the 1 s means are the waist speed and the
-        command themselves)."""
-        sim = self.sim
-        t_next = sim.ticks * TICK + TICK                    # time of the next tick, where commanded_speed is read
-        mean_v, mean_c = sim.running_mean_speed(), sim.running_mean_command()
-        if not math.isfinite(mean_c):
-            mean_v, mean_c = float(sim.sensors[L.S_WAIST_VX]), self._cmd_next
-        profile = self.speed_profile
-        preview = None
-        if type(profile) is sp.Constant:
-            slope = 0.0
-            if self.config.task.command_preview:
-                preview = np.full(len(PREVIEW_TIMES), profile.v)
-        else:
-            h = min(COMMAND_SLOPE_WINDOW, t_next)
-            past = float(sample_profile(profile, np.array([t_next - h]))[0])
-            slope = (self._cmd_next - past) / COMMAND_SLOPE_WINDOW
-            if self.config.task.command_preview:
-                preview = sample_profile(profile, t_next + np.array(PREVIEW_TIMES))
-        return TaskSignals(mean_speed=mean_v, mean_command=mean_c, command_slope=slope,
-                           time_since_change=t_next - self._t_change, speed_estimate=sim.speed_estimate,
-                           last_action=self._last_action, preview=preview)
+        signals = self._command.signals(sim, self._last_action, bool(self.config.task.command_preview))
+        return self._obs_reader.read(sim.sensors, sim.cout, self._command.next,
+                                     task_values(signals, sim.cout[L.C_CPG_X: L.C_CPG_X + 6]))
 
     def _get_rew(self) -> tuple[float, dict[str, Any]]:
         """The reward of the step just run and its reward info (``fitness_so_far``, ``fitness_components``).
@@ -652,8 +550,8 @@ class ComanRunEnv(gym.Env, EzPickle):
             "x_position": float(s[L.S_WAIST_X]),
             "x_velocity": vx,
             "v_mean_1s": v_mean if math.isfinite(v_mean) else vx,
-            "commanded_speed": self._cmd_next,
-            "tracking_error": vx - self._cmd_now,
+            "commanded_speed": self._command.next,
+            "tracking_error": vx - self._command.now,
             "stance_r": bool(c[L.C_STANCE_R] > 0.5),
             "stance_l": bool(c[L.C_STANCE_L] > 0.5),
             "flight": bool(c[L.C_FLIGHT] > 0.5),
@@ -687,11 +585,9 @@ class ComanRunEnv(gym.Env, EzPickle):
         if self.action_mode == "params":
             sim.set_speed_law_values(None)
         sim.set_residuals()
-        v = sample_profile(self.speed_profile, np.array([0.0, TICK]))
-        self._cmd_now, self._cmd_next = float(v[0]), float(v[1])
+        self._command = EpisodeCommand(self.speed_profile, self._ticks_per_step)
         self._f_prev = 0.0
         self._last_action[:] = 0.0
-        self._t_change = 0.0
         self._needs_reset = False
         if self.config.action.start == "after_startup":
             self._run_startup()

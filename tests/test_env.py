@@ -36,7 +36,7 @@ from coman_run_env.env import (
 from coman_run_env.env_config import ActionConfig, EnvConfig, RenderConfig, SimConfig, TaskConfig
 from coman_run_env.observation import task_layout
 from coman_run_env.params import ControllerParams
-from coman_run_env.simulation import Simulation, simulate
+from coman_run_env.simulation import simulate
 
 FID = "fast"
 # the former defaults (constant command, 0.05 s steps): these tests check the env's mechanics, not the benchmark task
@@ -100,12 +100,6 @@ def test_check_env_passes_in_params_mode_with_rendering():
         check_env(env.unwrapped, skip_render_check=not HAS_GL)
     finally:
         env.close()
-
-
-def test_params_mode_without_simulation_support_raises_not_implemented(monkeypatch):
-    monkeypatch.delattr(Simulation, "set_speed_law_values")
-    with pytest.raises(NotImplementedError, match="set_speed_law_values"):
-        ComanRunEnv(action_mode="params", **FAST)
 
 
 def test_spaces_and_observation_structure_are_consistent():

@@ -86,7 +86,7 @@ def test_stress_objective_scores_the_runs_it_simulates():
 @pytest.mark.parametrize("kw", [dict(seeds=()), dict(random_commands=-1), dict(random_commands=True),
                                 dict(speeds=(), random_commands=0)])
 def test_stress_evaluate_refuses_empty_or_bad_run_lists(kw):
-    from coman_run_env.simulation import stress_evaluate
+    from coman_run_env.evaluation import stress_evaluate
 
     with pytest.raises(ValueError):
         stress_evaluate(ControllerParams.paper(), **{"duration": 1.0, **kw})

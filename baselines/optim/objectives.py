@@ -1,6 +1,6 @@
 """The functions that score an :class:`~baselines.optim.tasks.EvalTask`, run by every pool backend.
 
-Objectives: ``"sim"`` scores the point with :func:`coman_run_env.simulation.evaluate` after mapping it to a
+Objectives: ``"sim"`` scores the point with :func:`coman_run_env.evaluation.evaluate` after mapping it to a
 ``ControllerParams`` through the named search space; ``"survival"`` scores the same runs with the survival score of
 :mod:`coman_run_env.task.robustness` instead of the paper's fitness; ``"stress"`` with the stress-tracking score of
 :mod:`coman_run_env.task.stress`. ``"analytic:<name>[;opt=value...]"`` scores it with a cheap analytic function of
@@ -50,7 +50,7 @@ def _space_for(spec: EvalSpec) -> Any:
 
 def _simulate_task(task: EvalTask, keep_traces: bool = False) -> tuple[Any, dict[str, int]]:
     """The runs of one simulator task (``evaluate``'s report) and the ``n_runs`` / ``n_fell`` info entries."""
-    from coman_run_env.simulation import evaluate
+    from coman_run_env.evaluation import evaluate
 
     spec = task.spec
     params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
@@ -82,11 +82,11 @@ def _evaluate_survival(task: EvalTask) -> EvalOutcome:
 
 
 def _evaluate_stress(task: EvalTask) -> EvalOutcome:
-    """The ``stress`` objective (``coman_run_env.simulation.stress_evaluate``; not in the paper): per seed, one run at
+    """The ``stress`` objective (``coman_run_env.evaluation.stress_evaluate``; not in the paper): per seed, one run at
     each constant speed of the spec and ``random_commands`` runs under stress commands (fast-changing, 1.4–1.7 m/s),
     all scored by ``coman_run_env.task.stress.stress_score``: tracking RMS, stride irregularity and the share of the
     horizon lost to falls."""
-    from coman_run_env.simulation import stress_evaluate
+    from coman_run_env.evaluation import stress_evaluate
 
     spec = task.spec
     params = _space_for(spec).to_params(np.asarray(task.x, dtype=float))
@@ -144,8 +144,8 @@ def init_worker(spec: EvalSpec | None) -> None:
     if spec is None or spec.objective not in SIM_OBJECTIVES:
         return
     try:
+        from coman_run_env.evaluation import evaluate
         from coman_run_env.params import ControllerParams
-        from coman_run_env.simulation import evaluate
 
         evaluate(ControllerParams.paper(), speeds=(spec.speeds[0],), seeds=(0,), duration=0.02,
                  fidelity=spec.fidelity)
