@@ -25,6 +25,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.wrappers import RescaleAction, TimeLimit
 
+from .seeding import derive_seed
+
 __all__ = ["DEFAULT_RESIDUAL_SCALE", "SeedSchedule", "ResidualAction", "TrainingReward", "TrainingRewardWeights",
            "TRAINING_REWARD", "EpisodeDurationLimit", "command_slice", "episode_seed", "speed_law_values",
            "wrap_protocol"]
@@ -35,9 +37,10 @@ DEFAULT_RESIDUAL_SCALE = 0.5
 
 
 def episode_seed(entropy: Sequence[int]) -> int:
-    """A 32-bit seed derived from non-negative integer entropy with ``numpy.random.SeedSequence`` (stable across
-    numpy versions)."""
-    return int(np.random.SeedSequence([int(e) for e in entropy]).generate_state(1)[0])
+    """A 32-bit seed derived from non-negative integer entropy (at least two integers):
+    :func:`coman_run_env.seeding.derive_seed` of them."""
+    first, *rest = (int(e) for e in entropy)
+    return derive_seed(first, *rest)
 
 
 class SeedSchedule(gym.Wrapper, gym.utils.RecordConstructorArgs):

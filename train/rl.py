@@ -93,6 +93,7 @@ class Args:
     torch_threads: int = 1
     verbose: int = 0
     no_final_eval: bool = False
+    progress: bool | None = None
     budget_sim_s: float | None = None
     checkpoint_sim_s: float = 5000.0
     start: str | None = None
@@ -155,6 +156,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--torch-threads", type=int, default=1)
     ap.add_argument("--verbose", type=int, default=0)
     ap.add_argument("--no-final-eval", action="store_true", help="skip the evaluation at the end of training")
+    ap.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                    help="a progress bar of the agent steps (tqdm + rich; default: on in a terminal)")
     return ap
 
 
@@ -317,7 +320,7 @@ def make_callbacks(run: Run, args: Args, eval_env: Any, ck: dict[str, Any] | Non
     return eval_cb, ckpt_cb, callbacks
 
 
-def learn(model: Any, run: Run, callbacks: list[Any], remaining: int, fresh: bool) -> bool:
+def learn(model: Any, run: Run, callbacks: list[Any], remaining: int, fresh: bool, progress: bool = False) -> bool:
     """Train ``remaining`` agent steps; True if interrupted (Ctrl-C or SIGTERM, which take the same clean path)."""
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -328,7 +331,7 @@ def learn(model: Any, run: Run, callbacks: list[Any], remaining: int, fresh: boo
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=CallbackList(callbacks), log_interval=1,
-                        tb_log_name=run.algo.upper(), reset_num_timesteps=fresh, progress_bar=False)
+                        tb_log_name=run.algo.upper(), reset_num_timesteps=fresh, progress_bar=progress)
         else:
             print(f"{run.out}: already at {model.num_timesteps} >= {run.total} steps; nothing to train", flush=True)
     except KeyboardInterrupt:
@@ -353,7 +356,8 @@ def main(argv: list[str] | None = None) -> int:
     eval_cb, ckpt_cb, callbacks = make_callbacks(run, args, eval_env, ck, start_steps)
     remaining = run.total - start_steps
     t0 = time.time()
-    interrupted = learn(model, run, callbacks, remaining, fresh=ck is None)
+    progress = sys.stdout.isatty() if args.progress is None else bool(args.progress)
+    interrupted = learn(model, run, callbacks, remaining, fresh=ck is None, progress=progress)
     ckpt_cb.save_now(model)
     model.save(run.out / "model.zip")
     if model.get_vec_normalize_env() is not None:

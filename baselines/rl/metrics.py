@@ -13,26 +13,16 @@ from typing import Any
 import numpy as np
 
 from baselines.rl.protocol import PROTOCOL
+from coman_run_env.task.speed_means import trailing_mean_of_samples
 from coman_run_env.task.stress import tracking_rms as _stress_tracking_rms
 
 __all__ = ["EpisodeAccumulator", "fitness_from_info", "is_fall", "running_mean", "tracking_rms"]
 
 
 def running_mean(t: np.ndarray, v: np.ndarray, window: float = PROTOCOL.running_mean_s) -> np.ndarray:
-    """Trailing running mean of samples ``v`` over ``window`` seconds (NaN until a full window exists).
-
-    Trapezoidal integral of v over [t − window, t] divided by window, for uniformly or non-uniformly sampled t [s].
-    """
-    t = np.asarray(t, dtype=np.float64)
-    v = np.asarray(v, dtype=np.float64)
-    out = np.full_like(v, np.nan)
-    if len(t) < 2:
-        return out
-    cum = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))])
-    start = t - window
-    ok = start >= t[0] - 1e-12
-    out[ok] = (cum[ok] - np.interp(start[ok], t, cum)) / window
-    return out
+    """Trailing running mean of samples ``v`` over ``window`` seconds (NaN until a full window exists):
+    :func:`coman_run_env.task.speed_means.trailing_mean_of_samples`."""
+    return trailing_mean_of_samples(t, v, window)
 
 
 def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t0: float = PROTOCOL.tracking_t0) -> float:
