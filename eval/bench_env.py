@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from coman_run_env.fidelity import FIDELITIES
+
 ACTION = 1.5
 """Constant speed action and command [m/s] of every benchmark episode."""
 
@@ -239,7 +241,7 @@ def run(fidelity: str = "paper", sim_seconds: float = 20.0, rounds: int = 5, vec
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.bench_env", description=__doc__.splitlines()[0])
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
+    ap.add_argument("--fidelity", choices=FIDELITIES, default="paper")
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds of the overhead measurement")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved slices of the make_vec measurement")
     ap.add_argument("--vec-wall", type=float, default=8.0, help="wall seconds per make_vec configuration")

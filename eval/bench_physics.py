@@ -20,7 +20,8 @@ from numba import njit
 
 from coman_run_env.body import actuators as A
 from coman_run_env.body import mjcapi
-from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, _forward, pd_hold_kernel
+from coman_run_env.body.integrators import forward
+from coman_run_env.body.physics import PI_DATA, PI_MODEL, Physics, pd_hold_kernel
 
 KP_LEG, KD_LEG, KP_ARM, KD_ARM = 300.0, 1.5, 20.0, 0.5   # stand-in PD gains [N·m/rad, N·m·s/rad]
 KD_ARM_IDEAL = 0.05    # with ideal torque the 1 ms zero-order-held arm damping must be lower (forearm 2.8e-4 kg·m²)
@@ -57,7 +58,7 @@ def time_profile(phys: Physics, sim_seconds: float = 2.0, reps: int = 3, seed: i
     for r in range(reps + 1):          # the first pass warms the caches (and compiles if needed)
         _standing(phys)
         t0 = time.process_time()
-        done = pd_hold_kernel(*phys.kernel_args(), phys.sensors, np.zeros(10), kp, kd, nodes, n, log_q, log_f)
+        done = pd_hold_kernel((*phys.kernel_args(), phys.sensors), (np.zeros(10), kp, kd), nodes, n, (log_q, log_f))
         if r:
             best = min(best, time.process_time() - t0)
     steps = done * phys.settings["substeps"]
@@ -80,11 +81,11 @@ def time_raw_mj_step(phys: Physics, n: int = 16000, reps: int = 3) -> float:
 @njit(cache=True)
 def _forward_loop(pi: np.ndarray, n: int) -> None:
     for _ in range(n):
-        _forward(pi)
+        forward(pi)
 
 
 def time_forward(phys: Physics, n: int = 16000, reps: int = 3) -> float:
-    """Best-of-``reps`` cost [µs] of the kernel's forward evaluation (``physics._forward``: the lean ``mj_forward``
+    """Best-of-``reps`` cost [µs] of the kernel's forward evaluation (``integrators.forward``: the lean ``mj_forward``
     stages that give q̈), from a standing state."""
     best = np.inf
     for r in range(reps + 1):
@@ -110,7 +111,6 @@ def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
     paper = Physics("paper")
     coarse = Physics("paper", timestep=125e-6)
     rk4 = Physics("paper", integrator="rk4")
-    cheap = Physics("paper", integrator="symplectic", timestep=125e-6)
     fast = Physics("fast")
     out: dict[str, Any] = {"paper_settings": paper.settings, "fast_settings": fast.settings}
     raw = time_raw_mj_step(paper, reps=reps)
@@ -118,7 +118,6 @@ def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
     tp = time_profile(paper, sim_seconds, reps)
     t125 = time_profile(coarse, sim_seconds, reps)
     tr = time_profile(rk4, sim_seconds, reps)
-    tc = time_profile(cheap, sim_seconds, reps)
     tf = time_profile(fast, sim_seconds, reps)
     raw_fast = time_raw_mj_step(fast, n=4000, reps=reps)
     refresh = paper.settings.get("inertia_refresh", 1)
@@ -139,10 +138,6 @@ def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
         "rk4_reference_kernel_us_per_step": tr["us_per_step"],
         "rk4_reference_rtf": tr["rtf"],
         "paper_speedup_over_rk4": tr["us_per_step"] / tp["us_per_step"],
-        "symplectic125_kernel_us_per_step": tc["us_per_step"],
-        "symplectic125_additions_us_per_step": tc["us_per_step"] - raw,
-        "symplectic125_additions_fraction_of_mj_step": (tc["us_per_step"] - raw) / raw,
-        "symplectic125_rtf": tc["rtf"],
         "fast_raw_mj_step_us": raw_fast,
         "fast_kernel_us_per_step": tf["us_per_step"],
         "fast_rtf": tf["rtf"],
@@ -163,8 +158,6 @@ def summary(r: dict[str, Any]) -> str:
         f" time (the default costs {r['paper_cost_over_125us']:.2f}x as much per simulated second)",
         f"  full RK4 reference: {r['rk4_reference_kernel_us_per_step']:.2f} us/step, {r['rk4_reference_rtf']:.1f}x"
         f" real time (default is {r['paper_speedup_over_rk4']:.2f}x faster)",
-        f"  symplectic: {r['symplectic125_rtf']:.1f}x real time, additions per force evaluation"
-        f" {r['symplectic125_additions_fraction_of_mj_step']:.0%} of mj_step",
         f"  fast: {r['fast_rtf']:.1f}x real time",
     ])
 

@@ -17,6 +17,8 @@ import sys
 import time
 import warnings
 
+from coman_run_env.fidelity import FIDELITIES
+
 RSS_GROWTH_LIMIT = 0.05
 """Allowed relative growth of the resident set size after warm-up."""
 
@@ -84,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m eval.bench_soak", description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--duration", type=float, default=0.5, help="episode length [s]")
-    ap.add_argument("--fidelity", choices=("paper", "fast"), default="fast")
+    ap.add_argument("--fidelity", choices=FIDELITIES, default="fast")
     ap.add_argument("--action-mode", choices=("speed", "params"), default="speed")
     ap.add_argument("--no-render", action="store_true")
     args = ap.parse_args(argv)

@@ -1,18 +1,25 @@
 """How faithfully does our simulator reproduce the original with the paper's own parameters?
 
-Writes ``fidelity.json`` and ``fidelity.png`` (speed trace with its 1 s mean, and strikes) in ``--out`` (default
-``runs/fidelity``) and prints a table. It covers:
+Writes ``fidelity.json``, ``fidelity.png`` (speed trace with its 1 s mean, and strikes), the step study's table
+``fidelity_steps.md`` / ``fidelity_steps.csv`` and its plot ``fidelity_steps.png`` in ``--out`` (default
+``runs/fidelity``) and prints the tables. One *cell* is one physics step with one contact-state arrangement
+(``contact_state``, docs/model.md#the-originals-order-of-work-inside-one-step); every cell runs:
 
 * noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
-* 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, median time of fall, mean speed while running;
-* gait features at 1.45–1.5 m/s against docs/results.md#the-originals-published-results;
-* the first controller ticks and the first strikes against docs/results.md#the-originals-published-results (noise off);
-* the physics-step study: the same 20 noisy seeds at 1.475 m/s at each step of ``--steps`` (default
-  125, 62.5 and 31.25 µs): survival, fall hazard and speed, against the original's "about half survive". Its plot is
-  ``fidelity_steps.png``.
+* 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, falls per 100 s with a 95 % interval, median time of fall,
+  mean speed while running;
+* gait features at v_ref 1.45 and 1.5 (3 noisy seeds, 30 s) against docs/results.md#the-originals-published-results,
+  each flagged within or outside :data:`FEATURE_TOLERANCE`;
+* the first controller ticks and the first strikes against the original's (noise off);
+* the share of the contact rows' ground time spent in stiction (pooled over the noisy runs).
+
+The cells are the steps of ``--steps`` (default 125, 62.5 and 31.25 µs) × the arrangements of ``--contact-states``
+(default both); the *main* cell (the profile's step and arrangement, or ``--timestep`` / ``--contact-state``) is
+reported in full first.
 
 Usage: ``python -m eval.fidelity [--workers auto] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
-[--steps 1.25e-4,6.25e-5,3.125e-5] [--out runs/fidelity]`` (``--steps ""`` skips the step study).
+[--contact-state accepted|last_stage] [--steps 1.25e-4,6.25e-5,3.125e-5] [--contact-states accepted,last_stage]
+[--out runs/fidelity]`` (``--steps ""`` runs only the main cell).
 
 ``python -m eval.fidelity --transient [eval.transient's options]`` runs the comparison under changing speed requests
 instead (:mod:`eval.transient`: the original's five request protocols, 40 seeds each).
@@ -36,7 +43,6 @@ from baselines.command_line import (
     add_run_arguments,
     add_seeds_argument,
     announce_compilation,
-    physics_options,
     physics_step,
     positive_seconds,
 )
@@ -45,6 +51,15 @@ from coman_run_env import layout as L
 
 STEP_STUDY_SPEED = 1.475
 """m/s: the speed at which the original survives noise-free and about half of its noisy seeds survive 70 s."""
+SPEEDS = (1.475, 1.5)
+"""m/s: the noise-free and noisy runs of every cell (the original: at 1.5 most noisy seeds fall after 5–40 s)."""
+FEATURE_SPEEDS = (1.45, 1.5)
+FEATURE_SEEDS = 3
+FEATURE_TOLERANCE = {"speed": 0.025, "stride_frequency": 0.025, "stride_length": 0.025, "energy_per_kg_m": 0.025,
+                     "flight_ratio": 0.07}
+"""How close a gait feature must be to the original's to count as matching: relative for speed, stride frequency and
+length and energy (2.5 %, about two 0.05 m/s steps of the original's Fig. 5 trend), absolute for the flight ratio
+(0.07: the original's "about 30 %, within 7 %")."""
 ORIGINAL_HAZARD_1P475 = 100.0 * np.log(2.0) / 70.0
 """Falls per 100 s that make about half of 70 s runs survive (the original at 1.475 m/s with torque noise)."""
 
@@ -77,28 +92,36 @@ REF_EVENTS = [("R strike", 0.078), ("L strike", 0.368), ("R take-off", 0.377), (
 
 
 def _run(job: dict) -> dict:
-    from coman_run_env import ControllerParams, simulate
+    from coman_run_env import ControllerParams
+    from coman_run_env.simulation import Simulation
 
-    p = ControllerParams.paper()
-    r = simulate(p, job["speed"], duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
-                 torque_noise=job["noise"], **physics_options(job))
+    sim = Simulation(ControllerParams.paper(), duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"],
+                     torque_noise=job["noise"], physics_kwargs=_physics_kwargs(job) or None)
+    sim.advance(job["speed"], int(round(job["duration"] * 1000)))
+    r = sim.result()
     tr = r.trace
     running = tr["t"] > 5.0
     v_run = float(np.mean(tr["v"][running])) if running.any() else float("nan")
     out = {**job, "fell": r.fell, "t_fall": r.t_fall, "t_end": r.t_end, "status": r.status, "mean_speed": v_run,
            "fitness": r.fitness.total, "components": r.fitness.components, "features": r.features,
-           "n_strikes_r": int(tr["strike_r"].sum()), "n_strikes_l": int(tr["strike_l"].sum())}
+           "n_strikes_r": int(tr["strike_r"].sum()), "n_strikes_l": int(tr["strike_l"].sum()),
+           "row_steps": list(sim.physics.contact_row_steps)}
     if job.get("keep_trace"):
         out["trace"] = {k: v.tolist() for k, v in tr.items() if k in ("t", "v", "v_mean_1s", "strike_r", "strike_l")}
     return out
 
 
-def first_ticks(fidelity: str, timestep: float | None = None) -> dict:
+def _physics_kwargs(job: dict) -> dict:
+    """The physics keyword arguments of a job: its ``timestep`` and ``contact_state`` when given."""
+    return {k: job[k] for k in ("timestep", "contact_state") if job.get(k) is not None}
+
+
+def first_ticks(fidelity: str, timestep: float | None = None, contact_state: str | None = None) -> dict:
     """Torque references at the reference ticks and the first controller events (noise off, v_ref 1.5)."""
     from coman_run_env.simulation import Simulation
 
     sim = Simulation(fidelity=fidelity, seed=0, torque_noise=False, duration=3.0,
-                     physics_kwargs=physics_options({"timestep": timestep}) or None)
+                     physics_kwargs=_physics_kwargs({"timestep": timestep, "contact_state": contact_state}) or None)
     taus, events = {}, []
     for tick in range(1, 2101):
         sim.advance(1.5, 1)
@@ -115,86 +138,167 @@ def first_ticks(fidelity: str, timestep: float | None = None) -> dict:
     return {"tau": taus, "events": events}
 
 
+def tick_agreement(ticks: dict) -> dict:
+    """Largest |Δτ_ref| [N·m] over the first 50 ms, and over all reference ticks; largest event-time gap [s] and
+    whether the first events come in the original's order."""
+    d50 = [max(abs(a - b) for a, b in zip(ticks["tau"][k], REF_TAU[k], strict=True))
+           for k in REF_TICKS_MS if k <= 50 and k in ticks["tau"]]
+    d_all = [max(abs(a - b) for a, b in zip(ticks["tau"][k], REF_TAU[k], strict=True))
+             for k in REF_TICKS_MS if k in ticks["tau"]]
+    ev = ticks["events"][:len(REF_EVENTS)]
+    same_order = len(ev) == len(REF_EVENTS) and all(a[0] == b[0] for a, b in zip(ev, REF_EVENTS, strict=True))
+    gap = max((abs(a[1] - b[1]) for a, b in zip(ev, REF_EVENTS, strict=False) if a[0] == b[0]), default=float("nan"))
+    return {"tau_max_diff_50ms": max(d50, default=float("nan")), "tau_max_diff_200ms": max(d_all, default=float("nan")),
+            "events_same_order": same_order, "events_max_gap_s": gap}
+
+
+def cell_jobs(cell: dict, seeds: int, duration: float, keep_trace: bool) -> list[dict]:
+    """Every run of one cell (``cell``: fidelity, timestep, contact_state)."""
+    jobs = [{**cell, "kind": "noise_free", "speed": v, "seed": 0, "noise": False, "duration": duration,
+             "keep_trace": keep_trace} for v in SPEEDS]
+    jobs += [{**cell, "kind": "noisy", "speed": v, "seed": 1000 + s, "noise": True, "duration": duration}
+             for v in SPEEDS for s in range(seeds)]
+    jobs += [{**cell, "kind": "features", "speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0}
+             for v in FEATURE_SPEEDS for s in range(FEATURE_SEEDS)]
+    return jobs
+
+
+def cell_summary(runs: list[dict]) -> dict:
+    """Noise-free, noisy, gait-feature and stiction statistics of one cell's runs."""
+    out: dict = {"noise_free": {}, "noisy": {}, "features": {}}
+    for r in (r for r in runs if r["kind"] == "noise_free"):
+        out["noise_free"][str(r["speed"])] = {k: r[k] for k in ("fell", "t_fall", "t_end", "mean_speed", "fitness",
+                                                                "components", "features", "n_strikes_r",
+                                                                "n_strikes_l")}
+    noisy = [r for r in runs if r["kind"] == "noisy"]
+    for v in SPEEDS:
+        rs = [r for r in noisy if r["speed"] == v]
+        tf = [r["t_fall"] for r in rs if r["fell"]]
+        vs = [r["mean_speed"] for r in rs if np.isfinite(r["mean_speed"])]
+        h, lo, hi = hazard_per_100s(rs)
+        out["noisy"][str(v)] = {
+            "survived": sum(not r["fell"] for r in rs), "n": len(rs), "hazard_per_100s": h, "hazard_ci95": [lo, hi],
+            "median_t_fall": float(np.median(tf)) if tf else None,
+            "falls_5_40s": sum(5.0 <= t <= 40.0 for t in tf),
+            "mean_speed_running": float(np.mean(vs)) if vs else None,
+            "fitness_mean": float(np.mean([r["fitness"] for r in rs])) if rs else None}
+    for v in FEATURE_SPEEDS:
+        rs = [r for r in runs if r["kind"] == "features" and r["speed"] == v and not r["fell"]]
+        feats = {k: float(np.nanmean([r["features"].get(k, np.nan) for r in rs])) if rs else None
+                 for k in PAPER_FEATURES[v]}
+        within = {k: feats[k] is not None and _within(k, feats[k], ref) for k, ref in PAPER_FEATURES[v].items()}
+        out["features"][str(v)] = {"ours": feats, "original": PAPER_FEATURES[v], "n_survived": len(rs),
+                                   "within_tolerance": within}
+    on = sum(r["row_steps"][0] for r in noisy)
+    out["stiction_share"] = sum(r["row_steps"][1] for r in noisy) / on if on > 0 else None
+    return out
+
+
+def _within(name: str, ours: float, ref: float) -> bool:
+    tol = FEATURE_TOLERANCE[name]
+    return bool(abs(ours - ref) <= (tol if name == "flight_ratio" else tol * abs(ref)))
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
+    add_seeds_argument(ap, 20, "noise seeds per speed")
+    ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
+    add_run_arguments(ap, "fidelity")
+    ap.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
+                    help="contact-state arrangement of the main cell (default: the profile's)")
+    ap.add_argument("--steps", default="1.25e-4,6.25e-5,3.125e-5", metavar="S1,S2,...",
+                    help="physics steps [s] of the step study; empty: only the main cell")
+    ap.add_argument("--contact-states", default="accepted,last_stage", metavar="A1,A2",
+                    help="contact-state arrangements of the step study (default: both)")
+    args = ap.parse_args(argv)
+    try:
+        args.steps = [physics_step(x) for x in args.steps.split(",") if x.strip()]
+    except argparse.ArgumentTypeError as exc:
+        ap.error(f"--steps: {exc}")
+    args.contact_states = [a.strip() for a in args.contact_states.split(",") if a.strip()]
+    bad = [a for a in args.contact_states if a not in ("accepted", "last_stage")]
+    if bad or not args.contact_states:
+        ap.error(f"--contact-states: expected accepted and/or last_stage, got {args.contact_states!r}")
+    return args
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--transient" in argv:
         from eval import transient
 
         return transient.main([a for a in argv if a != "--transient"])
-    ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
-    add_seeds_argument(ap, 20, "noise seeds per speed")
-    ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
-    add_run_arguments(ap, "fidelity")
-    ap.add_argument("--steps", default="1.25e-4,6.25e-5,3.125e-5", metavar="S1,S2,...",
-                    help="physics steps [s] of the step study (noisy seeds at 1.475 m/s); empty: skip it")
-    args = ap.parse_args(argv)
-    out_dir = args.out
-    try:
-        steps = [physics_step(x) for x in args.steps.split(",") if x.strip()]
-    except argparse.ArgumentTypeError as exc:
-        ap.error(f"--steps: {exc}")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    args = _parse(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-
-    common = {"fidelity": args.fidelity, "timestep": args.timestep}
-    jobs = [{"speed": v, "seed": 0, "noise": False, "duration": args.duration, **common,
-             "keep_trace": True} for v in (1.475, 1.5)]
-    jobs += [{"speed": v, "seed": 1000 + s, "noise": True, "duration": args.duration, **common}
-             for v in (1.475, 1.5) for s in range(args.seeds)]
-    jobs += [{"speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0, **common}
-             for v in (1.45, 1.5) for s in range(3)]
     from coman_run_env.body.physics import PROFILES
 
-    main_step = args.timestep or PROFILES[args.fidelity]["timestep"]
-    n_main = len(jobs)
-    # the step study's runs at the main step are the main noisy runs at STEP_STUDY_SPEED (same seeds): not run twice
-    jobs += [{"speed": STEP_STUDY_SPEED, "seed": 1000 + s, "noise": True, "duration": args.duration,
-              "fidelity": args.fidelity, "timestep": dt}
-             for dt in steps if dt != main_step for s in range(args.seeds)]
+    prof = PROFILES[args.fidelity]
+    main_cell = {"fidelity": args.fidelity, "timestep": args.timestep or prof["timestep"],
+                 "contact_state": args.contact_state or prof["contact_state"]}
+    cells = [main_cell] + [{"fidelity": args.fidelity, "timestep": dt, "contact_state": a}
+                           for a in (args.contact_states if args.steps else []) for dt in args.steps]
+    cells = [c for i, c in enumerate(cells) if c not in cells[:i]]
+    jobs = [j for i, c in enumerate(cells) for j in cell_jobs({**c, "cell": i}, args.seeds, args.duration, i == 0)]
+    jobs.sort(key=lambda j: j["timestep"])          # the longest runs first: better load balance
     announce_compilation()
-    results = run_jobs(_run, jobs, args.workers)
+    done = [0]
+
+    def progress(job: dict, r: dict) -> None:
+        done[0] += 1
+        if done[0] % 20 == 0 or done[0] == len(jobs):
+            print(f"  {done[0]}/{len(jobs)} runs ({time.perf_counter() - t0:.0f} s)", flush=True)
+
+    results = run_jobs(_run, jobs, args.workers, on_result=progress)
     failed = [r.reason for r in results if isinstance(r, JobFailure)]
     if failed:
         raise RuntimeError(f"{len(failed)} of {len(jobs)} runs failed: {failed[:3]}")
-    ticks = first_ticks(args.fidelity, args.timestep)
-    results, step_runs = results[:n_main], results[n_main:]
-    step_runs += [{**r, "timestep": main_step} for r in results[2:2 + 2 * args.seeds]
-                  if r["speed"] == STEP_STUDY_SPEED and main_step in steps]
+    rows = []
+    for i, c in enumerate(cells):
+        ticks = first_ticks(args.fidelity, c["timestep"], c["contact_state"])
+        summary = cell_summary([r for r in results if r["cell"] == i])
+        rows.append({**c, **summary, "first_ticks": ticks, "first_ticks_agreement": tick_agreement(ticks)})
+    report_main(rows[0], args.seeds)
+    out = {"duration": args.duration, "seeds": args.seeds, **rows[0],
+           "first_ticks": {"ours": rows[0]["first_ticks"], "original": {"tau": REF_TAU, "events": REF_EVENTS}},
+           "step_convergence": [{k: v for k, v in r.items() if k != "first_ticks"} for r in rows]}
+    table = step_table(rows)
+    print("\n" + table)
+    out["wall_seconds"] = time.perf_counter() - t0
+    (args.out / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
+    (args.out / "fidelity_steps.md").write_text(table + "\n")
+    _write_csv(rows, args.out / "fidelity_steps.csv")
+    main_trace = [r for r in results if r["cell"] == 0 and r["kind"] == "noise_free"]
+    longest = max(main_trace, key=lambda r: r["t_end"])   # plot the longer of the two noise-free runs
+    _plot(longest["trace"], args.out / "fidelity.png", longest)
+    if len(rows) > 1:
+        _plot_steps(rows, args.out / "fidelity_steps.png")
+    print(f"wrote {args.out / 'fidelity.json'} in {out['wall_seconds']:.0f} s")
+    return 0
 
-    out: dict = {"fidelity": args.fidelity, "duration": args.duration, "timestep": main_step, "noise_free": {},
-                 "noisy": {}, "features": {}, "first_ticks": {}}
-    print(f"\n== Paper parameters in coman-run (fidelity={args.fidelity}, physics step {out['timestep']:g} s) ==")
+
+def report_main(row: dict, seeds: int) -> None:
+    """Print the main cell in full: noise-free, noisy, features, first ticks and events."""
+    print(f"\n== Paper parameters in coman-run (fidelity={row['fidelity']}, physics step {row['timestep']:g} s, "
+          f"contact_state={row['contact_state']}) ==")
     print("noise-free runs:")
-    for r in results[:2]:
-        out["noise_free"][str(r["speed"])] = {k: r[k] for k in ("fell", "t_fall", "t_end", "mean_speed", "fitness",
-                                                                "components", "features", "n_strikes_r",
-                                                                "n_strikes_l")}
+    for v, r in row["noise_free"].items():
         end = f"FELL at {r['t_fall']:.2f} s" if r["fell"] else "survived"
-        print(f"  v_ref {r['speed']:.3f}: {end}"
-              f", mean speed {r['mean_speed']:.3f} m/s, fitness {r['fitness']:.1f}, strikes "
-              f"{r['n_strikes_r']}/{r['n_strikes_l']}, flight {r['features'].get('flight_ratio', float('nan')):.3f}")
-    print(f"noisy runs ({args.seeds} seeds, torque noise on):")
-    for v in (1.475, 1.5):
-        rs = [r for r in results[2:2 + 2 * args.seeds] if r["speed"] == v]
-        surv = sum(not r["fell"] for r in rs)
-        tf = [r["t_fall"] for r in rs if r["fell"]]
-        vs = [r["mean_speed"] for r in rs if np.isfinite(r["mean_speed"])]
-        out["noisy"][str(v)] = {"survived": surv, "n": len(rs), "median_t_fall": float(np.median(tf)) if tf else None,
-                                "mean_speed_running": float(np.mean(vs)) if vs else None,
-                                "fitness_mean": float(np.mean([r["fitness"] for r in rs]))}
-        print(f"  v_ref {v:.3f}: survived {surv}/{len(rs)}, median fall time "
-              f"{np.median(tf) if tf else float('nan'):.1f} s, mean speed {np.mean(vs) if vs else float('nan'):.3f}")
+        print(f"  v_ref {float(v):.3f}: {end}, mean speed {r['mean_speed']:.3f} m/s, fitness {r['fitness']:.1f}, "
+              f"strikes {r['n_strikes_r']}/{r['n_strikes_l']}, "
+              f"flight {r['features'].get('flight_ratio', float('nan')):.3f}")
+    print(f"noisy runs ({seeds} seeds, torque noise on):")
+    for v, n in row["noisy"].items():
+        print(f"  v_ref {float(v):.3f}: survived {n['survived']}/{n['n']}, falls/100 s {n['hazard_per_100s']:.2f} "
+              f"({n['hazard_ci95'][0]:.2f}-{n['hazard_ci95'][1]:.2f}), median fall "
+              f"{n['median_t_fall'] if n['median_t_fall'] is not None else float('nan'):.1f} s")
     print("gait features (30 s, 3 noisy seeds) vs the original (docs/results.md#the-originals-published-results):")
-    for v in (1.45, 1.5):
-        rs = [r for r in results[2 + 2 * args.seeds:] if r["speed"] == v and not r["fell"]]
-        feats = {k: float(np.nanmean([r["features"].get(k, np.nan) for r in rs])) if rs else None
-                 for k in PAPER_FEATURES[v]}
-        out["features"][str(v)] = {"ours": feats, "original": PAPER_FEATURES[v], "n_survived": len(rs)}
-        for k, ref in PAPER_FEATURES[v].items():
-            ours = feats[k]
-            o = ours if ours is not None else float("nan")
-            print(f"  v_ref {v:.2f} {k:18s} ours {o:8.4f}   original {ref:8.4f}")
-    out["first_ticks"] = {"ours": ticks, "original": {"tau": REF_TAU, "events": REF_EVENTS}}
+    for v, f in row["features"].items():
+        for k, ref in f["original"].items():
+            o = f["ours"][k] if f["ours"][k] is not None else float("nan")
+            print(f"  v_ref {float(v):.2f} {k:18s} ours {o:8.4f}   original {ref:8.4f}"
+                  f"   {'ok' if f['within_tolerance'][k] else 'OUTSIDE tolerance'}")
+    ticks = row["first_ticks"]
     print("first ticks, torque refs [N·m] (R hip, R knee, R ankle, L hip, L knee, L ankle, R sh, L sh, R elb, L elb):")
     for tick in REF_TICKS_MS:
         ours = ticks["tau"].get(tick)
@@ -204,66 +308,88 @@ def main(argv: list[str] | None = None) -> int:
     for i, (name, t) in enumerate(REF_EVENTS):
         ours = ticks["events"][i] if i < len(ticks["events"]) else None
         print(f"  {name:11s} {t:6.3f} s   ours: {f'{ours[0]} {ours[1]:.3f} s' if ours else 'n/a'}")
-    out["step_convergence"] = step_study(step_runs, steps)
-    wall = time.perf_counter() - t0
-    out["wall_seconds"] = wall
-    longest = max(results[:2], key=lambda r: r["t_end"])   # plot the longer of the two noise-free runs
-    (out_dir / "fidelity.json").write_text(json.dumps(out, indent=1, default=float))
-    _plot(longest["trace"], out_dir / "fidelity.png", longest)
-    if steps:
-        _plot_steps(out["step_convergence"], out_dir / "fidelity_steps.png")
-    print(f"wrote {out_dir / 'fidelity.json'} in {wall:.0f} s")
-    return 0
 
 
-def step_study(runs: list[dict], steps: list[float]) -> list[dict]:
-    """One row per physics step: survival, median end, fall hazard (95 % interval) and mean speed from 5 s of the
-    noisy runs at :data:`STEP_STUDY_SPEED`; prints the table."""
-    rows = []
-    if steps:
-        print(f"physics step study ({STEP_STUDY_SPEED} m/s, torque noise on; the original: about half survive 70 s,"
-              f" i.e. about {ORIGINAL_HAZARD_1P475:.1f} falls per 100 s):")
-    for dt in steps:
-        rs = [r for r in runs if r["timestep"] == dt]
-        h, lo, hi = hazard_per_100s(rs)
-        vs = [r["mean_speed"] for r in rs if np.isfinite(r["mean_speed"])]
-        row = {"timestep": dt, "survived": sum(not r["fell"] for r in rs), "n": len(rs),
-               "median_t_end": float(np.median([r["t_end"] for r in rs])), "hazard_per_100s": h,
-               "hazard_ci95": [lo, hi], "mean_speed": float(np.mean(vs)) if vs else None}
-        rows.append(row)
-        print(f"  {dt * 1e6:7.2f} us: survived {row['survived']}/{row['n']}, median end {row['median_t_end']:.1f} s,"
-              f" falls/100 s {h:.2f} ({lo:.2f}-{hi:.2f}), mean speed "
-              f"{row['mean_speed'] if row['mean_speed'] is not None else float('nan'):.3f}")
-    return rows
+def _end(r: dict) -> str:
+    return f"{r['t_end']:.0f}" if not r["fell"] else f"{r['t_fall']:.1f}"
+
+
+def step_table(rows: list[dict]) -> str:
+    """The step study as a markdown table, one line per cell."""
+    lines = ["| step | contact states on | 1.475 m/s: survived, falls/100 s (95 %) | 1.5 m/s: survived, falls/100 s "
+             "(95 %), falls in 5–40 s | noise-free end 1.475 / 1.5 [s] | stiction share | features within tol. "
+             "(1.45 / 1.5) | stride freq. at 1.45 [Hz] | first events |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in sorted(rows, key=lambda r: (-r["timestep"], r["contact_state"])):
+        a, b = r["noisy"]["1.475"], r["noisy"]["1.5"]
+        nf = r["noise_free"]
+        feats = " / ".join(f"{sum(f['within_tolerance'].values())}/{len(f['within_tolerance'])}"
+                           for f in r["features"].values())
+        f145 = r["features"]["1.45"]["ours"]["stride_frequency"]
+        ta = r["first_ticks_agreement"]
+        lines.append(
+            f"| {r['timestep'] * 1e6:g} µs | {r['contact_state'].replace('_', ' ')} | {a['survived']}/{a['n']}, "
+            f"{a['hazard_per_100s']:.2f} ({a['hazard_ci95'][0]:.2f}–{a['hazard_ci95'][1]:.2f}) | "
+            f"{b['survived']}/{b['n']}, {b['hazard_per_100s']:.2f} ({b['hazard_ci95'][0]:.2f}–"
+            f"{b['hazard_ci95'][1]:.2f}), {b['falls_5_40s']} | {_end(nf['1.475'])} / {_end(nf['1.5'])} | "
+            f"{r['stiction_share']:.0%} | {feats} | {f145 if f145 is not None else float('nan'):.3f} | "
+            f"{'same order' if ta['events_same_order'] else 'order differs'}, "
+            f"≤ {ta['events_max_gap_s'] * 1e3:.0f} ms |")
+    return "\n".join(lines)
+
+
+def _write_csv(rows: list[dict], path: Path) -> None:
+    import csv
+
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["timestep_s", "contact_state", "speed", "survived", "n", "hazard_per_100s", "hazard_lo",
+                    "hazard_hi", "median_t_fall", "falls_5_40s", "noise_free_t_end", "stiction_share"])
+        for r in rows:
+            for v in SPEEDS:
+                n = r["noisy"][str(v)]
+                w.writerow([r["timestep"], r["contact_state"], v, n["survived"], n["n"],
+                            f"{n['hazard_per_100s']:.4f}", f"{n['hazard_ci95'][0]:.4f}", f"{n['hazard_ci95'][1]:.4f}",
+                            n["median_t_fall"], n["falls_5_40s"], r["noise_free"][str(v)]["t_end"],
+                            f"{r['stiction_share']:.4f}"])
 
 
 def _plot_steps(rows: list[dict], path: Path) -> None:
-    """Fall hazard of the paper set against the physics step, with the original's level."""
+    """Fall hazard of the paper set against the physics step, one line per arrangement, one panel per speed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    dt = np.array([r["timestep"] * 1e6 for r in rows])
-    h = np.array([r["hazard_per_100s"] for r in rows])
-    lo = np.array([r["hazard_ci95"][0] for r in rows])
-    hi = np.array([r["hazard_ci95"][1] for r in rows])
-    floor = 0.5 * min([x for x in np.concatenate([h, lo]) if x > 0], default=0.01)
-    fig, ax = plt.subplots(figsize=(5.6, 3.8))
-    ax.errorbar(dt, np.maximum(h, floor), yerr=[np.maximum(h, floor) - np.maximum(lo, floor),
-                                              hi - np.maximum(h, floor)], marker="o", capsize=3, color="C0",
-                label="paper set, ours (95 % interval)")
-    for x, y, r in zip(dt, np.maximum(h, floor), rows, strict=True):
-        ax.annotate(f"{r['survived']}/{r['n']}", (x, y), textcoords="offset points", xytext=(6, 4), fontsize=8)
-    ax.axhline(ORIGINAL_HAZARD_1P475, ls="--", color="k", lw=1, label="original: about half survive 70 s")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.xaxis.set_minor_formatter(plt.NullFormatter())
-    ax.set_xticks(dt, [f"{x:g}" for x in dt])
-    ax.set_xlabel("physics step [µs] (RK4 stages)")
-    ax.set_ylabel("falls per 100 s")
-    ax.set_title(f"Paper set at {STEP_STUDY_SPEED} m/s, torque noise on", fontsize=10)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.8), sharey=True)
+    for ax, v in zip(axes, SPEEDS, strict=True):
+        for k, arr in enumerate(("accepted", "last_stage")):
+            rs = sorted((r for r in rows if r["contact_state"] == arr), key=lambda r: r["timestep"])
+            if not rs:
+                continue
+            dt = np.array([r["timestep"] * 1e6 for r in rs]) * (1.0 + 0.03 * (k - 0.5))
+            n = [r["noisy"][str(v)] for r in rs]
+            h = np.array([x["hazard_per_100s"] for x in n])
+            lo = np.array([x["hazard_ci95"][0] for x in n])
+            hi = np.array([x["hazard_ci95"][1] for x in n])
+            floor = 0.02
+            hp = np.maximum(h, floor)
+            ax.errorbar(dt, hp, yerr=[hp - np.maximum(lo, floor), np.maximum(hi - hp, 0.0)], marker="o", capsize=3,
+                        color=f"C{k}", label=f"contact states on the {arr.replace('_', ' ')} state")
+            for x, y, e in zip(dt, hp, n, strict=True):
+                ax.annotate(f"{e['survived']}/{e['n']}", (x, y), textcoords="offset points", xytext=(5, 3),
+                            fontsize=7, color=f"C{k}")
+        if v == STEP_STUDY_SPEED:
+            ax.axhline(ORIGINAL_HAZARD_1P475, ls="--", color="k", lw=1, label="original: about half survive 70 s")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        steps = sorted({r["timestep"] * 1e6 for r in rows})
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())
+        ax.set_xticks(steps, [f"{x:g}" for x in steps])
+        ax.set_xlabel("physics step [µs] (RK4 stages)")
+        ax.set_title(f"paper set at {v} m/s, torque noise on", fontsize=10)
+    axes[0].set_ylabel("falls per 100 s")
+    axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -39,7 +39,7 @@ def stance_run(phys: P.Physics, seed: int, seconds: float = 2.0, drop: float = 0
     log_q = np.zeros((n, phys.model.nq))
     log_f = np.zeros((n, 4))
     kd = KD_IDEAL if phys.settings["actuators"] == "ideal" else KD
-    done = P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, np.zeros(10), KP, kd, nodes, n, log_q, log_f)
+    done = P.pd_hold_kernel((*phys.kernel_args(), phys.sensors), (np.zeros(10), KP, kd), nodes, n, (log_q, log_f))
     return done, log_q, log_f
 
 
@@ -235,19 +235,6 @@ def test_fast_profile_lands_without_bouncing_and_stands() -> None:
 
 
 # ---------------------------------------------------------------------------------------------- integrator tolerance
-def test_symplectic_meets_the_stance_drop_tolerance_against_rk4() -> None:
-    """Issue "Simulation core" §7 criterion for the cheaper setting (symplectic Euler, 125 µs): on a 2 s PD-held
-    stance with SEA + torque noise, dropped 2 cm, its max|Δq| vs RK4 at 125 µs is below the max|Δq| between two RK4
-    runs that differ only in the noise seed, and the peak ground force (1 ms-mean total) is within 5 %."""
-    # the held shoulder/torso hinges are welded here: this is the integrator check of the planar stance model (the
-    # held hinges, e.g. the stiff shoulder-yaw SEA at ω ≈ 3e3 rad/s, put its peak force at +5.7 % of RK4)
-    cheap = P.Physics("paper", integrator="symplectic", timestep=125e-6, weld_held=True)
-    ref = P.Physics("paper", integrator="rk4", timestep=125e-6, weld_held=True)
-    integ_gap, noise_gap, peak_cheap, peak_ref = _stance_tolerance(cheap, ref, "symplectic @ 125 us")
-    assert integ_gap < noise_gap
-    assert peak_cheap == pytest.approx(peak_ref, rel=0.05)
-
-
 def _stance_tolerance(cheap: P.Physics, ref: P.Physics, label: str) -> tuple[float, float, float, float]:
     """The stance-drop tolerance quantities: (max|Δq| cheap vs ref, max|Δq| between two ref noise seeds, peak ground
     force of cheap, of ref) [rad or m, N]."""
@@ -269,7 +256,7 @@ def _running_landing(phys: P.Physics, n: int = 250) -> tuple[np.ndarray, np.ndar
     q_t = phys.sensors[L.S_Q:L.S_Q + L.N_JOINTS].copy()
     log_q, log_f = np.zeros((n, phys.model.nq)), np.zeros((n, 4))
     no_noise = np.zeros((3, A.N_NOISY))
-    assert P.pd_hold_kernel(*phys.kernel_args(), phys.sensors, q_t, KP, KD, no_noise, n, log_q, log_f) == n
+    assert P.pd_hold_kernel((*phys.kernel_args(), phys.sensors), (q_t, KP, KD), no_noise, n, (log_q, log_f)) == n
     return log_q, log_f[:, 0] + log_f[:, 1]
 
 
@@ -277,21 +264,17 @@ def _running_landing_peak(phys: P.Physics) -> float:
     return float(_running_landing(phys)[1].max())
 
 
-def test_running_landing_needs_rk4_stages_the_paper_default_has_them() -> None:
-    """Why the paper default integrates with RK4 stages although symplectic Euler passes the stance test: at a running
-    landing the explicit one-stage step at the original's 125 µs overshoots the peak force (+53 % or more here), while
-    full RK4 at 125 µs and the default (RK4 stages at 62.5 µs, inertia refreshed every 0.5 ms) stay within 10 % of
-    RK4 at 31.25 µs."""
-    assert P.PROFILES["paper"]["integrator"] == "rk4_frozen" and P.PROFILES["paper"]["timestep"] == 62.5e-6
+def test_running_landing_peak_of_the_paper_default_is_within_10_percent_of_fine_rk4() -> None:
+    """At a running landing full RK4 at 125 µs and the paper default (RK4 stages, inertia refreshed every 0.5 ms)
+    put the peak ground force within 10 % of RK4 at 31.25 µs (cheaper one-stage schemes overshoot it by 50 % or
+    more, docs/model.md#integration-and-the-physics-step)."""
+    assert P.PROFILES["paper"]["integrator"] == "rk4_frozen"
     default = _running_landing_peak(P.Physics("paper"))
     rk4 = _running_landing_peak(P.Physics("paper", integrator="rk4", timestep=125e-6))
     fine = _running_landing_peak(P.Physics("paper", integrator="rk4", timestep=31.25e-6))
-    cheap = _running_landing_peak(P.Physics("paper", integrator="symplectic", timestep=125e-6))
-    print(f"\nrunning landing peak: default {default:.0f} N, rk4@125 {rk4:.0f} N, rk4@31.25 {fine:.0f} N, "
-          f"symplectic@125 {cheap:.0f} N")
+    print(f"\nrunning landing peak: default {default:.0f} N, rk4@125 {rk4:.0f} N, rk4@31.25 {fine:.0f} N")
     assert rk4 == pytest.approx(fine, rel=0.10)
     assert default == pytest.approx(fine, rel=0.10)
-    assert cheap > 1.2 * rk4
 
 
 @pytest.mark.parametrize("dt", [125e-6, 62.5e-6])
@@ -380,7 +363,7 @@ def _run_script(env_extra: dict[str, str], integrator: str) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("integrator", ["euler", "symplectic", "rk4", "rk4_frozen"])
+@pytest.mark.parametrize("integrator", ["implicitfast", "rk4", "rk4_frozen"])
 def test_pure_python_path_agrees_with_compiled(integrator: str) -> None:
     pure = _run_script({"NUMBA_DISABLE_JIT": "1"}, integrator)
     jit = _run_script({}, integrator)
@@ -408,3 +391,96 @@ def test_held_torso_yaw_and_shoulder_joints_start_at_zero_and_settle_at_their_re
     np.testing.assert_allclose(log_q[-1, list(phys.index.held)], R.HELD_ANGLES, atol=0.01)
     welded = P.Physics("paper", weld_held=True)
     assert welded.model.nq == phys.model.nq - len(R.HELD_JOINTS) and all(j == -1 for j in welded.index.held)
+
+
+# ------------------------------------------------------------------------------------------ contact-state arrangement
+@pytest.mark.parametrize("kwargs", [{"contact_state": "stage4"}, {"fidelity": "fast", "contact_state": "last_stage"},
+                                    {"integrator": "implicitfast", "contact_state": "last_stage"}])
+def test_bad_contact_state_options_raise_value_error(kwargs: dict) -> None:
+    with pytest.raises(ValueError, match="contact_state"):
+        P.Physics(**kwargs)
+
+
+def _sliding_stance(contact_state: str) -> P.Physics:
+    """Full RK4 at 125 µs, soles 0.5 mm into the ground, the body sliding forward at 0.2 m/s."""
+    phys = P.Physics("paper", integrator="rk4", timestep=125e-6, contact_state=contact_state)
+    q, v = np.zeros(phys.model.nq), np.zeros(phys.model.nv)
+    q[phys.index.z] = R.HOME.waist_height - 5e-4
+    v[phys.index.x] = 0.2
+    phys.set_state(q, v)
+    return phys
+
+
+def _derivative(phys: P.Physics, ps: np.ndarray, y: tuple) -> tuple:
+    """(q̇, q̈, q̇_m, q̈_m) at y = (q, q̇, q_m, q̇_m) with the contact modes of ``ps`` frozen (one full-RK4 stage)."""
+    from coman_run_env.body import integrators as I
+
+    q, v, qm, qdm = (np.array(x) for x in y)
+    phys.data.qpos[:], phys.data.qvel[:] = q, v
+    I.eval_forces(phys.pc, ps, phys.pi, phys.data.qpos, phys.data.qvel, phys.data.qfrc_applied, qm, qdm, False)
+    I.forward(phys.pi)
+    macc = ps[P.PS_ACT + A.AS_MACC:P.PS_ACT + A.AS_MACC + A.N_ACT].copy()
+    return v.copy(), phys.data.qacc.copy(), qdm.copy(), macc
+
+
+def _stage4_point(phys: P.Physics, y0: tuple, ps_step: np.ndarray) -> tuple:
+    """y0 + h·k₃ of classical RK4 (k₁ = f(y0), k₂ = f(y0 + h/2·k₁), k₃ = f(y0 + h/2·k₂)), computed here."""
+    h = phys.settings["timestep"]
+    k = _derivative(phys, ps_step, y0)
+    for c in (0.5 * h, 0.5 * h):
+        k = _derivative(phys, ps_step, tuple(a + c * b for a, b in zip(y0, k, strict=True)))
+    return tuple(a + h * b for a, b in zip(y0, k, strict=True))
+
+
+def _row_velocities(phys: P.Physics, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Tangential velocity ẋ of the 14 contact rows at (q, q̇) [m/s] (contact.py row order)."""
+    kin = np.zeros(R.K_N)
+    out = []
+    for side in range(2):
+        R.leg_kinematics(np.ascontiguousarray(q), np.ascontiguousarray(v), phys.pi, phys.pc, side, kin)
+        out += [kin[R.K_ROWS + 4 * i + 2] for i in range(R.N_ROWS_LEG)]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("contact_state", ["last_stage", "accepted"])
+def test_contact_filters_see_the_stage4_point_with_last_stage_and_y_n_with_accepted(contact_state: str) -> None:
+    """docs/model.md#the-originals-order-of-work-inside-one-step: with ``contact_state="last_stage"`` the velocity
+    filters of step 2 are fed the stage-4 evaluation point of step 1, y_0 + h·k₃ (reconstructed here stage by
+    stage), not the accepted y_1; with ``"accepted"`` they are fed y_1. Two single steps of the integrator."""
+    from coman_run_env.body import integrators as I
+
+    phys = _sliding_stance(contact_state)
+    args = (phys.pc, phys.ps, phys.pi, phys.data.qpos, phys.data.qvel, phys.data.qacc, phys.data.qfrc_applied)
+    as_ = phys.ps[P.PS_ACT:P.PS_ACT + A.N_AS]
+    y0 = (phys.data.qpos.copy(), phys.data.qvel.copy(), as_[A.AS_QM:A.AS_QM + A.N_ACT].copy(),
+          as_[A.AS_QDM:A.AS_QDM + A.N_ACT].copy())
+    np.testing.assert_array_equal(phys.last_stage_state[0], y0[0])        # after a reset the stage state is y_0
+    assert I.step_rk4(*args)
+    rows1 = phys.contact_rows()
+    assert np.all(rows1[:, 0] != C.MODE_SWING)                          # every row on the ground and sliding
+    y1 = (phys.data.qpos.copy(), phys.data.qvel.copy())
+    stage4 = _stage4_point(phys, y0, phys.ps.copy())                    # the modes of step 1 are still in ps
+    phys.data.qpos[:], phys.data.qvel[:] = y1
+    np.testing.assert_allclose(phys.last_stage_state[0], stage4[0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(phys.last_stage_state[1], stage4[1], rtol=0, atol=1e-10)
+    assert I.step_rk4(*args)
+    alpha = phys.pc[P.PC_CONTACT + C.CP_ALPHA]
+    want_stage4 = rows1[:, 4] + alpha * (_row_velocities(phys, stage4[0], stage4[1]) - rows1[:, 4])
+    want_accepted = rows1[:, 4] + alpha * (_row_velocities(phys, *y1) - rows1[:, 4])
+    assert np.abs(want_stage4 - want_accepted).max() > 1e-5              # the two points differ measurably
+    want, other = (want_stage4, want_accepted) if contact_state == "last_stage" else (want_accepted, want_stage4)
+    np.testing.assert_allclose(phys.contact_rows()[:, 4], want, rtol=0, atol=1e-12)
+    assert np.abs(phys.contact_rows()[:, 4] - other).max() > 1e-5
+
+
+def test_last_stage_sensors_and_stiction_share_come_from_the_stage_state() -> None:
+    """With ``contact_state="last_stage"`` the sensors of a tick are the stage-4 point's joint state, and the
+    stiction diagnostics count the rows' modes (a sliding stance: some rows stick within 0.2 s)."""
+    phys = _sliding_stance("last_stage")
+    for _ in range(200):
+        phys.tick(np.zeros(10), np.zeros(A.N_NOISY))
+    q, v = phys.last_stage_state
+    assert phys.sensors[L.S_WAIST_X] == q[phys.index.x] != phys.data.qpos[phys.index.x]
+    assert phys.sensors[L.S_DQ + L.J_KNEE_R] == v[phys.index.joints[L.J_KNEE_R]]
+    on, stuck = phys.contact_row_steps
+    assert on > 0 and 0.0 < phys.stiction_share == stuck / on <= 1.0

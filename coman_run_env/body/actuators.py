@@ -168,11 +168,11 @@ def motor_accel(u: float, qdm: float, tau: float, qd: float, a_co: float, fric_s
 
 
 @njit(cache=True)
-def pi_step(ap: np.ndarray, as_: np.ndarray, a: int, q: float, qd: float, tau_ref: float, noise: float) -> None:
-    """One 1 ms PI update of actuator ``a`` at joint state (q, q̇); stores the held voltage u."""
+def pi_step_at(ap: np.ndarray, as_: np.ndarray, a: int, qm: float, qdm: float, q: float, qd: float, tau_ref: float,
+               noise: float) -> None:
+    """One 1 ms PI update of actuator ``a`` with motor state (q_m, q̇_m) and joint state (q, q̇); stores the held
+    voltage u."""
     o = a * AP_STRIDE
-    qm = as_[AS_QM + a]
-    qdm = as_[AS_QDM + a]
     tau = sea_torque(ap[o + AP_KS], ap[o + AP_DS], qm, qdm, q, qd)
     tau_des = ap[o + AP_PST] * (ap[o + AP_QREF] - qm) - ap[o + AP_DDA] * qdm + tau_ref
     e = tau_des - tau + noise
@@ -181,6 +181,12 @@ def pi_step(ap: np.ndarray, as_: np.ndarray, a: int, q: float, qd: float, tau_re
     as_[AS_EPREV + a] = e
     umax = ap[AC_UMAX]
     as_[AS_U + a] = min(max(ap[o + AP_P] * e + ap[o + AP_I] * integ, -umax), umax)
+
+
+@njit(cache=True)
+def pi_step(ap: np.ndarray, as_: np.ndarray, a: int, q: float, qd: float, tau_ref: float, noise: float) -> None:
+    """:func:`pi_step_at` with the motor's own (accepted) state."""
+    pi_step_at(ap, as_, a, as_[AS_QM + a], as_[AS_QDM + a], q, qd, tau_ref, noise)
 
 
 @njit(cache=True)
@@ -194,9 +200,9 @@ def _act_index(pi: np.ndarray, a: int) -> int:
 
 @njit(cache=True)
 def pi_update_all(ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                  tau_ref: np.ndarray, noise: np.ndarray, ideal: bool) -> None:
-    """Controller-tick update of every actuator: PI loops (SEA), or the held ideal torques τ_ref + n (the WaistSag
-    loop is SEA in both modes; skipped when welded)."""
+                  qm: np.ndarray, qdm: np.ndarray, tau_ref: np.ndarray, noise: np.ndarray, ideal: bool) -> None:
+    """Controller-tick update of every actuator at joint state (qpos, qvel) and motor state (qm, qdm): PI loops
+    (SEA), or the held ideal torques τ_ref + n (the WaistSag loop is SEA in both modes; skipped when welded)."""
     for a in range(N_ACT):
         j = _act_index(pi, a)
         if j < 0:
@@ -205,7 +211,7 @@ def pi_update_all(ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndar
             as_[AS_HELD + a] = tau_ref[a] + noise[a]
         else:
             tr = tau_ref[a] if a < L.N_JOINTS else 0.0
-            pi_step(ap, as_, a, qpos[j], qvel[j], tr, noise[a] if a < noise.shape[0] else 0.0)
+            pi_step_at(ap, as_, a, qm[a], qdm[a], qpos[j], qvel[j], tr, noise[a] if a < noise.shape[0] else 0.0)
 
 
 @njit(cache=True)

@@ -295,6 +295,60 @@ def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: fl
     return 0.0
 
 
+@njit(cache=True, inline="always")
+def row_surface(x: float, z: float, xd: float, zd: float, amp: float, x_s: float, half: float,
+                ramp: float) -> tuple[float, float, float, float, float]:
+    """A row's point in the ground's surface frame (module docstring, training ground): (penetration coordinate [m],
+    normal velocity [m/s], tangential velocity [m/s], slope dh/dx [-], c = 1/√(1 + slope²)). Off a bump (``amp`` = 0
+    or outside it) this is (z, ż, ẋ, 0, 1), the flat ground."""
+    h = 0.0
+    slope = 0.0
+    if amp > 0.0:
+        h, slope = bump_profile(x, x_s, amp, half, ramp)
+    if h == 0.0 and slope == 0.0:
+        return z, zd, xd, 0.0, 1.0
+    c = 1.0 / np.sqrt(1.0 + slope * slope)
+    return (z - h) * c, (zd - slope * xd) * c, (xd + slope * zd) * c, slope, c
+
+
+@njit(cache=True, inline="always")
+def row_normal_force(zn: float, zdn: float, cp: np.ndarray) -> float:
+    """Normal force on one point [N] at penetration coordinate ``zn`` and normal velocity ``zdn`` (the paper law, or
+    the capped one when ``cp[CP_CMAX]`` > 0)."""
+    if cp[CP_CMAX] <= 0.0:
+        return normal_force(zn, zdn, cp[CP_KN], cp[CP_DN])
+    return capped_normal_force(zn, zdn, cp[CP_KN], cp[CP_DN], cp[CP_CMAX])
+
+
+@njit(cache=True)
+def leg_contact_states(cp: np.ndarray, cs: np.ndarray, kin: np.ndarray, side: int) -> None:
+    """The contact state machine of one leg's 7 rows (filters, transitions, anchors: :func:`update_row_state`) at the
+    state whose :func:`robot.leg_kinematics` is ``kin``; no force is applied. With the accepted-state arrangement the
+    same update runs inside :func:`leg_contact` (``update=True``)."""
+    amp = cs[CS_GROUND]
+    x_s = cs[CS_GROUND + 2 - side]          # the other foot's last strike
+    half, ramp = cp[CP_TG_HALF], cp[CP_TG_RAMP]
+    for i in range(R.N_ROWS_LEG):
+        k = R.K_ROWS + 4 * i
+        x, z, xd, zd = kin[k], kin[k + 1], kin[k + 2], kin[k + 3]
+        zn, zdn, xdt, _, _ = row_surface(x, z, xd, zd, amp, x_s, half, ramp)
+        update_row_state(cs, side * R.N_ROWS_LEG + i, zn, x, xdt, row_normal_force(zn, zdn, cp), cp)
+
+
+@njit(cache=True)
+def count_rows(cs: np.ndarray) -> tuple[float, float]:
+    """(rows on the ground, rows in stiction) of the 14 rows' current modes."""
+    on = 0.0
+    stuck = 0.0
+    for r in range(N_ROWS):
+        mode = cs[r * CS_STRIDE + CS_MODE]
+        if mode != MODE_SWING:
+            on += 1.0
+        if mode == MODE_STICK:
+            stuck += 1.0
+    return on, stuck
+
+
 @njit(cache=True)
 def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray, cs: np.ndarray,
                 kin: np.ndarray, side: int, update: bool) -> None:
@@ -304,7 +358,6 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
     wrenches (Fx, Fz, My) into ``cs[CS_PLATES + 6·side : +6]`` (sole then toe).
     """
     npts = cp[CP_NPTS]
-    kn, dn, cmax = cp[CP_KN], cp[CP_DN], cp[CP_CMAX]
     fc, mc = cp[CP_F_CLAMP], cp[CP_M_CLAMP]
     wx = kin[R.K_WAIST]
     wz = kin[R.K_WAIST + 1]
@@ -323,26 +376,15 @@ def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray
             k = R.K_ROWS + 4 * ((0 if plate == 0 else 4) + i)
             x, z, xd, zd = kin[k], kin[k + 1], kin[k + 2], kin[k + 3]
             r = r0 + i
-            h = 0.0
-            slope = 0.0
-            if amp > 0.0:
-                h, slope = bump_profile(x, x_s, amp, half, ramp)
-            if h == 0.0 and slope == 0.0:       # flat ground
-                fn = normal_force(z, zd, kn, dn) if cmax <= 0.0 else capped_normal_force(z, zd, kn, dn, cmax)
-                if update:
-                    update_row_state(cs, r, z, x, xd, fn, cp)
-                ft = row_tangential(cs, r, z, x, xd, fn, cp)
+            zn, zdn, xdt, slope, c = row_surface(x, z, xd, zd, amp, x_s, half, ramp)
+            fn = row_normal_force(zn, zdn, cp)
+            if update:
+                update_row_state(cs, r, zn, x, xdt, fn, cp)
+            ft = row_tangential(cs, r, zn, x, xdt, fn, cp)
+            if slope == 0.0:                    # flat ground or a bump's flat top: the law in world axes
                 fx = ft
                 fz = fn
-            else:                               # on a bump: the law in the profile's surface frame
-                c = 1.0 / np.sqrt(1.0 + slope * slope)
-                zn = (z - h) * c
-                zdn = (zd - slope * xd) * c
-                xdt = (xd + slope * zd) * c
-                fn = normal_force(zn, zdn, kn, dn) if cmax <= 0.0 else capped_normal_force(zn, zdn, kn, dn, cmax)
-                if update:
-                    update_row_state(cs, r, zn, x, xdt, fn, cp)
-                ft = row_tangential(cs, r, zn, x, xdt, fn, cp)
+            else:                               # on a flank: rotate the surface-frame forces back to world x-z
                 fx = (ft - slope * fn) * c
                 fz = (fn + slope * ft) * c
             fx_t += npts * fx
