@@ -21,15 +21,21 @@ from pathlib import Path
 
 from baselines.command_line import add_out_argument
 
+ORIGINAL_ORDER_125US = {"timestep": 125e-6, "contact_state": "last_stage"}
+"""The paper profile at the original's 125 µs with its order of work (contact states on the last RK4 stage), the
+candidate default that :func:`bench_loop` compares with the default (docs/model.md#integration-and-the-physics-step)."""
+
 
 def bench_loop(seconds: float = 5.0, repeats: int = 3) -> dict:
     """Closed-loop real-time factor of ``Simulation.advance`` (controller + physics, paper set at 1.475 m/s) for the
-    paper default, the paper profile at the original's 125 µs step, full RK4 at the default step and the
-    fast profile: simulated seconds per CPU second of this process, best of ``repeats``."""
+    paper default, the 125 µs step with either contact-state arrangement (:data:`ORIGINAL_ORDER_125US`), full RK4 at
+    the default step and the fast profile: simulated seconds per CPU second of this process, best of ``repeats``;
+    ``speedup_125us_last_stage_over_default`` is the ratio of the first two."""
     from coman_run_env.simulation import Simulation
 
-    out = {}
-    configs = {"paper": ("paper", None), "paper_125us": ("paper", {"timestep": 125e-6}),
+    out: dict = {}
+    configs = {"paper": ("paper", None), "paper_125us_last_stage": ("paper", ORIGINAL_ORDER_125US),
+               "paper_125us_accepted": ("paper", {"timestep": 125e-6, "contact_state": "accepted"}),
                "paper_rk4_reference": ("paper", {"integrator": "rk4"}), "fast": ("fast", None)}
     for name, (fid, kw) in configs.items():
         sim = Simulation(fidelity=fid, seed=0, duration=seconds * (repeats + 1) + 1, physics_kwargs=kw)
@@ -40,7 +46,10 @@ def bench_loop(seconds: float = 5.0, repeats: int = 3) -> dict:
             t0 = time.process_time()
             sim.advance(1.475, int(seconds * 1000))
             best = min(best, (time.process_time() - t0) / max(sim.t, 1e-9))
-        out[name] = {"cpu_s_per_sim_s": best, "realtime_factor": 1.0 / best, "fell": sim.done, "t": sim.t}
+        out[name] = {"cpu_s_per_sim_s": best, "realtime_factor": 1.0 / best, "fell": sim.done, "t": sim.t,
+                     "physics": dict(sim.physics.settings)}
+    out["speedup_125us_last_stage_over_default"] = (out["paper_125us_last_stage"]["realtime_factor"]
+                                                    / out["paper"]["realtime_factor"])
     return out
 
 
@@ -64,7 +73,12 @@ def main(argv: list[str] | None = None) -> int:
         if name == "loop":
             report[name] = bench_loop()
             for fid, r in report[name].items():
-                print(f"  Simulation.advance, {fid:19s}: {r['realtime_factor']:.1f}x real time")
+                if isinstance(r, dict):
+                    st = r["physics"]
+                    print(f"  Simulation.advance, {fid:22s}: {r['realtime_factor']:5.1f}x real time "
+                          f"({st['integrator']}, {st['timestep'] * 1e6:g} us, {st['contact_state']})")
+            print(f"  125 us with the original's order over the default: "
+                  f"{report[name]['speedup_125us_last_stage_over_default']:.2f}x")
             continue
         if name not in SECTIONS:
             print(f"  unknown section {name!r}")

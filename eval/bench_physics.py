@@ -99,17 +99,18 @@ def time_forward(phys: Physics, n: int = 16000, reps: int = 3) -> float:
 
 def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
     """Measure, in one run: raw mj_step, one forward evaluation, the kernel per physics step for the paper default
-    (62.5 µs, RK4 stages with the inertia refreshed every 0.5 ms), for the same at the original's 125 µs (the default
-    before session 14), for full RK4 at the default step (the accuracy reference: 4 forward evaluations per step) and
-    for the one-evaluation symplectic option at 125 µs, and the real-time factors.
+    (RK4 stages with the inertia refreshed every 0.5 ms), for the same at 125 µs with the original's order of work
+    (``eval.bench.ORIGINAL_ORDER_125US``), for full RK4 at the default step (the accuracy reference: 4
+    forward evaluations per step), and the real-time factors.
 
     "Our additions" per step are the issue's measure: the paper kernel's cost per step (contact + SEA +
-    integration) minus one raw ``mj_step`` of the model without contacts. Two finer breakdowns are given too: per
-    force evaluation (the one-evaluation symplectic step minus raw ``mj_step``), and the paper default's own work per
-    step (its cost minus its share of forward evaluations, 1/``inertia_refresh`` per step: four force evaluations,
-    three ``mj_solveM`` and the RK4 bookkeeping)."""
+    integration) minus one raw ``mj_step`` of the model without contacts. A finer breakdown is given too: the paper
+    default's own work per step (its cost minus its share of forward evaluations, 1/``inertia_refresh`` per step:
+    four force evaluations, three ``mj_solveM`` and the RK4 bookkeeping)."""
+    from eval.bench import ORIGINAL_ORDER_125US
+
     paper = Physics("paper")
-    coarse = Physics("paper", timestep=125e-6)
+    coarse = Physics("paper", **ORIGINAL_ORDER_125US)
     rk4 = Physics("paper", integrator="rk4")
     fast = Physics("fast")
     out: dict[str, Any] = {"paper_settings": paper.settings, "fast_settings": fast.settings}
@@ -132,9 +133,9 @@ def run(sim_seconds: float = 2.0, reps: int = 3) -> dict[str, Any]:
         "paper_additions_fraction_of_mj_step": (tp["us_per_step"] - raw) / raw,
         "paper_own_us_per_step": own,
         "paper_own_fraction_of_mj_step": own / raw,
-        "paper_125us_kernel_us_per_step": t125["us_per_step"],
-        "paper_125us_rtf": t125["rtf"],
-        "paper_cost_over_125us": t125["rtf"] / tp["rtf"],
+        "paper_125us_last_stage_kernel_us_per_step": t125["us_per_step"],
+        "paper_125us_last_stage_rtf": t125["rtf"],
+        "speedup_125us_last_stage_over_default": t125["rtf"] / tp["rtf"],
         "rk4_reference_kernel_us_per_step": tr["us_per_step"],
         "rk4_reference_rtf": tr["rtf"],
         "paper_speedup_over_rk4": tr["us_per_step"] / tp["us_per_step"],
@@ -154,8 +155,8 @@ def summary(r: dict[str, Any]) -> str:
         f" {r['paper_kernel_us_per_step']:.2f} us/step, {r['paper_rtf']:.1f}x real time; additions over raw"
         f" mj_step {r['paper_additions_fraction_of_mj_step']:+.0%}; own work without its forward evaluations"
         f" {r['paper_own_us_per_step']:.2f} us/step = {r['paper_own_fraction_of_mj_step']:.0%} of mj_step",
-        f"  paper profile at the original's 125 us (default before session 14): {r['paper_125us_rtf']:.1f}x real"
-        f" time (the default costs {r['paper_cost_over_125us']:.2f}x as much per simulated second)",
+        f"  125 us with the original's order of work: {r['paper_125us_last_stage_rtf']:.1f}x real time"
+        f" ({r['speedup_125us_last_stage_over_default']:.2f}x the default)",
         f"  full RK4 reference: {r['rk4_reference_kernel_us_per_step']:.2f} us/step, {r['rk4_reference_rtf']:.1f}x"
         f" real time (default is {r['paper_speedup_over_rk4']:.2f}x faster)",
         f"  fast: {r['fast_rtf']:.1f}x real time",

@@ -8,8 +8,8 @@ Writes ``fidelity.json``, ``fidelity.png`` (speed trace with its 1 s mean, and s
 * noise-free 1.475 and 1.5 m/s, 70 s: survival, time of fall, mean speed, fitness and components;
 * 20 noisy seeds at 1.475 and at 1.5 m/s: survival count, falls per 100 s with a 95 % interval, median time of fall,
   mean speed while running;
-* gait features at v_ref 1.45 and 1.5 (3 noisy seeds, 30 s) against docs/results.md#the-originals-published-results,
-  each flagged within or outside :data:`FEATURE_TOLERANCE`;
+* gait features at v_ref 1.45 and 1.5 (3 noisy seeds, 30 s or the horizon if shorter) against
+  docs/results.md#the-originals-published-results, each flagged within or outside :data:`FEATURE_TOLERANCE`;
 * the first controller ticks and the first strikes against the original's (noise off);
 * the share of the contact rows' ground time spent in stiction (pooled over the noisy runs).
 
@@ -19,7 +19,8 @@ reported in full first.
 
 Usage: ``python -m eval.fidelity [--workers auto] [--seeds 20] [--duration 70] [--fidelity paper] [--timestep S]
 [--contact-state accepted|last_stage] [--steps 1.25e-4,6.25e-5,3.125e-5] [--contact-states accepted,last_stage]
-[--out runs/fidelity]`` (``--steps ""`` runs only the main cell).
+[--out runs/fidelity]`` (``--steps ""`` runs only the main cell). ``python -m eval.fidelity --combine A.json B.json
+[--out DIR]`` tabulates and plots the cells of stored runs together.
 
 ``python -m eval.fidelity --transient [eval.transient's options]`` runs the comparison under changing speed requests
 instead (:mod:`eval.transient`: the original's five request protocols, 40 seeds each).
@@ -112,8 +113,8 @@ def _run(job: dict) -> dict:
 
 
 def _physics_kwargs(job: dict) -> dict:
-    """The physics keyword arguments of a job: its ``timestep`` and ``contact_state`` when given."""
-    return {k: job[k] for k in ("timestep", "contact_state") if job.get(k) is not None}
+    """The physics keyword arguments of a job: its ``timestep``, ``contact_state`` and ``integrator`` when given."""
+    return {k: job[k] for k in ("timestep", "contact_state", "integrator") if job.get(k) is not None}
 
 
 def first_ticks(fidelity: str, timestep: float | None = None, contact_state: str | None = None) -> dict:
@@ -158,7 +159,8 @@ def cell_jobs(cell: dict, seeds: int, duration: float, keep_trace: bool) -> list
              "keep_trace": keep_trace} for v in SPEEDS]
     jobs += [{**cell, "kind": "noisy", "speed": v, "seed": 1000 + s, "noise": True, "duration": duration}
              for v in SPEEDS for s in range(seeds)]
-    jobs += [{**cell, "kind": "features", "speed": v, "seed": 2000 + s, "noise": True, "duration": 30.0}
+    jobs += [{**cell, "kind": "features", "speed": v, "seed": 2000 + s, "noise": True,
+              "duration": min(30.0, duration)}
              for v in FEATURE_SPEEDS for s in range(FEATURE_SEEDS)]
     return jobs
 
@@ -228,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
         from eval import transient
 
         return transient.main([a for a in argv if a != "--transient"])
+    if "--combine" in argv:
+        return combine(argv)
     args = _parse(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -274,6 +278,29 @@ def main(argv: list[str] | None = None) -> int:
     if len(rows) > 1:
         _plot_steps(rows, args.out / "fidelity_steps.png")
     print(f"wrote {args.out / 'fidelity.json'} in {out['wall_seconds']:.0f} s")
+    return 0
+
+
+def combine(argv: list[str]) -> int:
+    """``--combine A.json B.json ... [--out DIR]``: the step study's table, CSV and plot of the cells of several
+    stored ``fidelity.json`` (e.g. a 31.25 µs run added to a 125/62.5 µs run); a later file's cell replaces an
+    earlier one's."""
+    ap = argparse.ArgumentParser(prog="python -m eval.fidelity --combine")
+    ap.add_argument("--combine", nargs="+", type=Path, required=True, metavar="JSON")
+    ap.add_argument("--out", type=Path, default=Path("runs/fidelity"))
+    args = ap.parse_args(argv)
+    cells: dict = {}
+    for path in args.combine:
+        for row in json.loads(path.read_text(encoding="utf-8"))["step_convergence"]:
+            cells[(row["timestep"], row["contact_state"], row.get("integrator"))] = row
+    rows = list(cells.values())
+    args.out.mkdir(parents=True, exist_ok=True)
+    table = step_table(rows)
+    print(table)
+    (args.out / "fidelity_steps.md").write_text(table + "\n")
+    _write_csv(rows, args.out / "fidelity_steps.csv")
+    _plot_steps(rows, args.out / "fidelity_steps.png")
+    print(f"wrote {args.out / 'fidelity_steps.md'}")
     return 0
 
 
@@ -324,7 +351,7 @@ def step_table(rows: list[dict]) -> str:
         a, b = r["noisy"]["1.475"], r["noisy"]["1.5"]
         nf = r["noise_free"]
         feats = " / ".join(f"{sum(f['within_tolerance'].values())}/{len(f['within_tolerance'])}"
-                           for f in r["features"].values())
+                           if f["n_survived"] else "none ran 30 s" for f in r["features"].values())
         f145 = r["features"]["1.45"]["ours"]["stride_frequency"]
         ta = r["first_ticks_agreement"]
         lines.append(

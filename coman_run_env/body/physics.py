@@ -280,6 +280,8 @@ def resolve_settings(fidelity: str, **options: Any) -> dict[str, Any]:
     prof = PROFILES[fidelity]
     st = {k: prof[k] if options.get(k) is None else options[k]
           for k in ("contact", "actuators", "integrator", "timestep", "contact_state")}
+    if options.get("contact_state") is None and st["integrator"] not in ("rk4", "rk4_frozen"):
+        st["contact_state"] = "accepted"        # a one-stage integrator has no last stage to feed
     _check_choice("contact", st["contact"], CONTACTS)
     _check_choice("actuators", st["actuators"], ACTUATORS)
     _check_choice("integrator", st["integrator"], INTEGRATORS)
@@ -323,8 +325,8 @@ class Physics:
         timestep: physics step [s]; must divide the 1 ms controller period (``PROFILES``).
         contact_state: ``"last_stage"`` (RK4 only: the contact state machine, stop checks, sensors and PI loop on the
             last RK4 stage state of the previous step, the original's order) or ``"accepted"`` (on the accepted state
-            of the step); default: the profile's. Why it matters: docs/model.md#the-originals-order-of-work-inside-
-            one-step.
+            of the step); default: the profile's, ``"accepted"`` with a one-stage integrator. Why it matters:
+            docs/model.md#the-originals-order-of-work-inside-one-step.
         weld_waist: weld WaistSag (torso rigid on the waist) instead of holding it by its SEA loop.
         weld_held: weld WaistYaw and the shoulder roll/yaw joints at their hold angles instead of holding them by
             their SEA loops (default: SEA-held, as in the original (docs/model.md#joints), for steps up to
