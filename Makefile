@@ -33,7 +33,7 @@ RESULTS := results-fidelity results-bench results-tracking-survival results-trac
 results: $(RESULTS)
 
 results-fidelity: $(STAMP)
-	$(RUN) eval.fidelity --workers 2 --seeds 20 --duration 70 --out $(R)
+	$(RUN) eval.fidelity --workers 2 --steps 1.25e-4,6.25e-5 --out $(R)
 
 results-bench: $(STAMP)
 	$(RUN) eval.bench --out $(R)

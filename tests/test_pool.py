@@ -138,7 +138,7 @@ def test_random_commands_count_in_the_nominal_budget_and_the_identity():
 
 def test_a_physics_step_reaches_the_runs_and_the_identity(monkeypatch):
     """``EvalSpec.timestep`` reaches ``evaluate`` and the identity; without it the profile's step is used."""
-    import coman_run_env.simulation as sim_mod
+    import coman_run_env.evaluation as sim_mod
     from baselines.optim import objectives
 
     seen = []
