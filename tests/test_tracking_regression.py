@@ -1,14 +1,13 @@
-"""Regression guard for the shipped speed-tracking controller (issue "A robust speed-tracking running controller").
+"""Regression guard for the shipped speed-tracking controller, ``assets/params/tracking.json``.
 
-``assets/params/tracking.json`` (since session 18 ``tracking_s18.json``: the session-16 set with a bounded lead on the
-command's slope, its speed laws and reflexes re-optimised by CMA-ES on the stress objective, τ-feedback gain 1.75)
-must run 20 s at the ends of the acceptance range with torque noise on, without a fall and at the commanded speed,
-and 20 s of a random command, so that a later change to the body, the controller or the task that breaks the gait
-fails CI. The seed is fixed (and far from the optimisers' and the evaluation scripts' seeds).
+It must run 20 s at the ends of the acceptance range with torque noise on, without a fall and at the commanded
+speed, and 20 s of a random command within the project's tracking bar, so that a later change to the body, the
+controller or the task that breaks the gait fails CI. The seed is fixed (and far from the optimisers' and the
+evaluation scripts' seeds).
 
 Both speeds are strict: 20 of 20 unseen seeds survive 70 s at every command from 1.2 to 1.7 m/s
-(eval/results/s18/survival_m17_fb175_70s.json). A change that only perturbs the chaotic trajectory can still flip one
-seed, rarely. If that happens, check the survival statistics (``python -m eval.survival assets/params/tracking.json
+(eval/results/tracking/survival.json). A change that only perturbs the chaotic trajectory can still flip one
+seed, rarely. If that happens, check the survival statistics (``python -m eval.survival --params tracking
 --speeds 1.3,1.6 --seeds 20 --duration 20``) before blaming or excusing the change.
 """
 
@@ -22,7 +21,10 @@ from coman_run_env import ControllerParams, assets_dir, simulate
 TRACKING = assets_dir() / "params" / "tracking.json"
 SEED = 424242
 SPEED_BAND = 0.05
-"""m/s: the issue's speed-error bar, on the mean waist speed from 5 s to the end."""
+"""m/s: the tracking benchmark's speed-error bar, on the mean waist speed from 5 s to the end
+(docs/results.md#bars)."""
+TRACKING_RMS_BAR = 0.06
+"""m/s: the tracking benchmark's RMS bar on the 1 s mean speed against the command (docs/results.md#bars)."""
 
 
 @pytest.mark.parametrize("speed", [1.3, 1.6])
@@ -39,9 +41,9 @@ def test_tracking_set_runs_20_s_with_torque_noise_within_the_speed_band(speed: f
 
 def test_tracking_set_follows_a_random_command_for_20_s_without_a_fall() -> None:
     """``tracking.json`` under a piecewise-random command (holds of 2–6 s, ramps at 0.25 m/s² within [1.25, 1.7]
-    m/s), torque noise on: no fall in 20 s, and the 1 s mean speed follows the command (RMS from 5 s below
-    0.15 m/s; the set's mean over the 400 random-command runs of eval.track is in the README). Exercises the
-    command lead and the speed feedback on τ."""
+    m/s), torque noise on: no fall in 20 s, and the 1 s mean speed follows the command within the project's bar
+    (RMS from 5 s below 0.06 m/s; the set's mean over the 400 random-command runs of eval.track is 0.0599 m/s, in
+    docs/results.md). Exercises the command lead and the speed feedback on τ."""
     from coman_run_env.task.speed_profiles import piecewise_random
     from coman_run_env.task.stress import tracking_rms
 
@@ -50,4 +52,4 @@ def test_tracking_set_follows_a_random_command_for_20_s_without_a_fall() -> None
     assert not r.fell, f"fell at {r.t_fall:.2f} s"
     tr = r.trace
     rms = tracking_rms(tr["t"], tr["v_mean_1s"], tr["v_cmd"])
-    assert rms < 0.15, f"tracking RMS {rms:.3f} m/s"
+    assert rms < TRACKING_RMS_BAR, f"tracking RMS {rms:.4f} m/s"
