@@ -2,7 +2,7 @@
 
 Two small CSV files hold them (``tests/data/paper_key_params.csv``: per optimisation, its target speed, repeat,
 measured speed and the 11 normalised values with their bounds; ``tests/data/paper_table1.csv``: the published
-p-values and selected orders). They are read here for the tests and for ``eval/speed_study.py``, which plots our
+p-values and selected orders). They are read here for the tests and for ``python -m eval.speed_study``, which plots our
 study beside the paper's.
 """
 

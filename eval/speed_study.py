@@ -2,9 +2,9 @@
 
 Usage::
 
-    python eval/speed_study.py runs/speed_study --out eval/results/speed_study
+    python -m eval.speed_study runs/speed_study --out eval/results/speed_study
 
-Writes into ``--out`` (default: ``RUN/analysis``):
+Writes into ``--out`` (default: ``runs/speed_study_analysis/<name of RUN>``):
 
 * ``fig2.png`` -- 11 panels, each key parameter against the measured speed: per target speed the mean ± half the
   standard deviation of the repeats (ours, blue), the polynomial of the order used for the laws (dashed), and the
@@ -182,14 +182,16 @@ def analyse(run_dir: Path, out: Path) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="eval/speed_study.py", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m eval.speed_study", description=__doc__.split("\n\n")[0])
     p.add_argument("run", type=Path, help="study folder of train.speed_study (or a folder of result.json files)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default RUN/analysis)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default runs/speed_study_analysis/<name of RUN>)")
     a = p.parse_args(argv)
     if not a.run.is_dir():
         p.error(f"{a.run} is not a folder")
     try:
-        summary = analyse(a.run, a.out or a.run / "analysis")
+        a.out = a.out or Path("runs") / "speed_study_analysis" / a.run.resolve().name
+        summary = analyse(a.run, a.out)
     except FileNotFoundError as e:
         p.error(str(e))
     for n in summary["notes"]:
@@ -199,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
                       for v in row["p"])
         print(f"{row['param']:10s} p = {ps}  selected {row['selected_rule']}  used {row['used_order']}  "
               f"(paper {row['paper_selected']})")
-    print(f"written to {a.out or a.run / 'analysis'}")
+    print(f"written to {a.out}")
     return 0
 
 

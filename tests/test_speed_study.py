@@ -97,7 +97,7 @@ def test_tiny_study_through_both_commands(tiny_study, tmp_path):
     assert set(rec["values"]) == set(KEY_PARAMS)
     assert rec["budget_used"]["sim_seconds"] >= 30.0
     assert 1.0 < rec["measured_speed"] < 2.0
-    r = _cli("eval/speed_study.py", str(tiny_study), "--out", str(tmp_path / "an"))
+    r = _cli("-m", "eval.speed_study", str(tiny_study), "--out", str(tmp_path / "an"))
     assert r.returncode == 0, r.stderr[-3000:]
     assert "4/4 planned optimisations finished" in r.stdout
     table = json.loads((tmp_path / "an" / "table1.json").read_text())
@@ -114,7 +114,7 @@ def test_tiny_study_through_both_commands(tiny_study, tmp_path):
 
 
 def test_partial_study_analysis_says_what_is_missing(tiny_study, tmp_path):
-    r = _cli("eval/speed_study.py", str(tiny_study), "--out", str(tmp_path / "an"))
+    r = _cli("-m", "eval.speed_study", str(tiny_study), "--out", str(tmp_path / "an"))
     assert r.returncode == 0
     study = tmp_path / "partial"
     study.mkdir()
@@ -122,7 +122,7 @@ def test_partial_study_analysis_says_what_is_missing(tiny_study, tmp_path):
     for name in ("v1.40_r1", "v1.40_r2", "v1.60_r1"):
         (study / name).mkdir()
         (study / name / RESULT_FILE).write_text((tiny_study / name / RESULT_FILE).read_text())
-    r = _cli("eval/speed_study.py", str(study), "--out", str(tmp_path / "p"))
+    r = _cli("-m", "eval.speed_study", str(study), "--out", str(tmp_path / "p"))
     assert r.returncode == 0, r.stderr[-2000:]
     assert "3/4 planned optimisations finished; missing: v1.60_r2" in r.stdout
     assert "target 1.60 m/s left out" in r.stdout and "no polynomial fit" in r.stdout
@@ -134,7 +134,7 @@ def test_bad_input_is_a_clear_error(tmp_path):
     assert r.returncode == 2 and "--speeds" in r.stderr
     r = _cli("-m", "train.speed_study", "--speeds", "1.4", "--repeats", "0", "--out", str(tmp_path / "x"))
     assert r.returncode == 2 and "repeats" in r.stderr
-    r = _cli("eval/speed_study.py", str(tmp_path))
+    r = _cli("-m", "eval.speed_study", str(tmp_path))
     assert r.returncode == 2 and "no finished optimisation" in r.stderr
 
 

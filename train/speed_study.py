@@ -9,7 +9,7 @@ Example (the full study, one worker; resumable)::
 Outputs in ``--out``: ``study.json`` (settings and plan), one folder per optimisation ``v<speed>_r<repeat>/`` with the
 optimisation loop's files (``checkpoint.pkl``, ``evaluations.csv``, ``best.json``, ``summary.json``), the best set as
 ``best_params.json`` and ``result.json`` (the 11 values, best fitness, measured speed, budget used),
-``speed_study.log``. Analyse with ``python eval/speed_study.py OUT``.
+``speed_study.log``. Analyse with ``python -m eval.speed_study OUT``.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m train.speed_study",
         description="The paper's key-parameter study: from a base controller, re-optimise only the 11 key "
                     "quantities of the reduced space, --repeats times at each target speed, each in its own "
-                    "resumable run folder; then analyse with eval/speed_study.py.",
+                    "resumable run folder; then analyse with python -m eval.speed_study.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--speeds", default="1.3:1.7:0.05", help="target speeds [m/s]: START:STOP:STEP, list or value")
     p.add_argument("--repeats", type=int, default=5, help="optimisations per target speed")
