@@ -187,3 +187,25 @@ def test_a_lead_limit_is_a_reference_stage_in_json_and_must_come_before_the_tau_
     assert list(table[1 + STAGE_HEADER.size: 2 + STAGE_HEADER.size]) == [0.05]
     with pytest.raises(ValueError, match="before those acting on τ"):
         parse_reference([{"stage": "tau_feedback", "gain": 1.0}, {"stage": "lead_limit", "max_lead": 0.05}])
+
+
+def test_in_a_run_the_lead_limit_keeps_the_reference_within_its_lead_of_the_speed_estimate():
+    """tracking_cma.json (lead_limit 0.05 m/s) under a fast rise of the command from 1.3 to 1.7 m/s: at every 10 ms
+    trace sample the reference fed to the laws is at most v̂ + 0.05 m/s, and the bound binds (holds the reference
+    below the command) for part of the rise. Without the stage (tracking.json) the reference runs 0.5 m/s above."""
+    from coman_run_env import ControllerParams
+    from coman_run_env.simulation import Simulation
+    from coman_run_env.task.speed_profiles import ramp
+
+    sim = Simulation(ControllerParams.load("tracking_cma"), seed=5, duration=6.0)
+    command = ramp(3.0, 3.8, 1.3, 1.7)
+    max_lead, binding = 0.05, 0
+    sim.advance_profile(command, 3000)
+    for _ in range(200):                     # 3 … 5 s, one trace sample (the window's last tick) per call
+        sim.advance_profile(command, 10)
+        assert not sim.done
+        v_ref = sim.trace()["v_ref"][-1]
+        excess = v_ref - (sim.speed_estimate + max_lead)
+        assert excess <= 1e-12, f"t = {sim.t:.3f} s: reference {v_ref:.4f} above v̂ + lead by {excess:.3g}"
+        binding += abs(excess) <= 1e-12 and float(command(sim.t)) > v_ref + 1e-6
+    assert binding > 10
