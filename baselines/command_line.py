@@ -79,12 +79,9 @@ def workers_value(text: str) -> int:
 
         return default_workers()
     try:
-        v = int(text)
-    except ValueError:
-        v = -1
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected auto or an integer >= 0, got {text!r}")
-    return v
+        return nonneg_int(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected auto or an integer >= 0, got {text!r}") from None
 
 
 def add_workers_argument(ap: argparse.ArgumentParser) -> None:
