@@ -1,13 +1,14 @@
 """Flat-array layouts shared by the compiled simulation kernels, generated from one declarative description.
 
 Every hot-path component (physics, controller, metrics) exchanges data through flat ``float64`` arrays so that the
-whole 1 ms tick can run inside one numba-compiled loop. Each array is described once, as a :class:`Block` of named
-:class:`Field` s (name, size, unit, meaning); the block computes the offsets, its size and named slices for Python
+whole 1 ms tick can run inside one numba-compiled loop. Every such array is described once, in the data file
+``layouts.toml`` beside this module: one table per array, one row ``[name, size, unit, meaning]`` per field.
+:func:`block` reads a table into a :class:`Block`, which computes the offsets, its size and named slices for Python
 callers. :meth:`Block.export` writes the offsets as plain ``int`` module constants (``PREFIX_NAME``, e.g. the field
 ``waist_vx`` of :data:`SENSORS` becomes ``S_WAIST_VX``), which numba treats as compile-time constants. A module that
 uses its own block's constants unpacks :meth:`Block.offsets` into named constants (so that they are visible to
 readers and linters) and then calls :meth:`Block.export` with the same prefix, which fails if a name does not match
-its field. Nobody counts offsets by hand: a new field is one line in its block.
+its field. Nobody counts offsets by hand: a new field is one row in ``layouts.toml``.
 
 Conventions (docs/model.md#conventions): angles in rad, rates in rad/s, positions in m, forces in N, torques in N·m.
 Hip + = extension, knee + = flexion, ankle + = plantar-flexion, torso/waist pitch + = forward lean,
@@ -22,10 +23,20 @@ Per-tick data flow inside ``Simulation.advance`` (all compiled)::
 
 from __future__ import annotations
 
-from collections.abc import Iterable, MutableMapping
+import functools
+from collections.abc import Iterable, Mapping, MutableMapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
+
+LAYOUTS_FILE = Path(__file__).with_name("layouts.toml")
+"""The declarative description of every flat-array block: one TOML table per block, one row per field."""
 
 
 @dataclass(frozen=True)
@@ -119,6 +130,52 @@ class Block:
         return f"Block({self.name!r}, {len(self.fields)} fields, size {self.size})"
 
 
+LOADED: set[str] = set()
+"""The keys of the tables :func:`block` has read (a test checks that no table of the file is left unused)."""
+
+
+@functools.cache
+def _tables() -> dict[str, dict]:
+    with LAYOUTS_FILE.open("rb") as f:
+        return tomllib.load(f)
+
+
+def _field_size(spec: int | str, sizes: Mapping[str, int], where: str) -> int:
+    """A field's size from its TOML entry: an integer, a size name, or a product such as ``"3*n_laws"``."""
+    if isinstance(spec, int):
+        return spec
+    total = 1
+    for factor in str(spec).replace(" ", "").split("*"):
+        if factor.isdigit():
+            total *= int(factor)
+        elif factor in sizes:
+            total *= int(sizes[factor])
+        else:
+            raise KeyError(f"{where}: size {spec!r} names {factor!r}, which is not among the given sizes "
+                           f"{sorted(sizes)}")
+    return total
+
+
+def block(key: str, **sizes: int) -> Block:
+    """The block ``key`` of :data:`LAYOUTS_FILE`, its symbolic field sizes taken from ``sizes``.
+
+    Each TOML table has a ``title`` (the block's name) and ``fields``, rows of ``[name, size, unit, doc]`` in array
+    order, where ``size`` is an integer, a name given in ``sizes`` or a product of those (``"4*mean_samples"``).
+    """
+    tables = _tables()
+    if key not in tables:
+        raise KeyError(f"{LAYOUTS_FILE.name} has no block {key!r}; blocks: {sorted(tables)}")
+    spec = tables[key]
+    LOADED.add(key)
+    rows = []
+    for row in spec["fields"]:
+        if len(row) != 4:
+            raise ValueError(f"{LAYOUTS_FILE.name} [{key}]: a field row is [name, size, unit, doc], got {row!r}")
+        name, size, unit, doc = row
+        rows.append(Field(name, _field_size(size, sizes, f"{LAYOUTS_FILE.name} [{key}].{name}"), unit, doc))
+    return Block(spec["title"], rows)
+
+
 # --- The 10 torque-controlled joints, in the order used by every joint-indexed array -------------------------------
 JOINT_NAMES: tuple[str, ...] = (
     "hip_r", "knee_r", "ankle_r",
@@ -131,35 +188,7 @@ J_HIP_R, J_KNEE_R, J_ANKLE_R, J_HIP_L, J_KNEE_L, J_ANKLE_L, J_SH_R, J_ELB_R, J_S
 
 # --- Sensors: what the controller (and the metrics) read each 1 ms tick (constants S_*, N_SENSORS) ---------------
 # All values are noise-free and taken from the true model state after the physics tick.
-SENSORS = Block("sensors", (
-    Field("t", 1, "s", "simulation time"),
-    Field("q", N_JOINTS, "rad", "joint angles, JOINT_NAMES order"),
-    Field("dq", N_JOINTS, "rad/s", "joint rates"),
-    Field("torso_pitch", 1, "rad", "world pitch of the torso body (DWYTorso) = waist pitch + WaistSag, + forward"),
-    Field("torso_rate", 1, "rad/s", "its rate"),
-    Field("waist_pitch", 1, "rad", "floating-base (waist) pitch, + forward lean"),
-    Field("waist_rate", 1, "rad/s", "its rate"),
-    Field("waist_x", 1, "m", "waist origin (hip-axis level, between the hips) world x"),
-    Field("waist_z", 1, "m", "its world z"),
-    Field("waist_vx", 1, "m/s", "its forward velocity"),
-    Field("waist_vz", 1, "m/s", "its vertical velocity"),
-    Field("waistsag_q", 1, "rad", "WaistSag joint angle (held at 0 by its SEA loop)"),
-    Field("waistsag_dq", 1, "rad/s", "its rate"),
-    Field("f_sole_r", 1, "N", "vertical ground force on the right sole plate, >= 0 (sum of its contact points)"),
-    Field("f_toe_r", 1, "N", "on the right toe plate"),
-    Field("f_sole_l", 1, "N", "on the left sole plate"),
-    Field("f_toe_l", 1, "N", "on the left toe plate"),
-    Field("q_toe_r", 1, "rad", "passive right toe angle, + = toe plate rotated down relative to the sole"),
-    Field("q_toe_l", 1, "rad", "passive left toe angle"),
-    Field("sole_x_r", 1, "m", "world x of the right sole point under the ankle (foot frame (0, 0, -0.1))"),
-    Field("sole_z_r", 1, "m", "its world z"),
-    Field("sole_x_l", 1, "m", "world x of the left sole point"),
-    Field("sole_z_l", 1, "m", "its world z"),
-    Field("fx_sole_r", 1, "N", "horizontal ground force on the right sole plate (diagnostics)"),
-    Field("fx_toe_r", 1, "N", "on the right toe plate"),
-    Field("fx_sole_l", 1, "N", "on the left sole plate"),
-    Field("fx_toe_l", 1, "N", "on the left toe plate"),
-))
+SENSORS = block("sensors", n_joints=N_JOINTS)
 SENSORS.export(globals(), "S_", "N_SENSORS")
 
 # --- Muscles: the 24 sagittal muscles, MUSCLE_NAMES order ----------------------------------------------------------
@@ -183,36 +212,7 @@ SPEED_LAW_NAMES: tuple[str, ...] = ("tau", "k_HFL1", "k_HFL2", "k_HAM", "G_VAS",
 N_LAWS = 8
 
 # --- Controller outputs: written by controller_tick every tick (constants C_*, N_COUT) -----------------------------
-COUT = Block("controller outputs", (
-    Field("tau_ref", N_JOINTS, "N·m", "torque references, JOINT_NAMES order (muscle torques + soft limits)"),
-    Field("stim", N_MUSCLES, "-", "stimulations after clamping (and noise), MUSCLE_NAMES order"),
-    Field("act", N_MUSCLES, "-", "activations"),
-    Field("lce", N_MUSCLES, "m", "contractile lengths"),
-    Field("vce", N_MUSCLES, "m/s", "contractile velocities, < 0 = shortening"),
-    Field("fm", N_MUSCLES, "N", "muscle (= series-element) forces F_m"),
-    Field("fce", N_MUSCLES, "N", "contractile-element forces (energy only)"),
-    Field("stance_r", 1, "-", "1.0 if the controller's contact-based state machine says stance, else 0.0"),
-    Field("stance_l", 1, "-", "left leg"),
-    Field("strike_r", 1, "-", "1.0 on the tick a right strike is detected, else 0.0"),
-    Field("strike_l", 1, "-", "left strike"),
-    Field("takeoff_r", 1, "-", "1.0 on the tick a right take-off is detected"),
-    Field("takeoff_l", 1, "-", "left take-off"),
-    Field("n_strikes", 1, "-", "strike counter n_s"),
-    Field("flight", 1, "-", "1.0 if both legs are in (controller) swing"),
-    Field("support_r", 1, "-", "support flag s_R"),
-    Field("cpg_x", 6, "-", "Matsuoka firing states x1..x6"),
-    Field("pred_err_mean", 1, "s",
-          "running mean of the strike-prediction error ē (docs/controller.md#strike-prediction-error)"),
-    Field("pred_err_count", 1, "-", "number of closed prediction events"),
-    Field("torso_pitch_est", 1, "rad", "controller's (non-delayed) torso pitch estimate"),
-    Field("v_ref_eff", 1, "m/s", "target speed fed to the speed laws this tick (v_c before the 6th strike)"),
-    Field("laws", N_LAWS, "phys.", "current speed-law values, SPEED_LAW_NAMES order"),
-    Field("d_tilde_r", 1, "-", "COM–foot distance d~ (docs/controller.md#com-foot-distance)"),
-    Field("d_tilde_l", 1, "-", "left leg"),
-    Field("cpg_phase_r", 1, "-",
-          "CPG phase 1..4 of the right leg (docs/controller.md#leg-phases-from-the-cpg), 0 if none"),
-    Field("cpg_phase_l", 1, "-", "left leg"),
-))
+COUT = block("controller_outputs", n_joints=N_JOINTS, n_muscles=N_MUSCLES, n_laws=N_LAWS)
 COUT.export(globals(), "C_", "N_COUT")
 
 # --- Physics status codes returned by physics_tick ------------------------------------------------------------------

@@ -37,7 +37,7 @@ from .control.controller import (
     stim_noise_nodes,
 )
 from .fidelity import FIDELITIES
-from .layout import Block, Field
+from .layout import block
 from .params import ControllerParams
 from .task.fitness import EpisodeMetrics, FitnessResult
 from .task.fitness_accumulators import metrics_update, running_mean_command, running_mean_speed, speed_error_sums
@@ -62,14 +62,7 @@ N_NOISY_ACTUATORS = N_NOISY
 SEA hinges (body.actuators.N_NOISY)."""
 
 
-DISTURBANCES = Block("per-run disturbance switches", (
-    Field("stim_noise", 1, "-",
-          "1.0: the stimulation noise nodes act (docs/controller.md#stimulation-noise-and-bounds)"),
-    Field("ground", 1, "-", "1.0: the training ground grows (docs/model.md#training-ground)"),
-    Field("ground_t_start", 1, "s", "when its bumps start growing"),
-    Field("ground_t_final", 1, "s", "when they reach their full height"),
-    Field("ground_h_max", 1, "m", "their full height"),
-))
+DISTURBANCES = block("disturbances")
 """The float64 switches array of :func:`_advance_kernel`."""
 _D_STIM_NOISE, _D_GROUND, _D_GROUND_T_START, _D_GROUND_T_FINAL, _D_GROUND_H_MAX = DISTURBANCES.offsets()
 DISTURBANCES.export(globals(), "_D_")

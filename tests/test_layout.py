@@ -66,3 +66,24 @@ def test_the_kernel_modules_offsets_are_generated_from_their_blocks(module, bloc
         assert getattr(module, name) == offset, name
     sizes = [f.size for f in block.fields]
     assert list(block.offsets()) == list(np.cumsum([0, *sizes[:-1]]))
+
+
+def test_every_table_of_the_layout_file_is_read_by_the_package():
+    import tomllib
+
+    import coman_run_env.env  # noqa: F401  (imports every module that owns a block)
+
+    with L.LAYOUTS_FILE.open("rb") as f:
+        tables = tomllib.load(f)
+    assert set(tables) == L.LOADED
+    for key, spec in tables.items():
+        assert set(spec) == {"title", "fields"}, key
+
+
+def test_a_symbolic_size_is_resolved_from_the_given_sizes_and_a_missing_one_is_named():
+    b = L.block("gait_state", mean_samples=3)
+    assert b.field("buf").size == 12
+    with pytest.raises(KeyError, match="mean_samples"):
+        L.block("gait_state")
+    with pytest.raises(KeyError, match="no block 'nope'"):
+        L.block("nope")

@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
-from ..layout import Block, Field
+from ..layout import block
 from ..params import SPEED, ControllerParams
 from . import cpg as C
 from . import delays as D
@@ -76,26 +76,9 @@ class StimNoise(NamedTuple):
 STIM_NOISE = StimNoise()
 
 # ------------------------------------------------------------------------------------------------- cp layout
-CONSTANTS = Block("controller constants cp", (
-    Field("laws", 3 * L.N_LAWS, "phys.", "speed-law coefficients (K, L, M) per law, SPEED_LAW_NAMES order"),
-    Field("theta_ref", 1, "rad", "effective θ_ref (≥ 0.005)"),
-    Field("phi_h_ref", 1, "rad", "effective φ_h,ref (convention applied)"),
-    Field("k_phi_k", 1, "1/rad", "k_φ,k (≥ 0)"),
-    Field("v_c", 1, "m/s", "speed-law centre"),
-    Field("cpg_head", 1, "-", "1.0 = HEAD CPG input variant"),
-    Field("n_switch", 1, "-", "strikes before the speed laws use v_ref (6)"),
-    Field("law_override", 1, "-", "law override mode LAW_OVERRIDE_* (NeuromuscularController.override_speed_laws)"),
-    Field("min_stance", 1, "s", "shortest stance before a take-off (ControllerParams.min_stance)"),
-    Field("v_hat_alpha", 1, "-", "Δt / SPEED.speed_estimate_tau: per-tick update of the speed estimate v̂"),
-    Field("laws_override", 3 * L.N_LAWS, "phys.", "coefficients used instead of 'laws' while the override is on"),
-    Field("v_residual", 1, "m/s", "residual added to the shaped reference after the reference stages (0: none)"),
-    Field("law_residual", L.N_LAWS, "phys.", "residuals added to the 8 law outputs after the τ stages (0: none)"),
-    Field("cpg", len(C.CPG_CONST_NAMES), "-", "CPG constants (cpg.CPG_CONST_NAMES)"),
-    Field("reflex", len(R.REFLEX_PARAM_NAMES), "-", "reflex constants (reflexes.REFLEX_PARAM_NAMES)"),
-    Field("muscle_table", M.TAB_SIZE, "-", "muscle table (muscles.build_muscle_table)"),
-    Field("soft_limits", 3 * L.N_JOINTS, "-", "soft-limit table (muscles.build_soft_limit_table)"),
-    Field("kinematic_model", G.KIN_SIZE, "-", "internal kinematic model (gait_state.build_kinematic_table)"),
-))
+CONSTANTS = block("controller_constants", n_laws=L.N_LAWS, n_cpg_constants=len(C.CPG_CONST_NAMES),
+                  n_reflex_params=len(R.REFLEX_PARAM_NAMES), tab_size=M.TAB_SIZE,
+                  n_joints=L.N_JOINTS, kin_size=G.KIN_SIZE)
 """The fixed part of ``cp``; the reference pipeline's stage table (control.reference) follows it, at CP_STAGES."""
 (CP_LAWS, CP_THETA_REF, CP_PHI_H_REF, CP_K_PHI_K, CP_V_C, CP_CPG_HEAD, CP_N_SWITCH, CP_LAW_OVERRIDE, CP_MIN_STANCE,
  CP_V_HAT_ALPHA, CP_LAWS_OVERRIDE, CP_V_RESIDUAL, CP_LAW_RESIDUAL, CP_CPG, CP_REFLEX, CP_MUSCLE_TABLE, CP_SOFT_LIMITS,
@@ -109,21 +92,10 @@ CP_MUSCLE, CP_SOFT, CP_KIN = CP_MUSCLE_TABLE, CP_SOFT_LIMITS, CP_KINEMATIC_MODEL
 DL_N = D.DELAY_L.buffer_len
 DM_N = D.DELAY_M.buffer_len
 DS_N = D.DELAY_S.buffer_len
-STATE = Block("controller state cs", (
-    Field("tick", 1, "-", "ticks done so far"),
-    Field("gait", G.GS_SIZE, "-", "gait state machine (gait_state.G_*)"),
-    Field("cpg", C.CPG_SIZE, "-", "CPG state (cpg.C_*)"),
-    Field("delay_l", DL_N * len(D.L_SIGNALS), "phys.", "L-class delay buffers, delays.L_SIGNALS order"),
-    Field("delay_m", DM_N * len(D.M_SIGNALS), "phys.", "M-class delay buffers, delays.M_SIGNALS order"),
-    Field("delay_s", DS_N * len(D.S_SIGNALS), "phys.", "S-class delay buffers, delays.S_SIGNALS order"),
-    Field("muscles", M.STATE_SIZE, "phys.", "muscle state (muscles.ST_*)"),
-    Field("soft_limits", L.N_JOINTS, "N·m", "low-passed soft-limit torques"),
-    Field("v_ref", 1, "m/s", "the shaped reference: the command after the reference stages"),
-    Field("v_hat", 1, "m/s", "speed estimate v̂: waist forward speed, low-passed"),
-    Field("context", CONTEXT.size, "-", "reference pipeline context (control.reference.CONTEXT), work space"),
-    Field("scratch", 5 * G.N_SEG, "-", "kinematics work space"),
-    Field("mwork", M.MW_SIZE, "-", "muscle work space"),
-))
+STATE = block("controller_state", gs_size=G.GS_SIZE, cpg_size=C.CPG_SIZE, dl_n=DL_N, n_l_signals=len(D.L_SIGNALS),
+              dm_n=DM_N, n_m_signals=len(D.M_SIGNALS), ds_n=DS_N, n_s_signals=len(D.S_SIGNALS),
+              state_size=M.STATE_SIZE, n_joints=L.N_JOINTS, context_size=CONTEXT.size,
+              n_seg=G.N_SEG, mw_size=M.MW_SIZE)
 """The fixed part of ``cs``; the reference stages' state follows it, at CS_STAGES."""
 (CS_TICK, CS_GAIT, CS_CPG, CS_DELAY_L, CS_DELAY_M, CS_DELAY_S, CS_MUSCLES, CS_SOFT_LIMITS, CS_V_REF, CS_V_HAT,
  CS_CONTEXT, CS_SCRATCH, CS_MWORK) = STATE.offsets()

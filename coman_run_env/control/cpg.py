@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from ..layout import Block, Field
+from ..layout import block
 
 __all__ = [
     "MatsuokaConstants", "CPG", "CPG_CONST_NAMES", "CPG_SIZE", "init_cpg_state", "matsuoka_euler", "cpg_inputs",
@@ -63,19 +63,7 @@ CPG_CONST_NAMES: tuple[str, ...] = ("beta_a", "beta_b", "beta_c", "gamma_a", "ga
 """ControllerParams names of the 13 network constants, in the order of the ``k`` array of the compiled functions."""
 K_BA, K_BB, K_BC, K_GA, K_GB, K_GC, K_EA, K_EB, K_EC, K_ED, K_EE, K_EF, K_EG = range(13)
 
-CPG_STATE = Block("CPG state (inside the controller state)", (
-    Field("x", 6, "-", "firing states x1..x6"),
-    Field("v", 6, "-", "adaptation states v1..v6"),
-    Field("fr", 1, "-", "f_R: right strike not yet taken over by N5"),
-    Field("fl", 1, "-", "f_L: left strike not yet taken over by N2"),
-    Field("last_right", 1, "-", "'last stance leg was right'"),
-    Field("pending", 1, "-", "a too-fast event is pending"),
-    Field("t_fast", 1, "s", "its time"),
-    Field("waiting", 1, "-", "a strike happened, its prediction event is not closed yet"),
-    Field("t_strike", 1, "s", "time of that strike"),
-    Field("err_mean", 1, "s", "running mean of the prediction error ē"),
-    Field("err_count", 1, "-", "number of closed events"),
-))
+CPG_STATE = block("cpg_state")
 (C_X, C_V, C_FR, C_FL, C_LAST_RIGHT, C_PENDING, C_T_FAST, C_WAITING, C_T_STRIKE, C_ERR_MEAN,
  C_ERR_COUNT) = CPG_STATE.offsets()
 CPG_SIZE = CPG_STATE.size

@@ -35,7 +35,7 @@ import numpy as np
 from numba import njit
 
 from .. import layout as L
-from ..layout import Block, Field
+from ..layout import block
 from ..params.parameter_set import PAPER_MIN_STANCE
 
 __all__ = [
@@ -257,22 +257,7 @@ def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: flo
 
 # ------------------------------------------------------------------------------------------------- state machine
 # Per-leg pairs are (right, left); force channels are (sole_r, toe_r, sole_l, toe_l).
-GAIT_STATE = Block("gait state (inside the controller state)", (
-    Field("stance", 2, "-", "1.0 = stance"),
-    Field("t_strike", 2, "s", "time of the leg's last strike"),
-    Field("t_takeoff", 2, "s", "time of the leg's last recorded take-off"),
-    Field("t_contact", 2, "s", "time of the leg's last tick with contact"),
-    Field("n_strikes", 1, "-", "strike counter n_s"),
-    Field("support_r", 1, "-", "support flag s_R"),
-    Field("ev_strike", 2, "-", "strike detected on this tick"),
-    Field("ev_takeoff", 2, "-", "take-off detected on this tick"),
-    Field("f_inst", 4, "N", "clamped |F_z| of the last filtered tick"),
-    Field("f_mean", 4, "N", "their running means over GAIT.mean_samples"),
-    Field("f_sum", 4, "N", "running sums"),
-    Field("pitch", 2, "rad", "foot pitch of the last kinematics call"),
-    Field("buf_head", 1, "-", "running-mean ring-buffer write slot"),
-    Field("buf", 4 * GAIT.mean_samples, "N", "the ring buffers, 4 channels × GAIT.mean_samples"),
-))
+GAIT_STATE = block("gait_state", mean_samples=GAIT.mean_samples)
 (G_STANCE, G_T_STRIKE, G_T_TAKEOFF, G_T_CONTACT, G_N_STRIKES, G_SUPPORT_R, G_EV_STRIKE, G_EV_TAKEOFF, G_F_INST,
  G_F_MEAN, G_F_SUM, G_PITCH, G_BUF_HEAD, G_BUF) = GAIT_STATE.offsets()
 GS_SIZE = GAIT_STATE.size

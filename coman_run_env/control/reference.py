@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit
 
-from ..layout import Block, Field
+from ..layout import block
 from ..params.reference import CommandLead, LeadLimit, Stage, TauFeedback
 from . import muscles as M
 from .speed_laws import speed_law_value
@@ -33,27 +33,12 @@ PHASE_REFERENCE = 0       # stages acting on the reference, before the speed law
 PHASE_TAU = 1             # stages acting on τ, after the speed laws
 _PHASES = {"reference": PHASE_REFERENCE, "tau": PHASE_TAU}
 
-CONTEXT = Block("reference pipeline context", (
-    Field("v", 1, "m/s", "reference: the command on entry, the shaped reference after the reference stages"),
-    Field("v_hat", 1, "m/s", "speed estimate v̂ of this tick (updated with this tick's v_x before any stage)"),
-    Field("v_hat_prev", 1, "m/s", "speed estimate v̂ of the previous tick (v_x at the first tick)"),
-    Field("tick", 1, "-", "controller ticks done before this one"),
-    Field("v_c", 1, "m/s", "speed-law centre"),
-    Field("tau", 1, "s", "CPG time constant τ (τ stages: in and out)"),
-    Field("tau_v", 1, "s", "τ's law at the shaped reference, before any τ stage"),
-    Field("on_laws", 1, "-", "1.0 from the 6th strike on while the set's own laws act (no override), else 0.0"),
-))
+CONTEXT = block("reference_context")
 RC_V, RC_V_HAT, RC_V_HAT_PREV, RC_TICK, RC_V_C, RC_TAU, RC_TAU_V, RC_ON_LAWS = CONTEXT.offsets()
 RC_SIZE = CONTEXT.size
 CONTEXT.export(globals(), "RC_", "RC_SIZE")
 
-STAGE_HEADER = Block("reference stage header", (
-    Field("kind", 1, "-", "stage kind code (KIND_*)"),
-    Field("phase", 1, "-", "PHASE_REFERENCE or PHASE_TAU"),
-    Field("n_params", 1, "-", "length of the parameter block that follows the header"),
-    Field("state_at", 1, "-", "offset of the stage's state in the pipeline state block"),
-    Field("state_size", 1, "-", "length of that state"),
-))
+STAGE_HEADER = block("reference_stage_header")
 SH_KIND, SH_PHASE, SH_N_PARAMS, SH_STATE_AT, SH_STATE_SIZE = STAGE_HEADER.offsets()
 SH_SIZE = STAGE_HEADER.size
 STAGE_HEADER.export(globals(), "SH_", "SH_SIZE")
@@ -154,10 +139,10 @@ def stage_table(stages: Sequence[Stage]) -> tuple[np.ndarray, int]:
     at = 0
     for stage in stages:
         try:
-            kind, block = _KINDS[type(stage)]
+            kind, encode = _KINDS[type(stage)]
         except KeyError:
             raise TypeError(f"no compiled step for reference stage {stage!r}") from None
-        params, size = block(stage)
+        params, size = encode(stage)
         header = np.zeros(SH_SIZE)
         header[[SH_KIND, SH_PHASE, SH_N_PARAMS, SH_STATE_AT, SH_STATE_SIZE]] = (
             kind, _PHASES[stage.ACTS_ON], len(params), at, size)

@@ -71,7 +71,7 @@ import numpy as np
 from numba import njit
 
 from coman_run_env import layout
-from coman_run_env.layout import Block, Field
+from coman_run_env.layout import block
 from coman_run_env.task import gait_features as gf
 from coman_run_env.task import metabolics as met
 
@@ -82,43 +82,7 @@ FC_SPEED, FC_CPG, FC_POSTURE, FC_TIME, FC_DISTANCE, FC_FLIGHT, FC_ENERGY = range
 RING_N = 1001           # waist-x / command-integral ring buffer: 1 s span at 1 ms ticks (+1 sample)
 CONTROL_DT = 0.001      # metrics update period = controller tick [s] (docs/controller.md#tick-order)
 
-CONSTANTS = Block("fitness constants mc", (
-    Field("t_final", 1, "s", "run horizon"),
-    Field("dt", 1, "s", "metrics update period"),
-    Field("constant_cmd", 1, "-", "1.0: the command is declared constant (original speed formula unless it changes)"),
-    Field("track_raw", 1, "-", "1.0: time-varying reference = raw command; 0.0: 1 s mean of the command"),
-    Field("speed_beta", 1, "-", "β of the speed term"),
-    Field("speed_alpha", 1, "s²/m²", "α of the speed term"),
-    Field("speed_flat", 1, "m/s", "its flat-top half-width"),
-    Field("speed_x_start", 1, "m", "waist x that starts the speed mean"),
-    Field("cpg_beta", 1, "-", "β of the CPG term"),
-    Field("cpg_alpha", 1, "s⁻²", "its α"),
-    Field("cpg_x_start", 1, "m", "waist x that starts it"),
-    Field("post_beta", 1, "-", "β of the posture term"),
-    Field("post_alpha", 1, "unit⁻²", "its α, per (posture unit)²"),
-    Field("post_flat", 1, "unit", "its flat-top half-width, in the posture unit"),
-    Field("post_scale", 1, "unit/rad", "posture unit per rad: 1 (code) or 180/π (paper)"),
-    Field("post_x_start", 1, "m", "waist x that starts the posture mean"),
-    Field("time_gamma", 1, "-", "γ of the time term"),
-    Field("dist_gamma", 1, "-", "γ of the distance term"),
-    Field("dist_slope", 1, "m⁻¹", "its slope"),
-    Field("dist_min_height", 1, "m", "waist-to-lowest-sole height gate of the distance"),
-    Field("fl_beta", 1, "-", "β of the flight term"),
-    Field("fl_alpha", 1, "-", "its α"),
-    Field("fl_target", 1, "-", "saturation level of p_f"),
-    Field("fl_x_start", 1, "m", "waist x that starts the flight ratio"),
-    Field("fl_stale", 1, "-", "1.0: p_f recomputed only on flight ticks (the code's quirk)"),
-    Field("e_beta", 1, "-", "β of the energy term"),
-    Field("e_alpha", 1, "(m·kg)²/J²", "its α"),
-    Field("e_x_start", 1, "m", "waist x that starts the energy (also subtracted in the denominator)"),
-    Field("e_mass", 1, "kg", "the controller's hard-coded mass"),
-    Field("e_n_muscles", 1, "-", "sagittal muscles in the fitness energy: 24 (code) or 16 (paper, legs only)"),
-    Field("e_held_rate", 1, "W", "constant rate of the 26 held-joint muscles (0 in the paper variant)"),
-    Field("m", layout.N_MUSCLES, "kg", "muscle masses m_mtu, layout.MUSCLE_NAMES order"),
-    Field("lam", layout.N_MUSCLES, "-", "slow-twitch fractions λ"),
-    Field("lopt", layout.N_MUSCLES, "m", "optimal lengths l_opt"),
-    Field("gf", gf.N_GF_MC, "-", "gait-feature analysis constants (task.gait_features)"),
-))
+CONSTANTS = block("fitness_constants", n_muscles=layout.N_MUSCLES, n_gf_mc=gf.N_GF_MC)
 """The constants array ``mc`` of :func:`metrics_update`."""
 (MC_T_FINAL, MC_DT, MC_CONSTANT_CMD, MC_TRACK_RAW, MC_SPEED_BETA, MC_SPEED_ALPHA, MC_SPEED_FLAT, MC_SPEED_X_START,
  MC_CPG_BETA, MC_CPG_ALPHA, MC_CPG_X_START, MC_POST_BETA, MC_POST_ALPHA, MC_POST_FLAT, MC_POST_SCALE,
@@ -128,41 +92,7 @@ CONSTANTS = Block("fitness constants mc", (
 N_MC = CONSTANTS.size
 CONSTANTS.export(globals(), "MC_", "N_MC")
 
-STATE = Block("fitness accumulators ms", (
-    Field("frozen", 1, "-", "1.0 once the run ended (status != 0)"),
-    Field("status", 1, "-", "the layout.ST_* code that ended it"),
-    Field("n_ticks", 1, "-", "accumulated ticks"),
-    Field("t_last", 1, "s", "time of the last accumulated tick"),
-    Field("t_end", 1, "s", "t_end of the time term"),
-    Field("x_last", 1, "m", "waist x at the last accumulated tick"),
-    Field("v_first", 1, "m/s", "command at the first tick (v_ref of the constant-command formula)"),
-    Field("v_last", 1, "m/s", "command at the last tick"),
-    Field("cmd_changed", 1, "-", "1.0 if the command ever differed from v_first"),
-    Field("spd_started", 1, "-", "1.0 once the speed mean started"),
-    Field("spd_x0", 1, "m", "waist x at the speed start"),
-    Field("spd_t0", 1, "s", "time of the speed start"),
-    Field("spd_sq_sum", 1, "m²/s²", "Σ e² of the time-varying formula"),
-    Field("spd_n", 1, "-", "ticks in that sum"),
-    Field("cmd_int", 1, "m", "∫ command dt"),
-    Field("ring_head", 1, "-", "index of the newest ring sample"),
-    Field("ring_count", 1, "-", "valid ring samples (≤ RING_N)"),
-    Field("ring_x", RING_N, "m", "waist x samples"),
-    Field("ring_c", RING_N, "m", "command-integral samples"),
-    Field("cpg_started", 1, "-", "1.0 once the CPG term counts"),
-    Field("cpg_err", 1, "s", "latest ē"),
-    Field("post_n", 1, "-", "posture samples"),
-    Field("post_mean", 1, "rad", "θ̄"),
-    Field("dist_d", 1, "m", "d, the running maximum reach"),
-    Field("fl_started", 1, "-", "1.0 once the flight ratio counts"),
-    Field("fl_n_elapsed", 1, "-", "ticks since the flight start (inclusive)"),
-    Field("fl_n_flight", 1, "-", "flight ticks among them"),
-    Field("fl_p", 1, "-", "p_f as scored"),
-    Field("e_total", 1, "J", "E: fitness energy"),
-    Field("e_started", 1, "-", "1.0 once the energy term counts"),
-    Field("e_start", 1, "J", "E(t₃)"),
-    Field("e_leg", 1, "J", "energy of the 16 sagittal leg muscles since t = 0 (diagnostic)"),
-    Field("gf", gf.N_GF_MS, "-", "gait-feature analysis state (task.gait_features)"),
-))
+STATE = block("fitness_state", ring_n=RING_N, n_gf_ms=gf.N_GF_MS)
 """The accumulator array ``ms`` of :func:`metrics_update`."""
 (MS_FROZEN, MS_STATUS, MS_N_TICKS, MS_T_LAST, MS_T_END, MS_X_LAST, MS_V_FIRST, MS_V_LAST, MS_CMD_CHANGED,
  MS_SPD_STARTED, MS_SPD_X0, MS_SPD_T0, MS_SPD_SQ_SUM, MS_SPD_N, MS_CMD_INT, MS_RING_HEAD, MS_RING_COUNT, MS_RING_X,

@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from coman_run_env import layout
-from coman_run_env.layout import Block, Field
+from coman_run_env.layout import block
 from coman_run_env.validation import check_choice
 
 
@@ -110,23 +110,7 @@ class FeatureWindows:
 DEFAULT_WINDOWS = FeatureWindows()
 
 # --- Constants block (indices relative to the block start) ---------------------------------------------------------
-GF_CONSTANTS = Block("gait-feature constants (inside the fitness constants)", (
-    Field("t0", 1, "s", "start of the statistics window"),
-    Field("t1", 1, "s", "its end"),
-    Field("flight_t0", 1, "s", "start of the flight accumulation"),
-    Field("speed_by_t", 1, "-", "0: speed window in waist x [m]; 1: in time [s]"),
-    Field("speed_a", 1, "m|s", "start of the speed window"),
-    Field("speed_b", 1, "m|s", "its end"),
-    Field("f_strike", 1, "N", "vertical force that makes a strike (ANALYSIS_CONTACT)"),
-    Field("min_after_to", 1, "s", "a strike needs this long since the take-off"),
-    Field("max_pitch", 1, "rad", "a strike needs the foot pitch below this"),
-    Field("f_takeoff", 1, "N", "vertical force below which a take-off can happen"),
-    Field("min_after_strike", 1, "s", "a take-off needs this long since the strike"),
-    Field("no_force", 1, "s", "a take-off needs this long since the last recent force"),
-    Field("f_recent", 1, "N", "force that counts as a recent contact (refreshes t_force)"),
-    Field("mass", 1, "kg", "mass that normalises the energy feature"),
-    Field("dt", 1, "s", "update period"),
-))
+GF_CONSTANTS = block("gait_feature_constants")
 (GF_MC_T0, GF_MC_T1, GF_MC_FLIGHT_T0, GF_MC_SPEED_BY_T, GF_MC_SPEED_A, GF_MC_SPEED_B, GF_MC_F_STRIKE,
  GF_MC_MIN_AFTER_TO, GF_MC_MAX_PITCH, GF_MC_F_TAKEOFF, GF_MC_MIN_AFTER_STRIKE, GF_MC_NO_FORCE, GF_MC_F_RECENT,
  GF_MC_MASS, GF_MC_DT) = GF_CONSTANTS.offsets()
@@ -134,43 +118,13 @@ N_GF_MC = GF_CONSTANTS.size
 GF_CONSTANTS.export(globals(), "GF_MC_", "N_GF_MC")
 
 # --- State block (indices relative to the block start) -------------------------------------------------------------
-GF_LEG = Block("gait-feature state of one leg", (
-    Field("stance", 1, "-", "1.0 analysis stance, 0.0 swing"),
-    Field("t_strike", 1, "s", "time of the last strike"),
-    Field("t_takeoff", 1, "s", "time of the last take-off"),
-    Field("t_force", 1, "s", "last time F_z ≥ 5 N"),
-    Field("has_strike", 1, "-", "1.0 once a strike was detected"),
-    Field("x_strike", 1, "m", "sole-point x at the last strike"),
-    Field("n_strikes", 1, "-", "strikes detected on this leg"),
-))
+GF_LEG = block("gait_feature_leg")
 (GF_LEG_STANCE, GF_LEG_T_STRIKE, GF_LEG_T_TAKEOFF, GF_LEG_T_FORCE, GF_LEG_HAS_STRIKE, GF_LEG_X_STRIKE,
  GF_LEG_N_STRIKES) = GF_LEG.offsets()
 GF_LEG_STRIDE = GF_LEG.size
 GF_LEG.export(globals(), "GF_LEG_", "GF_LEG_STRIDE")
 
-GF_STATE = Block("gait-feature state (inside the fitness accumulators)", (
-    Field("leg", 2 * GF_LEG.size, "-", "the right leg's GF_LEG block, then the left leg's"),
-    Field("period_sum", 1, "s", "Σ stride periods of sampled strides"),
-    Field("length_sum", 1, "m", "Σ stride lengths"),
-    Field("stride_n", 1, "-", "number of sampled strides (either leg)"),
-    Field("flight_acc", 1, "s", "flight time since the last right strike"),
-    Field("ds_acc", 1, "s", "double-support time since the last right strike"),
-    Field("flight_ratio_sum", 1, "-", "Σ flight ratios of sampled right strides"),
-    Field("ds_ratio_sum", 1, "-", "Σ double-support ratios"),
-    Field("ratio_n", 1, "-", "number of sampled right strides"),
-    Field("spd_a_set", 1, "-", "1.0 once the speed window's start was passed"),
-    Field("spd_a_x", 1, "m", "waist x there"),
-    Field("spd_a_t", 1, "s", "time there"),
-    Field("spd_b_set", 1, "-", "1.0 once the speed window's end was passed"),
-    Field("spd_b_x", 1, "m", "waist x there"),
-    Field("spd_b_t", 1, "s", "time there"),
-    Field("energy", 1, "J", "leg-muscle energy accumulated for t0 < t ≤ t1"),
-    Field("xa", 1, "m", "waist x at the last tick with t ≤ t0"),
-    Field("xa_set", 1, "-", "1.0 once xa is set"),
-    Field("xb", 1, "m", "waist x at the last tick with t0 < t ≤ t1"),
-    Field("xb_set", 1, "-", "1.0 once xb is set"),
-    Field("t_last", 1, "s", "time of the last analysed tick"),
-))
+GF_STATE = block("gait_feature_state", leg_size=GF_LEG.size)
 (GF_MS_LEG, GF_MS_PERIOD_SUM, GF_MS_LENGTH_SUM, GF_MS_STRIDE_N, GF_MS_FLIGHT_ACC, GF_MS_DS_ACC,
  GF_MS_FLIGHT_RATIO_SUM, GF_MS_DS_RATIO_SUM, GF_MS_RATIO_N, GF_MS_SPD_A_SET, GF_MS_SPD_A_X, GF_MS_SPD_A_T,
  GF_MS_SPD_B_SET, GF_MS_SPD_B_X, GF_MS_SPD_B_T, GF_MS_ENERGY, GF_MS_XA, GF_MS_XA_SET, GF_MS_XB, GF_MS_XB_SET,
