@@ -55,19 +55,6 @@ __all__ = [
 ]
 
 
-# --- compiled-kernel copies of the scalar constants (numba freezes module-level floats at compile time)
-_EPS_REF = HILL.eps_ref
-_W = HILL.w
-_C = HILL.c
-_K = HILL.K
-_N = HILL.N
-_ECC = HILL.ecc_factor
-_EPS_BE = HILL.eps_be
-_EPS_PE = HILL.eps_pe
-_LMIN = HILL.l_min_factor
-_FL_FLOOR = HILL.f_l_floor
-_FV_MAX = HILL.f_v_max
-
 # --- the flat muscle table in ``cp``: per muscle [F_max, v_max, l_opt, l_slack, n_arms, arm0(9), arm1(9),
 #     derived constants(7)], arm = [joint index (layout.JOINT_NAMES), law (0 const, 1 cos, 2 scaled cos), r0, φ_max,
 #     φ_ref, ρ, s, k, sin(k (φ_ref − φ_max)), cos φ_max, sin φ_max] (angles in rad); derived = [1/l_slack,
@@ -155,9 +142,9 @@ def init_muscle_state() -> np.ndarray:
 @njit(cache=True)
 def force_length(l_ce: float, l_opt: float) -> float:
     """f_l = max(0.001, exp(c |(l_ce − l_opt)/(w l_opt)|³)) [-]."""
-    d = abs((l_ce - l_opt) / (_W * l_opt))
-    v = math.exp(_C * d * d * d)
-    return v if v > _FL_FLOOR else _FL_FLOOR
+    d = abs((l_ce - l_opt) / (HILL.w * l_opt))
+    v = math.exp(HILL.c * d * d * d)
+    return v if v > HILL.f_l_floor else HILL.f_l_floor
 
 
 @njit(cache=True)
@@ -165,7 +152,7 @@ def series_force(l_se: float, l_slack: float, F_max: float) -> float:
     """F_se = F_max (ε/ε_ref)² for ε = (l_se − l_slack)/l_slack > 0, else 0 [N]."""
     eps = (l_se - l_slack) / l_slack
     if eps > 0.0:
-        r = eps / _EPS_REF
+        r = eps / HILL.eps_ref
         return F_max * r * r
     return 0.0
 
@@ -173,9 +160,9 @@ def series_force(l_se: float, l_slack: float, F_max: float) -> float:
 @njit(cache=True)
 def buffer_force(l_ce: float, l_opt: float, F_max: float) -> float:
     """F_be = F_max ((l_min − l_ce)/(ε_BE l_opt))² for l_ce ≤ l_min = 0.44 l_opt, else 0 [N]."""
-    l_min = _LMIN * l_opt
+    l_min = HILL.l_min_factor * l_opt
     if l_ce <= l_min:
-        r = (l_min - l_ce) / (_EPS_BE * l_opt)
+        r = (l_min - l_ce) / (HILL.eps_be * l_opt)
         return F_max * r * r
     return 0.0
 
@@ -184,7 +171,7 @@ def buffer_force(l_ce: float, l_opt: float, F_max: float) -> float:
 def parallel_force(l_ce: float, l_opt: float, F_max: float) -> float:
     """F_pe = F_max ((l_ce − l_opt)/(ε_PE l_opt))² for l_ce > l_opt, else 0 [N]."""
     if l_ce > l_opt:
-        r = (l_ce - l_opt) / (_EPS_PE * l_opt)
+        r = (l_ce - l_opt) / (HILL.eps_pe * l_opt)
         return F_max * r * r
     return 0.0
 
@@ -193,8 +180,8 @@ def parallel_force(l_ce: float, l_opt: float, F_max: float) -> float:
 def ce_velocity(f_v: float, v_max: float) -> float:
     """Normalised CE velocity v̂ [l_opt/s] (+ = lengthening) from the force–velocity factor f_v ∈ [0, 1.5]."""
     if f_v < 1.0:
-        return -v_max * (1.0 - f_v) / (1.0 + _K * f_v)
-    return -v_max * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+        return -v_max * (1.0 - f_v) / (1.0 + HILL.K * f_v)
+    return -v_max * (f_v - 1.0) / (HILL.ecc_factor * HILL.K * (f_v - HILL.N) + 1.0 - HILL.N)
 
 
 @njit(cache=True)
@@ -259,10 +246,10 @@ def hill_step(a_prev: float, l_ce: float, s: float, l_mtu: float, F_max: float, 
     h = dt / n_sub
     inv_ls = 1.0 / l_slack
     k_se = F_max * _SE_K
-    l_min = _LMIN * l_opt
+    l_min = HILL.l_min_factor * l_opt
     k_be = F_max * _BE_K / (l_opt * l_opt)
     k_pe = F_max * _PE_K / (l_opt * l_opt)
-    inv_wl = 1.0 / (_W * l_opt)
+    inv_wl = 1.0 / (HILL.w * l_opt)
     a_f = a * F_max
     vl = v_max * l_opt
     f_se = 0.0
@@ -282,17 +269,17 @@ def hill_step(a_prev: float, l_ce: float, s: float, l_mtu: float, F_max: float, 
         else:
             f_pe = 0.0
         d = abs(l_ce - l_opt) * inv_wl
-        x = _C * d * d * d
-        f_l = math.exp(x) if x > _LN_FL_FLOOR else _FL_FLOOR
+        x = HILL.c * d * d * d
+        f_l = math.exp(x) if x > _LN_FL_FLOOR else HILL.f_l_floor
         f_v = (f_se + f_be) / (a_f * f_l + f_pe)
-        if f_v > _FV_MAX:
-            f_v = _FV_MAX
+        if f_v > HILL.f_v_max:
+            f_v = HILL.f_v_max
         elif f_v < 0.0:
             f_v = 0.0
         if f_v < 1.0:
-            v_ce = -vl * (1.0 - f_v) / (1.0 + _K * f_v)
+            v_ce = -vl * (1.0 - f_v) / (1.0 + HILL.K * f_v)
         else:
-            v_ce = -vl * (f_v - 1.0) / (_ECC * _K * (f_v - _N) + 1.0 - _N)
+            v_ce = -vl * (f_v - 1.0) / (HILL.ecc_factor * HILL.K * (f_v - HILL.N) + 1.0 - HILL.N)
         l_ce = l_ce + v_ce * h
         if l_ce < 0.0:
             l_ce = 0.0
@@ -353,7 +340,8 @@ def exp_reduced(x: float) -> float:
     return p * (0.5 if m >= 1.0 else 1.0)
 
 
-_SAT_Q = _ECC * _K * (_FV_MAX - _N) + 1.0 - _N     # denominator of the saturated eccentric velocity (f_v = 1.5)
+# denominator of the saturated eccentric velocity (f_v = 1.5)
+_SAT_Q = HILL.ecc_factor * HILL.K * (HILL.f_v_max - HILL.N) + 1.0 - HILL.N
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -378,17 +366,18 @@ def _ce_substep(tab: np.ndarray, l_ce: float, l_mtu: float, a_f: float, i: int):
     dp = dp if dp > 0.0 else 0.0
     f_pe = tab[SOA_K_PE + i] * dp * dp
     d = abs(l_ce - l_opt) * tab[SOA_INV_WL + i]
-    x = _C * d * d * d
+    x = HILL.c * d * d * d
     above = x > _LN_FL_FLOOR
     f_l = exp_reduced(x if above else _LN_FL_FLOOR)
-    f_l = f_l if above else _FL_FLOOR
+    f_l = f_l if above else HILL.f_l_floor
     num = f_se + f_be
     den = a_f * f_l + f_pe
     den = den if num != 0.0 else 1.0
     conc = num < den
-    ecc = num < _FV_MAX * den
-    p_v = den - num if conc else (num - den if ecc else _FV_MAX - 1.0)
-    q_v = den + _K * num if conc else (_ECC * _K * (num - _N * den) + (1.0 - _N) * den if ecc else _SAT_Q)
+    ecc = num < HILL.f_v_max * den
+    p_v = den - num if conc else (num - den if ecc else HILL.f_v_max - 1.0)
+    q_v = den + HILL.K * num if conc else (
+        HILL.ecc_factor * HILL.K * (num - HILL.N * den) + (1.0 - HILL.N) * den if ecc else _SAT_Q)
     v_ce = -tab[SOA_VL + i] * p_v / q_v
     return v_ce, f_se, f_be, f_pe, num, den
 
@@ -482,7 +471,7 @@ def muscles_step_trig(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.n
         st[ST_VCE + i] = v_ce
         st[ST_FM + i] = f_se
         f_v = num / den
-        f_v = _FV_MAX if f_v > _FV_MAX else f_v
+        f_v = HILL.f_v_max if f_v > HILL.f_v_max else f_v
         f_ce = f_se + f_be - f_pe * f_v
         st[ST_FCE + i] = f_ce if f_ce > 0.0 else 0.0
     for j in range(L.N_JOINTS):

@@ -65,21 +65,14 @@ REFLEX_PARAM_NAMES: tuple[str, ...] = (
 # speed-law slots (layout.SPEED_LAW_NAMES order)
 LAW_TAU, LAW_K_HFL1, LAW_K_HFL2, LAW_K_HAM, LAW_G_VAS, LAW_G_GAS, LAW_G_SOL, LAW_G_ST = range(L.N_LAWS)
 
-_SMIN = STIM.s_min
-_SMAX = STIM.s_max
-_K_ARM = ARM.k_arm
-_K_SH = ARM.k_sh
-_THETA_SH = ARM.theta_sh
-_ELB_REF = ARM.elbow_ref
-
 
 @njit(cache=True)
 def clamp_stim(s: float) -> float:
     """clamp(S) = min(max(S, 0.01), 1)."""
-    if s < _SMIN:
-        return _SMIN
-    if s > _SMAX:
-        return _SMAX
+    if s < STIM.s_min:
+        return STIM.s_min
+    if s > STIM.s_max:
+        return STIM.s_max
     return s
 
 
@@ -143,8 +136,8 @@ def leg_stimulations(rp: np.ndarray, laws: np.ndarray, refs: tuple, state: tuple
     elif y_sw1 > 0.0 or y_sw2 > 0.0:
         s_hfl = laws[LAW_K_HFL1] * y_sw1 + laws[LAW_K_HFL2] * y_sw2
         if y_sw1 > 0.0:
-            s_glu = _SMIN
-            s_ham = _SMIN
+            s_glu = STIM.s_min
+            s_ham = STIM.s_min
         else:
             s_glu = rp[R_S0_GLU_SW] + rp[R_G_GLU] * f_glu
             s_ham = rp[R_S0_HAM_SW] + rp[R_G_HAM] * f_ham
@@ -154,9 +147,9 @@ def leg_stimulations(rp: np.ndarray, laws: np.ndarray, refs: tuple, state: tuple
         s_glu = rp[R_S0_GLU_SW] + _neg(rp[R_KP_SP_GLU] * pd_h + rp[R_KD_SP_GLU] * dqh)
         s_ham = laws[LAW_K_HAM] * y_ham
     else:
-        s_hfl = _SMIN
-        s_glu = _SMIN
-        s_ham = _SMIN
+        s_hfl = STIM.s_min
+        s_glu = STIM.s_min
+        s_ham = STIM.s_min
     out[base + L.SOL] = clamp_stim(s_sol)
     out[base + L.TA] = clamp_stim(s_ta)
     out[base + L.GAS] = clamp_stim(s_gas)
@@ -178,19 +171,19 @@ def arm_stimulations(q_hip_r: float, q_hip_l: float, q_sh_r: float, q_elb_r: flo
     """
     for side in range(2):
         if side == 0:
-            ref_sh = _K_SH * (q_hip_l - q_hip_r) - _THETA_SH
+            ref_sh = ARM.k_sh * (q_hip_l - q_hip_r) - ARM.theta_sh
             d_sh = ref_sh - q_sh_r
-            d_elb = _ELB_REF - q_elb_r
+            d_elb = ARM.elbow_ref - q_elb_r
             base = L.M_ARM_R
         else:
-            ref_sh = _K_SH * (q_hip_r - q_hip_l) - _THETA_SH
+            ref_sh = ARM.k_sh * (q_hip_r - q_hip_l) - ARM.theta_sh
             d_sh = ref_sh - q_sh_l
-            d_elb = _ELB_REF - q_elb_l
+            d_elb = ARM.elbow_ref - q_elb_l
             base = L.M_ARM_L
-        out[base + L.SET] = clamp_stim(_K_ARM * _pos(d_sh))
-        out[base + L.SFL] = clamp_stim(_K_ARM * _neg(d_sh))
-        out[base + L.EET] = clamp_stim(_K_ARM * _pos(d_elb))
-        out[base + L.EFL] = clamp_stim(_K_ARM * _neg(d_elb))
+        out[base + L.SET] = clamp_stim(ARM.k_arm * _pos(d_sh))
+        out[base + L.SFL] = clamp_stim(ARM.k_arm * _neg(d_sh))
+        out[base + L.EET] = clamp_stim(ARM.k_arm * _pos(d_elb))
+        out[base + L.EFL] = clamp_stim(ARM.k_arm * _neg(d_elb))
 
 
 @njit(cache=True)

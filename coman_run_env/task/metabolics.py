@@ -57,13 +57,6 @@ class BhargavaConstants(NamedTuple):
 
 BHARGAVA = BhargavaConstants()
 
-# Scalar copies: numba freezes module-level floats as compile-time constants.
-_ACT_SLOW = BHARGAVA.activation_slow_w_per_kg
-_ACT_FAST = BHARGAVA.activation_fast_w_per_kg
-_MAINT_SLOW = BHARGAVA.maintenance_slow_w_per_kg
-_MAINT_FAST = BHARGAVA.maintenance_fast_w_per_kg
-_SHORTENING = BHARGAVA.shortening_coefficient
-_BASAL = BHARGAVA.basal_w_per_kg
 _HALF_PI = 0.5 * math.pi
 
 
@@ -165,7 +158,8 @@ def length_factor_g(l_tilde: float) -> float:
 def activation_heat_rate(m: float, lam: float, stim: float) -> float:
     """Activation heat rate Ȧ [W] for muscle mass m [kg], slow fraction lam [-], stimulation stim [-]."""
     a = _HALF_PI * stim
-    return m * (_ACT_SLOW * lam * math.sin(a) + _ACT_FAST * (1.0 - lam) * (1.0 - math.cos(a)))
+    return m * (BHARGAVA.activation_slow_w_per_kg * lam * math.sin(a)
+                + BHARGAVA.activation_fast_w_per_kg * (1.0 - lam) * (1.0 - math.cos(a)))
 
 
 @njit(cache=True)
@@ -173,7 +167,8 @@ def maintenance_heat_rate(m: float, lam: float, act: float, l_tilde: float) -> f
     """Maintenance heat rate Ṁ [W] for activation act [-] at normalised length l_tilde [-]."""
     a = _HALF_PI * act
     return m * length_factor_g(l_tilde) * (
-        _MAINT_SLOW * lam * math.sin(a) + _MAINT_FAST * (1.0 - lam) * (1.0 - math.cos(a))
+        BHARGAVA.maintenance_slow_w_per_kg * lam * math.sin(a)
+        + BHARGAVA.maintenance_fast_w_per_kg * (1.0 - lam) * (1.0 - math.cos(a))
     )
 
 
@@ -181,14 +176,14 @@ def maintenance_heat_rate(m: float, lam: float, act: float, l_tilde: float) -> f
 def shortening_heat_rate(f_m: float, v_ce: float) -> float:
     """Shortening heat rate Ṡ [W] = 0.25·F_m·(−v_ce) while shortening (v_ce < 0 [m/s]), else 0. f_m in N."""
     if v_ce < 0.0:
-        return _SHORTENING * f_m * (-v_ce)
+        return BHARGAVA.shortening_coefficient * f_m * (-v_ce)
     return 0.0
 
 
 @njit(cache=True)
 def basal_rate(m: float) -> float:
     """Basal metabolic rate Ḃ [W] = 0.0225 W/kg · m [kg]."""
-    return _BASAL * m
+    return BHARGAVA.basal_w_per_kg * m
 
 
 @njit(cache=True)
