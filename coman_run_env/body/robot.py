@@ -277,6 +277,16 @@ def _put(kin, k, x, z, vx, vz):  # type: ignore[no-untyped-def]
     kin[k + 3] = vz
 
 
+@njit(cache=True, inline="always")
+def _put_offset(kin, k, x, z, vx, vz, w, rx, rz):  # type: ignore[no-untyped-def]
+    """Write to kin[k: k + 4] and return the world (x, z, vx, vz) [m, m/s] of the point at offset (rx, rz) [m] from
+    the point (x, z) moving at (vx, vz), both fixed to a body rotating at w [rad/s] about +y:
+    (x + rx, z + rz, vx + w·rz, vz − w·rx)."""
+    px, pz, pvx, pvz = x + rx, z + rz, vx + w * rz, vz - w * rx
+    _put(kin, k, px, pz, pvx, pvz)
+    return px, pz, pvx, pvz
+
+
 @njit(cache=True)
 def leg_kinematics(qpos: np.ndarray, qvel: np.ndarray, pi: np.ndarray, pc: np.ndarray, side: int,
                    kin: np.ndarray) -> None:
@@ -305,37 +315,24 @@ def leg_kinematics(qpos: np.ndarray, qvel: np.ndarray, pi: np.ndarray, pc: np.nd
     w_f = w_s + qvel[ja]
     p_o = p_f + qpos[jt]
     w_o = w_f + qvel[jt]
-    # knee = W + R(p_t)(0, −l1)
+    # knee = W + R(p_t)(0, −l1), ankle = knee + R(p_s)(0, −l2); sole points and toe hinge = ankle + R(p_f)(b_x, −d)
     l1 = pc[PC_L_THIGH]
-    st, ct = math.sin(p_t), math.cos(p_t)
-    rx, rz = -st * l1, -ct * l1
-    kx, kz = wx + rx, wz + rz
-    kvx, kvz = vwx + w_t * rz, vwz - w_t * rx
-    _put(kin, K_KNEE, kx, kz, kvx, kvz)
+    kx, kz, kvx, kvz = _put_offset(kin, K_KNEE, wx, wz, vwx, vwz, w_t, -math.sin(p_t) * l1, -math.cos(p_t) * l1)
     l2 = pc[PC_L_SHANK]
-    ss, cs = math.sin(p_s), math.cos(p_s)
-    rx, rz = -ss * l2, -cs * l2
-    ax, az = kx + rx, kz + rz
-    avx, avz = kvx + w_s * rz, kvz - w_s * rx
-    _put(kin, K_ANKLE, ax, az, avx, avz)
+    ax, az, avx, avz = _put_offset(kin, K_ANKLE, kx, kz, kvx, kvz, w_s, -math.sin(p_s) * l2, -math.cos(p_s) * l2)
     sf, cf = math.sin(p_f), math.cos(p_f)
     d = pc[PC_SOLE_DEPTH]
-    rx, rz = -sf * d, -cf * d
-    _put(kin, K_SOLE, ax + rx, az + rz, avx + w_f * rz, avz - w_f * rx)
+    _put_offset(kin, K_SOLE, ax, az, avx, avz, w_f, -sf * d, -cf * d)
     for i in range(4):
         bx = pc[PC_SOLE_ROWS + i]
-        rx, rz = cf * bx - sf * d, -sf * bx - cf * d
-        _put(kin, K_ROWS + 4 * i, ax + rx, az + rz, avx + w_f * rz, avz - w_f * rx)
+        _put_offset(kin, K_ROWS + 4 * i, ax, az, avx, avz, w_f, cf * bx - sf * d, -sf * bx - cf * d)
     bx = pc[PC_TOE_X]
-    rx, rz = cf * bx - sf * d, -sf * bx - cf * d
-    tx, tz = ax + rx, az + rz
-    tvx, tvz = avx + w_f * rz, avz - w_f * rx
-    _put(kin, K_TOE, tx, tz, tvx, tvz)
+    tx, tz, tvx, tvz = _put_offset(kin, K_TOE, ax, az, avx, avz, w_f, cf * bx - sf * d, -sf * bx - cf * d)
+    # toe rows = toe hinge + R(p_o)(b_x, 0)
     so, co = math.sin(p_o), math.cos(p_o)
     for i in range(3):
         bx = pc[PC_TOE_ROWS + i]
-        rx, rz = co * bx, -so * bx
-        _put(kin, K_ROWS + 4 * (4 + i), tx + rx, tz + rz, tvx + w_o * rz, tvz - w_o * rx)
+        _put_offset(kin, K_ROWS + 4 * (4 + i), tx, tz, tvx, tvz, w_o, co * bx, -so * bx)
 
 
 @njit(cache=True)

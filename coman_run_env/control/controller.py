@@ -169,6 +169,52 @@ def _add_law_residual(cp: np.ndarray, laws: np.ndarray) -> None:
             laws[i] = max(laws[i] + r, TAU_FLOOR if i == 0 else 0.0)
 
 
+def _leg_slot(signals: tuple[str, ...], name: str) -> int:
+    """Buffer index of the right leg's signal ``name + "_r"`` in a delay class's signal list (D.L_SIGNALS,
+    D.M_SIGNALS or D.S_SIGNALS order); the left leg's buffer is the next one."""
+    i = signals.index(name + "_r")
+    if signals[i + 1: i + 2] != (name + "_l",):
+        raise ValueError(f"delay signal {name}_l must follow {name}_r, got {signals}")
+    return i
+
+
+_L_TA, _L_SOL, _L_GAS = (_leg_slot(D.L_SIGNALS, n) for n in ("lce_TA", "F_SOL", "F_GAS"))
+_M_QK, _M_DQK, _M_VAS = (_leg_slot(D.M_SIGNALS, n) for n in ("q_knee", "dq_knee", "F_VAS"))
+_S_QH, _S_DQH, _S_HAM, _S_GLU = (_leg_slot(D.S_SIGNALS, n) for n in ("q_hip", "dq_hip", "F_HAM", "F_GLU"))
+_S_THETA = D.S_SIGNALS.index("torso_pitch")
+_S_OMEGA = D.S_SIGNALS.index("torso_rate")
+
+
+@njit(cache=True)
+def _delayed_leg_signals(cs: np.ndarray, ms: np.ndarray, q: np.ndarray, dq: np.ndarray, k: int, side: int,
+                         torso: tuple) -> tuple:
+    """Push tick ``k``'s samples of one leg's delayed signals (side 0 = right, 1 = left) into their buffers in ``cs``
+    and return the delayed values in the order of R.leg_stimulations' ``signals``: F̃ of SOL, GAS, VAS, HAM, GLU
+    [-], TA's l̃_ce [-], knee angle [rad] and rate [rad/s], hip angle [rad] and rate [rad/s], then ``torso``
+    (the delayed torso pitch [rad] and rate [rad/s], shared by both legs).
+
+    Muscle signals are sampled from the muscle state ``ms`` (the previous tick's), joint signals from this tick's
+    ``q`` and ``dq``; F̃ = F_m/F_max and l̃_ce = l_ce/l_opt are normalised after the delay."""
+    hl = k % DL_N
+    hm = k % DM_N
+    hs = k % DS_N
+    lce = M.ST_LCE + (L.M_LEG_R if side == 0 else L.M_LEG_L)
+    fm = M.ST_FM + (L.M_LEG_R if side == 0 else L.M_LEG_L)
+    jk = L.J_KNEE_R if side == 0 else L.J_KNEE_L
+    jh = L.J_HIP_R if side == 0 else L.J_HIP_L
+    l_ta = D.delay_line(cs, CS_DL + (_L_TA + side) * DL_N, DL_N, hl, ms[lce + L.TA]) / _LOPT_TA
+    f_sol = D.delay_line(cs, CS_DL + (_L_SOL + side) * DL_N, DL_N, hl, ms[fm + L.SOL]) * _INV_F_SOL
+    f_gas = D.delay_line(cs, CS_DL + (_L_GAS + side) * DL_N, DL_N, hl, ms[fm + L.GAS]) * _INV_F_GAS
+    qk = D.delay_line(cs, CS_DM + (_M_QK + side) * DM_N, DM_N, hm, q[jk])
+    dqk = D.delay_line(cs, CS_DM + (_M_DQK + side) * DM_N, DM_N, hm, dq[jk])
+    f_vas = D.delay_line(cs, CS_DM + (_M_VAS + side) * DM_N, DM_N, hm, ms[fm + L.VAS]) * _INV_F_VAS
+    qh = D.delay_line(cs, CS_DS + (_S_QH + side) * DS_N, DS_N, hs, q[jh])
+    dqh = D.delay_line(cs, CS_DS + (_S_DQH + side) * DS_N, DS_N, hs, dq[jh])
+    f_ham = D.delay_line(cs, CS_DS + (_S_HAM + side) * DS_N, DS_N, hs, ms[fm + L.HAM]) * _INV_F_HAM
+    f_glu = D.delay_line(cs, CS_DS + (_S_GLU + side) * DS_N, DS_N, hs, ms[fm + L.GLU]) * _INV_F_GLU
+    return (f_sol, f_gas, f_vas, f_ham, f_glu, l_ta, qk, dqk, qh, dqh, torso[0], torso[1])
+
+
 @njit(cache=True)
 def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: float, stim_noise: np.ndarray,
                     cout: np.ndarray) -> None:
@@ -220,33 +266,11 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     G.force_filter(g, sensors[L.S_F_SOLE_R], sensors[L.S_F_TOE_R], sensors[L.S_F_SOLE_L], sensors[L.S_F_TOE_L])
 
     # 4. lower body: delayed signals
-    hl = k % DL_N
-    hm = k % DM_N
     hs = k % DS_N
-    lce = M.ST_LCE
-    fm = M.ST_FM
-    l_ta_r = D.delay_line(cs, CS_DL + 0 * DL_N, DL_N, hl, ms[lce + L.M_LEG_R + L.TA]) / _LOPT_TA
-    l_ta_l = D.delay_line(cs, CS_DL + 1 * DL_N, DL_N, hl, ms[lce + L.M_LEG_L + L.TA]) / _LOPT_TA
-    f_sol_r = D.delay_line(cs, CS_DL + 2 * DL_N, DL_N, hl, ms[fm + L.M_LEG_R + L.SOL]) * _INV_F_SOL
-    f_sol_l = D.delay_line(cs, CS_DL + 3 * DL_N, DL_N, hl, ms[fm + L.M_LEG_L + L.SOL]) * _INV_F_SOL
-    f_gas_r = D.delay_line(cs, CS_DL + 4 * DL_N, DL_N, hl, ms[fm + L.M_LEG_R + L.GAS]) * _INV_F_GAS
-    f_gas_l = D.delay_line(cs, CS_DL + 5 * DL_N, DL_N, hl, ms[fm + L.M_LEG_L + L.GAS]) * _INV_F_GAS
-    qk_r = D.delay_line(cs, CS_DM + 0 * DM_N, DM_N, hm, q[L.J_KNEE_R])
-    qk_l = D.delay_line(cs, CS_DM + 1 * DM_N, DM_N, hm, q[L.J_KNEE_L])
-    dqk_r = D.delay_line(cs, CS_DM + 2 * DM_N, DM_N, hm, dq[L.J_KNEE_R])
-    dqk_l = D.delay_line(cs, CS_DM + 3 * DM_N, DM_N, hm, dq[L.J_KNEE_L])
-    f_vas_r = D.delay_line(cs, CS_DM + 4 * DM_N, DM_N, hm, ms[fm + L.M_LEG_R + L.VAS]) * _INV_F_VAS
-    f_vas_l = D.delay_line(cs, CS_DM + 5 * DM_N, DM_N, hm, ms[fm + L.M_LEG_L + L.VAS]) * _INV_F_VAS
-    qh_r = D.delay_line(cs, CS_DS + 0 * DS_N, DS_N, hs, q[L.J_HIP_R])
-    qh_l = D.delay_line(cs, CS_DS + 1 * DS_N, DS_N, hs, q[L.J_HIP_L])
-    dqh_r = D.delay_line(cs, CS_DS + 2 * DS_N, DS_N, hs, dq[L.J_HIP_R])
-    dqh_l = D.delay_line(cs, CS_DS + 3 * DS_N, DS_N, hs, dq[L.J_HIP_L])
-    th_d = D.delay_line(cs, CS_DS + 4 * DS_N, DS_N, hs, theta)
-    om_d = D.delay_line(cs, CS_DS + 5 * DS_N, DS_N, hs, omega)
-    f_ham_r = D.delay_line(cs, CS_DS + 6 * DS_N, DS_N, hs, ms[fm + L.M_LEG_R + L.HAM]) * _INV_F_HAM
-    f_ham_l = D.delay_line(cs, CS_DS + 7 * DS_N, DS_N, hs, ms[fm + L.M_LEG_L + L.HAM]) * _INV_F_HAM
-    f_glu_r = D.delay_line(cs, CS_DS + 8 * DS_N, DS_N, hs, ms[fm + L.M_LEG_R + L.GLU]) * _INV_F_GLU
-    f_glu_l = D.delay_line(cs, CS_DS + 9 * DS_N, DS_N, hs, ms[fm + L.M_LEG_L + L.GLU]) * _INV_F_GLU
+    torso = (D.delay_line(cs, CS_DS + _S_THETA * DS_N, DS_N, hs, theta),
+             D.delay_line(cs, CS_DS + _S_OMEGA * DS_N, DS_N, hs, omega))
+    signals_r = _delayed_leg_signals(cs, ms, q, dq, k, 0, torso)
+    signals_l = _delayed_leg_signals(cs, ms, q, dq, k, 1, torso)
 
     # reference pipeline and speed laws (v_c until the 6th strike)
     v_c = cp[CP_V_C]
@@ -303,11 +327,9 @@ def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: 
     stim = cout[L.C_STIM: L.C_STIM + L.N_MUSCLES]
     refs = (theta_ref, phi_h_ref, k_phi_k)
     R.leg_stimulations(rp, laws, refs, (stance_r, d_r > d_si or (double and d_r > 0.0), d_r < d_sp),
-                       (f_sol_r, f_gas_r, f_vas_r, f_ham_r, f_glu_r, l_ta_r, qk_r, dqk_r, qh_r, dqh_r, th_d, om_d),
-                       (y5, y1, y2, y4, y6), stim, L.M_LEG_R)
+                       signals_r, (y5, y1, y2, y4, y6), stim, L.M_LEG_R)
     R.leg_stimulations(rp, laws, refs, (stance_l, d_l > d_si or (double and d_l > 0.0), d_l < d_sp),
-                       (f_sol_l, f_gas_l, f_vas_l, f_ham_l, f_glu_l, l_ta_l, qk_l, dqk_l, qh_l, dqh_l, th_d, om_d),
-                       (y2, y4, y5, y1, y3), stim, L.M_LEG_L)
+                       signals_l, (y2, y4, y5, y1, y3), stim, L.M_LEG_L)
 
     # 5. upper body
     R.arm_stimulations(q[L.J_HIP_R], q[L.J_HIP_L], q[L.J_SH_R], q[L.J_ELB_R], q[L.J_SH_L], q[L.J_ELB_L], stim)

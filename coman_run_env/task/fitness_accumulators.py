@@ -112,6 +112,19 @@ def metrics_reset(mc: np.ndarray, ms: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def _trailing_rate(ms: np.ndarray, ring: int, dt: float) -> float:
+    """Mean rate of change over the trailing span of the ring buffer at ``ring`` (MS_RING_X: waist x [m] → speed
+    [m/s]; MS_RING_C: command integral [m] → mean command [m/s]): (newest − oldest) / ((count − 1)·dt), with the
+    tick ``dt`` [s]; NaN before 2 ticks."""
+    count = int(ms[MS_RING_COUNT])
+    if count < 2:
+        return math.nan
+    head = int(ms[MS_RING_HEAD])
+    old = (head - (count - 1)) % RING_N
+    return (ms[ring + head] - ms[ring + old]) / ((count - 1) * dt)
+
+
+@njit(cache=True)
 def metrics_update(
     mc: np.ndarray, ms: np.ndarray, sensors: np.ndarray, cout: np.ndarray, v_cmd: float, status: int
 ) -> None:
@@ -162,13 +175,8 @@ def metrics_update(
         ms[MS_SPD_X0] = x
         ms[MS_SPD_T0] = t
     if ms[MS_SPD_STARTED] != 0.0 and count >= 2:
-        old = (head - (count - 1)) % RING_N
-        span = (count - 1) * dt
-        v_mean = (x - ms[MS_RING_X + old]) / span
-        if mc[MC_TRACK_RAW] != 0.0:
-            ref = v_cmd
-        else:
-            ref = (ms[MS_CMD_INT] - ms[MS_RING_C + old]) / span
+        v_mean = _trailing_rate(ms, MS_RING_X, dt)
+        ref = v_cmd if mc[MC_TRACK_RAW] != 0.0 else _trailing_rate(ms, MS_RING_C, dt)
         e = v_mean - ref
         ms[MS_SPD_SQ_SUM] += e * e
         ms[MS_SPD_N] += 1.0
@@ -347,24 +355,14 @@ def dense_reward_increment(mc: np.ndarray, ms: np.ndarray, previous_total: float
 @njit(cache=True)
 def running_mean_speed(mc: np.ndarray, ms: np.ndarray) -> float:
     """1 s trailing running mean of the waist speed [m/s] at the last tick (shorter span early; NaN before 2 ticks)."""
-    count = int(ms[MS_RING_COUNT])
-    if count < 2:
-        return math.nan
-    head = int(ms[MS_RING_HEAD])
-    old = (head - (count - 1)) % RING_N
-    return (ms[MS_RING_X + head] - ms[MS_RING_X + old]) / ((count - 1) * mc[MC_DT])
+    return _trailing_rate(ms, MS_RING_X, mc[MC_DT])
 
 
 @njit(cache=True)
 def running_mean_command(mc: np.ndarray, ms: np.ndarray) -> float:
     """1 s trailing mean of the scored command [m/s] at the last tick, over the same span as
     :func:`running_mean_speed` (the time-varying speed term's matched reference); NaN before 2 ticks."""
-    count = int(ms[MS_RING_COUNT])
-    if count < 2:
-        return math.nan
-    head = int(ms[MS_RING_HEAD])
-    old = (head - (count - 1)) % RING_N
-    return (ms[MS_RING_C + head] - ms[MS_RING_C + old]) / ((count - 1) * mc[MC_DT])
+    return _trailing_rate(ms, MS_RING_C, mc[MC_DT])
 
 
 def speed_error_sums(ms: np.ndarray) -> tuple[float, int]:
