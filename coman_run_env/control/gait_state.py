@@ -29,6 +29,7 @@ d̃ > 0 = COM ahead of the foot. Foot pitch = waist pitch + hip + knee + ankle (
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -37,6 +38,11 @@ from numba import njit
 from .. import layout as L
 from ..layout import block
 from ..params.parameter_set import PAPER_MIN_STANCE
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 __all__ = [
     "GaitConstants", "GAIT", "KinSegment", "KinBody", "KIN_SEGMENTS", "KIN_BODIES", "SHORT_FOOT_MASS",
@@ -92,54 +98,37 @@ class KinBody(NamedTuple):
     com_z: float
 
 
-SHORT_FOOT_MASS = 0.489756
+INTERNAL_MODEL_FILE = Path(__file__).with_name("internal_model.toml")
+"""The internal model's data: its segments (anchors from docs/model.md#bodies-and-masses, in topological order) and
+its bodies (masses and COMs; the feet: docs/controller.md#com-foot-distance)."""
+
+
+def _coordinate(value: float | list[float]) -> float:
+    """An origin coordinate of :data:`INTERNAL_MODEL_FILE` [m]: a number, or a list of Robotran anchors to add up."""
+    return float(sum(value)) if isinstance(value, list) else float(value)
+
+
+def _load_internal_model() -> tuple[tuple[KinSegment, ...], tuple[KinBody, ...]]:
+    """The segments and bodies of :data:`INTERNAL_MODEL_FILE`; each parent must come before its child segments and
+    each body must name a segment."""
+    with INTERNAL_MODEL_FILE.open("rb") as f:
+        data = tomllib.load(f)
+    segments: list[KinSegment] = []
+    for name, parent, joint, x, z in data["segments"]:
+        if parent and parent not in [s.name for s in segments]:
+            raise ValueError(f"{INTERNAL_MODEL_FILE.name}: segment {name!r} comes before its parent {parent!r}")
+        segments.append(KinSegment(name, parent or None, joint, _coordinate(x), _coordinate(z)))
+    bodies = tuple(KinBody(name, segment, *map(float, values)) for name, segment, *values in data["bodies"])
+    unknown = {b.segment for b in bodies} - {s.name for s in segments}
+    if unknown:
+        raise ValueError(f"{INTERNAL_MODEL_FILE.name}: bodies name unknown segments {sorted(unknown)}")
+    return tuple(segments), bodies
+
+
+KIN_SEGMENTS, KIN_BODIES = _load_internal_model()
+SHORT_FOOT_MASS = next(b.mass for b in KIN_BODIES if b.name == "RFoot_short")
 """Foot mass of the controller's internal short-feet model [kg] (docs/controller.md#com-foot-distance,
 docs/model.md#bodies-and-masses)."""
-
-# docs/model.md#bodies-and-masses anchors; segments in topological order
-KIN_SEGMENTS: tuple[KinSegment, ...] = (
-    KinSegment("waist", None, "waist_pitch", 0.0, 0.0),
-    KinSegment("torso", "waist", "waistsag", 0.020281504, 0.11912053),          # Point_Waist_3 (DWL → DWS)
-    KinSegment("upperarm_r", "torso", "shoulder_r", -0.015, 0.0475 + 0.1554),  # Point_DWS + Point_DWYTorso_1
-    KinSegment("forearm_r", "upperarm_r", "elbow_r", 0.0, -0.0425 - 0.1375),   # Point_RShr + Point_RShy
-    KinSegment("upperarm_l", "torso", "shoulder_l", -0.015, 0.0475 + 0.1554),
-    KinSegment("forearm_l", "upperarm_l", "elbow_l", 0.0, -0.0425 - 0.1375),
-    KinSegment("thigh_r", "waist", "hip_r", 0.0, 0.0),                         # Point_Waist_1 (y only)
-    KinSegment("shank_r", "thigh_r", "knee_r", 0.0, -0.1024 - 0.1234),         # Point_RThighUpLeg + Point_RThighLowLeg
-    KinSegment("foot_r", "shank_r", "ankle_r", 0.0, -0.201),                   # Point_RLowLeg
-    KinSegment("thigh_l", "waist", "hip_l", 0.0, 0.0),
-    KinSegment("shank_l", "thigh_l", "knee_l", 0.0, -0.1024 - 0.1234),
-    KinSegment("foot_l", "shank_l", "ankle_l", 0.0, -0.201),
-)
-
-# docs/model.md#bodies-and-masses masses and COMs (x, z; y offsets do not matter in the sagittal plane); feet: §3 /
-# docs/controller.md#com-foot-distance
-KIN_BODIES: tuple[KinBody, ...] = (
-    KinBody("Waist", "waist", 0.0, 0.0, 1.8008695, -0.026391145, 0.052632312),
-    KinBody("DWL", "waist", 0.020281504, 0.11912053, 0.75398402, -0.0021273416, -0.0010076896),
-    KinBody("DWS", "torso", 0.0, 0.0, 0.54588774, 0.00042999707, 0.033011157),
-    KinBody("DWYTorso", "torso", 0.0, 0.0475, 6.3617175, -0.03585012, 0.117557148),
-    KinBody("RShp", "upperarm_r", 0.0, 0.0, 0.56782202, 0.0099500565, 0.00016446924),
-    KinBody("RShr", "upperarm_r", 0.0, 0.0, 0.77683752, -0.0038936743, -0.0048616005),
-    KinBody("RShy", "upperarm_r", 0.0, -0.0425, 1.0462304, 0.0022714213, -0.057455221),
-    KinBody("RElb", "forearm_r", 0.0, 0.0, 0.63306933, -0.00065553403, -0.00093101289),
-    KinBody("LShp", "upperarm_l", 0.0, 0.0, 0.56782202, 0.0099500565, 0.00016446924),
-    KinBody("LShr", "upperarm_l", 0.0, 0.0, 0.77683752, -0.0038936743, -0.0048616005),
-    KinBody("LShy", "upperarm_l", 0.0, -0.0425, 1.0462304, 0.0022714213, -0.057455221),
-    KinBody("LElb", "forearm_l", 0.0, 0.0, 0.63306933, -0.00065553403, -0.00093101289),
-    KinBody("RHipmot", "thigh_r", 0.0, 0.0, 0.89258227, -0.0003269678, -0.00026496509),
-    KinBody("RThighUpLeg", "thigh_r", 0.0, 0.0, 1.0246101, 0.0012591632, -0.058903336),
-    KinBody("RThighLowLeg", "thigh_r", 0.0, -0.1024, 1.7001134, 0.00098720058, -0.075716843),
-    KinBody("RLowLeg", "shank_r", 0.0, 0.0, 1.4098179, 0.0024612666, -0.085989484),
-    KinBody("RFootmot", "shank_r", 0.0, -0.201, 0.72992131, 0.00088067281, 0.00023038476),
-    KinBody("RFoot_short", "foot_r", 0.0, 0.0, SHORT_FOOT_MASS, 0.01, -0.095),
-    KinBody("LHipmot", "thigh_l", 0.0, 0.0, 0.89258227, -0.0003269678, -0.00026496509),
-    KinBody("LThighUpLeg", "thigh_l", 0.0, 0.0, 1.0246101, 0.0012591632, -0.058903336),
-    KinBody("LThighLowLeg", "thigh_l", 0.0, -0.1024, 1.7001134, 0.00098720058, -0.075716843),
-    KinBody("LLowLeg", "shank_l", 0.0, 0.0, 1.4098179, 0.0024612666, -0.085989484),
-    KinBody("LFootmot", "shank_l", 0.0, -0.201, 0.72992131, 0.00088067281, 0.00023038476),
-    KinBody("LFoot_short", "foot_l", 0.0, 0.0, SHORT_FOOT_MASS, 0.01, -0.095),
-)
 
 N_SEG = len(KIN_SEGMENTS)
 SEG_STRIDE = 7          # [parent index (−1 root), joint code, origin x, origin z, mass, COM x, COM z] per segment

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -38,6 +39,11 @@ from numba import njit
 
 from coman_run_env import layout
 from coman_run_env.control.muscles import ARM_MUSCLE_TABLE, LEG_MUSCLE_TABLE
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 
 class BhargavaConstants(NamedTuple):
@@ -78,32 +84,10 @@ class MuscleEnergyConstants:
 
 
 # The 24 sagittal muscles' m_mtu, λ and l_opt live in the controller's muscle table (docs/controller.md#leg-muscles);
-# the
-# energy model reads them from there so that each constant has one home.
-# docs/controller.md#muscles-of-the-held-joints, controller_params.json muscles_other_for_energy_only.
-_HELD_PER_LEG: dict[str, tuple[float, float, float]] = {
-    "HAB": (0.404, 0.50, 0.038),
-    "HAD": (0.676, 0.57, 0.043),
-    "HER": (0.048, 0.50, 0.017),
-    "HIR": (0.144, 0.50, 0.034),
-    "EVE": (0.053, 0.57, 0.021),
-    "INV": (0.067, 0.55, 0.021),
-}
-_HELD_TORSO: dict[str, tuple[float, float, float]] = {
-    "BFL": (0.39, 0.50, 0.048),
-    "BET": (0.54, 0.57, 0.051),
-    "BTR": (0.11, 0.50, 0.043),
-    "BTL": (0.11, 0.50, 0.043),
-    "BRR": (0.26, 0.51, 0.047),
-    "BRL": (0.26, 0.51, 0.047),
-}
-_HELD_PER_ARM: dict[str, tuple[float, float, float]] = {
-    "SAB": (0.35, 0.57, 0.044),
-    "SAD": (0.08, 0.42, 0.059),
-    "SER": (0.14, 0.45, 0.032),
-    "SIR": (0.25, 0.58, 0.039),
-}
-
+# the energy model reads them from there so that each constant has one home. The held-joint muscles live in a data file.
+HELD_MUSCLES_FILE = Path(__file__).with_name("held_joint_muscles.toml")
+"""m_mtu, λ and l_opt of the held-joint muscles (docs/controller.md#muscles-of-the-held-joints): ``per_leg`` and
+``per_arm`` rows stand once per side, ``torso`` rows once."""
 
 _SAGITTAL_SPECS = {m.name: m for m in LEG_MUSCLE_TABLE + ARM_MUSCLE_TABLE}
 
@@ -118,13 +102,14 @@ def _sagittal_table() -> tuple[MuscleEnergyConstants, ...]:
 
 
 def _held_table() -> tuple[MuscleEnergyConstants, ...]:
-    rows = []
-    for side in ("_r", "_l"):
-        rows += [MuscleEnergyConstants(k + side, *v) for k, v in _HELD_PER_LEG.items()]
-    rows += [MuscleEnergyConstants(k, *v) for k, v in _HELD_TORSO.items()]
-    for side in ("_r", "_l"):
-        rows += [MuscleEnergyConstants(k + side, *v) for k, v in _HELD_PER_ARM.items()]
-    return tuple(rows)
+    with HELD_MUSCLES_FILE.open("rb") as f:
+        groups = tomllib.load(f)
+
+    def rows(group: str, suffix: str = "") -> list[MuscleEnergyConstants]:
+        return [MuscleEnergyConstants(name + suffix, *map(float, values)) for name, *values in groups[group]]
+
+    return (*rows("per_leg", "_r"), *rows("per_leg", "_l"), *rows("torso"), *rows("per_arm", "_r"),
+            *rows("per_arm", "_l"))
 
 
 SAGITTAL_ENERGY_TABLE: tuple[MuscleEnergyConstants, ...] = _sagittal_table()
