@@ -2,7 +2,8 @@
 
 Every parameter carries its name from the paper (docs/parameter_sets.md#parameters-and-bounds, "paper name" column with
 "-" removed, e.g.
-``K_G_ST`` for K_G,S-T), the original code name, its unit, its bounds and its default (the PAPER set).
+``K_G_ST`` for K_G,S-T), the original code name, its unit, its bounds and its default (the PAPER set). The table is
+data, ``parameter_table.toml`` beside this module (one row per parameter, grouped), read into :data:`SPECS` at import.
 
 Bounds (docs/parameter_sets.md#parameters-and-bounds, optimized_params.json): the paper-era code bounds
 (``bounds_paper_era_code``, the
@@ -31,9 +32,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 from .. import layout as L
 from ..validation import check_choice
@@ -113,133 +120,30 @@ class ParamSpec:
     doc: str
 
 
-def _p(name: str, paper: str, code: str, unit: str, lo: float, hi: float, default: float, group: str,
-       doc: str) -> ParamSpec:
-    return ParamSpec(name, paper, code, unit, float(lo), float(hi), float(default), group, doc)
+PARAMETER_TABLE_FILE = Path(__file__).with_name("parameter_table.toml")
+"""The parameter table as data: one TOML table per group, one row per parameter, in :data:`SPECS` order."""
 
 
-_TII = "fixed code default; Table II bound"
-_CODE = "paper-era code bound"
-_TI = "Table I range"
+def _read_parameter_table() -> tuple[ParamSpec, ...]:
+    """:data:`SPECS` from :data:`PARAMETER_TABLE_FILE`: the groups in file order, each row
+    ``[name, paper_name, code_name, unit, lower, upper, default, doc]``."""
+    with PARAMETER_TABLE_FILE.open("rb") as f:
+        tables = tomllib.load(f)
+    specs = []
+    for group, table in tables.items():
+        check_choice(f"parameter group of {PARAMETER_TABLE_FILE.name}", group, GROUPS)
+        for row in table["params"]:
+            if len(row) != 8:
+                raise ValueError(f"{PARAMETER_TABLE_FILE.name} [{group}]: a row is [name, paper_name, code_name, "
+                                 f"unit, lower, upper, default, doc], got {row!r}")
+            name, paper, code, unit, lo, hi, default, doc = row
+            specs.append(ParamSpec(name, paper, code, unit, float(lo), float(hi), float(default), group, doc))
+    return tuple(specs)
 
-# Defaults = PAPER set (optimized_params.json candidates["PAPER (most likely)"],
-# docs/parameter_sets.md#parameters-and-bounds and §5).
-# Bounds = optimized_params.json bounds_paper_era_code, else bounds_tableII_paper (β, η_f, η_g), bounds_tableI_paper.
-SPECS: tuple[ParamSpec, ...] = (
-    # --- CPG (docs/controller.md#cpg-dynamics)
-    _p("gamma_a", "gamma_a", "gamma_A", "-", 1.28, 1.8, 1.50566969, "cpg", "time-constant ratio of N1, N4"),
-    _p("gamma_b", "gamma_b", "gamma_B", "-", 2.35, 2.55, 2.48852412, "cpg", "time-constant ratio of N2, N5"),
-    _p("gamma_c", "gamma_c", "gamma_C", "-", 2.55, 3.01, 2.81611728, "cpg", "time-constant ratio of N3, N6"),
-    _p("beta_a", "beta_a", "beta_A", "-", 4.5, 6.5, 6.043252, "cpg", f"adaptation gain of N1, N4 ({_TII})"),
-    _p("beta_b", "beta_b", "beta_B", "-", 4.0, 6.0, 5.067806, "cpg", f"adaptation gain of N2, N5 ({_TII})"),
-    _p("beta_c", "beta_c", "beta_C", "-", 3.0, 6.0, 4.382409, "cpg", f"adaptation gain of N3, N6 ({_TII})"),
-    _p("eta_a", "eta_a", "eta_A", "-", 5.45, 5.53, 5.4759825, "cpg", "inhibition N1<->N4"),
-    _p("eta_b", "eta_b", "eta_B", "-", 4.8, 4.9, 4.83709023, "cpg", "inhibition N2<->N5"),
-    _p("eta_c", "eta_c", "eta_C", "-", 5.62, 6.0, 5.74443359, "cpg", "inhibition N3<->N6"),
-    _p("eta_d", "eta_d", "eta_D", "-", 3.73, 3.78, 3.73251892, "cpg", "inhibition N1<->N2, N4<->N5"),
-    _p("eta_e", "eta_e", "eta_E", "-", 3.64, 3.72, 3.67559364, "cpg", "inhibition N1<->N5, N2<->N4"),
-    _p("eta_f", "eta_f", "eta_F", "-", 3.0, 5.5, 4.47337, "cpg", f"inhibition N2->N3, N5->N6 ({_TII})"),
-    _p("eta_g", "eta_g", "eta_G", "-", 3.0, 5.5, 3.50107, "cpg", f"inhibition N5->N3, N2->N6 ({_TII})"),
-    # --- speed-law coefficients (docs/controller.md#speed-laws), v* = v_ref - v_c in m/s
-    _p("K_tau", "K_tau", "P_tau", "s", 0.01, 0.1, 0.05286006, "speed_law", "CPG time constant, constant term"),
-    _p("L_tau", "L_tau", "p_tau", "s/(m/s)", -1.0, 0.5, -0.01738798, "speed_law", "CPG time constant, linear term"),
-    _p("M_tau", "M_tau", "p2_tau", "s/(m/s)^2", -1.0, 0.5, -0.0169275, "speed_law", "CPG time constant, quadratic"),
-    _p("K_HFL1", "K_HFL1", "P_k_HFLrun1", "-", 0.2, 7.1, 6.63614326, "speed_law", "HFL gain on y1 (Eq. 1), constant"),
-    _p("L_HFL1", "L_HFL1", "p_k_HFLrun1", "1/(m/s)", -5.0, 1.0, -3.46380059, "speed_law", "HFL gain on y1, linear"),
-    _p("K_HFL2", "K_HFL2", "P_k_HFLrun2", "-", 1.0, 14.0, 9.50334867, "speed_law", "HFL gain on y2 (Eq. 1), constant"),
-    _p("L_HFL2", "L_HFL2", "p_k_HFLrun2", "1/(m/s)", 1.0, 40.0, 24.64874783, "speed_law", "HFL gain on y2, linear"),
-    _p("M_HFL2", "M_HFL2", "p2_k_HFLrun2", "1/(m/s)^2", 0.0, 110.0, 60.9703192, "speed_law", "HFL gain on y2, quadr."),
-    _p("K_HAM", "K_HAM", "P_k_HAMrun", "-", 0.3, 7.0, 5.99355253, "speed_law", "HAM gain on y6/y3 (Eq. 2), constant"),
-    _p("L_HAM", "L_HAM", "p_k_HAMrun", "1/(m/s)", 0.2, 10.0, 1.1634114, "speed_law", "HAM CPG gain, linear"),
-    _p("M_HAM", "M_HAM", "p2_k_HAMrun", "1/(m/s)^2", 0.3, 45.0, 25.30023408, "speed_law", "HAM CPG gain, quadratic"),
-    _p("K_G_VAS", "K_G_VAS", "P_G_VAS", "-", 0.22, 5.0, 2.53682663, "speed_law", "VAS force gain, constant"),
-    _p("L_G_VAS", "L_G_VAS", "p_G_VAS", "1/(m/s)", -2.0, 5.0, 4.67265811, "speed_law", "VAS force gain, linear"),
-    _p("K_G_GAS", "K_G_GAS", "P_G_GAS", "-", 0.0, 11.0, 10.80375366, "speed_law", "GAS force gain, constant"),
-    _p("L_G_GAS", "L_G_GAS", "p_G_GAS", "1/(m/s)", -20.0, 0.0, -6.24075094, "speed_law", "GAS force gain, linear"),
-    _p("K_G_SOL", "K_G_SOL", "P_G_SOL", "-", 0.4, 5.0, 4.60461364, "speed_law", "SOL force gain, constant"),
-    _p("L_G_SOL", "L_G_SOL", "p_G_SOL", "1/(m/s)", 0.4, 8.0, 4.91556049, "speed_law", "SOL force gain, linear"),
-    _p("M_G_SOL", "M_G_SOL", "p2_G_SOL", "1/(m/s)^2", 5.0, 19.0, 5.91220672, "speed_law", "SOL force gain, quadratic"),
-    _p("K_G_ST", "K_G_S-T", "P_G_SOL_TA", "-", 0.4, 8.0, 6.91348931, "speed_law", "SOL->TA inhibition gain, constant"),
-    _p("L_G_ST", "L_G_S-T", "p_G_SOL_TA", "1/(m/s)", 0.0, 15.0, 7.18550717, "speed_law", "SOL->TA inhibition, linear"),
-    # --- speed-independent constants (docs/controller.md#speed-laws)
-    _p("theta_ref", "theta_ref", "P_theta_trunk", "rad", -0.05, 0.15, 0.10156826, "constant",
-       "torso pitch reference (+ = forward lean), used as max(theta_ref, 0.005)"),
-    _p("phi_h_ref", "phi_h_ref", "P_theta_hip", "rad", -0.3, 0.0, -0.28365856, "constant",
-       "EFFECTIVE hip reference of the stance-preparation PD (negative = hip flexed); paper-era use "
-       "min(phi_h_ref, -0.005) = -max(P_theta_hip, 0.005); bounds from the code bounds P_theta_hip in [0, 0.3]"),
-    _p("k_phi_k", "k_phi_k", "P_k_theta", "1/rad", 0.0, 12.0, 7.9817589, "constant",
-       "stance VAS knee-overextension gain (code k_theta), clamped at >= 0"),
-    # --- reflex parameters (docs/controller.md#reflexes)
-    _p("S0_SOL_st", "S0_SOL_st", "S0_sol_st", "-", 0.01, 0.05, 0.01505076, "reflex", "SOL stance prestimulation"),
-    _p("S0_TA_st", "S0_TA_st", "S0_ta_st", "-", 0.01, 0.05, 0.02757871, "reflex", "TA stance prestimulation"),
-    _p("S0_GAS_st", "S0_GAS_st", "S0_gas_st", "-", 0.01, 0.05, 0.01370363, "reflex", "GAS stance prestimulation"),
-    _p("S0_VAS_st", "S0_VAS_st", "S0_vas_st", "-", 0.047, 0.71, 0.67385526, "reflex", "VAS stance prestimulation"),
-    _p("S0_RF_st", "S0_RF_st", "S0_rf_st", "-", 0.01, 0.5, 0.07379027, "reflex", "RF stance prestimulation"),
-    _p("S0_HAM_st", "S0_HAM_st", "S0_ham_st", "-", 0.01, 0.32, 0.12891059, "reflex", "HAM stance (CPG phase 1)"),
-    _p("S0_GLU_st", "S0_GLU_st", "S0_glu_st", "-", 0.01, 0.32, 0.29912969, "reflex", "GLU stance (CPG phase 1)"),
-    _p("S0_HFL_st", "S0_HFL_st", "S0_hfl_st", "-", 0.01, 0.32, 0.02124526, "reflex", "HFL stance (CPG phase 1)"),
-    _p("S0_SOL_sw", "S0_SOL_sw", "S0_sol_sw", "-", 0.01, 0.05, 0.01554241, "reflex", "SOL swing prestimulation"),
-    _p("S0_TA_sw", "S0_TA_sw", "S0_ta_sw", "-", 0.01, 0.05, 0.02663306, "reflex", "TA swing prestimulation"),
-    _p("S0_GAS_sw", "S0_GAS_sw", "S0_gas_sw", "-", 0.01, 0.2, 0.13651294, "reflex", "GAS swing prestimulation"),
-    _p("S0_VAS_sw", "S0_VAS_sw", "S0_vas_sw", "-", 0.01, 0.1, 0.02688331, "reflex", "VAS swing prestimulation"),
-    _p("S0_RF_sw", "S0_RF_sw", "S0_rf_sw", "-", 0.01, 0.5, 0.23686505, "reflex", "RF swing prestimulation"),
-    _p("S0_HAM_sw", "S0_HAM_sw", "S0_ham_sw", "-", 0.01, 0.1, 0.08888485, "reflex", "HAM swing (CPG phase 3)"),
-    _p("S0_GLU_sw", "S0_GLU_sw", "S0_glu_sw", "-", 0.01, 0.05, 0.01867327, "reflex", "GLU swing (CPG phases 3, 4)"),
-    _p("S0_HFL_sw", "S0_HFL_sw", "S0_hfl_sw", "-", 0.01, 0.05, 0.02575706, "reflex", "HFL swing (CPG phase 4)"),
-    _p("k_p_HAM", "k_p_HAM", "K_ham", "1/rad", 0.5, 6.0, 5.44161892, "reflex", "HAM torso-PD proportional gain"),
-    _p("k_d_HAM", "k_d_HAM", "D_ham", "s/rad", 0.0, 0.5, 0.10817993, "reflex", "HAM torso-PD derivative gain"),
-    _p("k_p_GLU", "k_p_GLU", "K_glu", "1/rad", 0.5, 14.0, 10.95547689, "reflex", "GLU torso-PD proportional gain"),
-    _p("k_d_GLU", "k_d_GLU", "D_glu", "s/rad", 0.0, 0.5, 0.33313422, "reflex", "GLU torso-PD derivative gain"),
-    _p("k_p_HFL", "k_p_HFL", "K_hfl", "1/rad", 1.0, 10.0, 4.94857112, "reflex", "HFL torso-PD proportional gain"),
-    _p("k_d_HFL", "k_d_HFL", "D_hfl", "s/rad", 0.0, 0.8, 0.20307032, "reflex", "HFL torso-PD derivative gain"),
-    _p("k_p_sp_VAS", "k_p_sp_VAS", "K_sp_vas", "1/rad", 0.0, 5.0, 0.211828, "reflex", "stance-prep VAS knee P gain"),
-    _p("k_d_sp_VAS", "k_d_sp_VAS", "D_sp_vas", "s/rad", 0.0, 0.1, 0.04788856, "reflex", "stance-prep VAS knee D gain"),
-    _p("k_p_sp_GLU", "k_p_sp_GLU", "K_sp_glu", "1/rad", 0.0, 5.0, 4.13861354, "reflex", "stance-prep GLU hip P gain"),
-    _p("k_d_sp_GLU", "k_d_sp_GLU", "D_sp_glu", "s/rad", 0.0, 0.1, 0.02669805, "reflex", "stance-prep GLU hip D gain"),
-    _p("k_p_sp_HFL", "k_p_sp_HFL", "K_sp_hfl", "1/rad", 0.0, 5.0, 1.34631739, "reflex", "stance-prep HFL hip P gain"),
-    _p("k_d_sp_HFL", "k_d_sp_HFL", "D_sp_hfl", "s/rad", 0.0, 0.1, 0.0827177, "reflex", "stance-prep HFL hip D gain"),
-    _p("G_HAM", "G_HAM", "G_ham", "-", 0.0, 3.0, 0.97596149, "reflex", "HAM force feedback gain (CPG phase 3)"),
-    _p("G_GLU", "G_GLU", "G_glu", "-", 0.0, 2.0, 0.32903988, "reflex", "GLU force feedback gain (CPG phase 3)"),
-    _p("G_TA_sw", "G_TA_sw", "G_ta_sw", "-", 0.55, 5.0, 3.71697456, "reflex", "TA length feedback gain, swing"),
-    _p("G_TA_st", "G_TA_st", "G_ta_st", "-", 0.55, 5.0, 1.0222056, "reflex", "TA length feedback gain, stance"),
-    _p("l_off_TA_sw", "l_off_TA_sw", "l_off_ta_sw", "-", 0.5, 0.8, 0.54843458, "reflex", "TA l_ce/l_opt offset, swing"),
-    _p("l_off_TA_st", "l_off_TA_st", "l_off_ta_st", "-", 0.5, 0.8, 0.60285498, "reflex", "TA length offset, stance"),
-    _p("d_sp", "d_sp", "d_sp", "-", -0.3, 0.3, 0.09988371, "reflex",
-       "stance-prep threshold on d~ (upper bound widened from the paper-era code's 0.1, see PAPER_ERA_SEARCH_BOUNDS)"),
-    _p("d_si", "d_si", "d_si", "-", 0.2, 0.7, 0.35941048, "reflex", "swing-initiation threshold on d~"),
-    _p("si_VAS", "si_VAS", "si_vas", "-", 0.3, 1.0, 0.7820567, "reflex", "VAS stimulation removed at swing initiation"),
-    _p("si_RF", "si_RF", "si_rf", "-", 0.0, 1.0, 0.49977394, "reflex", "RF stimulation added at swing initiation"),
-    _p("phi_k_th_sw", "phi_k_th_sw", "theta_k_ref", "rad", 0.0, 0.3, 0.01609366, "reflex", "stance-prep VAS knee ref"),
-    _p("phi_k_th_st", "phi_k_th_st", "phi_off_pk", "rad", 0.05, 0.2, 0.05373537, "reflex", "stance VAS knee threshold"),
-    # --- dead parameters (docs/controller.md#inert-parameters): exist in the paper-era set, have no effect; optional in
-    # files
-    _p("G_HFL", "G_HFL", "G_hfl", "-", 0.17, 3.0, 1.98667896, "dead", "inert (CPG overrides HFL)"),
-    _p("G_HAMHFL", "G_HAM-HFL", "G_ham_hfl", "-", 0.0, 10.0, 5.20267861, "dead", "inert"),
-    _p("l_off_HFL", "l_off_HFL", "l_off_hfl", "-", 0.0, 0.85, 0.18255622, "dead", "inert"),
-    _p("l_off_HAMHFL", "l_off_HAM-HFL", "l_off_ham_hfl", "-", 0.0, 0.71, 0.23192924, "dead", "inert"),
-    _p("si_GLU", "si_GLU", "si_glu", "-", 0.2, 1.0, 0.55566786, "dead", "inert"),
-    _p("si_HFL", "si_HFL", "si_hfl", "-", 0.0, 1.0, 0.41336175, "dead", "inert"),
-    _p("k_THETA", "k_THETA", "k_THETA", "-", 1.0, 5.7, 1.73604641, "dead", "inert (HFL torso-swing rule)"),
-    # --- initial state (docs/parameter_sets.md#initial-state, code values; bounds = Table I ranges)
-    _p("vx_w", "xdot_w", "T1_p", "m/s", 1.0, 2.0, 1.5, "init",
-       "initial forward waist velocity (HEAD: 1.6); bounds: project choice, Table I omits it"),
-    _p("z_w", "z_w", "T3", "m", 0.46, 0.58, 0.51223863, "init", f"initial waist height ({_TI})"),
-    _p("vz_w", "zdot_w", "T3_p", "m/s", -0.5, 0.5, 0.00185412, "init", f"initial waist vertical velocity ({_TI})"),
-    _p("theta_w", "theta_w", "R2", "rad", 0.0, 0.3, 0.06613346, "init", f"initial waist pitch, + forward ({_TI})"),
-    _p("dtheta_w", "thetadot_w", "R2_p", "rad/s", -5.0, 5.0, 3.91008657, "init", f"initial waist pitch rate ({_TI})"),
-    _p("q_hip_r", "phi_h_R", "r_hip", "rad", -0.87, -0.35, -0.77071918, "init", f"right hip, + extension ({_TI})"),
-    _p("dq_hip_r", "phidot_h_R", "r_hip_p", "rad/s", -5.0, 5.0, -3.83071851, "init", f"({_TI})"),
-    _p("q_knee_r", "phi_k_R", "r_knee", "rad", 0.0, 0.87, 0.24857749, "init", f"right knee, + flexion ({_TI})"),
-    _p("dq_knee_r", "phidot_k_R", "r_knee_p", "rad/s", -5.0, 5.0, -3.64650428, "init", f"({_TI})"),
-    _p("q_ankle_r", "phi_a_R", "r_ankle", "rad", -0.09, 0.09, 0.0729733, "init", f"right ankle, + plantar ({_TI})"),
-    _p("dq_ankle_r", "phidot_a_R", "r_ankle_p", "rad/s", -5.0, 5.0, -3.85941459, "init", f"({_TI})"),
-    _p("q_hip_l", "phi_h_L", "l_hip", "rad", -0.09, 0.35, 0.06109374, "init", f"left hip ({_TI})"),
-    _p("dq_hip_l", "phidot_h_L", "l_hip_p", "rad/s", -5.0, 5.0, -1.23523796, "init", f"({_TI})"),
-    _p("q_knee_l", "phi_k_L", "l_knee", "rad", 0.35, 1.75, 1.22608835, "init", f"left knee ({_TI})"),
-    _p("dq_knee_l", "phidot_k_L", "l_knee_p", "rad/s", -5.0, 5.0, 3.78344275, "init", f"({_TI})"),
-    _p("q_ankle_l", "phi_a_L", "l_ankle", "rad", 0.09, 0.45, 0.30323805, "init", f"left ankle ({_TI})"),
-    _p("dq_ankle_l", "phidot_a_L", "l_ankle_p", "rad/s", -5.0, 5.0, 4.18894087, "init", f"({_TI})"),
-)
+
+SPECS: tuple[ParamSpec, ...] = _read_parameter_table()
+"""Every controller parameter: CPG, speed-law coefficients, constants, reflexes, dead parameters, initial state.
+Defaults = the PAPER set, bounds as the module docstring says (:data:`PARAMETER_TABLE_FILE`)."""
 
 _INDEX: dict[str, int] = {s.name: i for i, s in enumerate(SPECS)}
 _SPEC: dict[str, ParamSpec] = {s.name: s for s in SPECS}
