@@ -17,6 +17,7 @@ from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.body import actuators as A
+from coman_run_env.body import arrays as K
 from coman_run_env.body import contact as C
 from coman_run_env.body import mjcapi
 from coman_run_env.body import physics as P
@@ -315,8 +316,8 @@ def test_solve_m_intrinsic_applies_the_inverse_mass_matrix() -> None:
     nv = phys.model.nv
     m_full = np.zeros((nv, nv))
     mujoco.mj_fullM(phys.model, phys.data, m_full)
-    y = np.random.default_rng(0).normal(size=P.NQ_MAX)
-    x_c, x_py = np.zeros(P.NQ_MAX), np.zeros(nv)
+    y = np.random.default_rng(0).normal(size=K.NQ_MAX)
+    x_c, x_py = np.zeros(K.NQ_MAX), np.zeros(nv)
     _call_solve(int(phys.pi[P.PI_FN_SOLVE]), int(phys.pi[P.PI_MODEL]), int(phys.pi[P.PI_DATA]), x_c, y)
     mjcapi.solve_from_python(mjcapi.MJ_SOLVEM, int(phys.pi[P.PI_MODEL]), int(phys.pi[P.PI_DATA]), x_py,
                              np.ascontiguousarray(y[:nv]))

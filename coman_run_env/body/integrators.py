@@ -22,62 +22,10 @@ import numpy as np
 from numba import njit
 
 from coman_run_env.body import actuators as A
+from coman_run_env.body import arrays as K
 from coman_run_env.body import contact as C
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
-from coman_run_env.body.arrays import (
-    ACT_IDEAL,
-    CONTACT_PENALTY,
-    FRZ_BASE,
-    FRZ_DACC,
-    FRZ_F0,
-    FRZ_RHS,
-    INTEG_RK4_FROZEN,
-    LS_QDM,
-    LS_QM,
-    LS_V,
-    N_FRZ,
-    N_LS,
-    N_RK,
-    NQ_MAX,
-    PC_ACT,
-    PC_CONTACT,
-    PC_DAMP,
-    PC_DT,
-    PC_SPRINGREF,
-    PC_STIFF,
-    PI_ACT,
-    PI_CONTACT,
-    PI_DATA,
-    PI_FN_SOLVE,
-    PI_FN_STEP,
-    PI_FWD,
-    PI_INTEG,
-    PI_LAST_STAGE,
-    PI_MODEL,
-    PI_NFWD,
-    PI_REFRESH,
-    PS_ACT,
-    PS_CONTACT,
-    PS_FRZ,
-    PS_KIN,
-    PS_LS,
-    PS_NSTEP,
-    PS_RK,
-    PS_ROW_STEPS,
-    RK_KA,
-    RK_KV,
-    RK_Q0,
-    RK_QDM,
-    RK_QDM0,
-    RK_QM,
-    RK_QM0,
-    RK_SQ,
-    RK_SQDM,
-    RK_SQM,
-    RK_SV,
-    RK_V0,
-)
 
 _RK_C = (0.0, 0.5, 0.5, 1.0)                           # classical RK4 (stage s starts from y0 + c_s·Δt·k_{s−1})
 _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
@@ -91,36 +39,36 @@ def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray
     nq = pi[R.PI_NQ]
     for i in range(nq):
         qfrc[i] = 0.0
-    if pi[PI_CONTACT] == CONTACT_PENALTY:
-        cp = pc[PC_CONTACT:PC_CONTACT + C.N_CP]
-        cs = ps[PS_CONTACT:PS_CONTACT + C.N_CS]
+    if pi[K.PI_CONTACT] == K.CONTACT_PENALTY:
+        cp = pc[K.PC_CONTACT:K.PC_CONTACT + C.N_CP]
+        cs = ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS]
         for side in range(2):
-            kin = ps[PS_KIN + side * R.K_N:PS_KIN + (side + 1) * R.K_N]
+            kin = ps[K.PS_KIN + side * R.K_N:K.PS_KIN + (side + 1) * R.K_N]
             R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
             C.leg_contact(qfrc, pi, pc, cp, cs, kin, side, update)
         if update:
             _count_rows(ps)
-    A.actuator_forces(qfrc, pc[PC_ACT:PC_ACT + A.N_AP], ps[PS_ACT:PS_ACT + A.N_AS], pi, qpos, qvel, qm, qdm,
-                      pi[PI_ACT] == ACT_IDEAL)
+    A.actuator_forces(qfrc, pc[K.PC_ACT:K.PC_ACT + A.N_AP], ps[K.PS_ACT:K.PS_ACT + A.N_AS], pi, qpos, qvel, qm, qdm,
+                      pi[K.PI_ACT] == K.ACT_IDEAL)
 
 
 @njit(cache=True)
 def _count_rows(ps: np.ndarray) -> None:
-    on, stuck = C.count_rows(ps[PS_CONTACT:PS_CONTACT + C.N_CS])
-    ps[PS_ROW_STEPS] += on
-    ps[PS_ROW_STEPS + 1] += stuck
+    on, stuck = C.count_rows(ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS])
+    ps[K.PS_ROW_STEPS] += on
+    ps[K.PS_ROW_STEPS + 1] += stuck
 
 
 @njit(cache=True)
 def contact_states_at(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
     """The contact state machine of both legs at the state (qpos, qvel) (contact_state="last_stage": the stored last
     stage state); forces are evaluated elsewhere, with these modes frozen."""
-    if pi[PI_CONTACT] != CONTACT_PENALTY:
+    if pi[K.PI_CONTACT] != K.CONTACT_PENALTY:
         return
-    cp = pc[PC_CONTACT:PC_CONTACT + C.N_CP]
-    cs = ps[PS_CONTACT:PS_CONTACT + C.N_CS]
+    cp = pc[K.PC_CONTACT:K.PC_CONTACT + C.N_CP]
+    cs = ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS]
     for side in range(2):
-        kin = ps[PS_KIN + side * R.K_N:PS_KIN + (side + 1) * R.K_N]
+        kin = ps[K.PS_KIN + side * R.K_N:K.PS_KIN + (side + 1) * R.K_N]
         R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
         C.leg_contact_states(cp, cs, kin, side)
     _count_rows(ps)
@@ -130,20 +78,20 @@ def contact_states_at(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.n
 def store_stage_state(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarray, qm: np.ndarray,
                       qdm: np.ndarray) -> None:
     """Keep (q, q̇, q_m, q̇_m) as the last stage state ``ps[PS_LS:]`` (LAST_STAGE)."""
-    ls = ps[PS_LS:PS_LS + N_LS]
+    ls = ps[K.PS_LS:K.PS_LS + K.N_LS]
     for i in range(nq):
         ls[i] = qpos[i]
-        ls[LS_V + i] = qvel[i]
+        ls[K.LS_V + i] = qvel[i]
     for a in range(A.N_ACT):
-        ls[LS_QM + a] = qm[a]
-        ls[LS_QDM + a] = qdm[a]
+        ls[K.LS_QM + a] = qm[a]
+        ls[K.LS_QDM + a] = qdm[a]
 
 
 @njit(cache=True)
 def forward(pi: np.ndarray) -> None:
     """qacc for the state in mjData: ``mj_forward`` or its lean stage sequence (mjcapi.LEAN_FORWARD)."""
-    for k in range(pi[PI_NFWD]):
-        mjcapi.call_model_data(pi[PI_FWD + k], pi[PI_MODEL], pi[PI_DATA])
+    for k in range(pi[K.PI_NFWD]):
+        mjcapi.call_model_data(pi[K.PI_FWD + k], pi[K.PI_MODEL], pi[K.PI_DATA])
 
 
 @njit(cache=True)
@@ -160,14 +108,14 @@ def step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qv
             qfrc: np.ndarray) -> bool:
     """One physics step through ``mj_step`` (MuJoCo's integrator); motors by semi-implicit Euler. False if the
     forces were not finite (nothing integrated)."""
-    dt = pc[PC_DT]
-    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    dt = pc[K.PC_DT]
+    as_ = ps[K.PS_ACT:K.PS_ACT + A.N_AS]
     qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
     qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
     eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True)
     if not finite_forces(qfrc, pi[R.PI_NQ]):
         return False
-    mjcapi.call_model_data(pi[PI_FN_STEP], pi[PI_MODEL], pi[PI_DATA])
+    mjcapi.call_model_data(pi[K.PI_FN_STEP], pi[K.PI_MODEL], pi[K.PI_DATA])
     for a in range(A.N_ACT):
         qdm[a] += dt * as_[A.AS_MACC + a]
         qm[a] += dt * qdm[a]
@@ -177,7 +125,7 @@ def step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qv
 @njit(cache=True)
 def _passive_force(pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, i: int) -> float:
     """Joint spring and damper force of dof ``i`` (MuJoCo's qfrc_passive for this model): −k·(q − q_ref) − c·q̇."""
-    return -pc[PC_STIFF + i] * (qpos[i] - pc[PC_SPRINGREF + i]) - pc[PC_DAMP + i] * qvel[i]
+    return -pc[K.PC_STIFF + i] * (qpos[i] - pc[K.PC_SPRINGREF + i]) - pc[K.PC_DAMP + i] * qvel[i]
 
 
 @njit(cache=True)
@@ -186,22 +134,22 @@ def _stage_acceleration(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np
     """q̈ of one stage into ``qacc`` from the forces in ``qfrc``: a forward evaluation (full RK4, or a refresh of
     'rk4_frozen' at the step's first stage), else q̈_r + M_r⁻¹·(f − f_r) with the frozen M_r and q̈_r."""
     nq = pi[R.PI_NQ]
-    fr = ps[PS_FRZ:PS_FRZ + N_FRZ]
-    if pi[PI_INTEG] != INTEG_RK4_FROZEN:
+    fr = ps[K.PS_FRZ:K.PS_FRZ + K.N_FRZ]
+    if pi[K.PI_INTEG] != K.INTEG_RK4_FROZEN:
         forward(pi)
     elif first and refresh:
         forward(pi)                                 # q̈_r, and M factorised at this state for mj_solveM
         for i in range(nq):
-            fr[FRZ_BASE + i] = qacc[i]
-            fr[FRZ_F0 + i] = qfrc[i] + _passive_force(pc, qpos, qvel, i)
+            fr[K.FRZ_BASE + i] = qacc[i]
+            fr[K.FRZ_F0 + i] = qfrc[i] + _passive_force(pc, qpos, qvel, i)
     else:
-        rhs = fr[FRZ_RHS:FRZ_RHS + NQ_MAX]
-        dacc = fr[FRZ_DACC:FRZ_DACC + NQ_MAX]
+        rhs = fr[K.FRZ_RHS:K.FRZ_RHS + K.NQ_MAX]
+        dacc = fr[K.FRZ_DACC:K.FRZ_DACC + K.NQ_MAX]
         for i in range(nq):
-            rhs[i] = qfrc[i] + _passive_force(pc, qpos, qvel, i) - fr[FRZ_F0 + i]
-        mjcapi.call_solve(pi[PI_FN_SOLVE], pi[PI_MODEL], pi[PI_DATA], dacc, rhs)
+            rhs[i] = qfrc[i] + _passive_force(pc, qpos, qvel, i) - fr[K.FRZ_F0 + i]
+        mjcapi.call_solve(pi[K.PI_FN_SOLVE], pi[K.PI_MODEL], pi[K.PI_DATA], dacc, rhs)
         for i in range(nq):
-            qacc[i] = fr[FRZ_BASE + i] + dacc[i]
+            qacc[i] = fr[K.FRZ_BASE + i] + dacc[i]
 
 
 @njit(cache=True)
@@ -213,63 +161,63 @@ def step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, q
     With 'rk4_frozen' the stage acceleration is q̈_s = q̈_r + M_r⁻¹·(f_s − f_r), q̈_r = M_r⁻¹·(f_r − bias_r) from
     the last refresh (every ``pi[PI_REFRESH]`` steps): one ``mj_solveM`` per stage instead of a forward evaluation.
     """
-    refresh = pi[PI_INTEG] != INTEG_RK4_FROZEN or int(ps[PS_NSTEP] + 0.5) % pi[PI_REFRESH] == 0
-    last_stage = pi[PI_LAST_STAGE] != 0
-    dt = pc[PC_DT]
+    refresh = pi[K.PI_INTEG] != K.INTEG_RK4_FROZEN or int(ps[K.PS_NSTEP] + 0.5) % pi[K.PI_REFRESH] == 0
+    last_stage = pi[K.PI_LAST_STAGE] != 0
+    dt = pc[K.PC_DT]
     nq = pi[R.PI_NQ]
-    rk = ps[PS_RK:PS_RK + N_RK]
-    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    rk = ps[K.PS_RK:K.PS_RK + K.N_RK]
+    as_ = ps[K.PS_ACT:K.PS_ACT + A.N_AS]
     qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
     qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
-    sqm = rk[RK_QM:RK_QM + A.N_ACT]
-    sqdm = rk[RK_QDM:RK_QDM + A.N_ACT]
+    sqm = rk[K.RK_QM:K.RK_QM + A.N_ACT]
+    sqdm = rk[K.RK_QDM:K.RK_QDM + A.N_ACT]
     if last_stage:
-        contact_states_at(pc, ps, pi, ps[PS_LS:PS_LS + NQ_MAX], ps[PS_LS + LS_V:PS_LS + LS_V + NQ_MAX])
+        contact_states_at(pc, ps, pi, ps[K.PS_LS:K.PS_LS + K.NQ_MAX], ps[K.PS_LS + K.LS_V:K.PS_LS + K.LS_V + K.NQ_MAX])
     for i in range(nq):
-        rk[RK_Q0 + i] = qpos[i]
-        rk[RK_V0 + i] = qvel[i]
-        rk[RK_SQ + i] = 0.0
-        rk[RK_SV + i] = 0.0
+        rk[K.RK_Q0 + i] = qpos[i]
+        rk[K.RK_V0 + i] = qvel[i]
+        rk[K.RK_SQ + i] = 0.0
+        rk[K.RK_SV + i] = 0.0
     for a in range(A.N_ACT):
-        rk[RK_QM0 + a] = qm[a]
-        rk[RK_QDM0 + a] = qdm[a]
-        rk[RK_SQM + a] = 0.0
-        rk[RK_SQDM + a] = 0.0
+        rk[K.RK_QM0 + a] = qm[a]
+        rk[K.RK_QDM0 + a] = qdm[a]
+        rk[K.RK_SQM + a] = 0.0
+        rk[K.RK_SQDM + a] = 0.0
         sqm[a] = qm[a]
         sqdm[a] = qdm[a]
     for s in range(4):
         c = _RK_C[s] * dt
         if s > 0:
             for i in range(nq):
-                qpos[i] = rk[RK_Q0 + i] + c * rk[RK_KV + i]
-                qvel[i] = rk[RK_V0 + i] + c * rk[RK_KA + i]
+                qpos[i] = rk[K.RK_Q0 + i] + c * rk[K.RK_KV + i]
+                qvel[i] = rk[K.RK_V0 + i] + c * rk[K.RK_KA + i]
             for a in range(A.N_ACT):
                 kqm = sqdm[a]                       # previous stage motor rate
-                sqm[a] = rk[RK_QM0 + a] + c * kqm
-                sqdm[a] = rk[RK_QDM0 + a] + c * as_[A.AS_MACC + a]
+                sqm[a] = rk[K.RK_QM0 + a] + c * kqm
+                sqdm[a] = rk[K.RK_QDM0 + a] + c * as_[A.AS_MACC + a]
         eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0 and not last_stage)
         if not finite_forces(qfrc, nq):
             for i in range(nq):
-                qpos[i] = rk[RK_Q0 + i]
-                qvel[i] = rk[RK_V0 + i]
+                qpos[i] = rk[K.RK_Q0 + i]
+                qvel[i] = rk[K.RK_V0 + i]
             return False
         _stage_acceleration(pc, ps, pi, qpos, qvel, qacc, qfrc, s == 0, refresh)
         b = _RK_B[s] * dt
         for i in range(nq):
-            rk[RK_KV + i] = qvel[i]
-            rk[RK_KA + i] = qacc[i]
-            rk[RK_SQ + i] += b * qvel[i]
-            rk[RK_SV + i] += b * qacc[i]
+            rk[K.RK_KV + i] = qvel[i]
+            rk[K.RK_KA + i] = qacc[i]
+            rk[K.RK_SQ + i] += b * qvel[i]
+            rk[K.RK_SV + i] += b * qacc[i]
         for a in range(A.N_ACT):
-            rk[RK_SQM + a] += b * sqdm[a]
-            rk[RK_SQDM + a] += b * as_[A.AS_MACC + a]
+            rk[K.RK_SQM + a] += b * sqdm[a]
+            rk[K.RK_SQDM + a] += b * as_[A.AS_MACC + a]
     store_stage_state(ps, nq, qpos, qvel, sqm, sqdm)
     for i in range(nq):
-        qpos[i] = rk[RK_Q0 + i] + rk[RK_SQ + i]
-        qvel[i] = rk[RK_V0 + i] + rk[RK_SV + i]
+        qpos[i] = rk[K.RK_Q0 + i] + rk[K.RK_SQ + i]
+        qvel[i] = rk[K.RK_V0 + i] + rk[K.RK_SV + i]
     for a in range(A.N_ACT):
-        qm[a] = rk[RK_QM0 + a] + rk[RK_SQM + a]
-        qdm[a] = rk[RK_QDM0 + a] + rk[RK_SQDM + a]
+        qm[a] = rk[K.RK_QM0 + a] + rk[K.RK_SQM + a]
+        qdm[a] = rk[K.RK_QDM0 + a] + rk[K.RK_SQDM + a]
     return True
 
 
@@ -285,12 +233,12 @@ def passive_table(model: mujoco.MjModel) -> np.ndarray:
     if (model.ntendon or np.any(model.body_gravcomp != 0) or model.opt.density > 0 or model.opt.viscosity > 0
             or np.any(model.dof_frictionloss != 0)):
         raise ValueError("integrator 'rk4_frozen' supports joint springs and dampers as the only passive forces")
-    out = np.zeros(3 * NQ_MAX)
+    out = np.zeros(3 * K.NQ_MAX)
     for j in range(model.njnt):
         d, q = int(model.jnt_dofadr[j]), int(model.jnt_qposadr[j])
         if d != q:
             raise ValueError("integrator 'rk4_frozen' needs qpos and qvel indices to coincide")
         out[d] = model.jnt_stiffness[j]
-        out[NQ_MAX + d] = model.qpos_spring[q]
-        out[2 * NQ_MAX + d] = model.dof_damping[d]
+        out[K.NQ_MAX + d] = model.qpos_spring[q]
+        out[2 * K.NQ_MAX + d] = model.dof_damping[d]
     return out

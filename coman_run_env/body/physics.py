@@ -45,54 +45,8 @@ from coman_run_env.body import contact as C
 from coman_run_env.body import integrators as I
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
-from coman_run_env.body.arrays import (
-    ACT_IDEAL,
-    ACT_SEA,
-    CONTACT_MUJOCO,
-    CONTACT_NONE,
-    CONTACT_PENALTY,
-    INTEG_MJSTEP,
-    INTEG_RK4,
-    INTEG_RK4_FROZEN,
-    LS_QDM,
-    LS_QM,
-    LS_V,
-    N_PC,
-    N_PI,
-    N_PS,
-    NQ_MAX,
-    PC_ACT,
-    PC_CONTACT,
-    PC_DAMP,
-    PC_DT,
-    PC_STIFF,
-    PI_ACT,
-    PI_CONTACT,
-    PI_DATA,
-    PI_FN_FORWARD,
-    PI_FN_SOLVE,
-    PI_FN_STEP,
-    PI_FWD,
-    PI_INTEG,
-    PI_LAST_STAGE,
-    PI_MODEL,
-    PI_NFWD,
-    PI_NSENSOR,
-    PI_NSUB,
-    PI_REFRESH,
-    PI_SENSOR_ADDR,
-    PS_ACT,
-    PS_BAK_Q,
-    PS_BAK_V,
-    PS_CONTACT,
-    PS_FZ_MEAN,
-    PS_FZ_PEAK,
-    PS_LS,
-    PS_NSTEP,
-    PS_ROW_STEPS,
-    PS_TIME,
-)
 from coman_run_env.fidelity import DEFAULT_PHYSICS_STEP, FIDELITIES
+from coman_run_env.validation import as_float
 
 # the kernel arrays' blocks and their offsets, also readable here (physics.PS_CONTACT, physics.STATE, ...)
 INDICES, CONSTANTS, STATE, RK4_SCRATCH, FROZEN, LAST_STAGE = (K.INDICES, K.CONSTANTS, K.STATE, K.RK4_SCRATCH,
@@ -142,10 +96,7 @@ WELD_HELD_ABOVE_DT = 2.5e-4
 
 def check_timestep(timestep: Any) -> float:
     """``timestep`` as a float [s]; ValueError unless it is > 0 and divides the 1 ms controller period."""
-    try:
-        dt = float(timestep)
-    except (TypeError, ValueError):
-        raise ValueError(f"timestep must be a number of seconds, got {timestep!r}") from None
+    dt = as_float("timestep", timestep, "a number of seconds")
     nsub = round(CONTROLLER_PERIOD / dt) if dt > 0 and math.isfinite(dt) else 0
     if nsub < 1 or abs(nsub * dt - CONTROLLER_PERIOD) > 1e-12:
         raise ValueError(f"timestep must divide the 1 ms controller period, got {timestep!r}")
@@ -166,12 +117,12 @@ def timestep_argument(text: str) -> float:
 @njit(cache=True)
 def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
     """contact="mujoco": plate normal forces from the 4 touch sensors (Fx, My not measured: 0)."""
-    n = pi[PI_NSENSOR]
+    n = pi[K.PI_NSENSOR]
     if n < 4:
         return
-    sd = mjcapi.f64_view(pi[PI_SENSOR_ADDR], n)
+    sd = mjcapi.f64_view(pi[K.PI_SENSOR_ADDR], n)
     for p in range(4):
-        o = PS_CONTACT + C.CS_PLATES + 3 * p
+        o = K.PS_CONTACT + C.CS_PLATES + 3 * p
         ps[o] = 0.0
         ps[o + 1] = sd[p]
         ps[o + 2] = 0.0
@@ -181,7 +132,7 @@ def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
 def _one_step(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray,
               qfrc: np.ndarray) -> bool:
     """One physics step with the configured integrator; False when it went non-finite."""
-    if pi[PI_INTEG] == INTEG_RK4 or pi[PI_INTEG] == INTEG_RK4_FROZEN:
+    if pi[K.PI_INTEG] == K.INTEG_RK4 or pi[K.PI_INTEG] == K.INTEG_RK4_FROZEN:
         return I.step_rk4(pc, ps, pi, qpos, qvel, qacc, qfrc)
     ok = I.step_mj(pc, ps, pi, qpos, qvel, qfrc)
     # MuJoCo resets mjData on a bad state (qpos = qpos0, qvel = 0): treat as unstable
@@ -195,10 +146,10 @@ def _one_step(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
 def _plate_diagnostics(ps: np.ndarray, nsub: int) -> None:
     """Peak and tick-mean plate normal forces from the step's last force evaluation."""
     for p in range(4):
-        fz = ps[PS_CONTACT + C.CS_PLATES + 3 * p + 1]
-        if fz > ps[PS_FZ_PEAK + p]:
-            ps[PS_FZ_PEAK + p] = fz
-        ps[PS_FZ_MEAN + p] += fz / nsub
+        fz = ps[K.PS_CONTACT + C.CS_PLATES + 3 * p + 1]
+        if fz > ps[K.PS_FZ_PEAK + p]:
+            ps[K.PS_FZ_PEAK + p] = fz
+        ps[K.PS_FZ_MEAN + p] += fz / nsub
 
 
 @njit(cache=True)
@@ -207,14 +158,14 @@ def _restore(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarray, ls_q: 
     """After a non-finite step: the state before it (non-finite entries → 0), also as the stage state; plate
     forces finite."""
     for i in range(nq):
-        qpos[i] = ps[PS_BAK_Q + i] if math.isfinite(ps[PS_BAK_Q + i]) else 0.0
-        qvel[i] = ps[PS_BAK_V + i] if math.isfinite(ps[PS_BAK_V + i]) else 0.0
+        qpos[i] = ps[K.PS_BAK_Q + i] if math.isfinite(ps[K.PS_BAK_Q + i]) else 0.0
+        qvel[i] = ps[K.PS_BAK_V + i] if math.isfinite(ps[K.PS_BAK_V + i]) else 0.0
         ls_q[i] = qpos[i]
         ls_v[i] = qvel[i]
     for k in range(12):
-        v = ps[PS_CONTACT + C.CS_PLATES + k]
+        v = ps[K.PS_CONTACT + C.CS_PLATES + k]
         if not math.isfinite(v):
-            ps[PS_CONTACT + C.CS_PLATES + k] = 0.0
+            ps[K.PS_CONTACT + C.CS_PLATES + k] = 0.0
 
 
 @njit(cache=True)
@@ -231,32 +182,34 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
                  sensors: np.ndarray) -> int:
     """Advance the world by one 1 ms controller period (module docstring); returns a layout.ST_* code."""
     nq = pi[R.PI_NQ]
-    last_stage = pi[PI_LAST_STAGE] != 0
-    ls_q = ps[PS_LS:PS_LS + NQ_MAX]
-    ls_v = ps[PS_LS + LS_V:PS_LS + LS_V + NQ_MAX]
-    as_ = ps[PS_ACT:PS_ACT + A.N_AS]
+    last_stage = pi[K.PI_LAST_STAGE] != 0
+    ls_q = ps[K.PS_LS:K.PS_LS + K.NQ_MAX]
+    ls_v = ps[K.PS_LS + K.LS_V:K.PS_LS + K.LS_V + K.NQ_MAX]
+    as_ = ps[K.PS_ACT:K.PS_ACT + A.N_AS]
     # the state that the PI loop, the stop checks and the sensors see
     sq, sv = (ls_q, ls_v) if last_stage else (qpos, qvel)
     if do_pi:
         if last_stage:
-            qm, qdm = ps[PS_LS + LS_QM:PS_LS + LS_QM + A.N_ACT], ps[PS_LS + LS_QDM:PS_LS + LS_QDM + A.N_ACT]
+            ls = ps[K.PS_LS:K.PS_LS + K.N_LS]
+            qm, qdm = ls[K.LS_QM:K.LS_QM + A.N_ACT], ls[K.LS_QDM:K.LS_QDM + A.N_ACT]
         else:
             qm, qdm = as_[A.AS_QM:A.AS_QM + A.N_ACT], as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
-        A.pi_update_all(pc[PC_ACT:PC_ACT + A.N_AP], as_, pi, sq, sv, qm, qdm, tau_ref, noise, pi[PI_ACT] == ACT_IDEAL)
+        A.pi_update_all(pc[K.PC_ACT:K.PC_ACT + A.N_AP], as_, pi, sq, sv, qm, qdm, tau_ref, noise,
+                        pi[K.PI_ACT] == K.ACT_IDEAL)
     status = L.ST_OK
-    nsub = pi[PI_NSUB]
+    nsub = pi[K.PI_NSUB]
     for p in range(4):
-        ps[PS_FZ_MEAN + p] = 0.0
+        ps[K.PS_FZ_MEAN + p] = 0.0
     for _ in range(nsub):
         for i in range(nq):
-            ps[PS_BAK_Q + i] = qpos[i]
-            ps[PS_BAK_V + i] = qvel[i]
+            ps[K.PS_BAK_Q + i] = qpos[i]
+            ps[K.PS_BAK_V + i] = qvel[i]
         ok = _one_step(pc, ps, pi, qpos, qvel, qacc, qfrc_applied)
-        if pi[PI_CONTACT] == CONTACT_MUJOCO:
+        if pi[K.PI_CONTACT] == K.CONTACT_MUJOCO:
             _mujoco_plates(ps, pi)
         _plate_diagnostics(ps, nsub)
-        ps[PS_NSTEP] += 1.0
-        ps[PS_TIME] = ps[PS_NSTEP] * pc[PC_DT]
+        ps[K.PS_NSTEP] += 1.0
+        ps[K.PS_TIME] = ps[K.PS_NSTEP] * pc[K.PC_DT]
         if ok and last_stage and not _finite_state(qpos, qvel, nq):
             ok = False
         status = R.check_stop(pi, pc, sq, sv) if ok else L.ST_UNSTABLE
@@ -264,7 +217,8 @@ def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarra
             _restore(ps, nq, qpos, qvel, ls_q, ls_v)
         if status != L.ST_OK:
             break
-    R.read_sensors(pi, pc, sq, sv, ps[PS_TIME], ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12], sensors)
+    plates = ps[K.PS_CONTACT + C.CS_PLATES:K.PS_CONTACT + C.CS_PLATES + 12]
+    R.read_sensors(pi, pc, sq, sv, ps[K.PS_TIME], plates, sensors)
     return status
 
 
@@ -362,12 +316,12 @@ class Physics:
                                      else mujoco.mjtIntegrator.mjINT_EULER)
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         self.index = R.RobotIndex.from_model(self.model)
-        if self.index.nq > NQ_MAX:
-            raise ValueError(f"model has {self.index.nq} dofs, kernel supports at most {NQ_MAX}")
+        if self.index.nq > K.NQ_MAX:
+            raise ValueError(f"model has {self.index.nq} dofs, kernel supports at most {K.NQ_MAX}")
         self._init_quirk = st["init_quirk"]
         self.pi = self._kernel_pi()
         self.pc = self._kernel_pc()
-        self.ps = np.zeros(N_PS)
+        self.ps = np.zeros(K.N_PS)
         self.sensors = np.zeros(L.N_SENSORS)
         # MjData views, created once (they alias MuJoCo memory)
         self._qpos, self._qvel = self.data.qpos, self.data.qvel
@@ -377,38 +331,38 @@ class Physics:
     def _kernel_pi(self) -> np.ndarray:
         """The int64 configuration array ``pi`` (arrays.INDICES) for these settings, model and data."""
         st = self.settings
-        pi = np.zeros(N_PI, dtype=np.int64)
+        pi = np.zeros(K.N_PI, dtype=np.int64)
         pi[:R.N_PI_ROBOT] = R.robot_pi(self.index)
-        pi[PI_FN_STEP], pi[PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
-        pi[PI_MODEL], pi[PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
-        pi[PI_NSUB] = st["substeps"]
-        pi[PI_INTEG] = {"rk4": INTEG_RK4, "rk4_frozen": INTEG_RK4_FROZEN}.get(st["integrator"], INTEG_MJSTEP)
-        pi[PI_LAST_STAGE] = 1 if st["contact_state"] == "last_stage" else 0
-        pi[PI_FN_SOLVE] = mjcapi.MJ_SOLVEM
-        pi[PI_REFRESH] = st.get("inertia_refresh", 1)
-        pi[PI_CONTACT] = {"none": CONTACT_NONE, "paper": CONTACT_PENALTY, "soft": CONTACT_PENALTY,
-                          "mujoco": CONTACT_MUJOCO}[st["contact"]]
-        pi[PI_ACT] = ACT_IDEAL if st["actuators"] == "ideal" else ACT_SEA
+        pi[K.PI_FN_STEP], pi[K.PI_FN_FORWARD] = mjcapi.MJ_STEP, mjcapi.MJ_FORWARD
+        pi[K.PI_MODEL], pi[K.PI_DATA] = mjcapi.model_address(self.model), mjcapi.data_address(self.data)
+        pi[K.PI_NSUB] = st["substeps"]
+        pi[K.PI_INTEG] = {"rk4": K.INTEG_RK4, "rk4_frozen": K.INTEG_RK4_FROZEN}.get(st["integrator"], K.INTEG_MJSTEP)
+        pi[K.PI_LAST_STAGE] = 1 if st["contact_state"] == "last_stage" else 0
+        pi[K.PI_FN_SOLVE] = mjcapi.MJ_SOLVEM
+        pi[K.PI_REFRESH] = st.get("inertia_refresh", 1)
+        pi[K.PI_CONTACT] = {"none": K.CONTACT_NONE, "paper": K.CONTACT_PENALTY, "soft": K.CONTACT_PENALTY,
+                          "mujoco": K.CONTACT_MUJOCO}[st["contact"]]
+        pi[K.PI_ACT] = K.ACT_IDEAL if st["actuators"] == "ideal" else K.ACT_SEA
         if st["contact"] == "mujoco":
-            pi[PI_SENSOR_ADDR] = mjcapi.array_address(self.data.sensordata)
-            pi[PI_NSENSOR] = int(self.model.nsensordata)
+            pi[K.PI_SENSOR_ADDR] = mjcapi.array_address(self.data.sensordata)
+            pi[K.PI_NSENSOR] = int(self.model.nsensordata)
         fwd = (mjcapi.MJ_FORWARD,) if st["contact"] == "mujoco" else mjcapi.LEAN_FORWARD
-        pi[PI_NFWD] = len(fwd)
-        pi[PI_FWD:PI_FWD + len(fwd)] = fwd
+        pi[K.PI_NFWD] = len(fwd)
+        pi[K.PI_FWD:K.PI_FWD + len(fwd)] = fwd
         return pi
 
     def _kernel_pc(self) -> np.ndarray:
         """The float64 constants array ``pc`` (arrays.CONSTANTS) for these settings and model."""
         st = self.settings
-        pc = np.zeros(N_PC)
+        pc = np.zeros(K.N_PC)
         pc[:R.N_PC_ROBOT] = R.robot_pc(self.model)
         params = SOFT_CONTACT if st["contact"] == "soft" else C.PAPER_CONTACT
-        pc[PC_CONTACT:PC_CONTACT + C.N_CP] = C.contact_pc(params, dt=st["timestep"],
+        pc[K.PC_CONTACT:K.PC_CONTACT + C.N_CP] = C.contact_pc(params, dt=st["timestep"],
                                                           stiction_quirk=st["stiction_quirk"])
-        pc[PC_ACT:PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=st["friction_sign"])
-        pc[PC_DT] = st["timestep"]
+        pc[K.PC_ACT:K.PC_ACT + A.N_AP] = A.actuator_pc(friction_sign=st["friction_sign"])
+        pc[K.PC_DT] = st["timestep"]
         if st["integrator"] == "rk4_frozen":
-            pc[PC_STIFF:PC_DAMP + NQ_MAX] = I.passive_table(self.model)
+            pc[K.PC_STIFF:K.PC_DAMP + K.NQ_MAX] = I.passive_table(self.model)
         return pc
 
     # -- kernel interface ------------------------------------------------------------------------------------------
@@ -436,7 +390,7 @@ class Physics:
         self._qpos[:] = qpos
         self._qvel[:] = qvel
         self.ps[:] = 0.0
-        C.reset_contact_state(self.ps[PS_CONTACT:PS_CONTACT + C.N_CS])
+        C.reset_contact_state(self.ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS])
         qa = np.zeros(A.N_ACT)
         dqa = np.zeros(A.N_ACT)
         for a in range(A.N_ACT):
@@ -448,13 +402,13 @@ class Physics:
                 j = self.index.held[a - A.A_HELD0]
             if j >= 0:
                 qa[a], dqa[a] = qpos[j], qvel[j]
-        as_ = self.ps[PS_ACT:PS_ACT + A.N_AS]
+        as_ = self.ps[K.PS_ACT:K.PS_ACT + A.N_AS]
         A.reset_actuator_state(as_, qa, dqa, init_quirk=self._init_quirk)
         I.store_stage_state(self.ps, self.index.nq, self._qpos, self._qvel, as_[A.AS_QM:A.AS_QM + A.N_ACT],
                             as_[A.AS_QDM:A.AS_QDM + A.N_ACT])      # the stage state after a reset is y_0
         mujoco.mj_forward(self.model, self.data)
         R.read_sensors(self.pi, self.pc, self._qpos, self._qvel, 0.0,
-                       self.ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12], self.sensors)
+                       self.ps[K.PS_CONTACT + C.CS_PLATES:K.PS_CONTACT + C.CS_PLATES + 12], self.sensors)
 
     def tick(self, tau_ref: np.ndarray, noise: np.ndarray, do_pi: bool = True) -> int:
         """One :func:`physics_tick` (1 ms); returns its layout.ST_* status."""
@@ -468,51 +422,51 @@ class Physics:
     @property
     def time(self) -> float:
         """Simulated time since reset [s]."""
-        return float(self.ps[PS_TIME])
+        return float(self.ps[K.PS_TIME])
 
     # -- diagnostics -------------------------------------------------------------------------------------------------
     @property
     def plate_forces(self) -> np.ndarray:
         """(Fx, Fz, My) of the last step's ground wrench on sole R, toe R, sole L, toe L: float64[4, 3] (copy)."""
-        return self.ps[PS_CONTACT + C.CS_PLATES:PS_CONTACT + C.CS_PLATES + 12].reshape(4, 3).copy()
+        return self.ps[K.PS_CONTACT + C.CS_PLATES:K.PS_CONTACT + C.CS_PLATES + 12].reshape(4, 3).copy()
 
     @property
     def peak_plate_forces(self) -> np.ndarray:
         """Peak normal force of each plate (sole R, toe R, sole L, toe L) over all physics steps since reset [N]."""
-        return self.ps[PS_FZ_PEAK:PS_FZ_PEAK + 4].copy()
+        return self.ps[K.PS_FZ_PEAK:K.PS_FZ_PEAK + 4].copy()
 
     @property
     def tick_mean_plate_forces(self) -> np.ndarray:
         """Plate normal forces (sole R, toe R, sole L, toe L) averaged over the last tick's physics steps [N]."""
-        return self.ps[PS_FZ_MEAN:PS_FZ_MEAN + 4].copy()
+        return self.ps[K.PS_FZ_MEAN:K.PS_FZ_MEAN + 4].copy()
 
     @property
     def motor_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q_m, q̇_m) of the motors (actuator order: JOINT_NAMES, WaistSag, held joints), copies."""
-        as_ = self.ps[PS_ACT:PS_ACT + A.N_AS]
+        as_ = self.ps[K.PS_ACT:K.PS_ACT + A.N_AS]
         return as_[A.AS_QM:A.AS_QM + A.N_ACT].copy(), as_[A.AS_QDM:A.AS_QDM + A.N_ACT].copy()
 
     @property
     def joint_torques(self) -> np.ndarray:
         """Last applied actuator torques [N·m] (actuator order), copy."""
-        return self.ps[PS_ACT + A.AS_TAU:PS_ACT + A.AS_TAU + A.N_ACT].copy()
+        return self.ps[K.PS_ACT + A.AS_TAU:K.PS_ACT + A.AS_TAU + A.N_ACT].copy()
 
     def contact_rows(self) -> np.ndarray:
         """Per-row contact state: float64[14, 5] (mode, anchor, filtered Fn, filtered T, filtered v), copy."""
-        return self.ps[PS_CONTACT:PS_CONTACT + C.CS_PLATES].reshape(C.N_ROWS, C.CS_STRIDE).copy()
+        return self.ps[K.PS_CONTACT:K.PS_CONTACT + C.CS_PLATES].reshape(C.N_ROWS, C.CS_STRIDE).copy()
 
     @property
     def last_stage_state(self) -> tuple[np.ndarray, np.ndarray]:
         """(q, q̇) of the last RK4 stage's evaluation point, y_{n−1} + Δt·k₃ of the last step (the reset state before
         the first step), copies; what ``contact_state="last_stage"`` feeds the contact states, sensors and checks."""
-        ls, nq = self.ps[PS_LS:PS_LS + K.N_LS], self.index.nq
-        return ls[:nq].copy(), ls[LS_V:LS_V + nq].copy()
+        ls, nq = self.ps[K.PS_LS:K.PS_LS + K.N_LS], self.index.nq
+        return ls[:nq].copy(), ls[K.LS_V:K.LS_V + nq].copy()
 
     @property
     def contact_row_steps(self) -> tuple[float, float]:
         """(row-steps on the ground, row-steps in stiction) since reset: each physics step adds, per contact row,
         its mode right after the contact state machine ran."""
-        return float(self.ps[PS_ROW_STEPS]), float(self.ps[PS_ROW_STEPS + 1])
+        return float(self.ps[K.PS_ROW_STEPS]), float(self.ps[K.PS_ROW_STEPS + 1])
 
     @property
     def stiction_share(self) -> float:
@@ -546,12 +500,12 @@ def pd_hold_kernel(body: tuple, gains: tuple, nodes: np.ndarray, n_ticks: int, l
     for k in range(n_ticks):
         for j in range(L.N_JOINTS):
             tau[j] = kp[j] * (q_target[j] - sensors[L.S_Q + j]) - kd[j] * sensors[L.S_DQ + j]
-        A.noise_at(nodes, ps[PS_TIME], noise)
+        A.noise_at(nodes, ps[K.PS_TIME], noise)
         st = physics_tick(pc, ps, pi, qpos, qvel, qacc, qfrc, tau, noise, k > 0, sensors)
         for i in range(nq):
             log_q[k, i] = qpos[i]
         for p in range(4):
-            log_f[k, p] = ps[PS_FZ_MEAN + p]
+            log_f[k, p] = ps[K.PS_FZ_MEAN + p]
         if st != L.ST_OK:
             return k
     return n_ticks
