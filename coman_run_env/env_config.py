@@ -23,7 +23,7 @@ from .simulation import TICK
 from .task import speed_profiles as sp
 from .task.fitness import VARIANTS as FITNESS_VARIANTS
 from .task.stress import STRESS_COMMANDS
-from .validation import check_choice
+from .validation import as_float, check_choice
 
 __all__ = [
     "EnvDefaults", "ENV_DEFAULTS", "LawBound", "REDUCED_LAW_BOUNDS", "ACTION_MODES", "RESIDUAL_MODES",
@@ -98,10 +98,7 @@ REDUCED_LAW_BOUNDS: tuple[LawBound, ...] = _reduced_law_bounds()
 # ------------------------------------------------------------------------------------------------- value checks
 def whole_ticks(seconds: Any, what: str) -> int:
     """``seconds`` as a whole number of 1 ms ticks (ValueError if it is not a positive multiple of 1 ms)."""
-    try:
-        s = float(seconds)
-    except (TypeError, ValueError):
-        raise ValueError(f"{what} must be a number of seconds, got {seconds!r}") from None
+    s = as_float(what, seconds, "a number of seconds")
     if not (math.isfinite(s) and s > 0):
         raise ValueError(f"{what} must be a positive finite number of seconds, got {seconds!r}")
     n = round(s / TICK)
@@ -112,10 +109,7 @@ def whole_ticks(seconds: Any, what: str) -> int:
 
 def check_speed(name: str, v: Any) -> float:
     """``v`` as a positive finite speed [m/s] (ValueError otherwise)."""
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a speed in m/s, got {v!r}") from None
+    f = as_float(name, v, "a speed in m/s")
     if not (math.isfinite(f) and f > 0.0):
         raise ValueError(f"{name} must be a positive finite speed [m/s], got {v!r}")
     return f

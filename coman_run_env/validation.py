@@ -18,6 +18,15 @@ def check_choice(name: str, value: Any, choices: Collection[Any], *, alternative
         raise ValueError(f"unknown {name} {value!r}; expected one of {choices}{extra}")
 
 
+def as_float(name: str, value: Any, expected: str) -> float:
+    """``float(value)``; ValueError "{name} must be {expected}, got {value!r}" where ``float`` refuses it (None, a
+    string that is not a number, ...). Range checks are the caller's."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {expected}, got {value!r}") from None
+
+
 def check_count(name: str, value: Any, minimum: int = 0) -> None:
     """Raise ValueError "{name} must be an integer >= {minimum}, got {value!r}" unless ``value`` is such an integer
     (Python or numpy; a bool is not a count)."""

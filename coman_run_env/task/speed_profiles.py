@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ..control.reference import slope_lead
+from ..validation import as_float
 
 
 class TrackingRange(NamedTuple):
@@ -85,20 +86,14 @@ _FIG3_MOVES: tuple[_Move, ...] = (
 
 
 def _check_speed(name: str, v: Any) -> float:
-    try:
-        f = float(v)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number [m/s], got {v!r}") from exc
+    f = as_float(name, v, "a number [m/s]")
     if not math.isfinite(f) or f < 0.0:
         raise ValueError(f"{name} must be a finite speed >= 0 m/s, got {v!r}")
     return f
 
 
 def _check_time(name: str, t: Any) -> float:
-    try:
-        f = float(t)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a number [s], got {t!r}") from exc
+    f = as_float(name, t, "a number [s]")
     if not math.isfinite(f):
         raise ValueError(f"{name} must be a finite time [s], got {t!r}")
     return f
@@ -154,33 +149,37 @@ class Constant(SpeedProfile):
         return f"constant({self.v:g})"
 
 
-class Steps(SpeedProfile):
-    """Staircase: v(t) = values[i] for times[i] ≤ t < times[i+1]; values[0] before times[0]; values[-1] after."""
+class KnotProfile(SpeedProfile):
+    """A profile through knots (times[i] [s], strictly increasing; values[i] [m/s], finite and ≥ 0); subclasses say
+    how it runs between them (``_eval``) and name themselves in ``repr`` (``_repr_name``)."""
+
+    _repr_name = "KnotProfile"
 
     def __init__(self, times: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray) -> None:
         self.times, self.values = _check_knots(times, values)
         self.is_constant = bool(np.all(self.values == self.values[0]))
+
+    def __repr__(self) -> str:
+        return f"{self._repr_name}(times={_fmt(self.times)}, values={_fmt(self.values)})"
+
+
+class Steps(KnotProfile):
+    """Staircase: v(t) = values[i] for times[i] ≤ t < times[i+1]; values[0] before times[0]; values[-1] after."""
+
+    _repr_name = "steps"
 
     def _eval(self, t: np.ndarray) -> np.ndarray:
         idx = np.searchsorted(self.times, t, side="right") - 1
         return self.values[np.clip(idx, 0, len(self.values) - 1)]
 
-    def __repr__(self) -> str:
-        return f"steps(times={_fmt(self.times)}, values={_fmt(self.values)})"
 
-
-class PiecewiseLinear(SpeedProfile):
+class PiecewiseLinear(KnotProfile):
     """Linear interpolation between knots (times[i], values[i]); constant before the first and after the last."""
 
-    def __init__(self, times: Sequence[float] | np.ndarray, values: Sequence[float] | np.ndarray) -> None:
-        self.times, self.values = _check_knots(times, values)
-        self.is_constant = bool(np.all(self.values == self.values[0]))
+    _repr_name = "PiecewiseLinear"
 
     def _eval(self, t: np.ndarray) -> np.ndarray:
         return np.interp(t, self.times, self.values)
-
-    def __repr__(self) -> str:
-        return f"PiecewiseLinear(times={_fmt(self.times)}, values={_fmt(self.values)})"
 
 
 def _check_knots(times: Any, values: Any) -> tuple[np.ndarray, np.ndarray]:
