@@ -128,6 +128,14 @@ def speed_law_values(env: gym.Env, command: float) -> np.ndarray:
     return np.asarray(params.speed_laws(float(command)), dtype=np.float64).reshape(-1)
 
 
+def _box_action_space(env: gym.Env, wrapper: str) -> gym.spaces.Box:
+    """``env``'s action space, which ``wrapper`` (its class name, for the message) needs to be a Box."""
+    box = env.action_space
+    if not isinstance(box, gym.spaces.Box):
+        raise TypeError(f"{wrapper} needs a Box action space, got {box!r}")
+    return box
+
+
 class ResidualAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     """The action is a correction around the paper's controller driven by the current command.
 
@@ -142,9 +150,7 @@ class ResidualAction(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     def __init__(self, env: gym.Env, scale: float = DEFAULT_RESIDUAL_SCALE) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, scale=scale)
         gym.ActionWrapper.__init__(self, env)
-        box = env.action_space
-        if not isinstance(box, gym.spaces.Box):
-            raise TypeError(f"ResidualAction needs a Box action space, got {box!r}")
+        box = _box_action_space(env, "ResidualAction")
         if not (0.0 < float(scale) <= 2.0):
             raise ValueError(f"scale must be in (0, 2] (fraction of the box half-width), got {scale!r}")
         self.scale = float(scale)
@@ -238,9 +244,7 @@ class TrainingReward(gym.Wrapper, gym.utils.RecordConstructorArgs):
     def __init__(self, env: gym.Env, weights: TrainingRewardWeights = TRAINING_REWARD) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, weights=weights)
         gym.Wrapper.__init__(self, env)
-        box = env.action_space
-        if not isinstance(box, gym.spaces.Box):
-            raise TypeError(f"TrainingReward needs a Box action space, got {box!r}")
+        box = _box_action_space(env, "TrainingReward")
         self.weights = TrainingRewardWeights(*weights)
         self._half = (box.high.astype(np.float64) - box.low.astype(np.float64)) / 2.0
         self._n_ticks = int(round(float(env.unwrapped.duration) / 1e-3))
