@@ -3,7 +3,8 @@
 The state blocks (:data:`OBS_LAYOUT`) come first, filled in one compiled call from a
 :class:`~coman_run_env.simulation.Simulation`'s sensors and controller outputs; the task blocks
 (:func:`task_layout`: what the fitness scores, the command's shape, the speed estimate, the last action, the gait
-phase and an optional command preview) follow them, in that order (:func:`observation_layout`).
+phase and an optional command preview) follow them, in that order (:func:`observation_layout`). Both are
+described as data, the tables ``observation_state`` and ``observation_task`` of ``layouts.toml``.
 
 The observation is float32, noise-free (the true model state after a step's last tick) and always finite: a
 non-finite value (only an unstable simulation produces one) becomes 0 (NaN) or ±``clip`` (±inf), and every value is
@@ -38,41 +39,27 @@ class ObsSlice(NamedTuple):
     doc: str
 
 
-OBS_LAYOUT: tuple[ObsSlice, ...] = (
-    ObsSlice("joint_angles", L.N_JOINTS, "rad", "layout.JOINT_NAMES order; hip + ext., knee + flex., ankle + plantar"),
-    ObsSlice("joint_rates", L.N_JOINTS, "rad/s", "same order"),
-    ObsSlice("torso_pitch", 1, "rad", "world pitch of the torso, + = forward lean"),
-    ObsSlice("torso_pitch_rate", 1, "rad/s", ""),
-    ObsSlice("forward_speed", 1, "m/s", "waist forward velocity"),
-    ObsSlice("height", 1, "m", "waist (hip-axis) height above the ground plane"),
-    ObsSlice("foot_forces", 4, "m·g", "vertical ground force on sole R, toe R, sole L, toe L / robot weight"),
-    ObsSlice("cpg_states", 6, "-", "Matsuoka firing states x1..x6"),
-    ObsSlice("muscle_activations", L.N_MUSCLES, "-", "layout.MUSCLE_NAMES order"),
-    ObsSlice("gait_phase", 3, "-", "0/1 flags: stance R, stance L, flight (controller state machine)"),
-    ObsSlice("commanded_speed", 1, "m/s", "the task's command for the coming control interval"),
-    ObsSlice("speed_law_values", L.N_LAWS, "phys.", "current values of the 8 speed-modulated parameters"),
-    ObsSlice("time", 1, "s", "simulated time"),
-)
+def _blocks(table: str, **sizes: int) -> tuple[ObsSlice, ...]:
+    """The blocks of the ``layouts.toml`` table ``table`` (:func:`~coman_run_env.layout.block`), in order."""
+    return tuple(ObsSlice(f.name, f.size, f.unit, f.doc) for f in L.block(table, **sizes).fields)
+
+
+OBS_LAYOUT: tuple[ObsSlice, ...] = _blocks("observation_state", n_joints=L.N_JOINTS, n_muscles=L.N_MUSCLES,
+                                           n_laws=L.N_LAWS)
+"""The state blocks of the observation (``layouts.toml`` table ``observation_state``)."""
 N_OBS = sum(s.size for s in OBS_LAYOUT)
 """Size of the state blocks (:data:`OBS_LAYOUT`); the whole observation is ``observation_layout``'s."""
 
 
+_TASK_BLOCKS: tuple[ObsSlice, ...] = _blocks("observation_task", action_dim=1, n_preview=len(PREVIEW_TIMES))
+"""The task blocks (``layouts.toml`` table ``observation_task``) for a 1-value action, with the command preview."""
+
+
 def task_layout(action_dim: int = 1, command_preview: bool = False) -> tuple[ObsSlice, ...]:
-    """The task blocks that follow :data:`OBS_LAYOUT`, for an action of ``action_dim`` values."""
-    blocks = (
-        ObsSlice("mean_speed_1s", 1, "m/s", "1 s trailing mean of the waist speed (what the fitness scores)"),
-        ObsSlice("mean_command_1s", 1, "m/s", "1 s trailing mean of the command (the speed term's reference)"),
-        ObsSlice("mean_speed_error_1s", 1, "m/s", "mean_speed_1s − mean_command_1s: the speed term's error e"),
-        ObsSlice("command_slope", 1, "m/s²", "(c(t) − c(t − 0.5 s)) / 0.5 s of the command"),
-        ObsSlice("time_since_command_change", 1, "s", "time since the command last changed (since reset if never)"),
-        ObsSlice("speed_estimate", 1, "m/s", "the controller's speed estimate v̂ (waist speed, low-passed)"),
-        ObsSlice("last_action", int(action_dim), "action", "the previous step's action as applied (0 at reset)"),
-        ObsSlice("cpg_direction", 6, "-", "CPG states x1..x6 / their Euclidean norm: the gait phase, continuous"),
-    )
-    if command_preview:
-        blocks += (ObsSlice("command_preview", len(PREVIEW_TIMES), "m/s",
-                            "the command at t + 0.5 s and t + 1 s (the controller's law does not see it)"),)
-    return blocks
+    """The task blocks that follow :data:`OBS_LAYOUT`, for an action of ``action_dim`` values; the last one,
+    ``command_preview``, only where ``command_preview``."""
+    return tuple(b._replace(size=int(action_dim)) if b.name == "last_action" else b for b in _TASK_BLOCKS
+                 if command_preview or b.name != "command_preview")
 
 
 def observation_layout(action_dim: int = 1, command_preview: bool = False) -> tuple[ObsSlice, ...]:
