@@ -30,10 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import tomllib
-except ImportError:  # Python 3.10
-    import tomli as tomllib
+from coman_run_env.data_files import read_toml
 
 LAYOUTS_FILE = Path(__file__).with_name("layouts.toml")
 """The declarative description of every flat-array block: one TOML table per block, one row per field."""
@@ -136,8 +133,7 @@ LOADED: set[str] = set()
 
 @functools.cache
 def _tables() -> dict[str, dict]:
-    with LAYOUTS_FILE.open("rb") as f:
-        return tomllib.load(f)
+    return read_toml(LAYOUTS_FILE)
 
 
 def _field_size(spec: int | str, sizes: Mapping[str, int], where: str) -> int:

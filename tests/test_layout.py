@@ -69,12 +69,10 @@ def test_the_kernel_modules_offsets_are_generated_from_their_blocks(module, bloc
 
 
 def test_every_table_of_the_layout_file_is_read_by_the_package():
-    import tomllib
-
     import coman_run_env.env  # noqa: F401  (imports every module that owns a block)
+    from coman_run_env.data_files import read_toml
 
-    with L.LAYOUTS_FILE.open("rb") as f:
-        tables = tomllib.load(f)
+    tables = read_toml(L.LAYOUTS_FILE)
     assert set(tables) == L.LOADED
     for key, spec in tables.items():
         assert set(spec) == {"title", "fields"}, key

@@ -35,14 +35,11 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from coman_run_env.data_files import read_toml
+
 from .. import layout as L
 from ..layout import block
 from ..params.parameter_set import PAPER_MIN_STANCE
-
-try:
-    import tomllib
-except ImportError:  # Python 3.10
-    import tomli as tomllib
 
 __all__ = [
     "GaitConstants", "GAIT", "KinSegment", "KinBody", "KIN_SEGMENTS", "KIN_BODIES", "SHORT_FOOT_MASS",
@@ -111,8 +108,7 @@ def _coordinate(value: float | list[float]) -> float:
 def _load_internal_model() -> tuple[tuple[KinSegment, ...], tuple[KinBody, ...]]:
     """The segments and bodies of :data:`INTERNAL_MODEL_FILE`; each parent must come before its child segments and
     each body must name a segment."""
-    with INTERNAL_MODEL_FILE.open("rb") as f:
-        data = tomllib.load(f)
+    data = read_toml(INTERNAL_MODEL_FILE)
     segments: list[KinSegment] = []
     for name, parent, joint, x, z in data["segments"]:
         if parent and parent not in [s.name for s in segments]:

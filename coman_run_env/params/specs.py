@@ -37,10 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-try:
-    import tomllib
-except ImportError:  # Python 3.10
-    import tomli as tomllib
+from coman_run_env.data_files import read_toml
 
 from .. import layout as L
 from ..validation import check_choice
@@ -127,8 +124,7 @@ PARAMETER_TABLE_FILE = Path(__file__).with_name("parameter_table.toml")
 def _read_parameter_table() -> tuple[ParamSpec, ...]:
     """:data:`SPECS` from :data:`PARAMETER_TABLE_FILE`: the groups in file order, each row
     ``[name, paper_name, code_name, unit, lower, upper, default, doc]``."""
-    with PARAMETER_TABLE_FILE.open("rb") as f:
-        tables = tomllib.load(f)
+    tables = read_toml(PARAMETER_TABLE_FILE)
     specs = []
     for group, table in tables.items():
         check_choice(f"parameter group of {PARAMETER_TABLE_FILE.name}", group, GROUPS)

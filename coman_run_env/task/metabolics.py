@@ -39,11 +39,7 @@ from numba import njit
 
 from coman_run_env import layout
 from coman_run_env.control.muscles import ARM_MUSCLE_TABLE, LEG_MUSCLE_TABLE
-
-try:
-    import tomllib
-except ImportError:  # Python 3.10
-    import tomli as tomllib
+from coman_run_env.data_files import read_toml
 
 
 class BhargavaConstants(NamedTuple):
@@ -102,8 +98,7 @@ def _sagittal_table() -> tuple[MuscleEnergyConstants, ...]:
 
 
 def _held_table() -> tuple[MuscleEnergyConstants, ...]:
-    with HELD_MUSCLES_FILE.open("rb") as f:
-        groups = tomllib.load(f)
+    groups = read_toml(HELD_MUSCLES_FILE)
 
     def rows(group: str, suffix: str = "") -> list[MuscleEnergyConstants]:
         return [MuscleEnergyConstants(name + suffix, *map(float, values)) for name, *values in groups[group]]
