@@ -9,10 +9,13 @@
   forces from the step-start state, the motors by semi-implicit Euler.
 
 Where the contact state machine runs (``pi[PI_LAST_STAGE]``, docs/model.md#the-originals-order-of-work-inside-one-step):
-``contact_state="accepted"`` updates it inside the first stage's force evaluation, at the accepted state y_n;
-``"last_stage"`` (RK4 only) runs it first on the stored last stage state of the previous step (``ps[PS_LS:]``, the
-stage-4 evaluation point y_{n−1} + Δt·k₃; y_0 after a reset), as the original does, and then evaluates all four stages
-with the modes frozen. Each step also adds its contact rows to the stiction diagnostics ``ps[PS_ROW_STEPS:]``.
+each RK4 step first runs it on one state, then evaluates all four stages with the modes frozen. With
+``contact_state="accepted"`` that state is the accepted y_n; with ``"last_stage"`` (RK4 only) it is the stored last
+stage state of the previous step (``ps[PS_LS:]``, the stage-4 evaluation point y_{n−1} + Δt·k₃; y_0 after a reset),
+as the original does. (The rows are independent, so running the machine on y_n before the stages gives the same
+numbers as updating each row inside the first stage's force evaluation; keeping the stage loop free of a state update
+lets the compiler specialise it.) ``_step_mj`` updates it inside its one force evaluation. Each step also adds its
+contact rows to the stiction diagnostics ``ps[PS_ROW_STEPS:]``.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                 qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool) -> None:
     """Generalized contact + actuator forces at the state in (qpos, qvel, qm, qdm) into ``qfrc`` (overwritten);
-    ``update`` runs the contact state machine at this state first (contact_state="accepted")."""
+    ``update`` runs the contact state machine at this state first (``step_mj``; the RK4 step runs it before its
+    stages)."""
     nq = pi[R.PI_NQ]
     for i in range(nq):
         qfrc[i] = 0.0
@@ -173,6 +177,8 @@ def step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, q
     sqdm = rk[K.RK_QDM:K.RK_QDM + A.N_ACT]
     if last_stage:
         contact_states_at(pc, ps, pi, ps[K.PS_LS:K.PS_LS + K.NQ_MAX], ps[K.PS_LS + K.LS_V:K.PS_LS + K.LS_V + K.NQ_MAX])
+    else:
+        contact_states_at(pc, ps, pi, qpos, qvel)
     for i in range(nq):
         rk[K.RK_Q0 + i] = qpos[i]
         rk[K.RK_V0 + i] = qvel[i]
@@ -195,7 +201,7 @@ def step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, q
                 kqm = sqdm[a]                       # previous stage motor rate
                 sqm[a] = rk[K.RK_QM0 + a] + c * kqm
                 sqdm[a] = rk[K.RK_QDM0 + a] + c * as_[A.AS_MACC + a]
-        eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, s == 0 and not last_stage)
+        eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, False)
         if not finite_forces(qfrc, nq):
             for i in range(nq):
                 qpos[i] = rk[K.RK_Q0 + i]
