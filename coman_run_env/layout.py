@@ -127,10 +127,6 @@ class Block:
         return f"Block({self.name!r}, {len(self.fields)} fields, size {self.size})"
 
 
-LOADED: set[str] = set()
-"""The keys of the tables :func:`block` has read (a test checks that no table of the file is left unused)."""
-
-
 @functools.cache
 def _tables() -> dict[str, dict]:
     return read_toml(LAYOUTS_FILE)
@@ -162,7 +158,6 @@ def block(key: str, **sizes: int) -> Block:
     if key not in tables:
         raise KeyError(f"{LAYOUTS_FILE.name} has no block {key!r}; blocks: {sorted(tables)}")
     spec = tables[key]
-    LOADED.add(key)
     rows = []
     for row in spec["fields"]:
         if len(row) != 4:

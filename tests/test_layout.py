@@ -69,13 +69,21 @@ def test_the_kernel_modules_offsets_are_generated_from_their_blocks(module, bloc
 
 
 def test_every_table_of_the_layout_file_is_read_by_the_package():
-    import coman_run_env.env  # noqa: F401  (imports every module that owns a block)
+    from pathlib import Path
+
     from coman_run_env.data_files import read_toml
 
     tables = read_toml(L.LAYOUTS_FILE)
-    assert set(tables) == L.LOADED
+    sources = "".join(p.read_text() for p in Path(L.__file__).parent.rglob("*.py"))
+    unread = [key for key in tables if f'"{key}"' not in sources]
+    assert unread == []
     for key, spec in tables.items():
         assert set(spec) == {"title", "fields"}, key
+        L.block(key, **{name: 1 for name in _size_names(spec)})
+
+
+def _size_names(spec: dict) -> set[str]:
+    return {f for row in spec["fields"] if isinstance(row[1], str) for f in row[1].split("*") if not f.isdigit()}
 
 
 def test_a_symbolic_size_is_resolved_from_the_given_sizes_and_a_missing_one_is_named():
