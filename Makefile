@@ -1,12 +1,15 @@
 # coman-run: the two commands of the README quickstart.
 #   make demo   set up .venv and run the demo (a 20 s run of tracking.json with a summary, and a video when possible)
-#   make test   set up .venv and run the test suite
+#   make test   set up .venv and run the test suite (TEST_WORKERS=2 processes)
 #   make results  regenerate the committed tables and plots of eval/results (hours on 2 cores; `make -n results`
 #                 lists every command; eval/results/README.md gives the time of each)
 PY ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# test processes (pytest-xdist; whole files per process, so a file's module fixtures and the README's ordered shell
+# blocks stay in one process); 0 runs the suite in this process
+TEST_WORKERS ?= 2
 
 .PHONY: demo test lint bench clean results $(RESULTS)
 
@@ -23,7 +26,7 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -x
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -x -n $(TEST_WORKERS) --dist loadfile
 
 RUN := MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m
 R := eval/results

@@ -50,7 +50,7 @@ SHORTER: tuple[tuple[str, str], ...] = (
     ("--speeds 1.2:1.75:0.05", "--speeds 1.5"),
     ("--steps 1.25e-4,6.25e-5,3.125e-5", '--steps ""'),
     ("--steps 1.25e-4,6.25e-5", '--steps ""'),
-    ("--workers 2", "--workers 1"),
+    ("--workers 2", "--workers 0"),   # in this process (the process pool has its own tests)
 )
 """(documented value, value used by this test) pairs, applied to bash commands in order."""
 
