@@ -11,7 +11,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from .env_config import ENV_DEFAULTS
 from .env_params import params_residual_half_widths, speed_law_action_bounds
@@ -33,7 +34,7 @@ def action_bounds(mode: str, params: ControllerParams, residual_fraction: float)
     return speed_law_action_bounds(params)
 
 
-@njit(cache=True)
+@kernel
 def _clip_action(a: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> int:
     """Clip ``a`` into ``out`` (float64); return −1 if ``a`` has a non-finite value, 1 if clipped, else 0."""
     flag = 0

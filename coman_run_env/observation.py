@@ -17,7 +17,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from . import layout as L
 
@@ -120,7 +121,7 @@ def _gather_map() -> np.ndarray:
     return np.array(idx, dtype=np.int64)
 
 
-@njit(cache=True)
+@kernel
 def _read(sensors: np.ndarray, cout: np.ndarray, cmd_next: float, gather: np.ndarray, scale: np.ndarray, lim: float,
           obs: np.ndarray) -> bool:
     """Write the observation into ``obs`` (float32; non-finite values replaced by 0 / ±lim, all clipped to ±lim);

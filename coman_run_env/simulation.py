@@ -25,6 +25,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from coman_run_env.compiled import kernel
+
 from . import layout as L
 from .body.actuators import N_NOISY, noise_at, torque_noise_nodes
 from .body.contact import N_CS, TRAINING_GROUND, ground_update
@@ -68,7 +70,7 @@ _D_STIM_NOISE, _D_GROUND, _D_GROUND_T_START, _D_GROUND_T_FINAL, _D_GROUND_H_MAX 
 DISTURBANCES.export(globals(), "_D_")
 
 
-@njit(cache=True)
+@kernel
 def _training_ground(ps, cout, sensors, disturbances):
     """Grow the training ground's bumps to this tick's height and place them at the last strikes."""
     t_now = sensors[L.S_T]
@@ -80,7 +82,7 @@ def _training_ground(ps, cout, sensors, disturbances):
                   sensors[L.S_SOLE_X_R], sensors[L.S_SOLE_X_L])
 
 
-@njit(cache=True)
+@kernel
 def _record(trace, trace_row, tick, status, sensors, cout, v_ref_shaped, v_cmd):
     """Write one tick into the 10 ms trace: strikes and flight are "any within the window", the rest is sampled at
     the window's end (``trace_row`` is a 1-element int64 cursor)."""

@@ -3,7 +3,9 @@
 - no Python file in ``coman_run_env/``, ``baselines/`` or ``train/`` over 600 lines;
 - no function (or method) over 60 lines, except the numba-compiled kernels (decorated with ``njit`` / ``jit``),
   whose length follows from keeping the 1 ms tick in one compiled loop;
-- no compiled kernel with more than 12 positional arguments (related arrays travel grouped, as tuples or blocks).
+- no compiled kernel with more than 12 positional arguments (related arrays travel grouped, as tuples or blocks);
+- every compiled function of the package is a ``coman_run_env.compiled`` kernel (no reference counting), except the
+  few that allocate, each named with its reason in :data:`NEEDS_NRT`.
 
 Each test lists every violation it finds, so one failure shows the whole clean-up left to do.
 """
@@ -20,7 +22,14 @@ PACKAGES = ("coman_run_env", "baselines", "train")
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 60
 MAX_KERNEL_POSITIONAL = 12
-COMPILERS = {"njit", "jit"}
+COMPILERS = {"njit", "jit", "kernel", "inline_kernel"}
+NEEDS_NRT = {
+    "coman_run_env/simulation.py:_advance_kernel": "allocates the tick loop's torque buffer",
+    "coman_run_env/body/physics.py:pd_hold_kernel": "allocates its torque and noise buffers",
+    "coman_run_env/body/physics.py:_mujoco_plates": "takes MuJoCo's sensor array as a view from mjcapi.f64_view",
+    "coman_run_env/body/mjcapi.py:f64_view": "returns a view of MuJoCo's memory",
+}
+"""Compiled functions that keep numba's reference counting, and why (coman_run_env.compiled)."""
 
 
 def _sources() -> list[Path]:
@@ -66,6 +75,8 @@ def test_the_checker_sees_the_package_sources():
     ("@njit\ndef f(): pass", True),
     ("@nb.njit(cache=True)\ndef f(): pass", True),
     ("@numba.jit(nopython=True)\ndef f(): pass", True),
+    ("@kernel\ndef f(): pass", True),
+    ("@inline_kernel\ndef f(): pass", True),
     ("@staticmethod\ndef f(): pass", False),
     ("def f(): pass", False),
 ])
@@ -100,3 +111,35 @@ def test_no_compiled_kernel_takes_more_than_12_positional_arguments():
             if _is_kernel(fn) and n > MAX_KERNEL_POSITIONAL:
                 wide.append(f"{name}:{fn.lineno} {fn.name}: {n} positional arguments")
     assert not wide, "kernels with more than 12 positional arguments:\n" + "\n".join(wide)
+
+
+def _without_nrt(fn: ast.FunctionDef) -> bool:
+    """Decorated with ``kernel`` / ``inline_kernel``, or with ``njit(..., _nrt=False)``."""
+    for d in fn.decorator_list:
+        if _decorator_name(d) in ("kernel", "inline_kernel"):
+            return True
+        if isinstance(d, ast.Call) and any(k.arg == "_nrt" and isinstance(k.value, ast.Constant)
+                                           and k.value.value is False for k in d.keywords):
+            return True
+    return False
+
+
+def test_every_compiled_function_of_the_package_runs_without_reference_counting_or_says_why():
+    counted = []
+    for name, tree in _parsed():
+        if not name.startswith("coman_run_env/"):
+            continue
+        for fn in _functions(tree):
+            if _is_kernel(fn) and not _without_nrt(fn) and f"{name}:{fn.name}" not in NEEDS_NRT:
+                counted.append(f"{name}:{fn.lineno} {fn.name}")
+    assert not counted, "compiled with reference counting (use coman_run_env.compiled.kernel):\n" + "\n".join(counted)
+
+
+def test_the_hot_loop_is_compiled_without_reference_counting():
+    from coman_run_env.body.integrators import step_rk4
+    from coman_run_env.body.physics import physics_tick
+    from coman_run_env.control.controller import controller_tick
+    from coman_run_env.task.fitness_accumulators import metrics_update
+
+    for f in (physics_tick, step_rk4, controller_tick, metrics_update):
+        assert f.targetoptions.get("_nrt") is False, f.py_func.__name__

@@ -22,10 +22,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.body import robot as R
+from coman_run_env.compiled import inline_kernel, kernel
 
 
 class SeaCommon(NamedTuple):
@@ -154,20 +154,20 @@ def reset_actuator_state(as_: np.ndarray, q: np.ndarray, dq: np.ndarray, *, init
 # ------------------------------------------------------------------------------------------------------------------
 # Compiled pieces
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
+@inline_kernel
 def sea_torque(k_s: float, d_s: float, qm: float, qdm: float, q: float, qd: float) -> float:
     """Series-elastic joint torque K_s·(q_m − q) + D_s·(q̇_m − q̇) [N·m]."""
     return k_s * (qm - q) + d_s * (qdm - qd)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def motor_accel(u: float, qdm: float, tau: float, qd: float, a_co: float, fric_sign: float, inv_j: float,
                 d: float, v_t: float) -> float:
     """Motor acceleration [rad/s²]: (V_T·u − D·q̇_m − τ + s·A_co·sgn(q̇)) / J, given 1/J."""
     return (v_t * u - d * qdm - tau + fric_sign * a_co * np.sign(qd)) * inv_j
 
 
-@njit(cache=True)
+@kernel
 def pi_step_at(ap: np.ndarray, as_: np.ndarray, a: int, qm: float, qdm: float, q: float, qd: float, tau_ref: float,
                noise: float) -> None:
     """One 1 ms PI update of actuator ``a`` with motor state (q_m, q̇_m) and joint state (q, q̇); stores the held
@@ -183,13 +183,13 @@ def pi_step_at(ap: np.ndarray, as_: np.ndarray, a: int, qm: float, qdm: float, q
     as_[AS_U + a] = min(max(ap[o + AP_P] * e + ap[o + AP_I] * integ, -umax), umax)
 
 
-@njit(cache=True)
+@kernel
 def pi_step(ap: np.ndarray, as_: np.ndarray, a: int, q: float, qd: float, tau_ref: float, noise: float) -> None:
     """:func:`pi_step_at` with the motor's own (accepted) state."""
     pi_step_at(ap, as_, a, as_[AS_QM + a], as_[AS_QDM + a], q, qd, tau_ref, noise)
 
 
-@njit(cache=True)
+@kernel
 def _act_index(pi: np.ndarray, a: int) -> int:
     if a < L.N_JOINTS:
         return pi[R.PI_J0 + a]
@@ -198,7 +198,7 @@ def _act_index(pi: np.ndarray, a: int) -> int:
     return pi[R.PI_HELD0 + a - A_HELD0]
 
 
-@njit(cache=True)
+@kernel
 def pi_update_all(ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                   qm: np.ndarray, qdm: np.ndarray, tau_ref: np.ndarray, noise: np.ndarray, ideal: bool) -> None:
     """Controller-tick update of every actuator at joint state (qpos, qvel) and motor state (qm, qdm): PI loops
@@ -214,7 +214,7 @@ def pi_update_all(ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndar
             pi_step_at(ap, as_, a, qm[a], qdm[a], qpos[j], qvel[j], tr, noise[a] if a < noise.shape[0] else 0.0)
 
 
-@njit(cache=True)
+@kernel
 def actuator_forces(qfrc: np.ndarray, ap: np.ndarray, as_: np.ndarray, pi: np.ndarray, qpos: np.ndarray,
                     qvel: np.ndarray, qm: np.ndarray, qdm: np.ndarray, ideal: bool) -> None:
     """Add actuator joint torques to ``qfrc`` for motor states (qm, qdm) and store motor accelerations in
@@ -250,7 +250,7 @@ def torque_noise_nodes(rng: np.random.Generator, duration_s: float, n_act: int =
     return rng.uniform(-noise.amplitude, noise.amplitude, size=(n_nodes, int(n_act)))
 
 
-@njit(cache=True)
+@kernel
 def noise_at(nodes: np.ndarray, t: float, out: np.ndarray) -> None:
     """Linear interpolation of the noise nodes (period 0.01 s) at time t [s] into ``out`` [N·m]; held at the last
     node beyond the end."""

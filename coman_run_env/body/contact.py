@@ -41,9 +41,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from coman_run_env.body import robot as R
+from coman_run_env.compiled import inline_kernel, kernel
 
 
 class ContactParams(NamedTuple):
@@ -148,7 +148,7 @@ def reset_contact_state(cs: np.ndarray) -> None:
     cs[CS_GROUND + 2] = NO_STRIKE_X
 
 
-@njit(cache=True)
+@kernel
 def ground_update(cs: np.ndarray, height: float, strike_r: bool, strike_l: bool, x_r: float, x_l: float) -> None:
     """Training ground: set the bump height [m] and record a strike's x [m] (right, left)."""
     cs[CS_GROUND] = height
@@ -158,7 +158,7 @@ def ground_update(cs: np.ndarray, height: float, strike_r: bool, strike_l: bool,
         cs[CS_GROUND + 2] = x_l
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def bump_profile(x: float, x_s: float, amp: float, half: float, ramp: float) -> tuple[float, float]:
     """Height [m] and slope dh/dx [-] at x [m] of the trapezoidal bump centred on x_s: 0 outside x_s ± half,
     amp on the flat top, linear flanks of length ``ramp``."""
@@ -176,7 +176,7 @@ def bump_profile(x: float, x_s: float, amp: float, half: float, ramp: float) -> 
 # ------------------------------------------------------------------------------------------------------------------
 # Single-point laws (pure functions)
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
+@inline_kernel
 def sgn(v: float) -> float:
     """Sign of v (−1, 0 or +1)."""
     if v > 0.0:
@@ -186,7 +186,7 @@ def sgn(v: float) -> float:
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     """Normal force on one point [N], ≥ 0: k_n·(−z)·max(0, 1 − d_n·ż) for z ≤ 0, else 0."""
     if z > 0.0:
@@ -194,7 +194,7 @@ def normal_force(z: float, zd: float, k_n: float, d_n: float) -> float:
     return k_n * (-z) * max(0.0, 1.0 - d_n * zd)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def capped_normal_force(z: float, zd: float, k_n: float, d_n: float, c_max: float) -> float:
     """Normal force with the damping coefficient capped [N], ≥ 0: max(0, k_n·(−z) − min(d_n·k_n·(−z), c_max)·ż).
 
@@ -207,13 +207,13 @@ def capped_normal_force(z: float, zd: float, k_n: float, d_n: float, c_max: floa
     return max(0.0, spring - min(d_n * spring, c_max) * zd)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def stiction_force(dx: float, xd: float, k_t: float, d_t: float) -> float:
     """Stiction force along x on one point [N]: −k_t·Δx·max(0, 1 + d_t·sgn(Δx)·ẋ)."""
     return -k_t * dx * max(0.0, 1.0 + d_t * sgn(dx) * xd)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def sliding_force(fn: float, xd: float, mu: float) -> float:
     """Sliding friction along x on one point [N]: −μ·F_n·sgn(ẋ) (0 when ẋ = 0)."""
     return -mu * fn * sgn(xd)
@@ -224,19 +224,19 @@ def lowpass_gain(dt: float, tau: float) -> float:
     return dt / (tau + dt)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def lowpass(y: float, x: float, alpha: float) -> float:
     """One backward-Euler low-pass step y + α·(x − y), α from :func:`lowpass_gain`."""
     return y + alpha * (x - y)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def clamp(v: float, lim: float) -> float:
     """v clipped to [−lim, lim]."""
     return min(max(v, -lim), lim)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> None:
     """One step of the per-point state machine and filters (module docstring) for row ``r``.
 
@@ -281,7 +281,7 @@ def update_row_state(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: 
             cs[o + CS_MODE] = MODE_SLIDE
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: float, cp: np.ndarray) -> float:
     """Tangential force on one point of row ``r`` for its (frozen) state [N]; 0 in swing or above ground."""
     if z > 0.0:
@@ -295,7 +295,7 @@ def row_tangential(cs: np.ndarray, r: int, z: float, x: float, xd: float, fn: fl
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def row_surface(x: float, z: float, xd: float, zd: float, amp: float, x_s: float, half: float,
                 ramp: float) -> tuple[float, float, float, float, float]:
     """A row's point in the ground's surface frame (module docstring, training ground): (penetration coordinate [m],
@@ -311,7 +311,7 @@ def row_surface(x: float, z: float, xd: float, zd: float, amp: float, x_s: float
     return (z - h) * c, (zd - slope * xd) * c, (xd + slope * zd) * c, slope, c
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def row_normal_force(zn: float, zdn: float, cp: np.ndarray) -> float:
     """Normal force on one point [N] at penetration coordinate ``zn`` and normal velocity ``zdn`` (the paper law, or
     the capped one when ``cp[CP_CMAX]`` > 0)."""
@@ -320,7 +320,7 @@ def row_normal_force(zn: float, zdn: float, cp: np.ndarray) -> float:
     return capped_normal_force(zn, zdn, cp[CP_KN], cp[CP_DN], cp[CP_CMAX])
 
 
-@njit(cache=True)
+@kernel
 def leg_contact_states(cp: np.ndarray, cs: np.ndarray, kin: np.ndarray, side: int) -> None:
     """The contact state machine of one leg's 7 rows (filters, transitions, anchors: :func:`update_row_state`) at the
     state whose :func:`robot.leg_kinematics` is ``kin``; no force is applied. With the accepted-state arrangement the
@@ -335,7 +335,7 @@ def leg_contact_states(cp: np.ndarray, cs: np.ndarray, kin: np.ndarray, side: in
         update_row_state(cs, side * R.N_ROWS_LEG + i, zn, x, xdt, row_normal_force(zn, zdn, cp), cp)
 
 
-@njit(cache=True)
+@kernel
 def count_rows(cs: np.ndarray) -> tuple[float, float]:
     """(rows on the ground, rows in stiction) of the 14 rows' current modes."""
     on = 0.0
@@ -349,7 +349,7 @@ def count_rows(cs: np.ndarray) -> tuple[float, float]:
     return on, stuck
 
 
-@njit(cache=True)
+@kernel
 def leg_contact(qfrc: np.ndarray, pi: np.ndarray, pc: np.ndarray, cp: np.ndarray, cs: np.ndarray,
                 kin: np.ndarray, side: int, update: bool) -> None:
     """Contact of one leg: optional state update, row forces, plate clamp, generalized forces added to ``qfrc``.

@@ -22,19 +22,19 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from coman_run_env.body import actuators as A
 from coman_run_env.body import arrays as K
 from coman_run_env.body import contact as C
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
+from coman_run_env.compiled import kernel
 
 _RK_C = (0.0, 0.5, 0.5, 1.0)                           # classical RK4 (stage s starts from y0 + c_s·Δt·k_{s−1})
 _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
-@njit(cache=True)
+@kernel
 def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                 qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool) -> None:
     """Generalized contact + actuator forces at the state in (qpos, qvel, qm, qdm) into ``qfrc`` (overwritten);
@@ -56,14 +56,14 @@ def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray
                       pi[K.PI_ACT] == K.ACT_IDEAL)
 
 
-@njit(cache=True)
+@kernel
 def _count_rows(ps: np.ndarray) -> None:
     on, stuck = C.count_rows(ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS])
     ps[K.PS_ROW_STEPS] += on
     ps[K.PS_ROW_STEPS + 1] += stuck
 
 
-@njit(cache=True)
+@kernel
 def contact_states_at(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
     """The contact state machine of both legs at the state (qpos, qvel) (contact_state="last_stage": the stored last
     stage state); forces are evaluated elsewhere, with these modes frozen."""
@@ -78,7 +78,7 @@ def contact_states_at(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.n
     _count_rows(ps)
 
 
-@njit(cache=True)
+@kernel
 def store_stage_state(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarray, qm: np.ndarray,
                       qdm: np.ndarray) -> None:
     """Keep (q, q̇, q_m, q̇_m) as the last stage state ``ps[PS_LS:]`` (LAST_STAGE)."""
@@ -91,14 +91,14 @@ def store_stage_state(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarra
         ls[K.LS_QDM + a] = qdm[a]
 
 
-@njit(cache=True)
+@kernel
 def forward(pi: np.ndarray) -> None:
     """qacc for the state in mjData: ``mj_forward`` or its lean stage sequence (mjcapi.LEAN_FORWARD)."""
     for k in range(pi[K.PI_NFWD]):
         mjcapi.call_model_data(pi[K.PI_FWD + k], pi[K.PI_MODEL], pi[K.PI_DATA])
 
 
-@njit(cache=True)
+@kernel
 def finite_forces(qfrc: np.ndarray, nq: int) -> bool:
     """All |generalized forces| below 1e9 (and not NaN)."""
     for i in range(nq):
@@ -107,7 +107,7 @@ def finite_forces(qfrc: np.ndarray, nq: int) -> bool:
     return True
 
 
-@njit(cache=True)
+@kernel
 def step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
             qfrc: np.ndarray) -> bool:
     """One physics step through ``mj_step`` (MuJoCo's integrator); motors by semi-implicit Euler. False if the
@@ -126,13 +126,13 @@ def step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qv
     return True
 
 
-@njit(cache=True)
+@kernel
 def _passive_force(pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, i: int) -> float:
     """Joint spring and damper force of dof ``i`` (MuJoCo's qfrc_passive for this model): −k·(q − q_ref) − c·q̇."""
     return -pc[K.PC_STIFF + i] * (qpos[i] - pc[K.PC_SPRINGREF + i]) - pc[K.PC_DAMP + i] * qvel[i]
 
 
-@njit(cache=True)
+@kernel
 def _stage_acceleration(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                         qacc: np.ndarray, qfrc: np.ndarray, first: bool, refresh: bool) -> None:
     """q̈ of one stage into ``qacc`` from the forces in ``qfrc``: a forward evaluation (full RK4, or a refresh of
@@ -156,7 +156,7 @@ def _stage_acceleration(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np
             qacc[i] = fr[K.FRZ_BASE + i] + dacc[i]
 
 
-@njit(cache=True)
+@kernel
 def step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
              qacc: np.ndarray, qfrc: np.ndarray) -> bool:
     """One classical RK4 step over (q, q̇, q_m, q̇_m) with the contact modes frozen (module docstring); the stage-4

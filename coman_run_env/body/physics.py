@@ -45,6 +45,7 @@ from coman_run_env.body import contact as C
 from coman_run_env.body import integrators as I
 from coman_run_env.body import mjcapi
 from coman_run_env.body import robot as R
+from coman_run_env.compiled import kernel
 from coman_run_env.fidelity import DEFAULT_PHYSICS_STEP, FIDELITIES
 from coman_run_env.validation import as_float
 
@@ -114,7 +115,7 @@ def timestep_argument(text: str) -> float:
 
 
 # ---------------------------------------------------------------------------------------------- compiled kernel
-@njit(cache=True)
+@njit(cache=True, _nrt=True)    # MuJoCo's sensor view needs NRT (coman_run_env.compiled)
 def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
     """contact="mujoco": plate normal forces from the 4 touch sensors (Fx, My not measured: 0)."""
     n = pi[K.PI_NSENSOR]
@@ -128,7 +129,7 @@ def _mujoco_plates(ps: np.ndarray, pi: np.ndarray) -> None:
         ps[o + 2] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def _one_step(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray,
               qfrc: np.ndarray) -> bool:
     """One physics step with the configured integrator; False when it went non-finite."""
@@ -142,7 +143,7 @@ def _one_step(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, 
     return ok
 
 
-@njit(cache=True)
+@kernel
 def _plate_diagnostics(ps: np.ndarray, nsub: int) -> None:
     """Peak and tick-mean plate normal forces from the step's last force evaluation."""
     for p in range(4):
@@ -152,7 +153,7 @@ def _plate_diagnostics(ps: np.ndarray, nsub: int) -> None:
         ps[K.PS_FZ_MEAN + p] += fz / nsub
 
 
-@njit(cache=True)
+@kernel
 def _restore(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarray, ls_q: np.ndarray,
              ls_v: np.ndarray) -> None:
     """After a non-finite step: the state before it (non-finite entries → 0), also as the stage state; plate
@@ -168,7 +169,7 @@ def _restore(ps: np.ndarray, nq: int, qpos: np.ndarray, qvel: np.ndarray, ls_q: 
             ps[K.PS_CONTACT + C.CS_PLATES + k] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def _finite_state(qpos: np.ndarray, qvel: np.ndarray, nq: int) -> bool:
     for i in range(nq):
         if not (abs(qpos[i]) < 1e6 and abs(qvel[i]) < 1e6):
@@ -176,7 +177,7 @@ def _finite_state(qpos: np.ndarray, qvel: np.ndarray, nq: int) -> bool:
     return True
 
 
-@njit(cache=True)
+@kernel
 def physics_tick(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                  qacc: np.ndarray, qfrc_applied: np.ndarray, tau_ref: np.ndarray, noise: np.ndarray, do_pi: bool,
                  sensors: np.ndarray) -> int:

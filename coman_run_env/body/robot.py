@@ -23,7 +23,6 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
-from numba import njit
 
 from coman_run_env import layout as L
 from coman_run_env.body.mjcf import (  # the MJCF names and loading, re-exported
@@ -38,6 +37,7 @@ from coman_run_env.body.mjcf import (  # the MJCF names and loading, re-exported
     load_model,
     stop_ranges,
 )
+from coman_run_env.compiled import inline_kernel, kernel
 
 
 # ------------------------------------------------------------------------------------------------------------------
@@ -269,7 +269,7 @@ def initial_qpos_qvel(index: RobotIndex, init: Mapping[str, float] | None = None
 # ------------------------------------------------------------------------------------------------------------------
 # Compiled kinematics, sensors and stop checks
 # ------------------------------------------------------------------------------------------------------------------
-@njit(cache=True, inline="always")
+@inline_kernel
 def _put(kin, k, x, z, vx, vz):  # type: ignore[no-untyped-def]
     kin[k] = x
     kin[k + 1] = z
@@ -277,7 +277,7 @@ def _put(kin, k, x, z, vx, vz):  # type: ignore[no-untyped-def]
     kin[k + 3] = vz
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _put_offset(kin, k, x, z, vx, vz, w, rx, rz):  # type: ignore[no-untyped-def]
     """Write to kin[k: k + 4] and return the world (x, z, vx, vz) [m, m/s] of the point at offset (rx, rz) [m] from
     the point (x, z) moving at (vx, vz), both fixed to a body rotating at w [rad/s] about +y:
@@ -287,7 +287,7 @@ def _put_offset(kin, k, x, z, vx, vz, w, rx, rz):  # type: ignore[no-untyped-def
     return px, pz, pvx, pvz
 
 
-@njit(cache=True)
+@kernel
 def leg_kinematics(qpos: np.ndarray, qvel: np.ndarray, pi: np.ndarray, pc: np.ndarray, side: int,
                    kin: np.ndarray) -> None:
     """World (x, z, vx, vz) of the waist origin and one leg's knee, ankle, sole point, toe hinge, 7 contact rows.
@@ -335,7 +335,7 @@ def leg_kinematics(qpos: np.ndarray, qvel: np.ndarray, pi: np.ndarray, pc: np.nd
         _put_offset(kin, K_ROWS + 4 * (4 + i), tx, tz, tvx, tvz, w_o, co * bx, -so * bx)
 
 
-@njit(cache=True)
+@kernel
 def sole_point(qpos: np.ndarray, pi: np.ndarray, pc: np.ndarray, side: int) -> tuple[float, float]:
     """World (x, z) of the sole point under the ankle (foot frame (0, 0, −0.1)) of one leg (0 = right)."""
     j = PI_J0 + 3 * side
@@ -348,7 +348,7 @@ def sole_point(qpos: np.ndarray, pi: np.ndarray, pc: np.ndarray, side: int) -> t
     return x, z
 
 
-@njit(cache=True)
+@kernel
 def read_sensors(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, t: float,
                  plates: np.ndarray, sensors: np.ndarray) -> None:
     """Fill ``sensors`` (float64[layout.N_SENSORS], layout.S_* slots) from the true state.
@@ -391,7 +391,7 @@ def read_sensors(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndar
     sensors[L.S_SOLE_Z_L] = zl
 
 
-@njit(cache=True)
+@kernel
 def check_stop(pi: np.ndarray, pc: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> int:
     """Stop conditions of docs/model.md#stop-conditions on a state: NaN/inf or absurd values → ST_UNSTABLE,
     waist-to-lowest-sole

@@ -25,7 +25,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from .. import layout as L
 from ..layout import block
@@ -159,7 +160,7 @@ def initial_controller_state(params: ControllerParams | None = None) -> np.ndarr
 
 
 # ------------------------------------------------------------------------------------------------- the kernel
-@njit(cache=True)
+@kernel
 def _add_law_residual(cp: np.ndarray, laws: np.ndarray) -> None:
     """laws[i] += r_i for the non-zero residuals r of cp's law_residual block, floored at TAU_FLOOR (τ) or 0 (the
     gains, the laws' own clamp); a zero residual leaves its law untouched (bit for bit)."""
@@ -185,7 +186,7 @@ _S_THETA = D.S_SIGNALS.index("torso_pitch")
 _S_OMEGA = D.S_SIGNALS.index("torso_rate")
 
 
-@njit(cache=True)
+@kernel
 def _delayed_leg_signals(cs: np.ndarray, ms: np.ndarray, q: np.ndarray, dq: np.ndarray, k: int, side: int,
                          torso: tuple) -> tuple:
     """Push tick ``k``'s samples of one leg's delayed signals (side 0 = right, 1 = left) into their buffers in ``cs``
@@ -215,7 +216,7 @@ def _delayed_leg_signals(cs: np.ndarray, ms: np.ndarray, q: np.ndarray, dq: np.n
     return (f_sol, f_gas, f_vas, f_ham, f_glu, l_ta, qk, dqk, qh, dqh, torso[0], torso[1])
 
 
-@njit(cache=True)
+@kernel
 def controller_tick(cp: np.ndarray, cs: np.ndarray, sensors: np.ndarray, v_ref: float, stim_noise: np.ndarray,
                     cout: np.ndarray) -> None:
     """One 1 ms controller tick (see the module docstring for the order).
@@ -384,7 +385,7 @@ def stim_noise_nodes(rng: np.random.Generator, duration_s: float, n: int = L.N_M
     return rng.uniform(-a, a, size=(n_nodes, n))
 
 
-@njit(cache=True)
+@kernel
 def stim_noise_at(nodes: np.ndarray, t: float, out: np.ndarray) -> None:
     """Piecewise-linear interpolation of the noise nodes at time t [s] into out[:] (held at the last node after the
     end)."""

@@ -35,7 +35,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import inline_kernel, kernel
 
 from ..layout import block
 
@@ -81,12 +82,12 @@ def init_cpg_state() -> np.ndarray:
     return np.zeros(CPG_SIZE)
 
 
-@njit(cache=True)
+@kernel
 def _pos(x: float) -> float:
     return x if x > 0.0 else 0.0
 
 
-@njit(cache=True)
+@kernel
 def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: float, u2: float, u3: float, u4: float,
                    u5: float, u6: float) -> None:
     """One explicit Euler step of the network (state c[C_X:C_X+6], c[C_V:C_V+6] updated in place).
@@ -131,7 +132,7 @@ def matsuoka_euler(c: np.ndarray, k: np.ndarray, tau: float, dt: float, u1: floa
     c[C_X + 5] = x6 + h * d6
 
 
-@njit(cache=True)
+@kernel
 def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, head: bool):
     """Inputs u1..u6 at time t [s] and whether the too-fast reset is active (docs/controller.md#cpg-inputs).
 
@@ -180,7 +181,7 @@ def cpg_inputs(c: np.ndarray, t: float, flight: bool, s_r: float, n_s: float, he
     return u1, u2, u3, u4, u5, u6, False
 
 
-@njit(cache=True)
+@kernel
 def cpg_tick(c: np.ndarray, k: np.ndarray, tau: float, t: float, dt: float, strike_r: bool, strike_l: bool,
              flight: bool, s_r: float, n_s: float, head: bool) -> None:
     """Steps (2)–(7) of one CPG tick at time t [s] with this tick's strike events and gait state."""
@@ -223,13 +224,13 @@ def cpg_tick(c: np.ndarray, k: np.ndarray, tau: float, t: float, dt: float, stri
             c[C_PENDING] = 0.0
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _firing_states(c: np.ndarray):
     """The six firing states x1..x6 of the CPG block ``c``."""
     return c[C_X], c[C_X + 1], c[C_X + 2], c[C_X + 3], c[C_X + 4], c[C_X + 5]
 
 
-@njit(cache=True)
+@kernel
 def leg_phases(c: np.ndarray):
     """CPG phases (1..4, 0 if none) of the right and left leg (docs/controller.md#leg-phases-from-the-cpg,
     docs/controller.md#hip-muscles-from-the-cpg priority order).
@@ -241,7 +242,7 @@ def leg_phases(c: np.ndarray):
     return _first_firing(x5, x1, x2, x4), _first_firing(x2, x4, x5, x1)
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def _first_firing(x_stance: float, x_swing_init: float, x_retraction: float, x_stance_prep: float) -> int:
     """Phase of one leg from its four neurons' firing states: 1 (stance), 2 (swing initiation), 3 (retraction) or
     4 (stance preparation) for the first of them, in that order, that is > 0; 0 if none fires."""

@@ -16,7 +16,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 __all__ = ["DelayClass", "DELAY_L", "DELAY_M", "DELAY_S", "DELAY_CLASSES", "L_SIGNALS", "M_SIGNALS", "S_SIGNALS",
            "effective_lag_ticks", "delay_line", "DelayBank"]
@@ -49,7 +50,7 @@ def effective_lag_ticks(cls: DelayClass, dt: float = 1e-3, from_previous_tick: b
     return lag + (1 if from_previous_tick else 0)
 
 
-@njit(cache=True)
+@kernel
 def delay_line(buf: np.ndarray, base: int, n: int, head: int, x: float) -> float:
     """Write sample ``x`` into the ring buffer buf[base:base + n] at slot ``head`` (= tick index mod n) and return the
     oldest stored sample (written n − 1 ticks ago, 0 before the buffer has filled)."""

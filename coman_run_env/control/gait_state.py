@@ -33,8 +33,8 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
+from coman_run_env.compiled import kernel
 from coman_run_env.data_files import read_toml
 
 from .. import layout as L
@@ -171,7 +171,7 @@ def build_kinematic_table() -> np.ndarray:
     return tab
 
 
-@njit(cache=True)
+@kernel
 def kinematics(kin: np.ndarray, q: np.ndarray, waist_pitch: float, waistsag: float, scratch: np.ndarray,
                trig: np.ndarray):
     """Forward kinematics of the internal model, relative to the waist origin (world-aligned axes).
@@ -266,7 +266,7 @@ def init_gait_state() -> np.ndarray:
     return g
 
 
-@njit(cache=True)
+@kernel
 def force_filter(g: np.ndarray, f_sole_r: float, f_toe_r: float, f_sole_l: float, f_toe_l: float) -> None:
     """Clamp |F_z| to 700 N and update the 50-sample running means (step 3 of the tick)."""
     head = int(g[G_BUF_HEAD])
@@ -294,7 +294,7 @@ def force_filter(g: np.ndarray, f_sole_r: float, f_toe_r: float, f_sole_l: float
     g[G_BUF_HEAD] = head
 
 
-@njit(cache=True)
+@kernel
 def gait_transitions(g: np.ndarray, t: float, min_stance: float = GAIT.min_stance) -> None:
     """Step 1 of the tick: stance/swing transitions at time t [s] from the stored previous-tick forces and pitch.
 

@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit
 
+from coman_run_env.compiled import inline_kernel, kernel
+
 from .. import layout as L
 from .muscle_tables import (  # the tables, re-exported: the muscle step and its callers read them here
     ARM_MUSCLE_TABLE,
@@ -139,7 +141,7 @@ def init_muscle_state() -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------------- pure maths
-@njit(cache=True)
+@kernel
 def force_length(l_ce: float, l_opt: float) -> float:
     """f_l = max(0.001, exp(c |(l_ce − l_opt)/(w l_opt)|³)) [-]."""
     d = abs((l_ce - l_opt) / (HILL.w * l_opt))
@@ -147,7 +149,7 @@ def force_length(l_ce: float, l_opt: float) -> float:
     return v if v > HILL.f_l_floor else HILL.f_l_floor
 
 
-@njit(cache=True)
+@kernel
 def series_force(l_se: float, l_slack: float, F_max: float) -> float:
     """F_se = F_max (ε/ε_ref)² for ε = (l_se − l_slack)/l_slack > 0, else 0 [N]."""
     eps = (l_se - l_slack) / l_slack
@@ -157,7 +159,7 @@ def series_force(l_se: float, l_slack: float, F_max: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def buffer_force(l_ce: float, l_opt: float, F_max: float) -> float:
     """F_be = F_max ((l_min − l_ce)/(ε_BE l_opt))² for l_ce ≤ l_min = 0.44 l_opt, else 0 [N]."""
     l_min = HILL.l_min_factor * l_opt
@@ -167,7 +169,7 @@ def buffer_force(l_ce: float, l_opt: float, F_max: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def parallel_force(l_ce: float, l_opt: float, F_max: float) -> float:
     """F_pe = F_max ((l_ce − l_opt)/(ε_PE l_opt))² for l_ce > l_opt, else 0 [N]."""
     if l_ce > l_opt:
@@ -176,7 +178,7 @@ def parallel_force(l_ce: float, l_opt: float, F_max: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def ce_velocity(f_v: float, v_max: float) -> float:
     """Normalised CE velocity v̂ [l_opt/s] (+ = lengthening) from the force–velocity factor f_v ∈ [0, 1.5]."""
     if f_v < 1.0:
@@ -184,13 +186,13 @@ def ce_velocity(f_v: float, v_max: float) -> float:
     return -v_max * (f_v - 1.0) / (HILL.ecc_factor * HILL.K * (f_v - HILL.N) + 1.0 - HILL.N)
 
 
-@njit(cache=True)
+@kernel
 def activation_step(a_prev: float, s: float, f: float) -> float:
     """Backward-Euler first-order activation: A = (f S + A_prev)/(1 + f), f = Δt/τ_A."""
     return (f * s + a_prev) / (1.0 + f)
 
 
-@njit(cache=True)
+@kernel
 def moment_arm(law: float, r0: float, phi_max: float, k: float, q: float) -> float:
     """Moment arm [m] at joint angle q [rad]: r0 (const) or r0 cos(k (q − φ_max)) (cos / RF)."""
     if law == LAW_CONST:
@@ -198,7 +200,7 @@ def moment_arm(law: float, r0: float, phi_max: float, k: float, q: float) -> flo
     return r0 * math.cos(k * (q - phi_max))
 
 
-@njit(cache=True)
+@kernel
 def length_change(law: float, r0: float, phi_max: float, phi_ref: float, rho: float, sign: float, k: float,
                   q: float) -> float:
     """MTU length change Δl [m] relative to q = φ_ref (docs/controller.md#muscle-geometry)."""
@@ -207,7 +209,7 @@ def length_change(law: float, r0: float, phi_max: float, phi_ref: float, rho: fl
     return -sign * rho * r0 * (math.sin(k * (q - phi_max)) - math.sin(k * (phi_ref - phi_max))) / k
 
 
-@njit(cache=True)
+@kernel
 def mtu_length(tab: np.ndarray, i: int, q: np.ndarray) -> float:
     """l_mtu [m] of muscle i = l_opt + l_slack + Σ Δl over its joints; ``q`` = 10 joint angles (JOINT_NAMES)."""
     row = i * TAB_STRIDE
@@ -225,7 +227,7 @@ _BE_K = 1.0 / (HILL.eps_be * HILL.eps_be)
 _PE_K = 1.0 / (HILL.eps_pe * HILL.eps_pe)
 
 
-@njit(cache=True)
+@kernel
 def hill_step(a_prev: float, l_ce: float, s: float, l_mtu: float, F_max: float, v_max: float, l_opt: float,
               l_slack: float, dt: float, n_sub: int):
     """One controller tick of one MTU.
@@ -304,7 +306,7 @@ _ROUND = 6755399441055744.0                 # 1.5·2⁵²: (y + _ROUND) − _ROU
 _E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13 = (1.0 / math.factorial(k) for k in range(2, 14))
 
 
-@njit(cache=True, inline="always")
+@inline_kernel
 def exp_reduced(x: float) -> float:
     """e^x [-] for x in [EXP_REDUCED_MIN, EXP_REDUCED_MAX] = [−10.7, 0.34], within about 1 ulp of ``math.exp``.
 
@@ -344,7 +346,7 @@ def exp_reduced(x: float) -> float:
 _SAT_Q = HILL.ecc_factor * HILL.K * (HILL.f_v_max - HILL.N) + 1.0 - HILL.N
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy", inline="always", _nrt=False)  # an inline_kernel (coman_run_env.compiled)
 def _ce_substep(tab: np.ndarray, l_ce: float, l_mtu: float, a_f: float, i: int):
     """One explicit-Euler sub-step's forces and CE velocity of muscle i, branch-free (SIMD across muscles).
 
@@ -388,7 +390,7 @@ MW_SIZE = MW_TRIG + 2 * L.N_JOINTS
 """Length of the muscle work array of :func:`muscles_step` [-]."""
 
 
-@njit(cache=True)
+@kernel
 def joint_trig(q: np.ndarray, trig: np.ndarray) -> None:
     """trig[j] = cos q_j, trig[10 + j] = sin q_j for the 10 joint angles q [rad] (layout.JOINT_NAMES order)."""
     for j in range(L.N_JOINTS):
@@ -396,7 +398,7 @@ def joint_trig(q: np.ndarray, trig: np.ndarray) -> None:
         trig[L.N_JOINTS + j] = math.sin(q[j])
 
 
-@njit(cache=True)
+@kernel
 def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
                  tau: np.ndarray, work: np.ndarray) -> None:
     """Advance all 24 MTUs by one tick and write their joint torques (the compiled hot path).
@@ -417,7 +419,7 @@ def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarra
     muscles_step_trig(tab, st, stim, q, dt, n_sub, tau, work)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)  # a kernel (coman_run_env.compiled)
 def muscles_step_trig(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
                       tau: np.ndarray, work: np.ndarray) -> None:
     """:func:`muscles_step` with cos q_j, sin q_j already in work[MW_TRIG: MW_SIZE] (shared with the kinematics).
@@ -484,7 +486,7 @@ def muscles_step_trig(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.n
             tau[int(tab[o])] += tab[o + 6] * work[n + 2 * i + a] * fm
 
 
-@njit(cache=True)
+@kernel
 def joint_torques(tab: np.ndarray, st: np.ndarray, q: np.ndarray, tau: np.ndarray) -> None:
     """tau[j] = Σ_muscles s r(q_j) F_m over the muscles acting on joint j (tau is overwritten) [N·m]."""
     for j in range(L.N_JOINTS):
@@ -498,7 +500,7 @@ def joint_torques(tab: np.ndarray, st: np.ndarray, q: np.ndarray, tau: np.ndarra
             tau[j] += tab[o + 6] * moment_arm(tab[o + 1], tab[o + 2], tab[o + 3], tab[o + 7], q[j]) * fm
 
 
-@njit(cache=True)
+@kernel
 def soft_limit_raw(q: float, dq: float, q_min: float, q_max: float, k: float) -> float:
     """Raw soft-limit torque τ_s [N·m] (docs/controller.md#joint-torques-and-soft-limits), before its 50 ms low-pass."""
     if q < q_min and dq < SOFT_LIMIT_V_THRESH:

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from .. import layout as L
 from .controller import controller_tick
@@ -61,7 +62,7 @@ def synthetic_sensor_trace(n_ticks: int, stride_hz: float = STRIDE_HZ) -> np.nda
     return out
 
 
-@njit(cache=True)
+@kernel
 def run_trace(cp: np.ndarray, cs: np.ndarray, trace: np.ndarray, v_ref: float, noise: np.ndarray,
               cout: np.ndarray, log: np.ndarray) -> None:
     """Tick the controller over every row of ``trace``; log[k] = cout after tick k (if ``log`` has rows)."""

@@ -16,7 +16,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from ..layout import block
 from ..params.reference import CommandLead, LeadLimit, Stage, TauFeedback
@@ -56,7 +57,7 @@ def slope_lead(c, c_past, lead_time, window):
     return lead_time * (c - c_past) / window
 
 
-_slope_lead = njit(cache=True)(slope_lead)
+_slope_lead = kernel(slope_lead)
 
 
 def _command_lead_block(stage: CommandLead) -> tuple[list[float], int]:
@@ -66,7 +67,7 @@ def _command_lead_block(stage: CommandLead) -> tuple[list[float], int]:
     return [stage.time, float(ticks), gap], ticks
 
 
-@njit(cache=True)
+@kernel
 def command_lead_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
     """:class:`~coman_run_env.params.reference.CommandLead`: ctx[v] += ℓ; ``s`` = the last n commands (ring)."""
     v = ctx[RC_V]
@@ -94,7 +95,7 @@ def _lead_limit_block(stage: LeadLimit) -> tuple[list[float], int]:
     return [stage.max_lead], 0
 
 
-@njit(cache=True)
+@kernel
 def lead_limit_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
     """:class:`~coman_run_env.params.reference.LeadLimit`: ctx[v] ← min(ctx[v], v̂ + d), v̂ this tick's estimate."""
     ctx[RC_V] = min(ctx[RC_V], ctx[RC_V_HAT] + p[0])
@@ -106,7 +107,7 @@ def _tau_feedback_block(stage: TauFeedback) -> tuple[list[float], int]:
     return [stage.gain, stage.clip, stage.brake_clip], 0
 
 
-@njit(cache=True)
+@kernel
 def tau_feedback_step(p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
     """:class:`~coman_run_env.params.reference.TauFeedback`: τ += k·(τ(v) − τ(v − e)), floored at TAU_FLOOR."""
     if ctx[RC_ON_LAWS] > 0.5:
@@ -122,7 +123,7 @@ _KINDS = {CommandLead: (KIND_COMMAND_LEAD, _command_lead_block),
           TauFeedback: (KIND_TAU_FEEDBACK, _tau_feedback_block)}
 
 
-@njit(cache=True)
+@kernel
 def _step(kind: int, p: np.ndarray, s: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
     """Dispatch one stage to the step function of its kind."""
     if kind == KIND_COMMAND_LEAD:
@@ -151,7 +152,7 @@ def stage_table(stages: Sequence[Stage]) -> tuple[np.ndarray, int]:
     return np.array(table, dtype=np.float64), at
 
 
-@njit(cache=True)
+@kernel
 def run_stages(phase: int, table: np.ndarray, state: np.ndarray, ctx: np.ndarray, coef: np.ndarray) -> None:
     """Run the stages of ``phase`` in table order on ``ctx`` (``state`` = the pipeline state block)."""
     i = 1

@@ -17,7 +17,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from .. import layout as L
 
@@ -66,7 +67,7 @@ REFLEX_PARAM_NAMES: tuple[str, ...] = (
 LAW_TAU, LAW_K_HFL1, LAW_K_HFL2, LAW_K_HAM, LAW_G_VAS, LAW_G_GAS, LAW_G_SOL, LAW_G_ST = range(L.N_LAWS)
 
 
-@njit(cache=True)
+@kernel
 def clamp_stim(s: float) -> float:
     """clamp(S) = min(max(S, 0.01), 1)."""
     if s < STIM.s_min:
@@ -76,17 +77,17 @@ def clamp_stim(s: float) -> float:
     return s
 
 
-@njit(cache=True)
+@kernel
 def _pos(x: float) -> float:
     return x if x > 0.0 else 0.0
 
 
-@njit(cache=True)
+@kernel
 def _neg(x: float) -> float:
     return -x if x < 0.0 else 0.0
 
 
-@njit(cache=True)
+@kernel
 def leg_stimulations(rp: np.ndarray, laws: np.ndarray, refs: tuple, state: tuple, signals: tuple, y: tuple,
                      out: np.ndarray, base: int) -> None:
     """The 8 clamped leg stimulations of one leg, written to out[base + layout.SOL ... base + layout.RF].
@@ -160,7 +161,7 @@ def leg_stimulations(rp: np.ndarray, laws: np.ndarray, refs: tuple, state: tuple
     out[base + L.RF] = clamp_stim(s_rf)
 
 
-@njit(cache=True)
+@kernel
 def arm_stimulations(q_hip_r: float, q_hip_l: float, q_sh_r: float, q_elb_r: float, q_sh_l: float, q_elb_l: float,
                      out: np.ndarray) -> None:
     """Arm stimulations (paper Eq. 3–4), written to out[layout.M_ARM_R ...] in layout.MUSCLE_NAMES order.
@@ -186,7 +187,7 @@ def arm_stimulations(q_hip_r: float, q_hip_l: float, q_sh_r: float, q_elb_r: flo
         out[base + L.EFL] = clamp_stim(ARM.k_arm * _neg(d_elb))
 
 
-@njit(cache=True)
+@kernel
 def apply_noise(stim: np.ndarray, noise: np.ndarray) -> None:
     """Multiplicative stimulation noise S ← clamp(S (1 + n)) for the 24 muscles
     (docs/controller.md#stimulation-noise-and-bounds)."""

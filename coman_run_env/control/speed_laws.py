@@ -7,18 +7,19 @@ Each of the 8 speed-modulated quantities (layout.SPEED_LAW_NAMES) is max(K + L v
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from coman_run_env.compiled import kernel
 
 from .. import layout as L
 from ..params.specs import speed_law_value as _speed_law_value
 
 __all__ = ["speed_law_value", "eval_speed_laws"]
 
-speed_law_value = njit(cache=True)(_speed_law_value)
+speed_law_value = kernel(_speed_law_value)
 """Compiled :func:`coman_run_env.params.specs.speed_law_value`: law ``i`` of ``coef`` at v* [m/s]."""
 
 
-@njit(cache=True)
+@kernel
 def eval_speed_laws(coef: np.ndarray, v_star: float, out: np.ndarray) -> None:
     """Evaluate the 8 speed laws: out[i] = max(K_i + L_i v* + M_i v*², 0).
 

@@ -68,9 +68,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from coman_run_env import layout
+from coman_run_env.compiled import kernel
 from coman_run_env.layout import block
 from coman_run_env.task import gait_features as gf
 from coman_run_env.task import metabolics as met
@@ -103,7 +103,7 @@ STATE.export(globals(), "MS_", "N_MS")
 
 
 # --- Compiled kernels -----------------------------------------------------------------------------------------------
-@njit(cache=True)
+@kernel
 def metrics_reset(mc: np.ndarray, ms: np.ndarray) -> None:
     """Reset all accumulators of ``ms`` (length N_MS) for a new run."""
     for i in range(ms.shape[0]):
@@ -111,7 +111,7 @@ def metrics_reset(mc: np.ndarray, ms: np.ndarray) -> None:
     gf.gait_features_reset(mc, ms, MC_GF, MS_GF)
 
 
-@njit(cache=True)
+@kernel
 def _trailing_rate(ms: np.ndarray, ring: int, dt: float) -> float:
     """Mean rate of change over the trailing span of the ring buffer at ``ring`` (MS_RING_X: waist x [m] → speed
     [m/s]; MS_RING_C: command integral [m] → mean command [m/s]): (newest − oldest) / ((count − 1)·dt), with the
@@ -124,7 +124,7 @@ def _trailing_rate(ms: np.ndarray, ring: int, dt: float) -> float:
     return (ms[ring + head] - ms[ring + old]) / ((count - 1) * dt)
 
 
-@njit(cache=True)
+@kernel
 def metrics_update(
     mc: np.ndarray, ms: np.ndarray, sensors: np.ndarray, cout: np.ndarray, v_cmd: float, status: int
 ) -> None:
@@ -237,20 +237,20 @@ def metrics_update(
     ms[MS_X_LAST] = x
 
 
-@njit(cache=True)
+@kernel
 def _flat_gaussian(beta: float, alpha: float, err: float, flat: float) -> float:
     if abs(err) <= flat:
         return beta
     return beta * math.exp(-alpha * err * err)
 
 
-@njit(cache=True)
+@kernel
 def uses_time_varying_speed(mc: np.ndarray, ms: np.ndarray) -> bool:
     """True if the speed term uses the time-varying formula (command declared non-constant, or it changed)."""
     return mc[MC_CONSTANT_CMD] == 0.0 or ms[MS_CMD_CHANGED] != 0.0
 
 
-@njit(cache=True)
+@kernel
 def speed_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Speed component so far (constant-command or time-varying formula, see the module docstring)."""
     if ms[MS_SPD_STARTED] == 0.0:
@@ -269,7 +269,7 @@ def speed_term(mc: np.ndarray, ms: np.ndarray) -> float:
     return _flat_gaussian(mc[MC_SPEED_BETA], mc[MC_SPEED_ALPHA], v_mean - ms[MS_V_FIRST], mc[MC_SPEED_FLAT])
 
 
-@njit(cache=True)
+@kernel
 def cpg_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """CPG prediction-error component so far."""
     if ms[MS_CPG_STARTED] == 0.0:
@@ -278,7 +278,7 @@ def cpg_term(mc: np.ndarray, ms: np.ndarray) -> float:
     return mc[MC_CPG_BETA] * math.exp(-mc[MC_CPG_ALPHA] * e * e)
 
 
-@njit(cache=True)
+@kernel
 def posture_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Torso-posture component so far."""
     if ms[MS_POST_N] == 0.0:
@@ -286,19 +286,19 @@ def posture_term(mc: np.ndarray, ms: np.ndarray) -> float:
     return _flat_gaussian(mc[MC_POST_BETA], mc[MC_POST_ALPHA], ms[MS_POST_MEAN] * mc[MC_POST_SCALE], mc[MC_POST_FLAT])
 
 
-@njit(cache=True)
+@kernel
 def time_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Time-before-fall component so far."""
     return min(mc[MC_TIME_GAMMA], max(0.0, mc[MC_TIME_GAMMA] * ms[MS_T_END] / mc[MC_T_FINAL]))
 
 
-@njit(cache=True)
+@kernel
 def distance_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Distance component so far."""
     return min(mc[MC_DIST_GAMMA], mc[MC_DIST_SLOPE] * ms[MS_DIST_D])
 
 
-@njit(cache=True)
+@kernel
 def flight_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Flight-phase component so far (saturated for p_f ≥ 0.1)."""
     p = ms[MS_FL_P]
@@ -308,7 +308,7 @@ def flight_term(mc: np.ndarray, ms: np.ndarray) -> float:
     return mc[MC_FL_BETA] * math.exp(-mc[MC_FL_ALPHA] * d * d)
 
 
-@njit(cache=True)
+@kernel
 def energy_term(mc: np.ndarray, ms: np.ndarray) -> float:
     """Metabolic-energy component so far (0 before the start and while waist x ≤ 3 m)."""
     if ms[MS_E_STARTED] == 0.0:
@@ -320,7 +320,7 @@ def energy_term(mc: np.ndarray, ms: np.ndarray) -> float:
     return mc[MC_E_BETA] * math.exp(-mc[MC_E_ALPHA] * eps * eps)
 
 
-@njit(cache=True)
+@kernel
 def fitness_components(mc: np.ndarray, ms: np.ndarray, out: np.ndarray) -> None:
     """Write the 7 components so far into ``out[0:7]`` (COMPONENT_NAMES order)."""
     out[FC_SPEED] = speed_term(mc, ms)
@@ -332,7 +332,7 @@ def fitness_components(mc: np.ndarray, ms: np.ndarray, out: np.ndarray) -> None:
     out[FC_ENERGY] = energy_term(mc, ms)
 
 
-@njit(cache=True)
+@kernel
 def fitness_total(mc: np.ndarray, ms: np.ndarray) -> float:
     """Sum of the 7 components so far (no allocation; for dense rewards)."""
     return (
@@ -341,7 +341,7 @@ def fitness_total(mc: np.ndarray, ms: np.ndarray) -> float:
     )
 
 
-@njit(cache=True)
+@kernel
 def dense_reward_increment(mc: np.ndarray, ms: np.ndarray, previous_total: float) -> tuple[float, float]:
     """Per-step reward shaping: returns ``(fitness_total − previous_total, fitness_total)``.
 
@@ -352,13 +352,13 @@ def dense_reward_increment(mc: np.ndarray, ms: np.ndarray, previous_total: float
     return total - previous_total, total
 
 
-@njit(cache=True)
+@kernel
 def running_mean_speed(mc: np.ndarray, ms: np.ndarray) -> float:
     """1 s trailing running mean of the waist speed [m/s] at the last tick (shorter span early; NaN before 2 ticks)."""
     return _trailing_rate(ms, MS_RING_X, mc[MC_DT])
 
 
-@njit(cache=True)
+@kernel
 def running_mean_command(mc: np.ndarray, ms: np.ndarray) -> float:
     """1 s trailing mean of the scored command [m/s] at the last tick, over the same span as
     :func:`running_mean_speed` (the time-varying speed term's matched reference); NaN before 2 ticks."""

@@ -37,9 +37,9 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from coman_run_env import layout
+from coman_run_env.compiled import kernel
 from coman_run_env.layout import block
 from coman_run_env.validation import check_choice
 
@@ -151,7 +151,7 @@ def fill_constants(mc: np.ndarray, base: int, windows: FeatureWindows, dt: float
     mc[base + GF_MC_DT] = dt
 
 
-@njit(cache=True)
+@kernel
 def gait_features_reset(mc: np.ndarray, ms: np.ndarray, mc0: int, ms0: int) -> None:
     """Reset the analysis state block ``ms[ms0 : ms0 + N_GF_MS]``: both legs in stance since t = 0."""
     for i in range(N_GF_MS):
@@ -162,14 +162,14 @@ def gait_features_reset(mc: np.ndarray, ms: np.ndarray, mc0: int, ms0: int) -> N
         ms[b + GF_LEG_T_FORCE] = -1e9
 
 
-@njit(cache=True)
+@kernel
 def foot_pitch(sensors: np.ndarray, leg: int) -> float:
     """Signed world pitch of a sole [rad] = waist pitch + hip + knee + ankle (> 0 = toes down); leg 0 right, 1 left."""
     j = layout.S_Q + 3 * leg
     return sensors[layout.S_WAIST_PITCH] + sensors[j] + sensors[j + 1] + sensors[j + 2]
 
 
-@njit(cache=True)
+@kernel
 def _leg_update(mc: np.ndarray, ms: np.ndarray, mc0: int, ms0: int, sensors: np.ndarray, leg: int, t: float) -> None:
     b = ms0 + GF_MS_LEG + leg * GF_LEG_STRIDE
     if leg == 0:
@@ -217,7 +217,7 @@ def _leg_update(mc: np.ndarray, ms: np.ndarray, mc0: int, ms0: int, sensors: np.
             ms[b + GF_LEG_T_TAKEOFF] = t
 
 
-@njit(cache=True)
+@kernel
 def gait_features_update(
     mc: np.ndarray, ms: np.ndarray, mc0: int, ms0: int, sensors: np.ndarray, leg_energy_rate: float
 ) -> None:

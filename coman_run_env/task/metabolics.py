@@ -16,8 +16,9 @@ For one muscle with mass ``m`` [kg], slow-twitch fibre fraction ``lam`` [-], sti
 * total             Ė = Ȧ + Ṁ + Ṡ + Ḃ + Ẇ                                                         [W]
 
 The original integrates Ė with explicit Euler at the 1 ms controller tick;
-:mod:`coman_run_env.task.fitness_accumulators` does the same. All rate functions are ``@njit(cache=True)`` pure
-functions of floats (callable from other compiled code, and plain Python under ``NUMBA_DISABLE_JIT=1``).
+:mod:`coman_run_env.task.fitness_accumulators` does the same. All rate functions are compiled kernels
+(:mod:`coman_run_env.compiled`), pure functions of floats (callable from other compiled code, and plain Python under
+``NUMBA_DISABLE_JIT=1``).
 
 Muscle table: the original simulates 50 muscles. The 24 sagittal ones (layout.MUSCLE_NAMES order;
 docs/controller.md#leg-muscles,
@@ -35,9 +36,9 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from coman_run_env import layout
+from coman_run_env.compiled import kernel
 from coman_run_env.control.muscles import ARM_MUSCLE_TABLE, LEG_MUSCLE_TABLE
 from coman_run_env.data_files import read_toml
 
@@ -122,7 +123,7 @@ SAGITTAL_L_OPT = np.array([r.l_opt_m for r in SAGITTAL_ENERGY_TABLE], dtype=np.f
 
 
 # --- Pure rate functions ---------------------------------------------------------------------------------------------
-@njit(cache=True)
+@kernel
 def length_factor_g(l_tilde: float) -> float:
     """Maintenance-heat length factor g(l~) [-], l~ = l_ce/l_opt (docs/fitness.md#metabolic-energy)."""
     if l_tilde <= 0.5:
@@ -134,7 +135,7 @@ def length_factor_g(l_tilde: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def activation_heat_rate(m: float, lam: float, stim: float) -> float:
     """Activation heat rate Ȧ [W] for muscle mass m [kg], slow fraction lam [-], stimulation stim [-]."""
     a = _HALF_PI * stim
@@ -142,7 +143,7 @@ def activation_heat_rate(m: float, lam: float, stim: float) -> float:
                 + BHARGAVA.activation_fast_w_per_kg * (1.0 - lam) * (1.0 - math.cos(a)))
 
 
-@njit(cache=True)
+@kernel
 def maintenance_heat_rate(m: float, lam: float, act: float, l_tilde: float) -> float:
     """Maintenance heat rate Ṁ [W] for activation act [-] at normalised length l_tilde [-]."""
     a = _HALF_PI * act
@@ -152,7 +153,7 @@ def maintenance_heat_rate(m: float, lam: float, act: float, l_tilde: float) -> f
     )
 
 
-@njit(cache=True)
+@kernel
 def shortening_heat_rate(f_m: float, v_ce: float) -> float:
     """Shortening heat rate Ṡ [W] = 0.25·F_m·(−v_ce) while shortening (v_ce < 0 [m/s]), else 0. f_m in N."""
     if v_ce < 0.0:
@@ -160,13 +161,13 @@ def shortening_heat_rate(f_m: float, v_ce: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def basal_rate(m: float) -> float:
     """Basal metabolic rate Ḃ [W] = 0.0225 W/kg · m [kg]."""
     return BHARGAVA.basal_w_per_kg * m
 
 
-@njit(cache=True)
+@kernel
 def mechanical_work_rate(f_ce: float, v_ce: float) -> float:
     """Positive mechanical power Ẇ [W] = F_ce·(−v_ce) while shortening, else 0 (no negative-work credit)."""
     if v_ce < 0.0:
@@ -174,7 +175,7 @@ def mechanical_work_rate(f_ce: float, v_ce: float) -> float:
     return 0.0
 
 
-@njit(cache=True)
+@kernel
 def muscle_energy_rate(
     m: float, lam: float, l_opt: float, stim: float, act: float, l_ce: float, v_ce: float, f_m: float, f_ce: float
 ) -> float:
@@ -192,7 +193,7 @@ def muscle_energy_rate(
     )
 
 
-@njit(cache=True)
+@kernel
 def sagittal_energy_rates(
     m: np.ndarray, lam: np.ndarray, l_opt: np.ndarray, cout: np.ndarray, out: np.ndarray
 ) -> None:
@@ -209,7 +210,7 @@ def sagittal_energy_rates(
         )
 
 
-@njit(cache=True)
+@kernel
 def resting_muscle_rate(m: float, lam: float, level: float) -> float:
     """Rate [W] of a muscle held at S = A = level, l_ce = l_opt (g = 1), v_ce = 0 (no shortening heat, no work)."""
     return activation_heat_rate(m, lam, level) + maintenance_heat_rate(m, lam, level, 1.0) + basal_rate(m)
