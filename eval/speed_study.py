@@ -119,14 +119,14 @@ def plot_fig2(grouped: dict[float, list], fits: dict[str, ParamFit], center: flo
         if grouped:
             xs = [np.mean([r["measured_speed"] for r in grouped[v]]) for v in sorted(grouped)]
             ys = [[r["values"][p] for r in grouped[v]] for v in sorted(grouped)]
-            ax.errorbar(xs, [np.mean(y) for y in ys], yerr=[np.std(y) / 2 for y in ys], fmt="o-", color="C0",
-                        capsize=3, label="ours (mean ± std/2)")
+            ax.errorbar(xs, [np.mean(y) for y in ys], yerr=[np.std(y) / 2 for y in ys], fmt="o", color="C0",
+                        capsize=3, label="ours (mean ± std/2 per target speed)")
             coef = fits[p].coef() if fits else ()
             if coef:
                 grid = np.linspace(min(xs), max(xs), 50)
-                ax.plot(grid, eval_polynomial(coef, grid, center), "k--",
-                        label=f"order {fits[p].used_order}")
-        ax.set_title(LABELS[p], fontsize=10)
+                ax.plot(grid, eval_polynomial(coef, grid, center), "k--", label="our chosen polynomial")
+        order = f", order {fits[p].used_order}" if fits and fits[p].coef() else ""
+        ax.set_title(LABELS[p] + order, fontsize=10)
         ax.set_xlabel("measured speed [m/s]", fontsize=8)
         ax.tick_params(labelsize=8)
     axes.flat[-1].axis("off")
