@@ -13,6 +13,7 @@ import pytest
 
 from baselines.optim.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from baselines.optim.logs import CSV_NAME
+from coman_run_env.body.physics import PROFILES
 from coman_run_env.params import ControllerParams
 from train.optimize import build_parser, main, parse_speeds
 
@@ -115,7 +116,23 @@ def test_best_params_record_the_physics_step_they_were_optimised_at(tmp_path, ca
             "--workers", "0", "--params", str(PAPER), "--timestep", "1.25e-4", "--out", str(out), *ANALYTIC]
     assert main(argv) == 0
     capsys.readouterr()
-    assert ControllerParams.load(out / "best.json", fidelity="paper").provenance["physics_step_s"] == 1.25e-4
+    best = ControllerParams.load(out / "best.json", fidelity="paper")
+    assert best.provenance["physics_step_s"] == 1.25e-4 and best.physics_step == 1.25e-4
+
+
+def test_a_set_optimised_at_the_default_step_records_that_step_not_its_starts(tmp_path, capsys):
+    start = ControllerParams.load(PAPER, fidelity="paper").with_options(physics_step=1.25e-4)
+    start.save(tmp_path / "start.json")
+    out = tmp_path / "run"
+    argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "8", "--popsize", "4",
+            "--workers", "0", "--params", str(tmp_path / "start.json"), "--out", str(out), *ANALYTIC]
+    assert main(argv) == 0
+    capsys.readouterr()
+    default = PROFILES["paper"]["timestep"]
+    assert ControllerParams.load(out / "best.json", fidelity="paper").physics_step == default
+    from train.export import main as export_main
+    assert export_main([str(out), "--what", "mean", "--out", str(tmp_path / "mean.json")]) == 0
+    assert ControllerParams.load(tmp_path / "mean.json", fidelity="paper").physics_step == default
 
 
 def test_cli_run_writes_checkpoint_csv_tensorboard_and_best_params(tmp_path, capsys):

@@ -46,7 +46,10 @@ def cma_mean_params(run_dir: Path) -> tuple[ControllerParams, dict[str, Any]]:
                   # 125 µs or 62.5 µs, unless its command gives --timestep)
                   "physics_step_s": run.get("physics_step_s"),
                   "best_fitness_seen": None if state.best is None else state.best.fitness}
-    return space.to_params(x), provenance
+    params = space.to_params(x)
+    if provenance["physics_step_s"] is not None:       # the step the set was optimised at, not its start's
+        params = params.with_options(physics_step=provenance["physics_step_s"])
+    return params, provenance
 
 
 def main(argv: list[str] | None = None) -> int:

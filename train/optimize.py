@@ -283,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     out, fh, git, command = _open_run_folder(parser, a, spec, argv)
 
     def save_best(best: Best, state: RunState, final: bool) -> None:
-        params = space.to_params(best.x)
+        params = space.to_params(best.x).with_options(physics_step=physics_step(spec))   # the step it was made at
         tmp = out / ".best.json.tmp"
         params.save(tmp, provenance=_provenance(a, spec, cfg, budget, best, state, final, git, command))
         os.replace(tmp, out / "best.json")
