@@ -225,11 +225,15 @@ def test_with_options_rejects_an_unknown_option():
         PAPER.with_options(v_ref_max=1.6)
 
 
-def test_the_shipped_sets_are_exactly_the_six_of_the_readme():
-    assert shipped_sets() == ("fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso")
+SHIPPED = ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_paper_method", "tracking_pso"]
 
 
-@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+def test_the_shipped_sets_are_exactly_the_seven_of_the_readme():
+    assert shipped_sets() == ("fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_paper_method",
+                              "tracking_pso")
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_set_loads_by_name_and_round_trips_its_file(name, tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -281,7 +285,7 @@ def test_the_matched_pair_bounds_the_lead_and_speeds_a_slow_body_up_at_the_62_5_
     assert made["tracking_cma"]["pair"] == made["tracking_pso"]["pair"]
 
 
-@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_set_says_how_it_was_made_and_what_it_measured(name):
     text = (assets_dir() / "params" / f"{name}.json").read_text(encoding="utf-8")
     with warnings.catch_warnings():
@@ -301,7 +305,7 @@ def test_every_shipped_set_says_how_it_was_made_and_what_it_measured(name):
     assert not re.search(r"session [0-9]|sessions? [0-9]+|issue [0-9]+|eval/results/s[0-9]", text, re.I), name
 
 
-@pytest.mark.parametrize("name", ["fast", "initial_1p5", "paper", "tracking", "tracking_cma", "tracking_pso"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_loading_a_shipped_set_warns_exactly_when_its_physics_step_is_not_its_fidelitys_default(name):
     from coman_run_env.params import parameter_set
 
