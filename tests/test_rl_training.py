@@ -213,3 +213,24 @@ def test_a_task_physics_step_reaches_the_env_and_old_runs_resume_at_their_step(t
         (tmp_path / "config.json").write_text(json.dumps({"algo": "ppo", "seed": 0, "task": old}))
         assert read_run_config(tmp_path)["flat"]["timestep"] == expected
     assert rl.parse_args(["--out", "x", "--timestep", "6.25e-5"]).timestep == 6.25e-5
+
+
+def test_resuming_a_finished_run_kept_without_checkpoints_does_nothing(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    import train.rl
+    from train.rl import main as rl_main
+
+    def no_training(*a, **k):
+        raise AssertionError("a finished run must not train again")
+
+    monkeypatch.setattr(train.rl, "make_envs", no_training)
+
+    src = Path(__file__).resolve().parents[1] / "eval" / "results" / "rl" / "benchmark" / "ppo-speed_residual-s0"
+    run = tmp_path / "ppo-speed_residual-s0"
+    shutil.copytree(src, run)
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    assert rl_main(["--out", str(run), "--resume"]) == 0
+    assert "nothing to resume" in capsys.readouterr().out
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before
+    assert not (run / "checkpoints").exists()

@@ -340,14 +340,27 @@ def learn(model: Any, run: Run, callbacks: list[Any], remaining: int, fresh: boo
     return False
 
 
+def finished_run(out: Path, budget_sim_s: float | None) -> bool:
+    """The run in ``out`` holds its final model and has spent its training budget [simulated s], so ``--resume`` has
+    nothing to do (a finished run kept without its checkpoints, as the committed benchmark runs are)."""
+    budget = out / "budget.json"
+    if budget_sim_s is None or not (out / "model.zip").is_file() or not budget.is_file():
+        return False
+    return float(json.loads(budget.read_text()).get("train_sim_seconds", 0.0)) >= budget_sim_s
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     import torch
 
     torch.set_num_threads(max(1, args.torch_threads))
     run = open_run(args)
-    write_config(run, args)
     ck = latest_checkpoint(run.out / "checkpoints", CKPT_PREFIX) if args.resume else None
+    if args.resume and ck is None and finished_run(run.out, args.budget_sim_s):
+        print(f"{run.out}: finished ({args.budget_sim_s:g} simulated s of training spent); nothing to resume",
+              flush=True)
+        return 0
+    write_config(run, args)
     if args.resume and ck is None:
         print(f"--resume: no checkpoint in {run.out / 'checkpoints'}; starting from scratch", flush=True)
     venv, eval_env = make_envs(run, args, ck)
