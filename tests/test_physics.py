@@ -418,7 +418,7 @@ def _derivative(phys: P.Physics, ps: np.ndarray, y: tuple) -> tuple:
 
     q, v, qm, qdm = (np.array(x) for x in y)
     phys.data.qpos[:], phys.data.qvel[:] = q, v
-    I.eval_forces(phys.pc, ps, phys.pi, phys.data.qpos, phys.data.qvel, phys.data.qfrc_applied, qm, qdm, False)
+    I.eval_forces(phys.pc, ps, phys.pi, phys.data.qpos, phys.data.qvel, phys.data.qfrc_applied, qm, qdm, False, False)
     I.forward(phys.pi)
     macc = ps[P.PS_ACT + A.AS_MACC:P.PS_ACT + A.AS_MACC + A.N_ACT].copy()
     return v.copy(), phys.data.qacc.copy(), qdm.copy(), macc

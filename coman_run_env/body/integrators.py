@@ -36,10 +36,11 @@ _RK_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 @kernel
 def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool) -> None:
+                qfrc: np.ndarray, qm: np.ndarray, qdm: np.ndarray, update: bool, kin_done: bool) -> None:
     """Generalized contact + actuator forces at the state in (qpos, qvel, qm, qdm) into ``qfrc`` (overwritten);
     ``update`` runs the contact state machine at this state first (``step_mj``; the RK4 step runs it before its
-    stages)."""
+    stages); ``kin_done``: ``ps[PS_KIN:]`` already holds both legs' kinematics at this state (the RK4 step's first
+    stage with accepted states, whose state machine just computed them), so they are not computed again."""
     nq = pi[R.PI_NQ]
     for i in range(nq):
         qfrc[i] = 0.0
@@ -48,7 +49,8 @@ def eval_forces(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray
         cs = ps[K.PS_CONTACT:K.PS_CONTACT + C.N_CS]
         for side in range(2):
             kin = ps[K.PS_KIN + side * R.K_N:K.PS_KIN + (side + 1) * R.K_N]
-            R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
+            if not kin_done:
+                R.leg_kinematics(qpos, qvel, pi, pc, side, kin)
             C.leg_contact(qfrc, pi, pc, cp, cs, kin, side, update)
         if update:
             _count_rows(ps)
@@ -116,7 +118,7 @@ def step_mj(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, qv
     as_ = ps[K.PS_ACT:K.PS_ACT + A.N_AS]
     qm = as_[A.AS_QM:A.AS_QM + A.N_ACT]
     qdm = as_[A.AS_QDM:A.AS_QDM + A.N_ACT]
-    eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True)
+    eval_forces(pc, ps, pi, qpos, qvel, qfrc, qm, qdm, True, False)
     if not finite_forces(qfrc, pi[R.PI_NQ]):
         return False
     mjcapi.call_model_data(pi[K.PI_FN_STEP], pi[K.PI_MODEL], pi[K.PI_DATA])
@@ -201,7 +203,7 @@ def step_rk4(pc: np.ndarray, ps: np.ndarray, pi: np.ndarray, qpos: np.ndarray, q
                 kqm = sqdm[a]                       # previous stage motor rate
                 sqm[a] = rk[K.RK_QM0 + a] + c * kqm
                 sqdm[a] = rk[K.RK_QDM0 + a] + c * as_[A.AS_MACC + a]
-        eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, False)
+        eval_forces(pc, ps, pi, qpos, qvel, qfrc, sqm, sqdm, False, s == 0 and not last_stage)
         if not finite_forces(qfrc, nq):
             for i in range(nq):
                 qpos[i] = rk[K.RK_Q0 + i]
