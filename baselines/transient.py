@@ -201,17 +201,19 @@ class StrikeRecorder:
 
 def run_protocol(protocol: Protocol, seed: int, params: ControllerParams | None = None, *, torque_noise: bool = True,
                  fidelity: str = "paper", duration: float | None = None, instrumented: bool = False,
-                 trace_grid: np.ndarray | None = None) -> TransientRun:
+                 trace_grid: np.ndarray | None = None, physics_kwargs: Mapping[str, Any] | None = None) -> TransientRun:
     """One run of ``protocol`` with master seed ``seed`` (default parameters: the paper set; ``duration`` defaults
     to the protocol's). ``instrumented`` steps a :class:`Simulation` one tick per call and records the strikes; the
-    dynamics are the same as :func:`simulate`'s. ``trace_grid`` [s]: times at which to keep v_c for plots."""
+    dynamics are the same as :func:`simulate`'s. ``trace_grid`` [s]: times at which to keep v_c for plots.
+    ``physics_kwargs``: :class:`~coman_run_env.body.physics.Physics` options (``timestep``, ``contact_state``, ...)."""
     params = params if params is not None else ControllerParams.paper()
     duration = float(protocol.duration if duration is None else duration)
     profile = protocol.profile()
     kw = {"fidelity": fidelity, "torque_noise": torque_noise}
+    pk = dict(physics_kwargs or {})
     strikes: list[dict[str, Any]] = []
     if instrumented:
-        sim = Simulation(params, seed=seed, duration=duration, constant_command=False, **kw)
+        sim = Simulation(params, seed=seed, duration=duration, constant_command=False, physics_kwargs=pk, **kw)
         rec = StrikeRecorder()
         n_ticks = int(round(duration / TICK))
         while sim.ticks < n_ticks and not sim.done:
@@ -219,7 +221,7 @@ def run_protocol(protocol: Protocol, seed: int, params: ControllerParams | None 
             rec.update(probe(sim))
         res, strikes = sim.result(), rec.rows
     else:
-        res = simulate(params, profile, duration=duration, seed=seed, **kw)
+        res = simulate(params, profile, duration=duration, seed=seed, **kw, **pk)
     t, x = res.trace["t"], res.trace["x"]
     speeds = {tc: centred_mean_speed(t, x, tc, res.t_fall) for tc in SPEED_TIMES}
     grid = np.zeros(0) if trace_grid is None else np.asarray(trace_grid, dtype=float)

@@ -10,7 +10,7 @@ one panel per protocol) to ``--out``, plus ``runs.jsonl`` (one line per finished
 ``--out`` (same parameter set) and runs only the missing ones. See docs/transient.md.
 
 Usage: ``python -m eval.transient [--protocols A,D,G,S,L] [--seeds 40] [--workers 1] [--out runs/transient]
-[--params paper|NAME|FILE] [--resume]``.
+[--params paper|NAME|FILE] [--resume] [--timestep SECONDS] [--contact-state accepted|last_stage]``.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from baselines import transient as T
+from baselines.command_line import add_timestep_argument
 from baselines.optim.pool import run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -61,15 +62,17 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     proto = T.load_protocols()[job["protocol"]]
     grid = np.arange(T.HALF_WINDOW, proto.duration - T.HALF_WINDOW + 1e-9, TRACE_STEP)
     r = T.run_protocol(proto, job["seed"], job["params"], torque_noise=job["noise"],
-                       instrumented=job["instrumented"], trace_grid=grid)
+                       instrumented=job["instrumented"], trace_grid=grid, physics_kwargs=job.get("physics"))
     trace = [None if not math.isfinite(v) else v for v in r.trace_v]
-    return {**r.to_dict(), "noise": job["noise"], "params": job["params_name"], "trace_v": trace,
-            "strikes": r.strikes}
+    return {**r.to_dict(), "noise": job["noise"], "params": job["params_name"], "physics": job.get("physics") or {},
+            "trace_v": trace, "strikes": r.strikes}
 
 
-def make_jobs(protocols: Sequence[str], seeds: int, params: Any, params_name: str) -> list[dict[str, Any]]:
-    """Seeds 1 … ``seeds`` of every protocol (torque noise on), plus the noise-free run of D when D is asked for."""
-    base = {"params": params, "params_name": params_name}
+def make_jobs(protocols: Sequence[str], seeds: int, params: Any, params_name: str,
+              physics: dict[str, Any] | None = None) -> list[dict[str, Any]]:
+    """Seeds 1 … ``seeds`` of every protocol (torque noise on), plus the noise-free run of D when D is asked for.
+    ``physics``: Physics options of every run (``timestep``, ``contact_state``); empty: the profile's."""
+    base = {"params": params, "params_name": params_name, "physics": dict(physics or {})}
     jobs = [{"protocol": p, "seed": s, "noise": True, "instrumented": p in INSTRUMENTED, **base}
             for p in protocols for s in range(1, seeds + 1)]
     if NOISE_FREE in protocols:
@@ -78,9 +81,9 @@ def make_jobs(protocols: Sequence[str], seeds: int, params: Any, params_name: st
 
 
 def _job_key(d: dict[str, Any]) -> tuple:
-    """(protocol, seed, noise, parameter-set name) of a job or of a finished run's row."""
+    """(protocol, seed, noise, parameter-set name, physics options) of a job or of a finished run's row."""
     name = d["params_name"] if "params_name" in d else d.get("params")
-    return d["protocol"], d["seed"], d["noise"], name
+    return d["protocol"], d["seed"], d["noise"], name, json.dumps(d.get("physics") or {}, sort_keys=True)
 
 
 def finished_runs(path: Path) -> dict[tuple, dict[str, Any]]:
@@ -143,8 +146,10 @@ def markdown(report: dict[str, Any], meta: dict[str, Any]) -> str:
     """The report as markdown: the falls and speeds table in the reference pack's columns, the speed differences,
     and the per-strike windows."""
     vs = [f"v{tc:g}" for tc in T.SPEED_TIMES]
-    lines = [f"# Transient protocols: ours vs the original ({meta['params']}, fidelity paper, torque noise on, "
-             f"seeds 1–{meta['seeds']})", "",
+    physics = "".join(f", {k} {meta[k]:g}" if k == "timestep" else f", {k} {meta[k]}"
+                      for k in ("timestep", "contact_state") if k in meta)
+    lines = [f"# Transient protocols: ours vs the original ({meta['params']}, fidelity paper{physics}, torque noise "
+             f"on, seeds 1–{meta['seeds']})", "",
              "Falls: k/n with 95 % Clopper–Pearson interval; speeds: mean of the centred 1 s mean waist speed [m/s] "
              "over the runs standing at t + 0.5 s; p: Fisher's exact test of ours against the original.", "",
              "| protocol | sim | falls before the ramp | falls from the ramp on, of those standing | median fall [s] | "
@@ -282,7 +287,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "transient", help="output folder")
     ap.add_argument("--params", default="paper", help="paper (default), a name in assets/params, or a JSON file")
     ap.add_argument("--resume", action="store_true", help="reuse the finished runs of --out/runs.jsonl")
+    add_timestep_argument(ap)
+    ap.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
+                    help="contact-state arrangement (default: the profile's; docs/model.md)")
     a = ap.parse_args(argv)
+    a.physics = {k: v for k, v in (("timestep", a.timestep), ("contact_state", a.contact_state)) if v is not None}
     known = T.load_protocols()
     a.protocols = [p.strip() for p in a.protocols.split(",") if p.strip()]
     bad = [p for p in a.protocols if p not in known]
@@ -300,7 +309,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     a.out.mkdir(parents=True, exist_ok=True)
-    jobs = make_jobs(a.protocols, a.seeds, a.params_set, a.params)
+    jobs = make_jobs(a.protocols, a.seeds, a.params_set, a.params, a.physics)
     old = finished_runs(a.out / "runs.jsonl") if a.resume else {}
     kept = {i: old[_job_key(j)] for i, j in enumerate(jobs) if _job_key(j) in old}
     todo = [j for i, j in enumerate(jobs) if i not in kept]
@@ -323,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         new = iter(_clean(run_jobs(run_job, todo, a.workers, on_result=on_result, on_failure=on_failure)))
     results = [kept[i] if i in kept else next(new) for i in range(len(jobs))]
     report = build_report(results, a.protocols, a.params_set.min_stance)
-    meta = {"params": a.params, "seeds": a.seeds, "protocols": a.protocols, "fidelity": "paper",
+    meta = {"params": a.params, "seeds": a.seeds, "protocols": a.protocols, "fidelity": "paper", **a.physics,
             "torque_noise": True, "reused_runs": len(kept), "wall_s": round(time.perf_counter() - t0, 1)}
     md = markdown(report, meta)
     print(md)
