@@ -95,10 +95,12 @@ def add_out_argument(ap: argparse.ArgumentParser, command: str) -> None:
 
 
 def add_run_arguments(ap: argparse.ArgumentParser, command: str) -> None:
-    """The execution options of the eval commands: ``--workers``, ``--fidelity``, ``--timestep``, ``--out``."""
+    """The execution options of the eval commands: ``--workers``, ``--fidelity``, ``--timestep``,
+    ``--contact-state``, ``--out``."""
     add_workers_argument(ap)
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
     add_timestep_argument(ap)
+    add_contact_state_argument(ap)
     add_out_argument(ap, command)
 
 
@@ -123,9 +125,20 @@ def add_timestep_argument(ap: argparse.ArgumentParser) -> None:
                     help="physics step [s], dividing 1 ms (default: the fidelity profile's)")
 
 
+def add_contact_state_argument(ap: argparse.ArgumentParser) -> None:
+    """``--contact-state accepted|last_stage``: where the contact state machine, sensors and stop checks look
+    (docs/model.md#the-originals-order-of-work-inside-one-step), overriding the fidelity profile's."""
+    ap.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
+                    help="contact-state arrangement: accepted state or last RK4 stage (default: the profile's)")
+
+
 def physics_options(job: dict) -> dict:
-    """The physics keyword arguments of a job (``simulate(**...)``): its ``timestep`` when one was given."""
-    return {} if job.get("timestep") is None else {"timestep": float(job["timestep"])}
+    """The physics keyword arguments of a job (``simulate(**...)``): its ``timestep`` and ``contact_state`` when
+    given."""
+    out: dict = {} if job.get("timestep") is None else {"timestep": float(job["timestep"])}
+    if job.get("contact_state") is not None:
+        out["contact_state"] = str(job["contact_state"])
+    return out
 
 
 def _finite_number(text: str, what: str, allow_zero: bool) -> float:

@@ -185,7 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
-    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep}
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep,
+            "contact_state": a.contact_state}
     jobs = [{**base, "v_ref": v, "seed": SEEDS.features_run + k} for v in speeds for k in range(a.seeds)]
     config = {**base, "params_arg": a.params, "speeds": list(speeds), "seeds": a.seeds,
               "run_seeds": [SEEDS.features_run + k for k in range(a.seeds)], "accept": ACCEPT._asdict(),

@@ -205,9 +205,7 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m eval.fidelity", description=__doc__.splitlines()[0])
     add_seeds_argument(ap, 20, "noise seeds per speed")
     ap.add_argument("--duration", type=positive_seconds, default=70.0, help="horizon [s] (default 70)")
-    add_run_arguments(ap, "fidelity")
-    ap.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
-                    help="contact-state arrangement of the main cell (default: the profile's)")
+    add_run_arguments(ap, "fidelity")         # its --timestep and --contact-state set the main cell
     ap.add_argument("--steps", default="1.25e-4,6.25e-5,3.125e-5", metavar="S1,S2,...",
                     help="physics steps [s] of the step study; empty: only the main cell")
     ap.add_argument("--contact-states", default="accepted,last_stage", metavar="A1,A2",

@@ -366,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     variants = (_screen_variants(ap, a, sets) if a.screen else _vary_variants(ap, a, sets) if a.vary
                 else list(zip(a.params, sets, [None] * len(sets), strict=True)))
     jobs = [{"set": label, "file": f, "vary": vary, "speed": v, "seed": a.seed_base + k, "duration": a.duration,
-             "fidelity": a.fidelity, "timestep": a.timestep}
+             "fidelity": a.fidelity, "timestep": a.timestep, "contact_state": a.contact_state}
             for label, f, vary in variants for v in speeds for k in range(a.seeds)]
     t0 = time.perf_counter()
     done = [0]
@@ -388,7 +388,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{len(failed)} failed)")
     write_json(Path(a.out) / "survival.json", {"summary": summary, "runs": res, "failed": failed,
                                                 "duration": a.duration, "fidelity": a.fidelity,
-                                                "timestep": a.timestep, "screen": a.screen, "rel": a.rel})
+                                                "timestep": a.timestep, "contact_state": a.contact_state,
+                                                "screen": a.screen, "rel": a.rel})
     print(f"wrote {Path(a.out) / 'survival.json'}")
     return 0 if not failed else 1
 

@@ -168,7 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         ap.error(f"--out: cannot create {out_dir}: {e}")
-    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep, "lead": a.lead,
+    base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep,
+            "contact_state": a.contact_state, "lead": a.lead,
             "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max, "stim_noise": a.stim_noise,
             "training_ground": a.training_ground}
     commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]

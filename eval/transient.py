@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from baselines import transient as T
-from baselines.command_line import add_timestep_argument
+from baselines.command_line import add_contact_state_argument, add_timestep_argument
 from baselines.optim.pool import run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -288,8 +288,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--params", default="paper", help="paper (default), a name in assets/params, or a JSON file")
     ap.add_argument("--resume", action="store_true", help="reuse the finished runs of --out/runs.jsonl")
     add_timestep_argument(ap)
-    ap.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
-                    help="contact-state arrangement (default: the profile's; docs/model.md)")
+    add_contact_state_argument(ap)
     a = ap.parse_args(argv)
     a.physics = {k: v for k, v in (("timestep", a.timestep), ("contact_state", a.contact_state)) if v is not None}
     known = T.load_protocols()

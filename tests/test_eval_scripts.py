@@ -294,7 +294,9 @@ def test_every_eval_command_has_help_with_the_shared_out_flag(command):
                                   ["eval.track", "--params", "no_such_set"], ["eval.features", "--speeds", "fast"],
                                   ["eval.features", "--seeds", "0"], ["eval.survival", "--params", "paper",
                                                                       "--vary", "timestep=3e-4"],
-                                  ["eval.survival", "--params", "paper", "--vary", "d_sp=0.5"]])
+                                  ["eval.survival", "--params", "paper", "--vary", "d_sp=0.5"],
+                                  ["eval.survival", "--params", "paper", "--contact-state", "final"],
+                                  ["eval.transient", "--contact-state", "y_n"]])
 def test_bad_arguments_exit_2_before_any_run(argv, tmp_path):
     r = _cli(*argv, "--out", str(tmp_path), timeout=120)
     assert r.returncode == 2, r.stderr
@@ -322,3 +324,27 @@ def test_survival_vary_runs_one_labelled_variant_per_value_and_replots(tmp_path)
     r = _cli("eval.survival", "--replot", str(tmp_path / "survival.json"), "--hazard-plot", "--out", str(replot))
     assert r.returncode == 0, r.stderr
     assert (replot / "survival.png").stat().st_size > 10_000 and (replot / "hazard.png").exists()
+
+
+def test_physics_options_pass_the_step_and_the_contact_state_only_when_given():
+    from baselines.command_line import physics_options
+
+    assert physics_options({"timestep": None, "contact_state": None}) == {}
+    assert physics_options({"timestep": "1.25e-4", "contact_state": "last_stage"}) == {
+        "timestep": 1.25e-4, "contact_state": "last_stage"}
+
+
+def test_transient_under_another_arrangement_records_it_and_resume_does_not_mix_arrangements(tmp_path):
+    args = ["eval.transient", "--protocols", "S", "--seeds", "1", "--workers", "0", "--out", str(tmp_path)]
+    r = _cli(*args, "--timestep", "1.25e-4", "--contact-state", "last_stage")
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "transient.json").read_text())
+    assert d["meta"]["timestep"] == 1.25e-4 and d["meta"]["contact_state"] == "last_stage"
+    assert "timestep 0.000125, contact_state last_stage" in (tmp_path / "transient.md").read_text()
+    last_stage_run = d["runs"][0]
+    r = _cli(*args, "--timestep", "1.25e-4", "--contact-state", "last_stage", "--resume")
+    assert r.returncode == 0 and "1 reused" in r.stderr, r.stderr
+    r = _cli(*args, "--resume")                              # the default arrangement: a different run
+    assert r.returncode == 0 and "0 reused" in r.stderr, r.stderr
+    default_run = json.loads((tmp_path / "transient.json").read_text())["runs"][0]
+    assert default_run["v5"] != last_stage_run["v5"]
