@@ -40,6 +40,8 @@ TRACE_STEP = 0.05
 """Spacing [s] of the kept centred-mean trace."""
 MIN_RUNS_PLOTTED = 5
 """The plotted mean trace stops where fewer runs than this are standing."""
+FIRST_STRIKES = 16
+"""Strikes of the noise-free D run compared one by one."""
 
 
 # ------------------------------------------------------------------------------------------------ runs
@@ -126,8 +128,23 @@ def build_report(results: Sequence[dict[str, Any]], protocols: Sequence[str], mi
             "ours": {"fell": bool(nf[0]["fell"]), "t_fall": nf[0]["t_fall"],
                      "strikes": T.strike_window_stats(_strikes_of(results, NOISE_FREE, False), w, min_stance)},
             "original": {"fell": bool(orig["run_fell"][0] > 0.5), "t_fall": float(orig["run_t_fall"][0]),
-                         "strikes": T.strike_window_stats(orig, w, min_stance)}}
+                         "strikes": T.strike_window_stats(orig, w, min_stance)},
+            "first_strikes": first_strikes(_strikes_of(results, NOISE_FREE, False), orig)}
     return report
+
+
+def first_strikes(ours: dict[str, np.ndarray], original: dict[str, np.ndarray], n: int = FIRST_STRIKES
+                  ) -> list[dict[str, float]]:
+    """Strike by strike, the first ``n`` strikes of two deterministic runs: time [s], its offset ours − original
+    [ms], waist speed [m/s] and torso pitch [rad] at the strike. Where the two runs part shows here first."""
+    rows = []
+    for i in range(min(n, len(ours["t"]), len(original["t"]))):
+        row = {"nb": i + 1, "t_original": float(original["t"][i]), "t_ours": float(ours["t"][i]),
+               "dt_ms": 1e3 * float(ours["t"][i] - original["t"][i])}
+        for c in ("vx", "theta_torso"):
+            row[f"{c}_original"], row[f"{c}_ours"] = float(original[c][i]), float(ours[c][i])
+        rows.append(row)
+    return rows
 
 
 # ------------------------------------------------------------------------------------------------ output
@@ -211,7 +228,21 @@ def _strike_lines(report: dict[str, Any]) -> list[str]:
         lines += ["", f"Noise-free D: the original {_fall_text(nf['original'])}, ours {_fall_text(nf['ours'])}.", ""]
         lines += _strike_table([("D noise-free", w, {s: nf[s]["strikes"][w] for s in ("original", "ours")})
                                 for w in nf["ours"]["strikes"]])
+        lines += _first_strike_lines(nf.get("first_strikes", []))
     return lines
+
+
+def _first_strike_lines(rows: list[dict[str, float]]) -> list[str]:
+    if not rows:
+        return []
+    out = ["", "Noise-free D, strike by strike (the same request until 2.2 s; Δt = ours − original):", "",
+           "| strike | t original [s] | t ours [s] | Δt [ms] | vx original | vx ours | pitch original | pitch ours |",
+           "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['nb']} | {r['t_original']:.3f} | {r['t_ours']:.3f} | {r['dt_ms']:+.0f} | "
+                   f"{r['vx_original']:.3f} | {r['vx_ours']:.3f} | {r['theta_torso_original']:.3f} | "
+                   f"{r['theta_torso_ours']:.3f} |")
+    return out
 
 
 def plot(results: Sequence[dict[str, Any]], report: dict[str, Any], protocols: Sequence[str], path: Path) -> None:

@@ -169,3 +169,16 @@ def test_noise_free_protocol_L_truncated_to_8s_is_pinned_and_the_instrumented_ru
     late = [s for s in ri.strikes if s["nb"] >= T.SWITCH_STRIKE]
     assert all(s["vreq"] == pytest.approx(1.6, abs=1e-12) for s in late if 3.0 < s["t"] < 6.0)
     assert all(0.19 < s["stance_prev"] < 0.3 for s in late if math.isfinite(s["stance_prev"]))
+
+
+def test_first_strikes_pairs_the_two_runs_strike_by_strike_with_the_offset_in_ms():
+    from eval.transient import first_strikes
+
+    orig = {"t": np.array([0.078, 0.368, 0.578]), "vx": np.array([1.6, 1.9, 1.9]),
+            "theta_torso": np.array([0.26, 0.23, 0.04])}
+    ours = {"t": np.array([0.078, 0.366]), "vx": np.array([1.59, 1.96]), "theta_torso": np.array([0.26, 0.24])}
+    rows = first_strikes(ours, orig, n=5)
+    assert [r["nb"] for r in rows] == [1, 2]                            # as many as the shorter run has
+    assert rows[1]["dt_ms"] == pytest.approx(-2.0)
+    assert rows[1]["vx_ours"] == 1.96 and rows[1]["theta_torso_original"] == 0.23
+    assert len(first_strikes(orig, orig, n=2)) == 2
