@@ -74,3 +74,20 @@ def test_zero_action_mean_starts_the_residual_agent_at_the_baseline(algo):
 def test_unknown_algo_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown algo"):
         make_agent("a2c", make_vec_env(TASK, 1), parse_hyperparams({}))
+
+
+BENCHMARK_ENTRIES = [(algo, mode) for algo in sorted(ALGOS) for mode in ("speed_residual", "params_residual")]
+
+
+@pytest.mark.parametrize(("algo", "mode"), BENCHMARK_ENTRIES)
+def test_every_benchmark_entry_builds_at_the_baseline_and_takes_a_training_step(algo, mode):
+    # The benchmark's own hyperparameters (gSDE for SAC/TQC, frame history for PPO) with their residual task: the
+    # agent starts with deterministic action 0 (the law itself) and learns without error.
+    cfg = parse_hyperparams(load_hyperparams(algo, mode))
+    venv = make_vec_env(TaskSpec(action_mode=mode, fidelity="fast", duration=2.0), 1, seed=0)
+    model = make_agent(algo, venv, cfg, seed=0, overrides=SMALL[algo], zero_action_mean=True)
+    obs = np.random.default_rng(2).normal(size=(4, venv.observation_space.shape[0])).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
+                                  np.zeros((4, venv.action_space.shape[0]), np.float32))
+    model.learn(64)
+    venv.close()

@@ -53,12 +53,15 @@ def zero_action_head(model: BaseAlgorithm, log_std_init: float | None = None) ->
     Exploration: PPO keeps its ``log_std`` parameter (set from ``log_std_init`` by SB3). SAC/TQC ignore
     ``log_std_init`` without gSDE and predict log σ with a freshly initialised layer (σ ≈ 1 before the tanh); with
     ``log_std_init`` given, that layer starts at the constant ``log_std_init`` (zero weights, bias =
-    log_std_init), which is what the hyperparameter files ask for.
+    log_std_init), which is what the hyperparameter files ask for. With gSDE (``use_sde``) SB3 itself starts the
+    exploration matrix's log σ at ``log_std_init``, and the mean is a Linear followed by a clipping Hardtanh.
     """
     import torch
 
     actor = getattr(model, "actor", None)
     layer = actor.mu if actor is not None and hasattr(actor, "mu") else model.policy.action_net
+    if isinstance(layer, torch.nn.Sequential):      # SAC/TQC with gSDE: the Linear, then a Hardtanh that clips it
+        layer = next(m for m in layer if isinstance(m, torch.nn.Linear))
     with torch.no_grad():
         layer.weight.zero_()
         layer.bias.zero_()
