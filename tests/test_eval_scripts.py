@@ -271,7 +271,7 @@ def test_step_irregularity_counts_a_period_two_limp_of_one_leg():
 
 
 # --- the commands, as a user runs them ---------------------------------------------------------------------------
-COMMANDS = ("track", "survival", "features", "fidelity", "compare", "bench", "demo", "opt_curves")
+COMMANDS = ("track", "survival", "features", "fidelity", "compare", "bench", "demo", "opt_curves", "tracking_error")
 
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -296,7 +296,8 @@ def test_every_eval_command_has_help_with_the_shared_out_flag(command):
                                                                       "--vary", "timestep=3e-4"],
                                   ["eval.survival", "--params", "paper", "--vary", "d_sp=0.5"],
                                   ["eval.survival", "--params", "paper", "--contact-state", "final"],
-                                  ["eval.transient", "--contact-state", "y_n"]])
+                                  ["eval.transient", "--contact-state", "y_n"],
+                                  ["eval.tracking_error", "runs/no_such_run"]])
 def test_bad_arguments_exit_2_before_any_run(argv, tmp_path):
     r = _cli(*argv, "--out", str(tmp_path), timeout=120)
     assert r.returncode == 2, r.stderr
@@ -348,3 +349,15 @@ def test_transient_under_another_arrangement_records_it_and_resume_does_not_mix_
     assert r.returncode == 0 and "0 reused" in r.stderr, r.stderr
     default_run = json.loads((tmp_path / "transient.json").read_text())["runs"][0]
     assert default_run["v5"] != last_stage_run["v5"]
+
+
+def test_tracking_error_of_the_law_on_one_episode_breaks_the_error_down_by_phase(tmp_path):
+    r = _cli("eval.tracking_error", "--commands", "1", "--workers", "0", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "tracking_error.json").read_text())
+    law = d["contenders"]["law"]
+    parts = [p for k, p in law["phases"].items() if k != "all"]
+    assert law["episodes"] == 1 and "ramp" in law["phases"]
+    assert sum(p["share_of_squared_error"] for p in parts) == pytest.approx(1.0)
+    assert 0.0 < d["floor_rms"] < law["phases"]["all"]["rms"]            # nobody beats a perfect tracker
+    assert (tmp_path / "tracking_error.png").stat().st_size > 10_000
