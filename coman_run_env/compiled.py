@@ -24,3 +24,13 @@ kernel = njit(cache=True, _nrt=False)
 
 inline_kernel = njit(cache=True, _nrt=False, inline="always")
 """:data:`kernel`, inlined into its callers by numba (small helpers called per contact row or per muscle)."""
+
+numpy_errors_kernel = njit(cache=True, _nrt=False, error_model="numpy")
+""":data:`kernel` with numpy's error model: a float division by zero gives inf or NaN instead of raising, so numba
+drops the zero check from the loop (the branch-free muscle step uses it)."""
+
+numpy_errors_inline_kernel = njit(cache=True, _nrt=False, error_model="numpy", inline="always")
+""":data:`numpy_errors_kernel`, inlined into its callers."""
+
+KERNEL_DECORATORS: tuple[str, ...] = ("kernel", "inline_kernel", "numpy_errors_kernel", "numpy_errors_inline_kernel")
+"""The names of this module's decorators (tests/test_code_shape.py recognises a kernel by them)."""

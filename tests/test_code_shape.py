@@ -17,12 +17,14 @@ from pathlib import Path
 
 import pytest
 
+from coman_run_env.compiled import KERNEL_DECORATORS
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("coman_run_env", "baselines", "train")
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 60
 MAX_KERNEL_POSITIONAL = 12
-COMPILERS = {"njit", "jit", "kernel", "inline_kernel"}
+COMPILERS = {"njit", "jit", *KERNEL_DECORATORS}
 NEEDS_NRT = {
     "coman_run_env/simulation.py:_advance_kernel": "allocates the tick loop's torque buffer",
     "coman_run_env/body/physics.py:pd_hold_kernel": "allocates its torque and noise buffers",
@@ -114,9 +116,9 @@ def test_no_compiled_kernel_takes_more_than_12_positional_arguments():
 
 
 def _without_nrt(fn: ast.FunctionDef) -> bool:
-    """Decorated with ``kernel`` / ``inline_kernel``, or with ``njit(..., _nrt=False)``."""
+    """Decorated with one of ``compiled.KERNEL_DECORATORS``, or with ``njit(..., _nrt=False)``."""
     for d in fn.decorator_list:
-        if _decorator_name(d) in ("kernel", "inline_kernel"):
+        if _decorator_name(d) in KERNEL_DECORATORS:
             return True
         if isinstance(d, ast.Call) and any(k.arg == "_nrt" and isinstance(k.value, ast.Constant)
                                            and k.value.value is False for k in d.keywords):

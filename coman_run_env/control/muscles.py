@@ -24,9 +24,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from coman_run_env.compiled import inline_kernel, kernel
+from coman_run_env.compiled import inline_kernel, kernel, numpy_errors_inline_kernel, numpy_errors_kernel
 
 from .. import layout as L
 from .muscle_tables import (  # the tables, re-exported: the muscle step and its callers read them here
@@ -346,7 +345,7 @@ def exp_reduced(x: float) -> float:
 _SAT_Q = HILL.ecc_factor * HILL.K * (HILL.f_v_max - HILL.N) + 1.0 - HILL.N
 
 
-@njit(cache=True, error_model="numpy", inline="always", _nrt=False)  # an inline_kernel (coman_run_env.compiled)
+@numpy_errors_inline_kernel
 def _ce_substep(tab: np.ndarray, l_ce: float, l_mtu: float, a_f: float, i: int):
     """One explicit-Euler sub-step's forces and CE velocity of muscle i, branch-free (SIMD across muscles).
 
@@ -419,7 +418,7 @@ def muscles_step(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarra
     muscles_step_trig(tab, st, stim, q, dt, n_sub, tau, work)
 
 
-@njit(cache=True, error_model="numpy", _nrt=False)  # a kernel (coman_run_env.compiled)
+@numpy_errors_kernel
 def muscles_step_trig(tab: np.ndarray, st: np.ndarray, stim: np.ndarray, q: np.ndarray, dt: float, n_sub: int,
                       tau: np.ndarray, work: np.ndarray) -> None:
     """:func:`muscles_step` with cos q_j, sin q_j already in work[MW_TRIG: MW_SIZE] (shared with the kinematics).
