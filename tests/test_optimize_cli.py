@@ -231,3 +231,20 @@ def test_export_writes_the_cma_mean_of_a_full_space_run(tmp_path):
     assert moved and set(moved) <= set(state.config.names)      # only the searched coordinates move
     assert export_main([str(out), "--what", "best", "--out", str(tmp_path / "best.json")]) == 0
     assert ControllerParams.load(tmp_path / "best.json", fidelity="paper").provenance["space"] == "full"
+
+
+def test_the_contact_state_reaches_every_run_and_the_provenance_and_leaves_old_identities_alone(tmp_path, capsys):
+    from baselines.optim.tasks import EvalSpec
+
+    assert EvalSpec().physics_kwargs() == {} and "contact_state" not in EvalSpec().identity()
+    spec = EvalSpec(timestep=1.25e-4, contact_state="last_stage")
+    assert spec.physics_kwargs() == {"timestep": 1.25e-4, "contact_state": "last_stage"}
+    assert spec.identity()["contact_state"] == "last_stage"
+    out = tmp_path / "run"
+    argv = ["--algo", "cma", "--space", "reduced", "--speeds", "1.4", "--budget-evals", "4", "--popsize", "4",
+            "--workers", "0", "--params", str(PAPER), "--timestep", "1.25e-4", "--contact-state", "last_stage",
+            "--out", str(out), *ANALYTIC]
+    assert main(argv) == 0
+    capsys.readouterr()
+    best = ControllerParams.load(out / "best.json", fidelity="paper")
+    assert best.provenance["contact_state"] == "last_stage" and best.provenance["physics_step_s"] == 1.25e-4

@@ -134,6 +134,8 @@ def _add_problem_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--fidelity", choices=("paper", "fast"), default="paper", help="simulator fidelity profile")
     g.add_argument("--timestep", type=timestep_argument, default=None, metavar="SECONDS",
                    help="physics step [s], dividing 1 ms (default: the fidelity profile's)")
+    g.add_argument("--contact-state", choices=("accepted", "last_stage"), default=None,
+                   help="contact-state arrangement: accepted state or last RK4 stage (default: the profile's)")
     g.add_argument("--torque-noise", action=argparse.BooleanOptionalAction, default=True,
                    help="torque-sensor noise (on in the paper's runs)")
     g.add_argument("--stim-noise", action=argparse.BooleanOptionalAction, default=False,
@@ -232,6 +234,12 @@ def physics_step(spec: EvalSpec) -> float:
     return float(PROFILES[spec.fidelity]["timestep"] if spec.timestep is None else spec.timestep)
 
 
+def contact_state(spec: EvalSpec) -> str:
+    """The contact-state arrangement the run's evaluations use: ``spec.contact_state``, or else the profile's."""
+    return str(PROFILES[spec.fidelity].get("contact_state", "accepted") if spec.contact_state is None
+               else spec.contact_state)
+
+
 def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, budget: Budget, best: Best,
                 state: RunState, final: bool, git: dict[str, Any], command: list[str]) -> dict[str, Any]:
     return {
@@ -248,6 +256,7 @@ def _provenance(a: argparse.Namespace, spec: EvalSpec, cfg: OptimizerConfig, bud
         "fidelity": spec.fidelity,
         # the physics step the set was optimised at [s]: the profile's unless --timestep
         "physics_step_s": physics_step(spec),
+        "contact_state": contact_state(spec),
         "objective": spec.objective,
         "space": spec.space,
         "speeds": list(spec.speeds),
@@ -311,7 +320,7 @@ def _problem(parser: argparse.ArgumentParser, a: argparse.Namespace,
     spec = EvalSpec(objective=a.objective, space=a.space, base_params=base, space_speed=space.speed,
                     speeds=d["speeds"], duration=float(a.duration), fidelity=a.fidelity,
                     torque_noise=a.torque_noise, stim_noise=a.stim_noise, training_ground=a.training_ground,
-                    random_commands=a.random_commands, timestep=a.timestep)
+                    random_commands=a.random_commands, timestep=a.timestep, contact_state=a.contact_state)
     x0 = None
     if d["init"] is not None:
         with warnings.catch_warnings(record=True) as caught:

@@ -57,7 +57,7 @@ def _simulate_task(task: EvalTask, keep_traces: bool = False) -> tuple[Any, dict
     report = evaluate(params, speeds=spec.speeds, seeds=task.seeds, duration=spec.duration, fidelity=spec.fidelity,
                       torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
                       training_ground=spec.training_ground, random_commands=spec.random_commands,
-                      keep_traces=keep_traces, **({} if spec.timestep is None else {"timestep": spec.timestep}))
+                      keep_traces=keep_traces, **spec.physics_kwargs())
     return report, {"n_runs": len(report.runs), "n_fell": int(sum(bool(r.fell) for r in report.runs))}
 
 
@@ -94,7 +94,7 @@ def _evaluate_stress(task: EvalTask) -> EvalOutcome:
                                   random_commands=spec.random_commands, fidelity=spec.fidelity,
                                   torque_noise=spec.torque_noise, stim_noise=spec.stim_noise,
                                   training_ground=spec.training_ground,
-                                  **({} if spec.timestep is None else {"timestep": spec.timestep}))
+                                  **spec.physics_kwargs())
     components = {k: v for k, v in score.items() if k != "score"}
     return EvalOutcome(score["score"], components, float(sum(r["sim_seconds"] for r in runs)),
                        {"n_runs": len(runs), "n_fell": int(sum(r["fell"] for r in runs))})

@@ -31,6 +31,8 @@ class EvalSpec:
         random_commands: seeded piecewise-random command runs per seed besides the constant speeds (``evaluate``'s
             ``random_commands``; 0 = the paper's constant-speed objective).
         timestep: physics step [s] overriding the fidelity profile's (``None``: the profile's).
+        contact_state: ``"accepted"`` or ``"last_stage"`` overriding the profile's contact-state arrangement
+            (``None``: the profile's; docs/model.md#the-originals-order-of-work-inside-one-step).
     """
 
     objective: str = "sim"
@@ -45,6 +47,14 @@ class EvalSpec:
     training_ground: bool = False
     random_commands: int = 0
     timestep: float | None = None
+    contact_state: str | None = None
+
+    def physics_kwargs(self) -> dict[str, Any]:
+        """The Physics options of every run of this spec: ``timestep`` and ``contact_state`` when set."""
+        out: dict[str, Any] = {} if self.timestep is None else {"timestep": self.timestep}
+        if self.contact_state is not None:
+            out["contact_state"] = self.contact_state
+        return out
 
     def nominal_sim_seconds(self, n_seeds: int) -> float:
         """Simulated time of one evaluation if no run falls [s]: duration × (speeds + random commands) × seeds."""
@@ -58,6 +68,8 @@ class EvalSpec:
             "fidelity": self.fidelity, "torque_noise": self.torque_noise, "stim_noise": self.stim_noise,
             "training_ground": self.training_ground, "random_commands": self.random_commands,
             "timestep": self.timestep,
+            # only when set, so that the identities of runs made before the option stay the same
+            **({} if self.contact_state is None else {"contact_state": self.contact_state}),
         }
 
 
