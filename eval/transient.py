@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from baselines import transient as T
-from baselines.command_line import add_contact_state_argument, add_timestep_argument
+from baselines.command_line import add_contact_state_argument, add_timestep_argument, physics_options
 from baselines.optim.pool import run_jobs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -321,7 +321,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     add_timestep_argument(ap)
     add_contact_state_argument(ap)
     a = ap.parse_args(argv)
-    a.physics = {k: v for k, v in (("timestep", a.timestep), ("contact_state", a.contact_state)) if v is not None}
+    a.physics = physics_options(vars(a))
     known = T.load_protocols()
     a.protocols = [p.strip() for p in a.protocols.split(",") if p.strip()]
     bad = [p for p in a.protocols if p not in known]

@@ -51,10 +51,9 @@ class EvalSpec:
 
     def physics_kwargs(self) -> dict[str, Any]:
         """The Physics options of every run of this spec: ``timestep`` and ``contact_state`` when set."""
-        out: dict[str, Any] = {} if self.timestep is None else {"timestep": self.timestep}
-        if self.contact_state is not None:
-            out["contact_state"] = self.contact_state
-        return out
+        from baselines.command_line import physics_options
+
+        return physics_options({"timestep": self.timestep, "contact_state": self.contact_state})
 
     def nominal_sim_seconds(self, n_seeds: int) -> float:
         """Simulated time of one evaluation if no run falls [s]: duration × (speeds + random commands) × seeds."""
