@@ -169,12 +169,15 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 
 
 def run_label(run_dir: str | Path) -> tuple[str, str, dict[str, Any]]:
-    """(row label, action mode, config) of a run directory written by ``train.rl``."""
+    """(row label, action mode, config) of a run directory written by ``train.rl`` (or ``train.linear_policy``,
+    ``train.preview_lead``); runs with the command preview form rows of their own."""
     cfg = _read_json(Path(run_dir) / "config.json")
     if cfg is None:
         raise FileNotFoundError(f"{run_dir}: no config.json (not a train.rl run directory)")
     mode = cfg["task"]["action_mode"]
-    label = f"{cfg['algo'].upper()} ({mode}{', residual' if cfg['task'].get('residual') else ''})"
+    task = cfg["task"]
+    extras = [x for x, on in (("residual", task.get("residual")), ("preview", task.get("command_preview"))) if on]
+    label = f"{cfg['algo'].upper()} ({', '.join([mode, *extras])})"
     return label, mode, cfg
 
 

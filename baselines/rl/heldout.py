@@ -2,9 +2,9 @@
 (:meth:`~baselines.rl.protocol.Protocol.heldout_episodes`), in worker processes, into :class:`~baselines.rl.
 evaluation.EpisodeScores`.
 
-A contender is a run directory of ``train.rl`` / ``train.linear_policy`` or ``None`` for the law: the zero residual
-of the task's action mode, i.e. the shipped controller driven by the command. All are scored on the paper's
-fitness with deterministic actions, on the same (command, noise) episodes.
+A contender is a run directory of ``train.rl``, ``train.linear_policy`` or ``train.preview_lead``, or ``None`` for
+the law: the zero residual of the task's action mode, i.e. the shipped controller driven by the command. All are
+scored on the paper's fitness with deterministic actions, on the same (command, noise) episodes.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from baselines.rl.evaluation import EpisodeScores
+from baselines.rl.preview import is_preview_run, load_preview_policy, preview_policy
 from baselines.rl.protocol import PROTOCOL, TaskSpec, with_task
 
 __all__ = ["heldout_job", "evaluate_contenders", "load_contender"]
@@ -33,6 +34,11 @@ def load_contender(run_dir: str | None, task: TaskSpec) -> tuple[Any, Any]:
     if run_dir is None:
         env = make_env(task, schedule=False, monitor=False, training_reward=False)
         built = (baseline_policy(env), env)
+    elif is_preview_run(run_dir):
+        run_task, numbers = load_preview_policy(run_dir)
+        run_task = with_task(run_task, fidelity=task.fidelity, duration=task.duration,
+                             speed_profile=task.speed_profile, timestep=task.timestep)
+        built = preview_policy(run_task, **numbers)
     else:
         from baselines.rl.linear import is_linear_run, load_linear_policy
         from baselines.rl.runs import load_agent
