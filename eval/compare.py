@@ -39,7 +39,9 @@ The benchmark's evaluation (docs/rl.md#evaluation)::
 
 scores every run and the law of its action mode on the 100 held-out episodes (baselines.rl.heldout), pools the runs
 of each (algorithm, action mode) row, and prints and writes (``benchmark.json``, ``benchmark.md``) each row's
-statistics and the verdict of the acceptance test (baselines.rl.evaluation.benchmark_verdict).
+statistics and the verdict of the acceptance test (baselines.rl.evaluation.benchmark_verdict). ``--reference RUN``
+also compares every row with that run on the same episodes, paired (the preview track's ``train.preview_lead`` run,
+docs/rl.md#the-preview-track).
 """
 
 from __future__ import annotations
@@ -447,10 +449,12 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
 
 def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration: float = 70.0, workers: int = 2,
                   out: str | Path = Path("runs") / "benchmark", n_commands: int | None = None,
-                  n_noise: int | None = None) -> dict[str, Any]:
+                  n_noise: int | None = None, reference: str | None = None) -> dict[str, Any]:
     """The held-out evaluation of every row (runs pooled by algorithm and action mode) against the law of its action
-    mode on the same episodes, with the verdict; writes ``benchmark.{json,md}`` to ``out``."""
-    from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, format_summary, summarise
+    mode on the same episodes, with the verdict; writes ``benchmark.{json,md}`` to ``out``. ``reference``: a run
+    directory (e.g. ``train.preview_lead``'s) scored on the same episodes, against which every other row is also
+    compared (paired; the verdict stays against the law)."""
+    from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, format_reference, format_summary, summarise
     from baselines.rl.heldout import evaluate_contenders
     from baselines.rl.protocol import PROTOCOL, TaskSpec
 
@@ -473,6 +477,13 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
                                    episodes=episodes, workers=workers, progress=progress)[0]
             for m in sorted(set(modes.values()))}
     report: dict[str, Any] = {"episodes": episodes, "fidelity": fidelity, "duration": duration, "rows": {}}
+    ref_label, ref_scores = None, None
+    if reference is not None:
+        ref_label, ref_mode, _ = run_label(reference)
+        ref_scores = evaluate_contenders([reference], TaskSpec(action_mode=ref_mode, fidelity=fidelity,
+                                                               duration=duration), episodes=episodes,
+                                         workers=workers, progress=progress)[0]
+        report["reference"] = {"label": ref_label, "run": str(reference)}
     text = []
     for label, dirs in rows.items():
         task = TaskSpec(action_mode=modes[label], fidelity=fidelity, duration=duration)
@@ -482,7 +493,11 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
         verdict = benchmark_verdict(summary)
         report["rows"][label] = {"runs": dirs, "summary": summary, "passed": verdict.passed,
                                  "checks": verdict.checks}
-        text += [format_summary(label, summary), str(verdict), ""]
+        text.append(format_summary(label, summary))
+        if ref_scores is not None and dirs != [str(reference)]:
+            report["rows"][label]["against_reference"] = summarise(scores, ref_scores)
+            text.append(format_reference(ref_label, report["rows"][label]["against_reference"]))
+        text += [str(verdict), ""]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmark.json").write_text(json.dumps(report, indent=1, default=float))
@@ -496,6 +511,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--benchmark", action="store_true",
                     help="the benchmark's held-out evaluation and verdict (see the module docstring)")
     ap.add_argument("runs", nargs="*", help="train.rl run directories (runs/NAME)")
+    ap.add_argument("--reference", default=None,
+                    help="--benchmark: a run directory every row is also compared with on the same episodes (the "
+                         "preview track's train.preview_lead run)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
     add_timestep_argument(ap)
     add_seeds_argument(ap, 10, "fixed evaluation seeds")
@@ -510,7 +528,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.benchmark:
         out = args.out if Path(args.out).name != "compare" else Path(args.out).parent / "benchmark"
         bench = run_benchmark(args.runs, fidelity=args.fidelity, duration=args.duration, workers=args.workers,
-                              out=out)
+                              out=out, reference=args.reference)
         return 0 if bench["rows"] else 1
     report = run_compare(args.runs, fidelity=args.fidelity, n_seeds=args.seeds, duration=args.duration,
                          timestep=args.timestep, workers=args.workers, which=args.which, out=args.out,

@@ -90,3 +90,19 @@ def test_grid_run_writes_a_contender_that_the_benchmark_scores_in_a_row_of_its_o
     assert run_label(out)[0] == "PREVIEW_LEAD (speed_residual, preview)"
     with pytest.raises(SystemExit, match="already holds a run"):
         preview_lead.main(["--fidelity", "fast", "--duration", "1", "--episodes", "1", "--out", str(out)])
+
+
+def test_benchmark_compares_each_row_with_the_reference_on_the_same_episodes(tmp_path):
+    from eval.compare import run_benchmark
+
+    runs = []
+    for name, gains in (("a", "1"), ("b", "0.5")):
+        out = tmp_path / name
+        preview_lead.main(["--fidelity", "fast", "--duration", "6", "--episodes", "1", "--offsets", "0.01",
+                           "--gains", gains, "--horizons", "1", "--out", str(out)])
+        runs.append(str(out))
+    report = run_benchmark(runs[:1], fidelity="fast", duration=6.0, workers=0, out=tmp_path / "bench", n_commands=2,
+                           n_noise=1, reference=runs[1])
+    row = report["rows"]["PREVIEW_LEAD (speed_residual, preview)"]
+    assert report["reference"]["run"] == runs[1] and row["against_reference"]["episodes"] == 2
+    assert "against PREVIEW_LEAD" in (tmp_path / "bench" / "benchmark.md").read_text()

@@ -203,3 +203,12 @@ def format_summary(name: str, s: dict[str, Any]) -> str:
         f"  falls {s['fall_rate']:.1%} [{s['fall_rate_ci'][0]:.1%}, {s['fall_rate_ci'][1]:.1%}] vs law "
         f"{s['law_fall_rate']:.1%} [{s['law_fall_rate_ci'][0]:.1%}, {s['law_fall_rate_ci'][1]:.1%}]",
     ])
+
+
+def format_reference(reference: str, s: dict[str, Any]) -> str:
+    """One line for a contender's :func:`summarise` result against a reference contender other than the law (the
+    preview track's reference; the verdict stays against the law)."""
+    return (f"  against {reference}: paired Δfitness {s['delta_fitness']:+.1f} [{s['delta_fitness_ci'][0]:+.1f}, "
+            f"{s['delta_fitness_ci'][1]:+.1f}]; ΔRMS {s['delta_rms']:+.4f} m/s [{s['delta_rms_ci'][0]:+.4f}, "
+            f"{s['delta_rms_ci'][1]:+.4f}] (RMS {s['rms']:.4f} vs {s['law_rms']:.4f}); falls {s['fall_rate']:.1%} vs "
+            f"{s['law_fall_rate']:.1%}")
