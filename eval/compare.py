@@ -121,6 +121,15 @@ def _compare_job(job: dict) -> dict:
     return evaluate_job(job["agent"], job["seed"], job["fidelity"], job["duration"], job["timestep"])
 
 
+def is_sb3_run(run_dir: str | Path | None) -> bool:
+    """Whether ``run_dir`` holds an SB3 agent of ``train.rl`` (not a ``train.linear_policy`` or
+    ``train.preview_lead`` run, which :func:`baselines.rl.heldout.load_contender` builds)."""
+    from baselines.rl.linear import is_linear_run
+    from baselines.rl.preview import is_preview_run
+
+    return run_dir is not None and not (is_linear_run(run_dir) or is_preview_run(run_dir))
+
+
 def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | None = None) -> tuple[Any, Any]:
     """(policy, env) for ``agent`` at the evaluation fidelity, duration and physics step (``None``: the fidelity
     profile's), cached per worker process."""
@@ -132,7 +141,12 @@ def _build(agent: AgentSpec, fidelity: str, duration: float, timestep: float | N
     from baselines.rl.protocol import TaskSpec, with_task
     from baselines.rl.runs import load_agent
 
-    if agent.kind == "sb3":
+    if agent.kind == "sb3" and not is_sb3_run(agent.run_dir):      # train.linear_policy, train.preview_lead
+        from baselines.rl.heldout import load_contender
+
+        built = load_contender(agent.run_dir, TaskSpec(fidelity=fidelity, duration=duration, speed_profile="random",
+                                                       timestep=timestep))
+    elif agent.kind == "sb3":
         assert agent.run_dir is not None
         loaded = load_agent(agent.run_dir, which=agent.which)
         task = with_task(loaded.task, fidelity=fidelity, duration=duration, speed_profile="random", timestep=timestep)
@@ -242,7 +256,7 @@ def collect_agents(run_dirs: Sequence[str], *, which: str = "final", params_dir:
         budgets[label] = {
             "sim_seconds": float(np.mean([b.get("train_sim_seconds", math.nan) for b in bs])),
             "eval_sim_seconds": float(np.mean([b.get("eval_sim_seconds", math.nan) for b in bs])),
-            "wall_hours": float(np.mean([b.get("wall_hours", math.nan) for b in bs])),
+            "wall_hours": float(np.mean([b.get("wall_hours", b.get("wall_seconds", math.nan) / 3600.0) for b in bs])),
             "timesteps": float(np.mean([b.get("timesteps", math.nan) for b in bs])),
             "n_runs": len(bs), "source": "budget.json (mean over the row's runs; sim_seconds = training steps)"}
     return agents, budgets, skipped

@@ -106,3 +106,15 @@ def test_benchmark_compares_each_row_with_the_reference_on_the_same_episodes(tmp
     row = report["rows"]["PREVIEW_LEAD (speed_residual, preview)"]
     assert report["reference"]["run"] == runs[1] and row["against_reference"]["episodes"] == 2
     assert "against PREVIEW_LEAD" in (tmp_path / "bench" / "benchmark.md").read_text()
+
+
+def test_fixed_seed_comparison_scores_a_preview_run_like_a_trained_one(tmp_path):
+    from eval.compare import run_compare
+
+    out = tmp_path / "preview"
+    preview_lead.main(["--fidelity", "fast", "--duration", "1", "--episodes", "1", "--offsets", "0.01", "--gains", "0",
+                       "--horizons", "1", "--out", str(out)])
+    report = run_compare([str(out)], fidelity="fast", n_seeds=1, duration=1.0, timestep=None, workers=0,
+                         which="final", out=tmp_path / "compare", opt_runs={}, plot=False)
+    row = next(r for r in report["rows"] if r["row"] == "PREVIEW_LEAD (speed_residual, preview)")
+    assert row["n_episodes"] == 1 and row["budget"]["sim_seconds"] > 0 and not report["skipped"]

@@ -10,8 +10,9 @@ Usage::
 
     python -m train.preview_lead --episodes 20 --workers 2 --out runs/preview_lead-speed_residual
 
-The run directory: ``config.json`` (``"algo": "preview_lead"``, the task, the chosen numbers) and ``grid.json``
-(every candidate's paired differences); ``eval.compare --benchmark`` scores it like a trained run.
+The run directory: ``config.json`` (``"algo": "preview_lead"``, the task, the chosen numbers), ``budget.json`` (its
+simulated and wall seconds) and ``grid.json`` (every candidate's paired differences); ``eval.compare`` and
+``eval.compare --benchmark`` score it like a trained run.
 """
 
 from __future__ import annotations
@@ -124,10 +125,12 @@ def main(argv: list[str] | None = None) -> int:
               f"falls {r['falls']}{mark}", flush=True)
     out.mkdir(parents=True, exist_ok=True)
     (out / "grid.json").write_text(json.dumps({"seeds": list(seeds), "rows": rows}, indent=1))
-    sim_s = float(sum(r["sim_s"] for r in res))
+    budget = {"train_sim_seconds": float(sum(r["sim_s"] for r in res)), "wall_seconds": time.time() - t0}
+    sim_s = budget["train_sim_seconds"]
+    (out / "budget.json").write_text(json.dumps(budget))
     (out / "config.json").write_text(json.dumps({
         "algo": PREVIEW_ALGO, "task": task.to_dict(), "policy": {k: best[k] for k in ("offset", "gain", "horizon")},
-        "budget": {"train_sim_seconds": sim_s, "wall_seconds": time.time() - t0}, "args": vars(args)}, indent=1))
+        "budget": budget, "args": vars(args)}, indent=1))
     print(f"{out}: offset {best['offset']:+.3f} m/s, gain {best['gain']:.2f}, horizon {best['horizon']:.1f} s "
           f"({sim_s:.0f} simulated s)", flush=True)
     return 0
