@@ -20,9 +20,21 @@ from typing import Any
 
 import numpy as np
 
+ROOT = Path(__file__).resolve().parents[1]
+"""The repository root (the checkout this package runs from)."""
 RUNS = Path("runs")
 """Where commands write by default (relative to the working directory; gitignored)."""
 COMPILE_NOTICE = "compiling kernels (first run only, ~25 s)…"
+
+
+def repo_relative(path: str | Path) -> str:
+    """``path`` relative to the repository root when it lies inside it, else as given: the provenance that committed
+    results record, so that it holds on every checkout."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(ROOT)) if p.is_absolute() else str(path)
+    except ValueError:
+        return str(path)
 
 
 def shipped_sets() -> list[str]:

@@ -66,6 +66,7 @@ from baselines.command_line import (
     add_workers_argument,
     announce_compilation,
     positive_seconds,
+    repo_relative,
 )
 from baselines.optim.pool import JobFailure, run_jobs
 
@@ -269,19 +270,13 @@ def _mean_std(x: Sequence[float]) -> tuple[float, float]:
     return float(a.mean()), float(a.std())
 
 
-def _shown(path: str) -> str:
-    """A path as a report shows it: relative to the repository when inside it (reports are committed)."""
-    p = Path(path)
-    return str(p.relative_to(ROOT)) if p.is_absolute() and p.is_relative_to(ROOT) else str(path)
-
-
 def summarise(agents: Sequence[AgentSpec], results: Sequence[dict], budgets: dict[str, dict]) -> list[dict]:
     """One table row per ``AgentSpec.row`` (episodes of all its agents pooled)."""
     rows: dict[str, dict] = {}
     for agent, res in zip(agents, results, strict=True):
         r = rows.setdefault(agent.row, {"row": agent.row, "kind": agent.kind, "action_mode": agent.action_mode,
                                         "agents": [], "episodes": []})
-        ident = _shown(agent.run_dir or agent.params or "env default")
+        ident = repo_relative(agent.run_dir or agent.params or "env default")
         if ident not in r["agents"]:
             r["agents"].append(ident)
         r["episodes"].extend(res)
@@ -458,7 +453,8 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     curves = learning_curves(run_dirs, opt_runs)
-    shown = [{k: _shown(v) if k in ("run_dir", "params") and v else v for k, v in asdict(a).items()} for a in agents]
+    shown = [{k: repo_relative(v) if k in ("run_dir", "params") and v else v for k, v in asdict(a).items()}
+             for a in agents]
     report = {"protocol": protocol, "rows": rows, "skipped": skipped, "agents": shown,
               "learning_curves": curves}
     (out / "compare.json").write_text(json.dumps(report, indent=1, default=float))

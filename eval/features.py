@@ -53,6 +53,7 @@ from baselines.command_line import (
     load_params,
     physics_options,
     positive_seconds,
+    repo_relative,
     write_json,
 )
 from baselines.optim.pool import run_jobs
@@ -188,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep,
             "contact_state": a.contact_state}
     jobs = [{**base, "v_ref": v, "seed": SEEDS.features_run + k} for v in speeds for k in range(a.seeds)]
-    config = {**base, "params_arg": a.params, "speeds": list(speeds), "seeds": a.seeds,
+    config = {**base, "params": repo_relative(params), "params_arg": a.params, "speeds": list(speeds), "seeds": a.seeds,
               "run_seeds": [SEEDS.features_run + k for k in range(a.seeds)], "accept": ACCEPT._asdict(),
               "analysis_window": list(analysis_window(a.duration)), "torque_noise": True}
     runs: list[dict] = []
@@ -201,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
                                "failed": failed, **(extra or {}), "wall_seconds": time.perf_counter() - t0})
 
     def on_result(r: dict) -> None:
+        if "params" in r:
+            r["params"] = repo_relative(r["params"])
         runs.append(r)
         end = f"fell {r['t_end']:5.1f} s" if r["fell"] else "survived"
         print(f"[{len(runs) + len(failed):4d}/{len(jobs)}] v_ref {r['v_ref']:.2f} seed {r['seed']}: {end:>12s} "

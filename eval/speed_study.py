@@ -32,6 +32,7 @@ if __package__ in (None, ""):  # run as a script: import this checkout's package
 
 import numpy as np  # noqa: E402
 
+from baselines.command_line import repo_relative  # noqa: E402
 from baselines.lack_of_fit import eval_polynomial  # noqa: E402
 from baselines.paper_study_data import load_paper_results, load_paper_table1, paper_means  # noqa: E402
 from baselines.speed_study import (  # noqa: E402
@@ -146,14 +147,6 @@ def base_path(run_dir: Path) -> Path:
     return Path(init) if Path(init).is_absolute() else ROOT / init
 
 
-def _repo_relative(path: Path) -> str:
-    """``path`` relative to the repository root when it lies inside it (provenance that holds on every checkout)."""
-    try:
-        return str(path.resolve().relative_to(ROOT))
-    except ValueError:
-        return str(path)
-
-
 def analyse(run_dir: Path, out: Path) -> dict[str, Any]:
     """Write the figure, Table I and the laws of the study in ``run_dir``; return the summary."""
     results = load_results(run_dir)
@@ -173,7 +166,7 @@ def analyse(run_dir: Path, out: Path) -> dict[str, Any]:
         params, clip_notes = laws_params(base, fits)
         notes += clip_notes
         params.save(out / "laws.json", provenance={
-            "created_by": "eval.speed_study", "study": str(run_dir), "base": _repo_relative(base_path(run_dir)),
+            "created_by": "eval.speed_study", "study": str(run_dir), "base": repo_relative(base_path(run_dir)),
             "speeds_used": sorted(grouped), "orders": {p: fits[p].used_order for p in KEY_PARAMS},
             "coefficients": {p: list(fits[p].coef()) for p in KEY_PARAMS}, "notes": clip_notes})
         clean = json_safe(rows)

@@ -83,6 +83,7 @@ from baselines.command_line import (
     physics_options,
     positive_seconds,
     positive_speed,
+    repo_relative,
     write_json,
 )
 from baselines.optim.pool import run_jobs
@@ -175,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": a.seed_base + k}
             for name, cs in commands for k in range(a.seeds)]
-    config = {**base, "params_arg": a.params, "seeds": a.seeds, "commands": a.commands,
+    config = {**base, "params": repo_relative(params), "params_arg": a.params, "seeds": a.seeds, "commands": a.commands,
               "run_seeds": [a.seed_base + k for k in range(a.seeds)],
               "command_seeds": {name: cs for name, cs in commands}, "analysis": ANALYSIS._asdict(),
               "paper": PAPER_TRACKING._asdict(), "torque_noise": True}
@@ -190,6 +191,8 @@ def main(argv: list[str] | None = None) -> int:
                                "failed": failed, **(extra or {}), "wall_seconds": time.perf_counter() - t0})
 
     def on_result(r: dict) -> None:
+        if "params" in r:
+            r["params"] = repo_relative(r["params"])
         tr = r.pop("trace", None)
         if tr is not None:
             fig3_traces[r["seed"]] = tr

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from baselines.analysis import falls
 from baselines.analysis import gait as F
 from baselines.analysis import tracking as T
-from baselines.command_line import write_json
+from baselines.command_line import repo_relative, write_json
 from baselines.optim.pool import JobFailure, run_jobs
 from coman_run_env.task.speed_profiles import parse_speeds
 
@@ -141,6 +141,13 @@ def test_write_json_turns_nan_into_null(tmp_path):
     p = tmp_path / "x.json"
     write_json(p, {"a": float("nan"), "b": np.float64(1.5), "c": np.int64(3), "d": np.array([1.0, np.inf])})
     assert json.loads(p.read_text()) == {"a": None, "b": 1.5, "c": 3, "d": [1.0, None]}
+
+
+def test_repo_relative_names_files_inside_the_checkout_from_its_root_and_leaves_others_alone(tmp_path):
+    inside = Path(__file__).resolve().parents[1] / "assets" / "params" / "paper.json"
+    assert repo_relative(inside) == "assets/params/paper.json"
+    assert repo_relative(tmp_path / "x.json") == str(tmp_path / "x.json")
+    assert repo_relative("runs/x.json") == "runs/x.json"
 
 
 # --- features maths ----------------------------------------------------------------------------------------------
@@ -310,7 +317,8 @@ def test_track_tiny_run_writes_json_plot_and_seeds(tmp_path):
     d = json.loads((tmp_path / "track.json").read_text())
     assert d["complete"] and len(d["runs"]) == 2 and not d["failed"]
     assert {x["seed"] for x in d["runs"]} == {63000}
-    assert d["config"]["params"].endswith("tracking.json")
+    assert d["config"]["params"] == "assets/params/tracking.json"
+    assert {x["params"] for x in d["runs"]} == {"assets/params/tracking.json"}
     assert (tmp_path / "track_fig3.png").stat().st_size > 10_000
 
 
