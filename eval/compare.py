@@ -20,8 +20,10 @@ Rows:
 Columns: fitness (mean ± std over all episodes of the row), survival (fraction of episodes reaching the horizon),
 mean end time [s] (the horizon, or the time of the fall),
 tracking RMS [m/s] (1 s running mean of the forward speed against the command, from t = 5 s; mean ± std over
-episodes), and the training budget (simulated seconds and wall hours; RL: ``budget.json`` of each run, mean over the
-row's runs; optimiser sets: the ``summary.json`` of ``--pso-run`` / ``--cma-run`` or the file's provenance).
+episodes), the matched RMS [m/s] (the same against the command's 1 s running mean: the benchmark's measure and the
+error the fitness scores), and the training budget (simulated seconds and wall hours; RL: ``budget.json`` of each
+run, mean over the row's runs; optimiser sets: the ``summary.json`` of ``--pso-run`` / ``--cma-run`` or the file's
+provenance).
 
 Outputs: ``<out>/compare.md``, ``<out>/compare.json`` and ``<out>/learning_curves.png`` (fitness against simulated
 seconds: the RL runs' training evaluations — 5 fixed-seed episodes at the training fidelity and duration —, the
@@ -285,10 +287,12 @@ def summarise(agents: Sequence[AgentSpec], results: Sequence[dict], budgets: dic
         eps = r["episodes"]
         fm, fs = _mean_std([e["fitness"] for e in eps])
         tm, tsd = _mean_std([e["tracking_rms"] for e in eps])
+        mm, msd = _mean_std([e.get("matched_rms", math.nan) for e in eps])
         comps = sorted({k for e in eps for k in e["components"]})
         r.update(fitness_mean=fm, fitness_std=fs, survival=float(np.mean([not e["fell"] for e in eps])),
                  t_end_mean=float(np.mean([e["t_end"] for e in eps])),
-                 tracking_rms_mean=tm, tracking_rms_std=tsd, n_episodes=len(eps),
+                 tracking_rms_mean=tm, tracking_rms_std=tsd, matched_rms_mean=mm, matched_rms_std=msd,
+                 n_episodes=len(eps),
                  components={k: _mean_std([e["components"].get(k, math.nan) for e in eps])[0] for k in comps},
                  unstable=int(sum(bool(e["unstable"]) for e in eps)), budget=budgets.get(label, {}),
                  tracking_source=sorted({e["tracking_source"] for e in eps}))
@@ -308,13 +312,14 @@ def to_markdown(rows: Sequence[dict], protocol: dict[str, Any], skipped: Sequenc
         f"[{protocol['command_range'][0]}, {protocol['command_range'][1]}] m/s for every agent), "
         f"{protocol['duration']:g} s each, fidelity **{protocol['fidelity']}**, deterministic actions. "
         "Fitness: the paper's (max 2600), mean ± std over episodes. Tracking RMS: 1 s running mean of the forward "
-        f"speed vs the command from t = {protocol['tracking_t0']:g} s [m/s] (none for episodes that fell earlier). "
-        "Budget: training simulated seconds "
+        f"speed vs the command from t = {protocol['tracking_t0']:g} s [m/s] (none for episodes that fell earlier); "
+        "matched: the same vs the command's own 1 s running mean (the RL benchmark's measure, the error the fitness "
+        "scores). Budget: training simulated seconds "
         "and wall hours (RL: mean over the row's runs).",
         "",
-        "| agent | mode | runs | fitness | survival | mean t_end [s] | tracking RMS [m/s] | budget [sim s] | "
-        "budget [wall h] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| agent | mode | runs | fitness | survival | mean t_end [s] | tracking RMS [m/s] | matched RMS [m/s] | "
+        "budget [sim s] | budget [wall h] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         b = r["budget"]
@@ -322,7 +327,8 @@ def to_markdown(rows: Sequence[dict], protocol: dict[str, Any], skipped: Sequenc
             f"| {r['row']} | {r['action_mode']} | {len(r['agents'])} | {_fmt(r['fitness_mean'])} ± "
             f"{_fmt(r['fitness_std'])} | {r['survival']:.0%} | {_fmt(r['t_end_mean'])} | "
             f"{_fmt(r['tracking_rms_mean'], 3)} ± "
-            f"{_fmt(r['tracking_rms_std'], 3)} | {_fmt(b.get('sim_seconds', math.nan), 0)} | "
+            f"{_fmt(r['tracking_rms_std'], 3)} | {_fmt(r['matched_rms_mean'], 3)} ± {_fmt(r['matched_rms_std'], 3)} | "
+            f"{_fmt(b.get('sim_seconds', math.nan), 0)} | "
             f"{_fmt(b.get('wall_hours', math.nan), 2)} |")
     if skipped:
         lines += ["", "Skipped:", *[f"- {s}" for s in skipped]]
@@ -504,8 +510,11 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
     text = []
     for label, dirs in rows.items():
         task = TaskSpec(action_mode=modes[label], fidelity=fidelity, duration=duration)
-        scores = EpisodeScores.stack(evaluate_contenders(dirs, task, episodes=episodes, workers=workers,
-                                                         progress=progress))
+        if ref_scores is not None and dirs == [str(reference)]:
+            scores = ref_scores                                 # the reference is also a row: scored once
+        else:
+            scores = EpisodeScores.stack(evaluate_contenders(dirs, task, episodes=episodes, workers=workers,
+                                                             progress=progress))
         summary = summarise(scores, laws[modes[label]])
         verdict = benchmark_verdict(summary)
         report["rows"][label] = {"runs": dirs, "summary": summary, "passed": verdict.passed,

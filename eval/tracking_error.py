@@ -1,5 +1,6 @@
-"""Where the tracking error of the law and of trained agents sits: on the command's ramps or in its holds, and how
-much of it the 1 s trailing mean itself imposes (the perfect tracker's floor, baselines.rl.tracking_phases).
+"""Where the tracking error of the law and of trained agents sits: on the command's ramps or in its holds, on the
+benchmark's matched measure and against the command itself, and how much of the latter the 1 s trailing mean itself
+imposes (the perfect tracker's floor, baselines.rl.tracking_phases).
 
 Runs the law (the zero residual of the benchmark task) and every given run on the same held-out episodes
 (``PROTOCOL.heldout_episodes``: the first ``--commands`` commands × ``--noise`` noise seeds), deterministic actions,
@@ -43,8 +44,8 @@ def episode_job(job: dict[str, Any]) -> dict[str, Any]:
     r = run_episode(policy, env, job["seed"], sim_seed=job["sim_seed"])
     tr = env.unwrapped.sim.trace()
     return {"label": job["label"], "seed": job["seed"], "sim_seed": job["sim_seed"], "fell": r.fell,
-            "tracking_rms": r.tracking_rms, "t": tr["t"].tolist(), "v_mean": tr["v_mean_1s"].tolist(),
-            "v_cmd": tr["v_cmd"].tolist()}
+            "tracking_rms": r.tracking_rms, "matched_rms": r.matched_rms, "t": tr["t"].tolist(),
+            "v_mean": tr["v_mean_1s"].tolist(), "v_cmd": tr["v_cmd"].tolist()}
 
 
 def analyse(results: Sequence[dict[str, Any]], labels: Sequence[str]) -> dict[str, Any]:
@@ -56,35 +57,44 @@ def analyse(results: Sequence[dict[str, Any]], labels: Sequence[str]) -> dict[st
         eps = [(np.asarray(r["t"]), np.asarray(r["v_mean"]), np.asarray(r["v_cmd"])) for r in rows]
         out["contenders"][label] = {"episodes": len(rows), "falls": int(sum(r["fell"] for r in rows)),
                                     "mean_episode_rms": float(np.nanmean([r["tracking_rms"] for r in rows])),
-                                    "phases": phase_breakdown(eps)}
+                                    "mean_episode_matched_rms": float(np.nanmean([r["matched_rms"] for r in rows])),
+                                    "phases": phase_breakdown(eps),
+                                    "matched_phases": phase_breakdown(eps, matched=True)}
     law = [r for r in results if r["label"] == labels[0]]
     out["floor_rms"] = float(np.nanmean([floor_rms(np.asarray(r["t"]), np.asarray(r["v_cmd"])) for r in law]))
     return out
 
 
 def markdown(report: dict[str, Any], meta: dict[str, Any]) -> str:
-    """The breakdown as one table per contender."""
+    """The breakdown as one table per contender, both measures side by side."""
     lines = [f"# Where the tracking error sits ({meta['episodes']} held-out episodes per contender)", "",
-             "Error = 1 s trailing mean of the speed − command [m/s], samples from 5 s on, pooled over the episodes. "
-             "A ramp sample is one where the command changed since the previous sample; holds are binned by the "
-             "time since the last change. Floor: the RMS of a robot whose speed equals the command at every "
-             f"instant (the trailing mean's lag on ramps): **{report['floor_rms']:.4f} m/s**.", ""]
+             "Matched error (the benchmark's) = 1 s trailing mean of the speed − 1 s trailing mean of the command; "
+             "against the command = 1 s trailing mean of the speed − command [m/s]; samples from 5 s on, pooled over "
+             "the episodes. A ramp sample is one where the command changed since the previous sample; holds are "
+             "binned by the time since the last change. Floor: the RMS against the command of a robot whose speed "
+             f"equals the command at every instant (the trailing mean's lag on ramps): **{report['floor_rms']:.4f} "
+             "m/s**; its matched error is 0.", ""]
     for label, c in report["contenders"].items():
-        whole = c["phases"]["all"]
-        lines += [f"## {label}: RMS {whole['rms']:.4f} m/s, bias {whole['bias']:+.4f} m/s, "
-                  f"{c['falls']}/{c['episodes']} falls", "",
-                  "| phase | share of samples | share of squared error | RMS [m/s] | bias [m/s] |",
-                  "|---|---|---|---|---|"]
+        mw, cw = c["matched_phases"]["all"], c["phases"]["all"]
+        lines += [f"## {label}: matched RMS {mw['rms']:.4f} m/s (bias {mw['bias']:+.4f}), against the command "
+                  f"{cw['rms']:.4f} m/s (bias {cw['bias']:+.4f}), {c['falls']}/{c['episodes']} falls", "",
+                  "| phase | share of samples | matched: share of squared error | RMS [m/s] | bias [m/s] | "
+                  "against the command: share of squared error | RMS [m/s] | bias [m/s] |",
+                  "|---|---|---|---|---|---|---|---|"]
         for name, p in c["phases"].items():
-            if name != "all":
-                lines.append(f"| {name} | {p['share_of_samples']:.2f} | {p['share_of_squared_error']:.2f} | "
-                             f"{p['rms']:.4f} | {p['bias']:+.4f} |")
+            m = c["matched_phases"].get(name)
+            if name == "all" or m is None:
+                continue
+            lines.append(f"| {name} | {p['share_of_samples']:.2f} | {m['share_of_squared_error']:.2f} | "
+                         f"{m['rms']:.4f} | {m['bias']:+.4f} | {p['share_of_squared_error']:.2f} | "
+                         f"{p['rms']:.4f} | {p['bias']:+.4f} |")
         lines.append("")
     return "\n".join(lines)
 
 
 def plot(report: dict[str, Any], path: Path) -> None:
-    """Stacked bars: each phase's contribution to the mean squared error, per contender, and the floor."""
+    """Stacked bars: each phase's contribution to the mean squared error, per contender; the matched measure on the
+    left, against the command (with the perfect tracker's floor) on the right."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -92,17 +102,21 @@ def plot(report: dict[str, Any], path: Path) -> None:
 
     labels = list(report["contenders"])
     phases = [p for p in next(iter(report["contenders"].values()))["phases"] if p != "all"]
-    fig, ax = plt.subplots(figsize=(3.4 + 1.4 * len(labels), 4.0))
-    bottom = np.zeros(len(labels))
-    for k, ph in enumerate(phases):
-        ms = np.array([report["contenders"][c]["phases"].get(ph, {}).get("share_of_squared_error", 0.0)
-                       * report["contenders"][c]["phases"]["all"]["rms"] ** 2 for c in labels])
-        ax.bar(labels, ms, bottom=bottom, color=f"C{k}", label=ph)
-        bottom += ms
-    ax.axhline(report["floor_rms"] ** 2, color="k", ls="--", lw=1, label="floor (perfect tracker)")
-    ax.set_ylabel("mean squared error [(m/s)²]")
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.grid(axis="y", alpha=0.3)
+    fig, axes = plt.subplots(1, 2, figsize=(2.0 + 2.4 * len(labels), 4.0), sharey=True)
+    for ax, key, title in ((axes[0], "matched_phases", "matched (the benchmark's)"),
+                           (axes[1], "phases", "against the command")):
+        bottom = np.zeros(len(labels))
+        for k, ph in enumerate(phases):
+            ms = np.array([report["contenders"][c][key].get(ph, {}).get("share_of_squared_error", 0.0)
+                           * report["contenders"][c][key]["all"]["rms"] ** 2 for c in labels])
+            ax.bar(labels, ms, bottom=bottom, color=f"C{k}", label=ph)
+            bottom += ms
+        ax.set_title(title, fontsize=9)
+        ax.grid(axis="y", alpha=0.3)
+        ax.tick_params(axis="x", labelsize=7, rotation=15)
+    axes[1].axhline(report["floor_rms"] ** 2, color="k", ls="--", lw=1, label="floor (perfect tracker)")
+    axes[0].set_ylabel("mean squared error [(m/s)²]")
+    axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -9,7 +9,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.rl.metrics import EpisodeAccumulator, fitness_from_info, is_fall, running_mean, tracking_rms
+from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, summarise
+from baselines.rl.metrics import (
+    EpisodeAccumulator,
+    fitness_from_info,
+    is_fall,
+    matched_tracking_rms,
+    running_mean,
+    tracking_rms,
+)
+from coman_run_env.task.speed_means import trailing_mean_speed
 
 
 @settings(max_examples=50, deadline=None)
@@ -66,3 +75,59 @@ def test_fitness_is_read_from_the_env_episode_end_info():
 def test_an_episode_cut_by_the_time_limit_is_not_a_fall():
     assert not is_fall({"TimeLimit.truncated": True})
     assert is_fall({"TimeLimit.truncated": False}) and is_fall({})
+
+
+def _piecewise_command(t):
+    """1.3 m/s, a 0.145 m/s² ramp from 10 s to 1.6 m/s, held: the shape of the tracking task's commands."""
+    return np.clip(1.3 + 0.145 * (t - 10.0), 1.3, 1.6)
+
+
+def test_matched_rms_of_a_body_that_follows_the_command_exactly_is_zero_where_the_unmatched_one_is_the_ramp_lag():
+    t = np.arange(0, 3001) * 0.01                           # a 10 ms trace, 30 s
+    v_cmd = _piecewise_command(t)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (v_cmd[1:] + v_cmd[:-1]) * 0.01)])   # exact for a piecewise-linear v
+    v_mean = trailing_mean_speed(t, x, 100)                 # the trace's v_mean_1s
+    assert matched_tracking_rms(t, v_mean, v_cmd) == pytest.approx(0.0, abs=1e-6)
+    on_ramp = (t >= 11.0) & (t <= 12.0)
+    np.testing.assert_allclose((v_mean - v_cmd)[on_ramp], -0.145 * 0.5, atol=1e-9)
+    assert tracking_rms(t, v_mean, v_cmd) > 0.015
+
+
+@settings(max_examples=30, deadline=None)
+@given(c=st.floats(-0.3, 0.3))
+def test_matched_rms_of_a_constant_speed_offset_is_its_magnitude_on_any_command(c):
+    t = np.arange(0, 2001) * 0.01
+    v_cmd = _piecewise_command(t)
+    v_mean = running_mean(t, v_cmd) + c
+    assert matched_tracking_rms(t, v_mean, v_cmd) == pytest.approx(abs(c), abs=1e-9)
+
+
+def _scores(fit, rms, fell, rms_cmd=None):
+    a = [np.atleast_2d(np.asarray(x, dtype=float)) for x in (fit, rms)]
+    fell = np.atleast_2d(np.asarray(fell, dtype=bool))
+    return EpisodeScores(a[0], a[1], fell, a[1] if rms_cmd is None else np.atleast_2d(np.asarray(rms_cmd, float)))
+
+
+def test_benchmark_statistics_score_the_matched_rms_and_report_the_command_referenced_one_beside_it():
+    rng = np.random.default_rng(0)
+    n = 400
+    law = _scores(2350 + rng.normal(0, 10, n), 0.050 + rng.normal(0, 0.003, n), np.zeros(n), np.full(n, 0.060))
+    agent = _scores(law.fitness + 5 + rng.normal(0, 1, n), law.rms - 0.008, np.zeros(n), np.full(n, 0.061))
+    s = summarise(agent, law, reps=300)
+    assert s["delta_rms"] == pytest.approx(-0.008) and s["delta_rms_cmd"] == pytest.approx(0.001)
+    assert s["delta_rms_ci"][1] < 0 < s["delta_rms_cmd_ci"][0]
+    v = benchmark_verdict(s)
+    assert v.passed and [ok for _, ok, _ in v.checks] == [True, True, True]
+
+
+def test_verdict_fails_on_each_bar_alone():
+    rng = np.random.default_rng(1)
+    n = 400
+    law = _scores(2350 + rng.normal(0, 10, n), 0.050 + rng.normal(0, 0.003, n), np.zeros(n))
+    small_gain = _scores(law.fitness + 5, law.rms - 0.003, np.zeros(n))
+    falls = _scores(law.fitness + 5, law.rms - 0.008, np.arange(n) < 12)         # 3 %: upper bound above 1 %
+    no_fitness = _scores(law.fitness + rng.normal(0, 1, n), law.rms - 0.008, np.zeros(n))
+    for contender, failed in ((small_gain, "tracking"), (falls, "falls"), (no_fitness, "fitness")):
+        v = benchmark_verdict(summarise(contender, law, reps=300))
+        assert not v.passed and [name for name, ok, _ in v.checks if not ok] == [failed]
+

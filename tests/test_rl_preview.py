@@ -118,3 +118,25 @@ def test_fixed_seed_comparison_scores_a_preview_run_like_a_trained_one(tmp_path)
                          which="final", out=tmp_path / "compare", opt_runs={}, plot=False)
     row = next(r for r in report["rows"] if r["row"] == "PREVIEW_LEAD (speed_residual, preview)")
     assert row["n_episodes"] == 1 and row["budget"]["sim_seconds"] > 0 and not report["skipped"]
+
+
+def test_a_reference_that_is_also_a_row_is_scored_once(tmp_path, monkeypatch):
+    import baselines.rl.heldout as heldout
+    from eval.compare import run_benchmark
+
+    out = tmp_path / "lead"
+    preview_lead.main(["--fidelity", "fast", "--duration", "6", "--episodes", "1", "--offsets", "0.01",
+                       "--gains", "0.5", "--horizons", "1", "--out", str(out)])
+    calls: list[list] = []
+    real = heldout.evaluate_contenders
+
+    def counted(run_dirs, *a, **kw):
+        calls.append(list(run_dirs))
+        return real(run_dirs, *a, **kw)
+
+    monkeypatch.setattr(heldout, "evaluate_contenders", counted)
+    report = run_benchmark([str(out)], fidelity="fast", duration=6.0, workers=0, out=tmp_path / "bench",
+                           n_commands=1, n_noise=1, reference=str(out))
+    assert sum(c == [str(out)] for c in calls) == 1
+    row = report["rows"]["PREVIEW_LEAD (speed_residual, preview)"]
+    assert "against_reference" not in row and row["summary"]["episodes"] == 1

@@ -38,3 +38,14 @@ def test_the_breakdown_shares_add_up_and_a_constant_offset_is_a_bias():
     assert sum(bd[k]["share_of_samples"] for k in parts) == pytest.approx(1.0)
     assert sum(bd[k]["share_of_squared_error"] for k in parts) == pytest.approx(1.0)
     assert bd["all"]["bias"] == pytest.approx(0.02) and bd["ramp"]["rms"] == pytest.approx(np.sqrt(0.0013))
+
+
+def test_the_matched_breakdown_of_a_perfect_tracker_is_zero_on_ramps_where_the_other_shows_the_lag():
+    from baselines.rl.metrics import running_mean
+
+    v = _command(T)
+    vm = running_mean(T, v)                                 # the 1 s trailing mean of a speed equal to the command
+    matched = phase_breakdown([(T, vm, v)], t0=5.0, matched=True)
+    plain = phase_breakdown([(T, vm, v)], t0=5.0)
+    assert matched["all"]["rms"] == pytest.approx(0.0, abs=1e-9)
+    assert plain["ramp"]["bias"] < -0.05

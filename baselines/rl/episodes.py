@@ -9,7 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from baselines.rl.metrics import fitness_from_info, running_mean, tracking_rms
+from baselines.rl.metrics import fitness_from_info, matched_tracking_rms, running_mean, tracking_rms
 
 __all__ = ["EpisodeResult", "run_episode"]
 
@@ -20,7 +20,9 @@ class EpisodeResult:
 
     Attributes: seed; fitness (the paper's, from the env's episode-end info) and its components; fell (a stop
     condition ended it), unstable, t_end [s]; tracking_rms [m/s] (1 s running mean of the forward speed vs the
-    command, t ≥ 5 s; from the simulation trace when the env exposes one, else from the per-step ``x_velocity``);
+    command, t ≥ 5 s: ``eval.track``'s measure; from the simulation trace when the env exposes one, else from the
+    per-step ``x_velocity``); matched_rms [m/s] (the same against the command's own 1 s running mean: the
+    benchmark's measure, :func:`~baselines.rl.metrics.matched_tracking_rms`);
     tracking_source ("trace" or "steps"); steps; reward (sum); mean_abs_action_change (mean |Δa| in the agent's
     action units).
     """
@@ -36,6 +38,7 @@ class EpisodeResult:
     steps: int
     reward: float
     mean_abs_action_change: float = float("nan")
+    matched_rms: float = float("nan")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -103,13 +106,14 @@ def run_episode(policy: Any, env: gym.Env, seed: int, *, obs_normalizer: Callabl
     rec, info, terminated = _roll_out(policy, env, obs, obs_normalizer, deterministic)
     tr = _trace_of(env)
     if tr is not None:
-        rms, source, t_end = tracking_rms(tr["t"], tr["v_mean_1s"], tr["v_cmd"]), "trace", float(tr["t"][-1])
+        t_arr, v_mean, v_cmd, source, t_end = tr["t"], tr["v_mean_1s"], tr["v_cmd"], "trace", float(tr["t"][-1])
     else:
-        t_arr = np.array(rec.ts)
-        rms = tracking_rms(t_arr, running_mean(t_arr, np.array(rec.vs)), np.array(rec.cs))
+        t_arr, v_cmd = np.array(rec.ts), np.array(rec.cs)
+        v_mean = running_mean(t_arr, np.array(rec.vs))
         source, t_end = "steps", rec.steps * float(getattr(env.unwrapped, "control_dt", 0.05))
+    rms, matched = tracking_rms(t_arr, v_mean, v_cmd), matched_tracking_rms(t_arr, v_mean, v_cmd)
     total, comps = fitness_from_info(info)
     return EpisodeResult(seed=int(seed), fitness=total, components=comps, fell=terminated,
                          unstable=bool(info.get("unstable", False)), t_end=t_end, tracking_rms=rms,
                          tracking_source=source, steps=rec.steps, reward=rec.reward,
-                         mean_abs_action_change=rec.action_change / max(rec.steps - 1, 1))
+                         mean_abs_action_change=rec.action_change / max(rec.steps - 1, 1), matched_rms=matched)

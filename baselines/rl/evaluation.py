@@ -4,13 +4,15 @@ Protocol (docs/rl.md#evaluation): every trained run and the law (the shipped con
 the same held-out episodes, :meth:`~baselines.rl.protocol.Protocol.heldout_episodes` (20 commands × 5 noise seeds,
 disjoint from the training episodes and from the model-selection seeds by construction), with deterministic actions;
 the same (command, noise) pair for every contender (common random numbers). Per episode: the paper's fitness, the
-RMS of the 1 s mean speed against the 1 s mean command from t = 5 s [m/s] and whether it fell.
+RMS of the 1 s mean speed against the 1 s mean command from t = 5 s [m/s] (the matched error that the fitness and the
+training reward score, :func:`~baselines.rl.metrics.matched_tracking_rms`; the verdict's), the same against the
+command itself (``eval.track``'s measure, reported beside it) and whether it fell.
 
 Statistics (:func:`summarise`):
 
 * IQM of the fitness over runs × episodes with stratified-bootstrap 95 % CIs (rliable), and the probability of
   improvement over the law (rliable; per episode the share of runs beating the law, averaged);
-* paired differences against the law, agent − law per (run, episode), averaged: fitness and tracking RMS, with a
+* paired differences against the law, agent − law per (run, episode), averaged: fitness and both tracking RMS, with a
   two-level percentile bootstrap (runs, then episodes, resampled with replacement) 95 % CI;
 * fall rates with Clopper–Pearson (exact binomial) 95 % intervals, the agent's pooled over runs × episodes.
 
@@ -51,17 +53,19 @@ VERDICT = VerdictRule()
 class EpisodeScores:
     """Per-episode scores of one contender: arrays of shape (runs, episodes) (the law: one run).
 
-    fitness [-], rms [m/s] (NaN when the episode fell before the tracking window), fell (bool).
+    fitness [-]; rms [m/s], the matched tracking RMS (NaN when the episode fell before the tracking window); fell
+    (bool); rms_cmd [m/s], the tracking RMS against the command itself.
     """
 
     fitness: np.ndarray
     rms: np.ndarray
     fell: np.ndarray
+    rms_cmd: np.ndarray
 
     @classmethod
     def stack(cls, runs: Sequence[EpisodeScores]) -> EpisodeScores:
         """The runs of one learner (each with the same episodes) as one (runs, episodes) set."""
-        return cls(*(np.concatenate([getattr(r, f) for r in runs]) for f in ("fitness", "rms", "fell")))
+        return cls(*(np.concatenate([getattr(r, f) for r in runs]) for f in ("fitness", "rms", "fell", "rms_cmd")))
 
     @classmethod
     def from_results(cls, results: Sequence[Sequence[dict[str, Any]]]) -> EpisodeScores:
@@ -69,14 +73,16 @@ class EpisodeScores:
         return cls(*score_matrix(results))
 
 
-def score_matrix(results: Sequence[Sequence[dict[str, Any]]]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(fitness, tracking RMS, fell) arrays (runs, episodes) from per-run lists of episode result dicts."""
+def score_matrix(results: Sequence[Sequence[dict[str, Any]]]) -> tuple[np.ndarray, ...]:
+    """(fitness, matched tracking RMS, fell, tracking RMS against the command) arrays (runs, episodes) from per-run
+    lists of episode result dicts."""
     if not results or len({len(r) for r in results}) != 1 or not results[0]:
         raise ValueError("every run must have the same, non-zero number of episodes")
     fit = np.array([[float(e["fitness"]) for e in r] for r in results])
-    rms = np.array([[float(e["tracking_rms"]) for e in r] for r in results])
+    rms = np.array([[float(e["matched_rms"]) for e in r] for r in results])
     fell = np.array([[bool(e["fell"]) for e in r] for r in results])
-    return fit, rms, fell
+    rms_cmd = np.array([[float(e["tracking_rms"]) for e in r] for r in results])
+    return fit, rms, fell, rms_cmd
 
 
 def paired_bootstrap(delta: np.ndarray, reps: int = BOOTSTRAP_REPS, seed: int = BOOTSTRAP_SEED,
@@ -146,9 +152,12 @@ def summarise(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_RE
     out.update(_rliable(agent.fitness, law.fitness, min(reps, RLIABLE_REPS), seed))
     d_fit = paired_bootstrap(agent.fitness - law.fitness, reps, seed)
     d_rms = paired_bootstrap(agent.rms - law.rms, reps, seed)
+    d_cmd = paired_bootstrap(agent.rms_cmd - law.rms_cmd, reps, seed)
     out["delta_fitness"], out["delta_fitness_ci"] = d_fit[0], [d_fit[1], d_fit[2]]
     out["delta_rms"], out["delta_rms_ci"] = d_rms[0], [d_rms[1], d_rms[2]]
     out["rms"], out["law_rms"] = float(np.nanmean(agent.rms)), float(np.nanmean(law.rms))
+    out["delta_rms_cmd"], out["delta_rms_cmd_ci"] = d_cmd[0], [d_cmd[1], d_cmd[2]]
+    out["rms_cmd"], out["law_rms_cmd"] = float(np.nanmean(agent.rms_cmd)), float(np.nanmean(law.rms_cmd))
     out["fitness_mean"], out["law_fitness_mean"] = float(agent.fitness.mean()), float(law.fitness.mean())
     fa = clopper_pearson(int(agent.fell.sum()), agent.fell.size)
     fl = clopper_pearson(int(law.fell.sum()), law.fell.size)
@@ -200,6 +209,8 @@ def format_summary(name: str, s: dict[str, Any]) -> str:
         f"  paired Δfitness {s['delta_fitness']:+.1f} [{s['delta_fitness_ci'][0]:+.1f}, "
         f"{s['delta_fitness_ci'][1]:+.1f}]; ΔRMS {s['delta_rms']:+.4f} m/s [{s['delta_rms_ci'][0]:+.4f}, "
         f"{s['delta_rms_ci'][1]:+.4f}] (RMS {s['rms']:.4f} vs law {s['law_rms']:.4f})",
+        f"  against the command itself: ΔRMS {s['delta_rms_cmd']:+.4f} m/s [{s['delta_rms_cmd_ci'][0]:+.4f}, "
+        f"{s['delta_rms_cmd_ci'][1]:+.4f}] (RMS {s['rms_cmd']:.4f} vs law {s['law_rms_cmd']:.4f})",
         f"  falls {s['fall_rate']:.1%} [{s['fall_rate_ci'][0]:.1%}, {s['fall_rate_ci'][1]:.1%}] vs law "
         f"{s['law_fall_rate']:.1%} [{s['law_fall_rate_ci'][0]:.1%}, {s['law_fall_rate_ci'][1]:.1%}]",
     ])

@@ -16,7 +16,7 @@ from baselines.rl.protocol import PROTOCOL
 from coman_run_env.task.speed_means import trailing_mean_of_samples
 from coman_run_env.task.stress import tracking_rms as _stress_tracking_rms
 
-__all__ = ["EpisodeAccumulator", "fitness_from_info", "is_fall", "running_mean", "tracking_rms"]
+__all__ = ["EpisodeAccumulator", "fitness_from_info", "is_fall", "matched_tracking_rms", "running_mean", "tracking_rms"]
 
 
 def running_mean(t: np.ndarray, v: np.ndarray, window: float = PROTOCOL.running_mean_s) -> np.ndarray:
@@ -32,6 +32,20 @@ def tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray, t0: float
     The same measure as ``eval.track``'s (``coman_run_env.task.stress.tracking_rms``).
     """
     return _stress_tracking_rms(t, v_mean, v_cmd, t_from=t0 - 1e-9)
+
+
+def matched_tracking_rms(t: np.ndarray, v_mean: np.ndarray, v_cmd: np.ndarray,
+                         t0: float = PROTOCOL.tracking_t0) -> float:
+    """RMS of (1 s running-mean speed − 1 s running mean of the command) [m/s] over samples with t ≥ t0: the
+    benchmark's tracking measure, the error the fitness's time-varying speed term and the training reward score
+    (docs/fitness.md#time-varying-commands). Both sides are trailing means over the same window, so a body whose speed
+    equals the command at every sample scores 0 on any profile, where :func:`tracking_rms` charges it the trailing
+    mean's lag on ramps (half the window times the slope).
+
+    ``v_mean`` is the trailing mean of the speed over ``PROTOCOL.running_mean_s``; the command's is computed here from
+    the samples ``v_cmd`` (:func:`running_mean`). NaN if no sample qualifies.
+    """
+    return tracking_rms(t, v_mean, running_mean(np.asarray(t, dtype=np.float64), v_cmd), t0)
 
 
 def fitness_from_info(info: Mapping[str, Any]) -> tuple[float, dict[str, float]]:

@@ -1,14 +1,16 @@
 """Where a tracking error sits: on the command's ramps or in its holds, by time since the last change, and how much
 of it no controller can remove.
 
-The benchmark's tracking measure compares the 1 s trailing mean of the forward speed with the command itself
-(:func:`baselines.rl.metrics.tracking_rms`). During a ramp of slope a [m/s²] even a robot whose speed equals the
-command at every instant shows an error of −a·0.5 s once the window lies on the ramp: the trailing mean lags. The
-*floor* of an episode is that perfect tracker's RMS, computed from the command alone.
+Two measures. The benchmark's compares the 1 s trailing mean of the forward speed with the 1 s trailing mean of the
+command (``matched=True``, :func:`baselines.rl.metrics.matched_tracking_rms`): a robot whose speed equals the command
+at every instant scores 0. ``eval.track``'s compares it with the command itself
+(:func:`baselines.rl.metrics.tracking_rms`): during a ramp of slope a [m/s²] that perfect robot shows an error of
+−a·0.5 s once the window lies on the ramp, because the trailing mean lags. The *floor* of an episode is that perfect
+tracker's RMS on the second measure, computed from the command alone.
 
 All functions take samples ``t`` [s] (increasing), ``v_mean`` [m/s] (the 1 s trailing mean of the speed, NaN where
 undefined) and ``v_cmd`` [m/s], and keep the samples with t ≥ ``t0`` and a defined mean, as the benchmark does.
-Errors are v_mean − v_cmd [m/s]: negative = slower than the command.
+Errors are v_mean − v_cmd (or − its 1 s mean) [m/s]: negative = slower than the command.
 """
 
 from __future__ import annotations
@@ -49,14 +51,16 @@ def _kept(t: np.ndarray, v_mean: np.ndarray, t0: float) -> np.ndarray:
 
 
 def phase_breakdown(episodes: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
-                    t0: float = PROTOCOL.tracking_t0) -> dict[str, dict[str, float]]:
-    """Pooled over episodes (t, v_mean, v_cmd): per phase label and for ``"all"``, the share of the samples, the
-    share of the summed squared error, the RMS [m/s] and the mean error (bias) [m/s]."""
+                    t0: float = PROTOCOL.tracking_t0, matched: bool = False) -> dict[str, dict[str, float]]:
+    """Pooled over episodes (t, v_mean, v_cmd): per phase label (of the command) and for ``"all"``, the share of the
+    samples, the share of the summed squared error, the RMS [m/s] and the mean error (bias) [m/s]. ``matched``: the
+    error against the command's 1 s trailing mean (the benchmark's measure), else against the command."""
     errs: list[np.ndarray] = []
     labs: list[np.ndarray] = []
     for t, vm, vc in episodes:
-        k = _kept(t, vm, t0)
-        errs.append((np.asarray(vm, dtype=float) - np.asarray(vc, dtype=float))[k])
+        ref = running_mean(np.asarray(t, dtype=float), vc) if matched else np.asarray(vc, dtype=float)
+        k = _kept(t, vm, t0) & np.isfinite(ref)
+        errs.append((np.asarray(vm, dtype=float) - ref)[k])
         labs.append(np.asarray(phase_labels(t, vc), dtype=object)[k])
     e = np.concatenate(errs) if errs else np.zeros(0)
     lab = np.concatenate(labs) if labs else np.zeros(0, dtype=object)
