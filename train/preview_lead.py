@@ -3,7 +3,8 @@
 :class:`baselines.rl.policies.PreviewLeadPolicy` adds r = offset + gain·(v_cmd(t + horizon) − v_cmd(t)) [m/s] to the
 law's reference (the ``speed_residual`` action mode with ``command_preview``). Every (offset, gain, horizon) of the
 grid and the law run on the same model-selection episodes (the protocol's ``eval`` seeds, never the held-out ones);
-the choice is the smallest mean paired tracking-RMS difference against the law among the candidates whose mean paired
+the choice is the smallest mean paired difference in the benchmark's tracking RMS (the matched error of the 1 s
+means, :func:`baselines.rl.metrics.matched_tracking_rms`) against the law among the candidates whose mean paired
 fitness difference is not negative (the law itself if none). Its simulated time is the run's budget.
 
 Usage::
@@ -33,7 +34,7 @@ from baselines.rl.protocol import PROTOCOL, TaskSpec
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(prog="python -m train.preview_lead", description=__doc__.splitlines()[0])
     ap.add_argument("--offsets", default="0,0.015", help="constant residuals to try [m/s], comma-separated")
-    ap.add_argument("--gains", default="0,0.5,1", help="lead gains to try [-], comma-separated")
+    ap.add_argument("--gains", default="0,0.25,0.5,1", help="lead gains to try [-], comma-separated")
     ap.add_argument("--horizons", default="0.5,1", help="look-aheads to try [s] (of the preview times)")
     ap.add_argument("--episodes", type=int, default=20, help="model-selection episodes (the protocol's eval seeds)")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
@@ -61,13 +62,14 @@ def candidates(args: argparse.Namespace) -> list[tuple[float, float, float]]:
 
 
 def episode_job(job: dict[str, Any]) -> dict[str, Any]:
-    """One model-selection episode of one candidate: its fitness, tracking RMS, fall, simulated seconds."""
+    """One model-selection episode of one candidate: its fitness, matched tracking RMS, tracking RMS against the
+    command, fall, simulated seconds."""
     from baselines.rl.episodes import run_episode
     from baselines.rl.preview import preview_policy
 
     policy, env = preview_policy(job["task"], *job["candidate"])
     r = run_episode(policy, env, job["seed"])
-    return {"fitness": r.fitness, "rms": r.tracking_rms, "fell": r.fell, "sim_s": r.t_end}
+    return {"fitness": r.fitness, "rms": r.matched_rms, "rms_cmd": r.tracking_rms, "fell": r.fell, "sim_s": r.t_end}
 
 
 def score(cands: list[tuple], res: list[dict], n_eps: int) -> list[dict[str, Any]]:
@@ -79,8 +81,11 @@ def score(cands: list[tuple], res: list[dict], n_eps: int) -> list[dict[str, Any
         rows.append({"offset": c[0], "gain": c[1], "horizon": c[2],
                      "fitness": float(np.mean([r["fitness"] for r in mine])),
                      "rms": float(np.nanmean([r["rms"] for r in mine])),
+                     "rms_cmd": float(np.nanmean([r["rms_cmd"] for r in mine])),
                      "d_fitness": float(np.mean([m["fitness"] - b["fitness"] for m, b in zip(mine, law, strict=True)])),
                      "d_rms": float(np.nanmean([m["rms"] - b["rms"] for m, b in zip(mine, law, strict=True)])),
+                     "d_rms_cmd": float(np.nanmean([m["rms_cmd"] - b["rms_cmd"]
+                                                    for m, b in zip(mine, law, strict=True)])),
                      "falls": int(sum(r["fell"] for r in mine))})
     return rows
 
@@ -121,7 +126,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         mark = "  <- chosen" if r is best else ""
         print(f"offset {r['offset']:+.3f} gain {r['gain']:.2f} horizon {r['horizon']:.1f}: RMS {r['rms']:.4f} "
-              f"(paired {r['d_rms']:+.4f}), fitness {r['fitness']:.1f} (paired {r['d_fitness']:+.1f}), "
+              f"(paired {r['d_rms']:+.4f}; against the command {r['d_rms_cmd']:+.4f}), fitness {r['fitness']:.1f} "
+              f"(paired {r['d_fitness']:+.1f}), "
               f"falls {r['falls']}{mark}", flush=True)
     out.mkdir(parents=True, exist_ok=True)
     (out / "grid.json").write_text(json.dumps({"seeds": list(seeds), "rows": rows}, indent=1))
