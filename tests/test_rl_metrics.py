@@ -66,6 +66,15 @@ def test_simulated_time_is_counted_exactly_across_falls_and_resets():
     assert acc.step(0, {}) == pytest.approx(0.05)            # no "t" in info: one control_dt
 
 
+def test_an_evaluated_episode_records_the_matched_rms_of_the_fitness_speed_term():
+    acc = EpisodeAccumulator(1, control_dt=0.25)
+    acc.step(0, {"t": 0.25, "tracking_error": 0.3})
+    ep = acc.close(0, {"fitness": 10.0, "tracking_sq_sum": 0.0009 * 400, "tracking_ticks": 400}, fell=False)
+    assert ep["matched_rms"] == pytest.approx(0.03) and ep["tracking_error_rms"] == pytest.approx(0.3)
+    acc.step(0, {"t": 0.25})
+    assert math.isnan(acc.close(0, {"fitness": 1.0}, fell=True)["matched_rms"])
+
+
 def test_fitness_is_read_from_the_env_episode_end_info():
     total, comps = fitness_from_info({"fitness": 1234.5, "fitness_components": {"speed": 700.0, "time": 300.0}})
     assert total == 1234.5 and comps == {"speed": 700.0, "time": 300.0}

@@ -225,6 +225,7 @@ class FitnessEvalCallback(EvalCallback):
             "episode_sim_seconds": [e["sim_seconds"] for e in eps],
             "falls": float(np.mean([e["fall"] for e in eps])),
             "tracking_error_rms": float(np.mean([e["tracking_error_rms"] for e in eps])),
+            "matched_rms": float(np.nanmean([e.get("matched_rms", np.nan) for e in eps])) if eps else float("nan"),
             "reward": [float(r) for r in rewards], "length": [int(n) for n in lengths],
             "components": {k[len("fitness_"):]: float(np.mean([e[k] for e in eps]))
                            for k in eps[0] if k.startswith("fitness_")} if eps else {},
@@ -234,7 +235,7 @@ class FitnessEvalCallback(EvalCallback):
         self.last_mean_reward = float(np.mean(row["reward"]))
         self.logger.record("eval/mean_reward", self.last_mean_reward)
         self.logger.record("eval/mean_ep_length", float(np.mean(row["length"])))
-        for key in ("fitness", "fitness_std", "falls", "tracking_error_rms"):
+        for key in ("fitness", "fitness_std", "falls", "tracking_error_rms", "matched_rms"):
             self.logger.record(f"eval/{key}", row["fitness_mean" if key == "fitness" else key])
         for k, v in row["components"].items():
             self.logger.record(f"eval/fitness_{k}", v)

@@ -92,11 +92,15 @@ class EpisodeAccumulator:
         return dt
 
     def close(self, i: int, info: Mapping[str, Any], fell: bool) -> dict[str, float]:
-        """The finished episode of env ``i`` (fitness, components, tracking RMS, fall, length, simulated s);
-        restarts its sums."""
+        """The finished episode of env ``i`` (fitness, components, tracking RMS of the per-step speed against the
+        command, the matched RMS of the fitness's speed term √(Σe²/ticks) from its episode-end info, fall, length,
+        simulated s); restarts its sums."""
         total, comps = fitness_from_info(info)
         n = max(int(self.steps[i]), 1)
-        out = {"fitness": total, "tracking_error_rms": math.sqrt(self.sq[i] / n), "fall": float(fell),
+        sq, ticks = info.get("tracking_sq_sum"), info.get("tracking_ticks")
+        matched = math.sqrt(float(sq) / int(ticks)) if sq is not None and ticks else math.nan
+        out = {"fitness": total, "tracking_error_rms": math.sqrt(self.sq[i] / n), "matched_rms": matched,
+               "fall": float(fell),
                "unstable": float(bool(info.get("unstable", False))), "length": float(self.steps[i]),
                "sim_seconds": float(self.t[i])}
         out.update({f"fitness_{k}": v for k, v in comps.items()})
