@@ -3,8 +3,8 @@
 # (the scale of the CMA-ES run behind tracking.json), checkpoints + evaluations every 5000 simulated seconds, then the
 # held-out evaluation with the verdict. Every command is resumable: rerun the script (train.rl / train.linear_policy
 # --resume continue a run from its newest checkpoint; a finished run stops at once).
-# Cost, measured at paper fidelity on the 2-core machine: about 4 simulated s per wall s for PPO with 2 envs, i.e.
-# ~5 core-h per 7e4 s run; SAC/TQC (8 gradient steps per 8 agent steps, [256, 256]) ~2x that; 50 runs ~ 350 core-h,
+# Cost, measured at paper fidelity on the 2-core machine: 8-15 simulated s per wall s for PPO with 2 envs, i.e.
+# ~2.5-5 core-h per 7e4 s run; SAC/TQC (8 gradient steps per 8 agent steps, [256, 256]) ~2x that; 50 runs ~ 200 core-h,
 # plus the evaluation (51 contenders x 2 modes x 100 episodes x 70 s ~ 7e5 simulated s ~ 50 core-h).
 # A subset, in a chosen order (the background queue of docs/rl.md#current-state):
 #   MODES=speed_residual ALGOS="ppo cma_linear tqc" WORKERS=1 RUNS=/some/dir bash train/benchmark.sh

@@ -23,6 +23,13 @@ __all__ = ["BudgetCallback", "EpisodeFitnessLogger", "FitnessEvalCallback", "Rol
            "next_mark"]
 
 
+
+def _finite_mean(values: list[float]) -> float:
+    """Mean of the finite values; NaN (without a warning) when there is none."""
+    a = np.asarray(values, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else float("nan")
+
 class EpisodeFitnessLogger(BaseCallback):
     """Logs, per finished training episode, the paper's fitness, its 7 components, the RMS of ``tracking_error``
     over the episode [m/s], falls and instabilities (``episode/*``, averaged between dumps), and the training budget
@@ -225,7 +232,7 @@ class FitnessEvalCallback(EvalCallback):
             "episode_sim_seconds": [e["sim_seconds"] for e in eps],
             "falls": float(np.mean([e["fall"] for e in eps])),
             "tracking_error_rms": float(np.mean([e["tracking_error_rms"] for e in eps])),
-            "matched_rms": float(np.nanmean([e.get("matched_rms", np.nan) for e in eps])) if eps else float("nan"),
+            "matched_rms": _finite_mean([e.get("matched_rms", np.nan) for e in eps]),
             "reward": [float(r) for r in rewards], "length": [int(n) for n in lengths],
             "components": {k[len("fitness_"):]: float(np.mean([e[k] for e in eps]))
                            for k in eps[0] if k.startswith("fitness_")} if eps else {},
