@@ -16,19 +16,12 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv, sync_envs_normalization
 
 from baselines.rl.budget import BudgetTracker
-from baselines.rl.metrics import EpisodeAccumulator, is_fall
+from baselines.rl.metrics import EpisodeAccumulator, finite_mean, is_fall
 from baselines.rl.runs import list_checkpoints, write_checkpoint_budget
 
 __all__ = ["BudgetCallback", "EpisodeFitnessLogger", "FitnessEvalCallback", "RollingCheckpoint", "SimSecondMarks",
            "next_mark"]
 
-
-
-def _finite_mean(values: list[float]) -> float:
-    """Mean of the finite values; NaN (without a warning) when there is none."""
-    a = np.asarray(values, dtype=np.float64)
-    a = a[np.isfinite(a)]
-    return float(a.mean()) if a.size else float("nan")
 
 class EpisodeFitnessLogger(BaseCallback):
     """Logs, per finished training episode, the paper's fitness, its 7 components, the RMS of ``tracking_error``
@@ -232,7 +225,7 @@ class FitnessEvalCallback(EvalCallback):
             "episode_sim_seconds": [e["sim_seconds"] for e in eps],
             "falls": float(np.mean([e["fall"] for e in eps])),
             "tracking_error_rms": float(np.mean([e["tracking_error_rms"] for e in eps])),
-            "matched_rms": _finite_mean([e.get("matched_rms", np.nan) for e in eps]),
+            "matched_rms": finite_mean([e.get("matched_rms", np.nan) for e in eps]),
             "reward": [float(r) for r in rewards], "length": [int(n) for n in lengths],
             "components": {k[len("fitness_"):]: float(np.mean([e[k] for e in eps]))
                            for k in eps[0] if k.startswith("fitness_")} if eps else {},

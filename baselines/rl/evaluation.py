@@ -30,6 +30,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from baselines.rl.metrics import finite_mean
+
 __all__ = ["EpisodeScores", "VerdictRule", "VERDICT", "Verdict", "paired_bootstrap", "clopper_pearson",
            "summarise", "benchmark_verdict", "format_summary", "score_matrix"]
 
@@ -143,14 +145,6 @@ def _rliable(agent: np.ndarray, law: np.ndarray, reps: int, seed: int) -> dict[s
             "p_improvement_ci": [float(lo[2]), float(hi[2])]}
 
 
-def _finite_mean(x: np.ndarray) -> float:
-    """Mean of the finite entries (NaN, without a warning, when there is none: every episode fell before the
-    tracking window)."""
-    a = np.asarray(x, dtype=np.float64)
-    a = a[np.isfinite(a)]
-    return float(a.mean()) if a.size else math.nan
-
-
 def summarise(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_REPS,
               seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
     """The statistics of one contender against the law on the same episodes (see the module docstring)."""
@@ -163,9 +157,9 @@ def summarise(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_RE
     d_cmd = paired_bootstrap(agent.rms_cmd - law.rms_cmd, reps, seed)
     out["delta_fitness"], out["delta_fitness_ci"] = d_fit[0], [d_fit[1], d_fit[2]]
     out["delta_rms"], out["delta_rms_ci"] = d_rms[0], [d_rms[1], d_rms[2]]
-    out["rms"], out["law_rms"] = _finite_mean(agent.rms), _finite_mean(law.rms)
+    out["rms"], out["law_rms"] = finite_mean(agent.rms), finite_mean(law.rms)
     out["delta_rms_cmd"], out["delta_rms_cmd_ci"] = d_cmd[0], [d_cmd[1], d_cmd[2]]
-    out["rms_cmd"], out["law_rms_cmd"] = _finite_mean(agent.rms_cmd), _finite_mean(law.rms_cmd)
+    out["rms_cmd"], out["law_rms_cmd"] = finite_mean(agent.rms_cmd), finite_mean(law.rms_cmd)
     out["fitness_mean"], out["law_fitness_mean"] = float(agent.fitness.mean()), float(law.fitness.mean())
     fa = clopper_pearson(int(agent.fell.sum()), agent.fell.size)
     fl = clopper_pearson(int(law.fell.sum()), law.fell.size)

@@ -16,7 +16,16 @@ from baselines.rl.protocol import PROTOCOL
 from coman_run_env.task.speed_means import trailing_mean_of_samples
 from coman_run_env.task.stress import tracking_rms as _stress_tracking_rms
 
-__all__ = ["EpisodeAccumulator", "fitness_from_info", "is_fall", "matched_tracking_rms", "running_mean", "tracking_rms"]
+__all__ = ["EpisodeAccumulator", "finite_mean", "fitness_from_info", "is_fall", "matched_tracking_rms", "running_mean",
+           "tracking_rms"]
+
+
+def finite_mean(values: Any) -> float:
+    """Mean of the finite entries; NaN, without a warning, when there is none (every episode fell before the
+    tracking window)."""
+    a = np.asarray(values, dtype=np.float64)
+    a = a[np.isfinite(a)]
+    return float(a.mean()) if a.size else math.nan
 
 
 def running_mean(t: np.ndarray, v: np.ndarray, window: float = PROTOCOL.running_mean_s) -> np.ndarray:
