@@ -2,10 +2,15 @@
 
 The policy is :class:`baselines.rl.linear.LinearPolicy`, a = clip(W (o − μ)/σ + b, −1, 1), acting in the same env
 stack as the RL learners (``baselines.rl.envs.make_env``: the residual action mode, after the start-up, 0.25 s
-steps). θ = 0 (the search's start) is the law. Each candidate is scored on ``--episodes`` training episodes (seeds of
-the ``SeedSchedule`` stream of this run, never the evaluation's), by the return of the training reward
-(``--objective training_reward``, the RL learners' signal) or the paper's fitness (``--objective fitness``). μ, σ are
-measured on the law's episodes first (their simulated time counts in the budget).
+steps). θ = 0 (the search's start) is the law. Every candidate of a generation is scored on the same ``--episodes``
+training episodes (common random numbers: the same commands and noise, from this run's seed stream, never the
+evaluation's), by the return of the training reward (``--objective training_reward``, the RL learners' signal) or the
+paper's fitness (``--objective fitness``). μ, σ are measured on the law's episodes first (their simulated time counts
+in the budget; :func:`baselines.rl.linear.observation_scale`).
+
+Why common episodes: the return of a 70 s episode depends on its random command far more than on a small change of
+the policy, so candidates scored on episodes of their own are ranked mostly by the luck of their commands. Ranking
+them on the same episodes compares the policies.
 
 Usage::
 
@@ -31,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from baselines.rl.callbacks import next_mark
-from baselines.rl.linear import LINEAR_ALGO, LinearPolicy
+from baselines.rl.linear import LINEAR_ALGO, LinearPolicy, observation_scale
 from baselines.rl.protocol import PROTOCOL, TaskSpec
 from coman_run_env.wrappers import episode_seed
 
@@ -83,7 +88,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--budget-sim-s", type=float, default=70_000.0, help="training budget [simulated s]")
     ap.add_argument("--checkpoint-sim-s", type=float, default=5000.0, help="checkpoint + evaluation marks [sim s]")
     ap.add_argument("--episodes", type=int, default=1, help="training episodes per candidate")
-    ap.add_argument("--sigma0", type=float, default=0.05, help="CMA-ES initial step [action units per obs σ]")
+    ap.add_argument("--sigma0", type=float, default=0.01, help="CMA-ES initial step [action units per normalised obs]")
     ap.add_argument("--popsize", type=int, default=None, help="default: pycma's 4 + 3 ln(n)")
     ap.add_argument("--objective", choices=("training_reward", "fitness"), default="training_reward")
     ap.add_argument("--normalise-episodes", type=int, default=2, help="law episodes measuring μ, σ")
@@ -100,11 +105,19 @@ def _normalisation(task: TaskSpec, n_obs: int, n_act: int, args: argparse.Namesp
     zero = np.zeros(LinearPolicy.size(n_obs, n_act))
     jobs = [dict(task=task, theta=zero, mu=np.zeros(n_obs), sigma=np.ones(n_obs), n_act=n_act, training=True,
                  objective="fitness", seed=episode_seed((args.seed, 1, k))) for k in range(args.normalise_episodes)]
+    from coman_run_env.observation import observation_structure
+
     res = _run(jobs, args.workers)
     n = sum(r["n"] for r in res)
-    mu = sum(r["s1"] for r in res) / n
-    var = sum(r["s2"] for r in res) / n - mu.astype(np.float64) ** 2
-    return (mu.astype(np.float64), np.maximum(np.sqrt(np.maximum(var, 0.0)), 1e-3)), sum(r["sim_s"] for r in res)
+    mean = (sum(r["s1"] for r in res) / n).astype(np.float64)
+    sd = np.sqrt(np.maximum(sum(r["s2"] for r in res) / n - mean ** 2, 0.0))
+    structure = observation_structure(n_act, task.command_preview)
+    return observation_scale(mean, sd, structure), sum(r["sim_s"] for r in res)
+
+
+def generation_seeds(run_seed: int, generation: int, episodes: int) -> list[int]:
+    """The training episodes' seeds of one generation, shared by all its candidates (module docstring)."""
+    return [episode_seed((run_seed, 2, generation, k)) for k in range(episodes)]
 
 
 def _evaluate(state: dict[str, Any], task: TaskSpec, args: argparse.Namespace) -> dict[str, Any]:
@@ -154,9 +167,9 @@ def _generation(state: dict[str, Any], task: TaskSpec, args: argparse.Namespace)
     es = state["es"]
     cands = es.ask()
     g = state["generation"]
+    seeds = generation_seeds(args.seed, g, args.episodes)
     jobs = [dict(task=task, theta=np.asarray(c), mu=state["mu"], sigma=state["sigma"], n_act=state["n_act"],
-                 training=True, objective=args.objective, seed=episode_seed((args.seed, 2, g, i, k)))
-            for i, c in enumerate(cands) for k in range(args.episodes)]
+                 training=True, objective=args.objective, seed=s) for c in cands for s in seeds]
     res = _run(jobs, args.workers)
     vals = np.array([r["value"] for r in res]).reshape(len(cands), args.episodes).mean(axis=1)
     es.tell(cands, (-vals).tolist())

@@ -16,7 +16,7 @@ Statistics (:func:`summarise`):
   two-level percentile bootstrap (runs, then episodes, resampled with replacement) 95 % CI;
 * fall rates with Clopper–Pearson (exact binomial) 95 % intervals, the agent's pooled over runs × episodes.
 
-:func:`benchmark_verdict` applies the acceptance test: "RL beats the law" when the paired ΔRMS ≤ −0.005 m/s with its
+:func:`benchmark_verdict` applies the acceptance test: "beats the law" when the paired ΔRMS ≤ −0.005 m/s with its
 whole CI below 0, the agent's fall-rate upper bound ≤ the law's fall rate + 1 point, and the paired fitness
 difference's CI lower bound > 0.
 """
@@ -176,7 +176,7 @@ class Verdict:
     checks: list[tuple[str, bool, str]]
 
     def __str__(self) -> str:
-        lines = [f"VERDICT: {'RL beats the law' if self.passed else 'RL does not beat the law'}"]
+        lines = [f"VERDICT: {'beats the law' if self.passed else 'does not beat the law'}"]
         lines += [f"  [{'x' if ok else ' '}] {name}: {detail}" for name, ok, detail in self.checks]
         return "\n".join(lines)
 

@@ -1,8 +1,17 @@
-"""The linear residual policy of the CMA-ES baseline (``train.linear_policy``): a = clip(W·(o − μ)/σ + b, −1, 1).
+"""The linear residual policy of the CMA-ES baseline (``train.linear_policy``): a = clip(W·z + b, −1, 1),
+z = clip((o − μ)/σ, ±5).
 
 The observation o is the env's (the same as the RL learners'), μ and σ its mean and standard deviation measured on
-the law's own episodes before the search (fixed afterwards; σ floored at 1e-3 of the unit), the action a in the
-agent's [-1, 1] units (the protocol's RescaleAction). θ = (W, b) = 0 is the law itself. A run directory holds
+the law's own episodes before the search and fixed afterwards (:func:`observation_scale`), and (o − μ)/σ is clipped
+to ±``Z_CLIP``. The action a is in the agent's [-1, 1] units (the protocol's RescaleAction). θ = (W, b) = 0 is the law
+itself.
+
+Why the scale is floored: under the law some observations hardly move. Its last action is identically 0, and a few
+muscles stay at their minimum stimulation. Divided by their own σ (about 1e-3), they turn a weight of 0.05 into a
+gain of 50. The last action then feeds back on itself (a_t = clip(50·a_{t−1} + ...)) and latches the residual at ±1,
+the whole episode long: a third of the first generation's candidates tracked that badly (fitness about 1,900
+against the law's 2,400). So the last action is scaled by its known range (μ 0, σ 1), and every other σ is floored at
+``SIGMA_FLOOR_SHARE`` of the largest σ in its observation block. A run directory holds
 ``config.json`` (``"algo": "cma_linear"``), ``linear.npz`` (θ, μ, σ of the final mean) and ``checkpoints/``.
 """
 
@@ -17,14 +26,44 @@ import numpy as np
 
 from baselines.rl.protocol import TaskSpec
 
-__all__ = ["LinearPolicy", "is_linear_run", "load_linear_policy", "LINEAR_ALGO"]
+__all__ = ["LinearPolicy", "is_linear_run", "load_linear_policy", "observation_scale", "LINEAR_ALGO", "Z_CLIP",
+           "SIGMA_FLOOR_SHARE"]
 
 LINEAR_ALGO = "cma_linear"
+Z_CLIP = 5.0
+"""Bound of the normalised observation (o − μ)/σ (module docstring)."""
+SIGMA_FLOOR_SHARE = 0.05
+"""Floor of each observation's σ, as a share of the largest σ of its named block (module docstring)."""
+ACTION_BLOCK = "last_action"
+"""The observation block that holds the previous action, scaled by the action's range instead of its law σ."""
+
+
+def observation_scale(mean: np.ndarray, sd: np.ndarray, structure: dict[str, slice]) -> tuple[np.ndarray, np.ndarray]:
+    """(μ, σ) of the linear policy's normalisation from the law's observation mean and standard deviation.
+
+    ``structure`` names the observation's blocks (:func:`coman_run_env.observation.observation_structure`). The
+    ``last_action`` block gets μ = 0, σ = 1 (the action's range); every other σ is at least ``SIGMA_FLOOR_SHARE`` of
+    its block's largest σ, and at least 1e-3 (the unit of a block that never moved).
+    """
+    mu = np.array(mean, dtype=np.float64).reshape(-1)
+    sigma = np.array(sd, dtype=np.float64).reshape(-1)
+    if mu.shape != sigma.shape:
+        raise ValueError(f"mean and sd differ in shape: {mu.shape} against {sigma.shape}")
+    covered = np.zeros(mu.shape[0], dtype=bool)
+    for name, sl in structure.items():
+        covered[sl] = True
+        if name == ACTION_BLOCK:
+            mu[sl], sigma[sl] = 0.0, 1.0
+        else:
+            sigma[sl] = np.maximum(sigma[sl], SIGMA_FLOOR_SHARE * float(np.max(sigma[sl], initial=0.0)))
+    if not covered.all():
+        raise ValueError(f"the observation structure covers {int(covered.sum())} of {mu.shape[0]} values")
+    return mu, np.maximum(sigma, 1e-3)
 
 
 @dataclass
 class LinearPolicy:
-    """a = clip(W (o − μ)/σ + b, −1, 1); θ = concat(W.ravel(), b) with W of shape (n_act, n_obs)."""
+    """a = clip(W·clip((o − μ)/σ, ±Z_CLIP) + b, −1, 1); θ = concat(W.ravel(), b) with W of shape (n_act, n_obs)."""
 
     theta: np.ndarray
     mu: np.ndarray
@@ -43,7 +82,7 @@ class LinearPolicy:
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         """The action of one observation (float32, in [-1, 1])."""
-        o = (np.asarray(observation, dtype=np.float64).reshape(-1) - self.mu) / self.sigma
+        o = np.clip((np.asarray(observation, dtype=np.float64).reshape(-1) - self.mu) / self.sigma, -Z_CLIP, Z_CLIP)
         w = self.theta[: self.n_act * self.n_obs].reshape(self.n_act, self.n_obs)
         b = self.theta[self.n_act * self.n_obs:]
         return np.clip(w @ o + b, -1.0, 1.0).astype(np.float32)
