@@ -43,7 +43,9 @@ scores every run and the law of its action mode on the 100 held-out episodes (ba
 of each (algorithm, action mode) row, and prints and writes (``benchmark.json``, ``benchmark.md``) each row's
 statistics and the verdict of the acceptance test (baselines.rl.evaluation.benchmark_verdict). ``--reference RUN``
 also compares every row with that run on the same episodes, paired (the preview track's ``train.preview_lead`` run,
-docs/rl.md#the-preview-track).
+docs/rl.md#the-preview-track). Scored episodes are kept in ``--cache-dir`` (default ``runs/heldout_cache``) as they
+finish, and a later report under the same code takes them from there: adding a run scores only that run, and a
+crash loses only the episodes in flight (``--no-cache`` scores everything again).
 """
 
 from __future__ import annotations
@@ -472,13 +474,16 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
 
 def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration: float = 70.0, workers: int = 2,
                   out: str | Path = Path("runs") / "benchmark", n_commands: int | None = None,
-                  n_noise: int | None = None, reference: str | None = None) -> dict[str, Any]:
+                  n_noise: int | None = None, reference: str | None = None,
+                  cache_dir: str | Path | None = None) -> dict[str, Any]:
     """The held-out evaluation of every row (runs pooled by algorithm and action mode) against the law of its action
     mode on the same episodes, with the verdict; writes ``benchmark.{json,md}`` to ``out``. ``reference``: a run
     directory (e.g. ``train.preview_lead``'s) scored on the same episodes, against which every other row is also
-    compared (paired; the verdict stays against the law)."""
+    compared (paired; the verdict stays against the law). ``cache_dir``: scored episodes are kept there and reused
+    under the same code (``baselines.rl.episode_cache``; None, the default here: score everything; the command line
+    defaults to ``runs/heldout_cache``)."""
     from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, format_reference, format_summary, summarise
-    from baselines.rl.heldout import evaluate_contenders
+    from baselines.rl.heldout import EpisodeCache, evaluate_contenders
     from baselines.rl.protocol import PROTOCOL, TaskSpec
 
     rows: dict[str, list[str]] = {}
@@ -495,9 +500,12 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
         print(f"  {done[0]} {job['run_dir'] or 'law'} {job['seed']}/{job['sim_seed']}: fitness {r['fitness']:.1f}",
               flush=True)
 
+    cache = EpisodeCache(cache_dir) if cache_dir is not None else None
+    if cache is not None:
+        print(f"episode cache {cache.path}: {len(cache)} scored episodes under this code", flush=True)
     announce_compilation()
     laws = {m: evaluate_contenders([None], TaskSpec(action_mode=m, fidelity=fidelity, duration=duration),
-                                   episodes=episodes, workers=workers, progress=progress)[0]
+                                   episodes=episodes, workers=workers, progress=progress, cache=cache)[0]
             for m in sorted(set(modes.values()))}
     report: dict[str, Any] = {"episodes": episodes, "fidelity": fidelity, "duration": duration, "rows": {}}
     ref_label, ref_scores = None, None
@@ -505,7 +513,7 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
         ref_label, ref_mode, _ = run_label(reference)
         ref_scores = evaluate_contenders([reference], TaskSpec(action_mode=ref_mode, fidelity=fidelity,
                                                                duration=duration), episodes=episodes,
-                                         workers=workers, progress=progress)[0]
+                                         workers=workers, progress=progress, cache=cache)[0]
         report["reference"] = {"label": ref_label, "run": str(reference)}
     text = []
     for label, dirs in rows.items():
@@ -514,7 +522,7 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
             scores = ref_scores                                 # the reference is also a row: scored once
         else:
             scores = EpisodeScores.stack(evaluate_contenders(dirs, task, episodes=episodes, workers=workers,
-                                                             progress=progress))
+                                                             progress=progress, cache=cache))
         summary = summarise(scores, laws[modes[label]])
         verdict = benchmark_verdict(summary)
         report["rows"][label] = {"runs": dirs, "summary": summary, "passed": verdict.passed,
@@ -550,11 +558,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cma-run", default=None, help="CMA-ES optimiser run directory")
     add_out_argument(ap, "compare")
     ap.add_argument("--no-plot", action="store_true")
+    ap.add_argument("--cache-dir", default=str(Path("runs") / "heldout_cache"),
+                    help="--benchmark: where scored held-out episodes are kept and reused under the same code")
+    ap.add_argument("--no-cache", action="store_true", help="--benchmark: score every episode again")
     args = ap.parse_args(argv)
     if args.benchmark:
         out = args.out if Path(args.out).name != "compare" else Path(args.out).parent / "benchmark"
         bench = run_benchmark(args.runs, fidelity=args.fidelity, duration=args.duration, workers=args.workers,
-                              out=out, reference=args.reference)
+                              out=out, reference=args.reference, cache_dir=None if args.no_cache else args.cache_dir)
         return 0 if bench["rows"] else 1
     report = run_compare(args.runs, fidelity=args.fidelity, n_seeds=args.seeds, duration=args.duration,
                          timestep=args.timestep, workers=args.workers, which=args.which, out=args.out,

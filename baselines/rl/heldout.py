@@ -13,11 +13,12 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from baselines.rl.episode_cache import EpisodeCache
 from baselines.rl.evaluation import EpisodeScores
 from baselines.rl.preview import is_preview_run, load_preview_policy, preview_policy
 from baselines.rl.protocol import PROTOCOL, TaskSpec, with_task
 
-__all__ = ["heldout_job", "evaluate_contenders", "load_contender"]
+__all__ = ["heldout_job", "evaluate_contenders", "load_contender", "EpisodeCache"]
 
 _CACHE: dict[tuple, tuple[Any, Any]] = {}
 
@@ -66,18 +67,31 @@ def heldout_job(job: dict[str, Any]) -> dict[str, Any]:
 
 
 def evaluate_contenders(run_dirs: Sequence[str | None], task: TaskSpec, *, episodes: Sequence[tuple[int, int]]
-                        | None = None, workers: int = 0,
-                        progress: Callable[[dict, dict], None] | None = None) -> list[EpisodeScores]:
+                        | None = None, workers: int = 0, progress: Callable[[dict, dict], None] | None = None,
+                        cache: EpisodeCache | None = None) -> list[EpisodeScores]:
     """The scores of each contender (``None``: the law) on the held-out episodes, in ``run_dirs`` order.
 
     ``task`` fixes the evaluation's fidelity, duration and command family (the runs keep their action mode and
-    observation); ``workers`` processes (0: this one).
+    observation); ``workers`` processes (0: this one). With a ``cache``, episodes scored before under the same code
+    are taken from it, and every newly scored one is stored as soon as it finishes; ``progress`` sees only those.
     """
     from baselines.optim.pool import JobFailure, run_jobs
 
     eps = list(episodes if episodes is not None else PROTOCOL.heldout_episodes())
     jobs = [{"run_dir": rd, "task": task, "seed": s, "sim_seed": n} for rd in run_dirs for s, n in eps]
-    results = run_jobs(heldout_job, jobs, workers, on_result=progress)
+    keys = [cache.key(j["run_dir"], task, j["seed"], j["sim_seed"]) if cache is not None else None for j in jobs]
+    results: list[Any] = [cache.get(k) if cache is not None else None for k in keys]
+    todo = [i for i, r in enumerate(results) if r is None]
+
+    def scored(job: dict, result: Any) -> None:
+        if cache is not None:
+            cache.put(cache.key(job["run_dir"], task, job["seed"], job["sim_seed"]), result)
+        if progress is not None:
+            progress(job, result)
+
+    fresh = run_jobs(heldout_job, [jobs[i] for i in todo], workers, on_result=scored) if todo else []
+    for i, r in zip(todo, fresh, strict=True):
+        results[i] = r
     failed = [r.reason for r in results if isinstance(r, JobFailure)]
     if failed:
         raise RuntimeError(f"{len(failed)} held-out episodes failed, first: {failed[0]}")
