@@ -14,7 +14,7 @@ TASK = TaskSpec(action_mode="speed", fidelity="fast", duration=1.0, start="reset
 
 def _tree(root):
     (root / "coman_run_env").mkdir(parents=True)
-    (root / "baselines").mkdir()
+    (root / "baselines" / "rl").mkdir(parents=True)
     (root / "assets").mkdir()
     (root / "coman_run_env" / "physics.py").write_text("K = 1\n")
     (root / "assets" / "coman.xml").write_text("<mujoco/>\n")
@@ -26,11 +26,15 @@ def test_code_fingerprint_follows_the_sources_and_assets_only(tmp_path):
     before = code_fingerprint(root)
     (root / "README.md").write_text("docs do not change the numbers\n")
     (root / "coman_run_env" / "notes.txt").write_text("neither do other files\n")
+    (root / "baselines" / "analysis.py").write_text("nor code that episodes do not import\n")
     assert code_fingerprint(root) == before
     (root / "coman_run_env" / "physics.py").write_text("K = 2\n")
     changed = code_fingerprint(root)
     assert changed != before
     (root / "assets" / "coman.xml").write_text("<mujoco model='x'/>\n")
+    assert code_fingerprint(root) != changed
+    changed = code_fingerprint(root)
+    (root / "baselines" / "rl" / "policies.py").write_text("LEAD = 1\n")
     assert code_fingerprint(root) != changed
 
 

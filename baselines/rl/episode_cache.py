@@ -6,9 +6,9 @@ the law and every run again (about 5 core-minutes per contender), and a crash lo
 
 An entry is only reused under the same key:
 
-* the code: a hash of the sources of ``coman_run_env`` and ``baselines``, of ``assets/`` (model and parameter
-  sets) and of the versions of the libraries an episode runs on (:func:`code_fingerprint`). Any change to them
-  starts a new cache file;
+* the code: a hash of the sources of ``coman_run_env`` and ``baselines/rl`` (all that an episode imports, the
+  process pool aside), of ``assets/`` (model and parameter sets) and of the versions of the libraries an episode
+  runs on (:func:`code_fingerprint`). Any change to them starts a new cache file;
 * the contender: ``"law"``, or a hash of the files at the top of its run directory (:func:`contender_fingerprint`).
   A run without its final artefact (an SB3 run without ``model.zip``, a linear run without ``linear.npz``) is not
   cached, because its policy is the newest checkpoint, which changes while it trains;
@@ -28,7 +28,7 @@ from baselines.rl.protocol import TaskSpec
 
 __all__ = ["EpisodeCache", "code_fingerprint", "contender_fingerprint", "CODE_PATHS", "LIBRARIES"]
 
-CODE_PATHS = ("coman_run_env", "baselines", "assets")
+CODE_PATHS = ("coman_run_env", "baselines/rl", "assets")
 """What an episode's numbers depend on, relative to the repository root."""
 CODE_SUFFIXES = (".py", ".toml", ".xml", ".json")
 LIBRARIES = ("mujoco", "numba", "numpy", "gymnasium", "torch", "stable_baselines3", "sb3_contrib")
