@@ -44,9 +44,14 @@ Outputs (``--out``, default ``runs/track``): ``track.json`` (rewritten after eve
 nothing; ``"complete": false`` until the end; failed runs are recorded with their error), ``track_fig3.png`` (Fig. 3
 style plot of the ``fig3_like`` run that lasted longest, lowest seed first) and ``track_fig3_trace.npz`` (its trace).
 
-Usage: ``python -m eval.track [--params NAME|PATH] [--seeds 20] [--commands 20] [--duration 70] [--workers auto]
-[--fidelity paper] [--out runs/track]``. Exit status 0, 1 if any run failed (recorded in the JSON), 2 for bad
-arguments.
+``--agent RUN_DIR`` runs a benchmark agent (a ``train.rl``, ``train.linear_policy`` or ``train.preview_lead`` run,
+docs/rl.md) instead: it drives ``ComanRun-v0`` on the same commands, each run seed being the simulation's master
+seed, so every run sees the noise of the law's run with that seed; the controller under it is the env's default
+set (``tracking.json``, the benchmark's law: compare with ``--params tracking``).
+
+Usage: ``python -m eval.track [--params NAME|PATH | --agent RUN_DIR] [--seeds 20] [--commands 20] [--duration 70]
+[--workers auto] [--fidelity paper] [--out runs/track]``. Exit status 0, 1 if any run failed (recorded in the JSON),
+2 for bad arguments.
 """
 
 from __future__ import annotations
@@ -56,6 +61,7 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -90,15 +96,31 @@ from baselines.optim.pool import run_jobs
 from coman_run_env.task.speed_profiles import REFERENCE_SHAPING
 
 
+def _agent_run(job: dict, cmd: Any) -> Any:
+    """The :class:`~coman_run_env.simulation.SimResult` of the benchmark run ``job["agent"]`` (a ``train.rl``,
+    ``train.linear_policy`` or ``train.preview_lead`` directory) driving ``ComanRun-v0`` on the command ``cmd``, with
+    the run seed as the simulation's master seed (the same noise as the law's run with that seed)."""
+    from baselines.rl.episodes import run_episode
+    from baselines.rl.heldout import load_contender
+    from baselines.rl.protocol import TaskSpec
+
+    task = TaskSpec(fidelity=job["fidelity"], duration=job["duration"], timestep=job.get("timestep"))
+    policy, env = load_contender(job["agent"], task, speed_profile=cmd)
+    run_episode(policy, env, job["seed"], sim_seed=job["seed"])
+    return env.unwrapped.sim.result()
+
+
 def _run(job: dict) -> dict:
     from coman_run_env import simulate
 
-    p = load_params(job["params"], job["fidelity"])
     cmd = make_command(job)
-    ref = make_reference(job, cmd)
-    r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
-                 stim_noise=job.get("stim_noise", False), training_ground=job.get("training_ground", False),
-                 reference=ref, **physics_options(job))
+    if job.get("agent"):
+        r = _agent_run(job, cmd)
+    else:
+        p = load_params(job["params"], job["fidelity"])
+        r = simulate(p, cmd, duration=job["duration"], seed=job["seed"], fidelity=job["fidelity"], torque_noise=True,
+                     stim_noise=job.get("stim_noise", False), training_ground=job.get("training_ground", False),
+                     reference=make_reference(job, cmd), **physics_options(job))
     out = {**job, "fell": bool(r.fell), "t_end": float(r.t_end), "t_fall": r.t_fall, "status": int(r.status),
            "unstable": bool(r.unstable), **analyse_trace(r.trace, r.t_fall, profile_minimum(cmd, job["duration"]))}
     if job["command"] == "fig3":
@@ -156,14 +178,33 @@ def build_parser() -> argparse.ArgumentParser:
                          "candidates on seeds that the final evaluation does not use")
     ap.add_argument("--command-seed-base", type=int, default=SEEDS.track_command,
                     help=f"random command j uses seed COMMAND_SEED_BASE + j (default {SEEDS.track_command})")
+    ap.add_argument("--agent", default=None, metavar="RUN_DIR",
+                    help="drive the env with this benchmark run (train.rl, train.linear_policy or train.preview_lead "
+                         "directory) instead of running the law of --params")
     add_run_arguments(ap, "track")
     return ap
+
+
+def check_agent(ap: argparse.ArgumentParser, a: argparse.Namespace) -> str | None:
+    """``--agent``'s run directory, or an argparse error for options the env path does not take."""
+    if a.agent is None:
+        return None
+    if not (Path(a.agent) / "config.json").is_file():
+        ap.error(f"--agent: {a.agent} holds no config.json (not a benchmark run directory)")
+    clash = [name for name, on in (("--lead", a.lead > 0), ("--ref-min", a.ref_min is not None),
+                                   ("--ref-max", a.ref_max is not None), ("--stim-noise", a.stim_noise),
+                                   ("--training-ground", a.training_ground),
+                                   ("--contact-state", a.contact_state is not None)) if on]
+    if clash:
+        ap.error(f"--agent drives the env, which takes none of {', '.join(clash)}")
+    return str(a.agent)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
     params = check_params(ap, a.params, a.fidelity)
+    agent = check_agent(ap, a)
     out_dir = Path(a.out)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -172,11 +213,12 @@ def main(argv: list[str] | None = None) -> int:
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep,
             "contact_state": a.contact_state, "lead": a.lead,
             "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max, "stim_noise": a.stim_noise,
-            "training_ground": a.training_ground}
+            "training_ground": a.training_ground, "agent": agent}
     commands = [("fig3", None)] + [(f"rand{j:02d}", a.command_seed_base + j) for j in range(a.commands)]
     jobs = [{**base, "command": name, "command_seed": cs, "seed": a.seed_base + k}
             for name, cs in commands for k in range(a.seeds)]
-    config = {**base, "params": repo_relative(params), "params_arg": a.params, "seeds": a.seeds, "commands": a.commands,
+    config = {**base, "params": repo_relative(params), "params_arg": a.params,
+              "agent": repo_relative(agent) if agent else None, "seeds": a.seeds, "commands": a.commands,
               "run_seeds": [a.seed_base + k for k in range(a.seeds)],
               "command_seeds": {name: cs for name, cs in commands}, "analysis": ANALYSIS._asdict(),
               "paper": PAPER_TRACKING._asdict(), "torque_noise": True}
@@ -191,8 +233,9 @@ def main(argv: list[str] | None = None) -> int:
                                "failed": failed, **(extra or {}), "wall_seconds": time.perf_counter() - t0})
 
     def on_result(r: dict) -> None:
-        if "params" in r:
-            r["params"] = repo_relative(r["params"])
+        for key in ("params", "agent"):
+            if r.get(key):
+                r[key] = repo_relative(r[key])
         tr = r.pop("trace", None)
         if tr is not None:
             fig3_traces[r["seed"]] = tr
@@ -205,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     on_failure = failure_printer(runs, failed, len(jobs), lambda j: f"{j['command']:>7s} seed {j['seed']}", save)
 
     print(f"{len(jobs)} runs: fig3_like + {a.commands} random commands × {a.seeds} seeds × {a.duration:g} s, "
-          f"params {a.params}, fidelity {a.fidelity}, {a.workers} workers"
+          + (f"agent {agent}" if agent else f"params {a.params}") + f", fidelity {a.fidelity}, {a.workers} workers"
           + (", with stimulation noise" if a.stim_noise else "") + (", on the training ground" if a.training_ground
                                                                     else ""), flush=True)
     save(False)

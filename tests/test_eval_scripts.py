@@ -304,7 +304,7 @@ def test_every_eval_command_has_help_with_the_shared_out_flag(command):
                                   ["eval.survival", "--params", "paper", "--vary", "d_sp=0.5"],
                                   ["eval.survival", "--params", "paper", "--contact-state", "final"],
                                   ["eval.transient", "--contact-state", "y_n"],
-                                  ["eval.tracking_error", "runs/no_such_run"]])
+                                  ["eval.tracking_error", "runs/no_such_run"], ["eval.track", "--agent", "runs/nope"]])
 def test_bad_arguments_exit_2_before_any_run(argv, tmp_path):
     r = _cli(*argv, "--out", str(tmp_path), timeout=120)
     assert r.returncode == 2, r.stderr
@@ -369,3 +369,34 @@ def test_tracking_error_of_the_law_on_one_episode_breaks_the_error_down_by_phase
     assert sum(p["share_of_squared_error"] for p in parts) == pytest.approx(1.0)
     assert 0.0 < d["floor_rms"] < law["phases"]["all"]["rms"]            # nobody beats a perfect tracker
     assert (tmp_path / "tracking_error.png").stat().st_size > 10_000
+
+
+def test_track_agent_with_a_zero_residual_runs_exactly_the_law(tmp_path):
+    """eval.track --agent drives the env; a preview lead of offset 0 and gain 0 adds nothing to the law, so every
+    run must equal the law's run of the same seed and command (the env's default set, the same noise)."""
+    from coman_run_env.env_params import default_params_path
+    from eval import track
+    from train import preview_lead
+
+    lead = tmp_path / "zero_lead"
+    preview_lead.main(["--fidelity", "fast", "--duration", "6", "--episodes", "1", "--offsets", "0", "--gains", "0",
+                       "--horizons", "1", "--out", str(lead)])
+    common = ["--fidelity", "fast", "--duration", "6", "--seeds", "2", "--commands", "1", "--workers", "0",
+              "--seed-base", "63000"]
+    assert track.main(["--agent", str(lead), *common, "--out", str(tmp_path / "agent")]) == 0
+    assert track.main(["--params", str(default_params_path("fast")), *common, "--out", str(tmp_path / "law")]) == 0
+    agent, law = (json.loads((tmp_path / d / "track.json").read_text()) for d in ("agent", "law"))
+    keys = ("command", "seed", "fell", "t_end", "rms", "acc_max", "dec_min")
+    assert [{k: r[k] for k in keys} for r in agent["runs"]] == [{k: r[k] for k in keys} for r in law["runs"]]
+    assert len(agent["runs"]) == 4 and agent["config"]["agent"] == str(lead)
+
+
+@pytest.mark.parametrize("extra", [["--lead", "0.5"], ["--stim-noise"], ["--contact-state", "last_stage"]])
+def test_track_agent_refuses_options_the_env_does_not_take(extra, tmp_path):
+    from eval import track
+
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.json").write_text("{}")
+    with pytest.raises(SystemExit) as e:
+        track.main(["--agent", str(tmp_path / "run"), *extra, "--out", str(tmp_path / "out")])
+    assert e.value.code == 2

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -19,9 +19,11 @@ __all__ = ["make_env", "make_vec_env"]
 
 def make_env(task: TaskSpec, *, seed: int = 0, rank: int = 0, session: int = 0,
              fixed_seeds: Sequence[int] | None = None, schedule: bool = True, monitor: bool = True,
-             render_mode: str | None = None, training_reward: bool = True) -> gym.Env:
+             render_mode: str | None = None, training_reward: bool = True,
+             speed_profile: Callable[[float], float] | None = None) -> gym.Env:
     """One env: ``ComanRun-v0`` → [SeedSchedule] → [ResidualAction] → [TrainingReward] → RescaleAction(-1, 1) →
     [Monitor]. ``training_reward=False`` keeps the fitness increments whatever the task says (evaluation envs).
+    ``speed_profile`` (t [s] → v [m/s]) replaces the task's command family by one fixed command (``eval.track``).
 
     With ``schedule=False`` the caller's ``reset(seed=...)`` is honoured (as in :func:`~baselines.rl.episodes.
     run_episode`).
@@ -29,6 +31,8 @@ def make_env(task: TaskSpec, *, seed: int = 0, rank: int = 0, session: int = 0,
     kw = task.env_kwargs()
     if render_mode is not None:
         kw["render_mode"] = render_mode
+    if speed_profile is not None:
+        kw["speed_profile"] = speed_profile
     env = gym.make(ENV_ID, **kw)                    # its step limit follows control_dt (EpisodeDurationLimit)
     env = wrap_protocol(env, residual=task.residual, schedule=schedule, base_seed=seed, rank=rank, session=session,
                         fixed_seeds=fixed_seeds, training_reward=task.training_reward and training_reward)

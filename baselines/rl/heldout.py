@@ -23,32 +23,42 @@ __all__ = ["heldout_job", "evaluate_contenders", "load_contender", "EpisodeCache
 _CACHE: dict[tuple, tuple[Any, Any]] = {}
 
 
-def load_contender(run_dir: str | None, task: TaskSpec) -> tuple[Any, Any]:
+def load_contender(run_dir: str | None, task: TaskSpec,
+                   speed_profile: Callable[[float], float] | None = None) -> tuple[Any, Any]:
     """(policy with ``predict``, env without schedule or training reward) of a run directory or of the law, at
-    ``task``'s fidelity and duration; cached per process."""
+    ``task``'s fidelity and duration; cached per process. ``speed_profile``: one fixed command (t [s] → v [m/s])
+    instead of the task's command family (not cached)."""
     key = (run_dir, task)
-    if key in _CACHE:
+    if speed_profile is None and key in _CACHE:
         return _CACHE[key]
     from baselines.rl.envs import make_env
-    from baselines.rl.policies import baseline_policy
+    from baselines.rl.policies import PreviewLeadPolicy, baseline_policy
+
+    def env_for(t: TaskSpec) -> Any:
+        return make_env(t, schedule=False, monitor=False, training_reward=False, speed_profile=speed_profile)
+
+    def at_task(run_task: TaskSpec) -> TaskSpec:
+        return with_task(run_task, fidelity=task.fidelity, duration=task.duration, speed_profile=task.speed_profile,
+                         timestep=task.timestep)
 
     if run_dir is None:
-        env = make_env(task, schedule=False, monitor=False, training_reward=False)
+        env = env_for(task)
         built = (baseline_policy(env), env)
     elif is_preview_run(run_dir):
         run_task, numbers = load_preview_policy(run_dir)
-        run_task = with_task(run_task, fidelity=task.fidelity, duration=task.duration,
-                             speed_profile=task.speed_profile, timestep=task.timestep)
-        built = preview_policy(run_task, **numbers)
+        if speed_profile is None:
+            built = preview_policy(at_task(run_task), **numbers)
+        else:
+            env = env_for(at_task(run_task))
+            built = (PreviewLeadPolicy.from_env(env, **numbers), env)
     else:
         from baselines.rl.linear import is_linear_run, load_linear_policy
         from baselines.rl.runs import load_agent
 
         policy = load_linear_policy(run_dir) if is_linear_run(run_dir) else load_agent(run_dir)
-        run_task = with_task(policy.task, fidelity=task.fidelity, duration=task.duration,
-                             speed_profile=task.speed_profile, timestep=task.timestep)
-        built = (policy, make_env(run_task, schedule=False, monitor=False, training_reward=False))
-    _CACHE[key] = built
+        built = (policy, env_for(at_task(policy.task)))
+    if speed_profile is None:
+        _CACHE[key] = built
     return built
 
 
