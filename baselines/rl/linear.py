@@ -9,7 +9,7 @@ itself.
 Why the scale is floored: under the law some observations hardly move. Its last action is identically 0, and a few
 muscles stay at their minimum stimulation. Divided by their own σ (about 1e-3), they turn a weight of 0.05 into a
 gain of 50. The last action then feeds back on itself (a_t = clip(50·a_{t−1} + ...)) and latches the residual at ±1,
-the whole episode long: a third of the first generation's candidates tracked that badly (fitness about 1,900
+the whole episode long: 3 of 7 sampled first-generation candidates tracked that badly (fitness about 1,900
 against the law's 2,400). So the last action is scaled by its known range (μ 0, σ 1), and every other σ is floored at
 ``SIGMA_FLOOR_SHARE`` of the largest σ in its observation block. A run directory holds
 ``config.json`` (``"algo": "cma_linear"``), ``linear.npz`` (θ, μ, σ of the final mean) and ``checkpoints/``.
