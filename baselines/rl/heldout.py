@@ -32,7 +32,7 @@ def load_contender(run_dir: str | None, task: TaskSpec,
     if speed_profile is None and key in _CACHE:
         return _CACHE[key]
     from baselines.rl.envs import make_env
-    from baselines.rl.policies import PreviewLeadPolicy, baseline_policy
+    from baselines.rl.policies import baseline_policy
 
     def env_for(t: TaskSpec) -> Any:
         return make_env(t, schedule=False, monitor=False, training_reward=False, speed_profile=speed_profile)
@@ -46,11 +46,7 @@ def load_contender(run_dir: str | None, task: TaskSpec,
         built = (baseline_policy(env), env)
     elif is_preview_run(run_dir):
         run_task, numbers = load_preview_policy(run_dir)
-        if speed_profile is None:
-            built = preview_policy(at_task(run_task), **numbers)
-        else:
-            env = env_for(at_task(run_task))
-            built = (PreviewLeadPolicy.from_env(env, **numbers), env)
+        built = preview_policy(at_task(run_task), **numbers, speed_profile=speed_profile)
     else:
         from baselines.rl.linear import is_linear_run, load_linear_policy
         from baselines.rl.runs import load_agent

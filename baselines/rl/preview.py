@@ -8,6 +8,7 @@ chosen ``offset``, ``gain`` and ``horizon``.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -25,14 +26,19 @@ def preview_task(**kw: Any) -> TaskSpec:
     return TaskSpec(action_mode="speed_residual", command_preview=True, **kw)
 
 
-def preview_policy(task: TaskSpec, offset: float, gain: float, horizon: float) -> tuple[Any, Any]:
-    """(PreviewLeadPolicy, its evaluation env) for ``task``; the env is built once per process and task."""
+def preview_policy(task: TaskSpec, offset: float, gain: float, horizon: float,
+                   speed_profile: Callable[[float], float] | None = None) -> tuple[Any, Any]:
+    """(PreviewLeadPolicy, its evaluation env) for ``task``; the env is built once per process and task.
+    ``speed_profile``: one fixed command (t [s] → v [m/s]) instead of the task's command family (a new env)."""
     from baselines.rl.envs import make_env
     from baselines.rl.policies import PreviewLeadPolicy
 
-    if task not in _ENVS:
-        _ENVS[task] = make_env(task, schedule=False, monitor=False, training_reward=False)
-    env = _ENVS[task]
+    if speed_profile is not None:
+        env = make_env(task, schedule=False, monitor=False, training_reward=False, speed_profile=speed_profile)
+    else:
+        if task not in _ENVS:
+            _ENVS[task] = make_env(task, schedule=False, monitor=False, training_reward=False)
+        env = _ENVS[task]
     return PreviewLeadPolicy.from_env(env, offset=offset, gain=gain, horizon=horizon), env
 
 
