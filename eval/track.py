@@ -57,6 +57,7 @@ Usage: ``python -m eval.track [--params NAME|PATH | --agent RUN_DIR] [--seeds 20
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -200,11 +201,20 @@ def check_agent(ap: argparse.ArgumentParser, a: argparse.Namespace) -> str | Non
     return str(a.agent)
 
 
+def agent_params(run_dir: str, fidelity: str) -> str | None:
+    """The parameter file under a benchmark run's env: its task's ``params``, else the env's default set."""
+    from coman_run_env.env_params import default_params_path
+
+    task = json.loads((Path(run_dir) / "config.json").read_text()).get("task", {})
+    path = task.get("params") or default_params_path(fidelity)
+    return None if path is None else str(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
-    params = check_params(ap, a.params, a.fidelity)
     agent = check_agent(ap, a)
+    params = agent_params(agent, a.fidelity) if agent else check_params(ap, a.params, a.fidelity)
     out_dir = Path(a.out)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)

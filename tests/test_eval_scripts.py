@@ -389,6 +389,7 @@ def test_track_agent_with_a_zero_residual_runs_exactly_the_law(tmp_path):
     keys = ("command", "seed", "fell", "t_end", "rms", "acc_max", "dec_min")
     assert [{k: r[k] for k in keys} for r in agent["runs"]] == [{k: r[k] for k in keys} for r in law["runs"]]
     assert len(agent["runs"]) == 4 and agent["config"]["agent"] == str(lead)
+    assert agent["config"]["params"] == law["config"]["params"]            # the set under the env is recorded
 
 
 @pytest.mark.parametrize("extra", [["--lead", "0.5"], ["--stim-noise"], ["--contact-state", "last_stage"]])
