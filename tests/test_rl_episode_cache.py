@@ -38,6 +38,21 @@ def test_code_fingerprint_follows_the_sources_and_assets_only(tmp_path):
     assert code_fingerprint(root) != changed
 
 
+def test_code_fingerprint_ignores_docstrings_comments_and_layout(tmp_path):
+    root = _tree(tmp_path)
+    src = root / "coman_run_env" / "physics.py"
+    src.write_text('"""Module."""\n\n\ndef f(x):\n    """Old words."""\n    return x + 1\n')
+    before = code_fingerprint(root)
+    src.write_text('"""Module, reworded."""\n\n\ndef f(x):  # a comment\n    """New words."""\n\n    return x + 1\n')
+    assert code_fingerprint(root) == before
+    src.write_text('"""Module, reworded."""\n\n\ndef f(x):\n    """New words."""\n    return x + 2\n')
+    assert code_fingerprint(root) != before
+    src.write_text('def f(x):\n    "a string that is the function\'s only statement"\n')
+    only_doc = code_fingerprint(root)
+    src.write_text('def f(x):\n    pass\n')
+    assert code_fingerprint(root) == only_doc
+
+
 def _run(d, algo, files):
     d.mkdir()
     (d / "config.json").write_text(json.dumps({"algo": algo}))

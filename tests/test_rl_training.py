@@ -180,6 +180,18 @@ def test_heldout_evaluation_scores_a_run_and_the_law_on_the_same_episodes(ppo_ru
     assert summary["episodes"] == 2 and isinstance(benchmark_verdict(summary).passed, bool)
 
 
+def test_fixed_command_contenders_load_the_trained_policy_once_and_build_an_env_per_command(ppo_run, monkeypatch):
+    from baselines.rl import heldout, runs
+
+    loads = []
+    monkeypatch.setattr(heldout, "_POLICIES", {})
+    monkeypatch.setattr(runs, "load_agent", lambda d, *a, **k: loads.append(d) or load_agent(d, *a, **k))
+    task = TaskSpec(fidelity=SMOKE_FID, duration=DURATION)
+    (p1, e1), (p2, e2) = (heldout.load_contender(str(ppo_run), task, speed_profile=lambda t, v=v: v)
+                          for v in (1.3, 1.6))
+    assert p1 is p2 and e1 is not e2 and len(loads) == 1
+
+
 def test_sim_second_budget_checkpoints_at_marks_and_resumes(tmp_path):
     from train.rl import main
 

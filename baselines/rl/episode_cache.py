@@ -8,7 +8,8 @@ An entry is only reused under the same key:
 
 * the code: a hash of the sources of ``coman_run_env`` and ``baselines/rl`` (all that an episode imports, the
   process pool aside), of ``assets/`` (model and parameter sets) and of the versions of the libraries an episode
-  runs on (:func:`code_fingerprint`). Any change to them starts a new cache file;
+  runs on (:func:`code_fingerprint`). Python sources enter as their syntax tree without docstrings, so an edit of
+  comments, docstrings or layout keeps the cache; any other change to them starts a new cache file;
 * the contender: ``"law"``, or a hash of the files at the top of its run directory (:func:`contender_fingerprint`).
   A run without its final artefact (an SB3 run without ``model.zip``, a linear run without ``linear.npz``) is not
   cached, because its policy is the newest checkpoint, which changes while it trains;
@@ -17,6 +18,7 @@ An entry is only reused under the same key:
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 from collections.abc import Mapping
@@ -44,6 +46,25 @@ def _version(name: str) -> str:
         return "absent"
 
 
+def _code_text(path: Path) -> bytes:
+    """What of a file enters :func:`code_fingerprint`: a Python source's syntax tree without docstrings (comments and
+    layout are not in the tree), any other file's bytes."""
+    raw = path.read_bytes()
+    if path.suffix != ".py":
+        return raw
+    try:
+        tree = ast.parse(raw)
+    except SyntaxError:
+        return raw
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                    and isinstance(body[0].value.value, str):
+                node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
 def code_fingerprint(root: str | Path | None = None) -> str:
     """Hex hash of the sources and assets under ``root`` (default: this checkout) and the library versions."""
     from baselines.command_line import ROOT
@@ -53,7 +74,7 @@ def code_fingerprint(root: str | Path | None = None) -> str:
     for top in CODE_PATHS:
         for path in sorted((base / top).rglob("*")):
             if path.is_file() and path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts:
-                h.update(path.relative_to(base).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+                h.update(path.relative_to(base).as_posix().encode() + b"\0" + _code_text(path) + b"\0")
     for lib in LIBRARIES:
         h.update(f"{lib}={_version(lib)}\0".encode())
     return h.hexdigest()

@@ -21,6 +21,19 @@ from baselines.rl.protocol import PROTOCOL, TaskSpec, with_task
 __all__ = ["heldout_job", "evaluate_contenders", "load_contender", "EpisodeCache"]
 
 _CACHE: dict[tuple, tuple[Any, Any]] = {}
+_POLICIES: dict[str, Any] = {}
+"""The loaded policy of each trained run directory, per process: a fixed-command env is built per call, the policy
+once (its per-episode state, a frame history, restarts at each episode's start)."""
+
+
+def _trained_policy(run_dir: str) -> Any:
+    """The policy of a ``train.rl`` or ``train.linear_policy`` run (cached per process)."""
+    if run_dir not in _POLICIES:
+        from baselines.rl.linear import is_linear_run, load_linear_policy
+        from baselines.rl.runs import load_agent
+
+        _POLICIES[run_dir] = load_linear_policy(run_dir) if is_linear_run(run_dir) else load_agent(run_dir)
+    return _POLICIES[run_dir]
 
 
 def load_contender(run_dir: str | None, task: TaskSpec,
@@ -48,10 +61,7 @@ def load_contender(run_dir: str | None, task: TaskSpec,
         run_task, numbers = load_preview_policy(run_dir)
         built = preview_policy(at_task(run_task), **numbers, speed_profile=speed_profile)
     else:
-        from baselines.rl.linear import is_linear_run, load_linear_policy
-        from baselines.rl.runs import load_agent
-
-        policy = load_linear_policy(run_dir) if is_linear_run(run_dir) else load_agent(run_dir)
+        policy = _trained_policy(run_dir)
         built = (policy, env_for(at_task(policy.task)))
     if speed_profile is None:
         _CACHE[key] = built
