@@ -95,13 +95,14 @@ def evaluate_contenders(run_dirs: Sequence[str | None], task: TaskSpec, *, episo
 
     eps = list(episodes if episodes is not None else PROTOCOL.heldout_episodes())
     jobs = [{"run_dir": rd, "task": task, "seed": s, "sim_seed": n} for rd in run_dirs for s, n in eps]
-    keys = [cache.key(j["run_dir"], task, j["seed"], j["sim_seed"]) if cache is not None else None for j in jobs]
-    results: list[Any] = [cache.get(k) if cache is not None else None for k in keys]
+    for j in jobs:
+        j["cache_key"] = cache.key(j["run_dir"], task, j["seed"], j["sim_seed"]) if cache is not None else None
+    results: list[Any] = [cache.get(j["cache_key"]) if cache is not None else None for j in jobs]
     todo = [i for i, r in enumerate(results) if r is None]
 
     def scored(job: dict, result: Any) -> None:
         if cache is not None:
-            cache.put(cache.key(job["run_dir"], task, job["seed"], job["sim_seed"]), result)
+            cache.put(job["cache_key"], result)
         if progress is not None:
             progress(job, result)
 
