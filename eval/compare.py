@@ -482,7 +482,7 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
     compared (paired; the verdict stays against the law). ``cache_dir``: scored episodes are kept there and reused
     under the same code (``baselines.rl.episode_cache``; None, the default here: score everything; the command line
     defaults to ``runs/heldout_cache``)."""
-    from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, format_reference, format_summary, summarise
+    from baselines.rl.evaluation import EpisodeScores, row_report
     from baselines.rl.heldout import EpisodeCache, evaluate_contenders
     from baselines.rl.protocol import PROTOCOL, TaskSpec
 
@@ -523,15 +523,9 @@ def run_benchmark(run_dirs: Sequence[str], *, fidelity: str = "paper", duration:
         else:
             scores = EpisodeScores.stack(evaluate_contenders(dirs, task, episodes=episodes, workers=workers,
                                                              progress=progress, cache=cache))
-        summary = summarise(scores, laws[modes[label]])
-        verdict = benchmark_verdict(summary)
-        report["rows"][label] = {"runs": dirs, "summary": summary, "passed": verdict.passed,
-                                 "checks": verdict.checks}
-        text.append(format_summary(label, summary))
-        if ref_scores is not None and dirs != [str(reference)]:
-            report["rows"][label]["against_reference"] = summarise(scores, ref_scores)
-            text.append(format_reference(ref_label, report["rows"][label]["against_reference"]))
-        text += [str(verdict), ""]
+        against = (ref_label, ref_scores) if ref_scores is not None and dirs != [str(reference)] else None
+        report["rows"][label], lines = row_report(label, dirs, scores, laws[modes[label]], against)
+        text += lines + [""]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "benchmark.json").write_text(json.dumps(report, indent=1, default=float))

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, summarise
+from baselines.rl.evaluation import EpisodeScores, benchmark_verdict, row_report, summarise
 from baselines.rl.metrics import (
     EpisodeAccumulator,
     fitness_from_info,
@@ -140,3 +140,20 @@ def test_verdict_fails_on_each_bar_alone():
         v = benchmark_verdict(summarise(contender, law, reps=300))
         assert not v.passed and [name for name, ok, _ in v.checks if not ok] == [failed]
 
+
+
+def test_a_pooled_row_reports_each_run_against_the_law_beside_the_pooled_verdict():
+    rng = np.random.default_rng(2)
+    n = 100
+    law = _scores(2350 + rng.normal(0, 10, n), 0.046 + rng.normal(0, 0.003, n), np.zeros(n))
+    gains = (-0.006, -0.002)
+    runs = [_scores(law.fitness[0] + 10, law.rms[0] + g, np.arange(n) < k) for g, k in zip(gains, (0, 2), strict=True)]
+    pooled = EpisodeScores.stack(runs)
+    row, lines = row_report("PPO (speed_residual)", ["runs/a-s0", "runs/a-s1/"], pooled, law)
+    assert row["summary"]["delta_rms"] == pytest.approx(np.mean(gains))
+    per = row["per_run"]
+    assert [per[r]["delta_rms"] for r in ("runs/a-s0", "runs/a-s1/")] == pytest.approx(list(gains))
+    assert [per[r]["falls"] for r in per] == [0, 2] and per["runs/a-s0"]["delta_rms_ci"][1] < 0
+    assert lines[1].startswith("  a-s0: ") and "falls 2/100" in lines[2] and lines[-1].startswith("VERDICT")
+    single, single_lines = row_report("CMA-ES", ["runs/b-s0"], runs[0], law)
+    assert "per_run" not in single and len(single_lines) == len(lines) - 2

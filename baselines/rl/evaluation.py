@@ -33,7 +33,8 @@ import numpy as np
 from baselines.rl.metrics import finite_mean
 
 __all__ = ["EpisodeScores", "VerdictRule", "VERDICT", "Verdict", "paired_bootstrap", "clopper_pearson",
-           "summarise", "benchmark_verdict", "format_summary", "score_matrix"]
+           "summarise", "run_summary", "benchmark_verdict", "format_summary", "format_run", "row_report",
+           "score_matrix"]
 
 BOOTSTRAP_REPS = 5000
 BOOTSTRAP_SEED = 0
@@ -68,6 +69,10 @@ class EpisodeScores:
     def stack(cls, runs: Sequence[EpisodeScores]) -> EpisodeScores:
         """The runs of one learner (each with the same episodes) as one (runs, episodes) set."""
         return cls(*(np.concatenate([getattr(r, f) for r in runs]) for f in ("fitness", "rms", "fell", "rms_cmd")))
+
+    def run(self, i: int) -> EpisodeScores:
+        """Run ``i`` alone, as a (1, episodes) set."""
+        return EpisodeScores(*(getattr(self, f)[i:i + 1] for f in ("fitness", "rms", "fell", "rms_cmd")))
 
     @classmethod
     def from_results(cls, results: Sequence[Sequence[dict[str, Any]]]) -> EpisodeScores:
@@ -168,6 +173,19 @@ def summarise(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_RE
     return out
 
 
+def run_summary(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_REPS,
+                seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
+    """One run's paired differences against the law (bootstrap over episodes) and its falls: how the runs that a row
+    pools differ from each other. ``agent`` holds that one run."""
+    if agent.fitness.shape[0] != 1 or agent.fitness.shape != law.fitness.shape:
+        raise ValueError("one run of the agent and the law, over the same episodes")
+    d_fit = paired_bootstrap(agent.fitness - law.fitness, reps, seed)
+    d_rms = paired_bootstrap(agent.rms - law.rms, reps, seed)
+    return {"delta_fitness": d_fit[0], "delta_fitness_ci": [d_fit[1], d_fit[2]], "delta_rms": d_rms[0],
+            "delta_rms_ci": [d_rms[1], d_rms[2]], "rms": finite_mean(agent.rms), "falls": int(agent.fell.sum()),
+            "episodes": int(agent.fell.size)}
+
+
 @dataclass
 class Verdict:
     """The acceptance test's outcome: ``passed`` and one (name, passed, detail) line per criterion."""
@@ -218,6 +236,13 @@ def format_summary(name: str, s: dict[str, Any]) -> str:
     ])
 
 
+def format_run(name: str, s: dict[str, Any]) -> str:
+    """One line for a :func:`run_summary` result."""
+    return (f"  {name}: paired Δfitness {s['delta_fitness']:+.1f} [{s['delta_fitness_ci'][0]:+.1f}, "
+            f"{s['delta_fitness_ci'][1]:+.1f}]; ΔRMS {s['delta_rms']:+.4f} m/s [{s['delta_rms_ci'][0]:+.4f}, "
+            f"{s['delta_rms_ci'][1]:+.4f}] (RMS {s['rms']:.4f}); falls {s['falls']}/{s['episodes']}")
+
+
 def format_reference(reference: str, s: dict[str, Any]) -> str:
     """One line for a contender's :func:`summarise` result against a reference contender other than the law (the
     preview track's reference; the verdict stays against the law)."""
@@ -225,3 +250,22 @@ def format_reference(reference: str, s: dict[str, Any]) -> str:
             f"{s['delta_fitness_ci'][1]:+.1f}]; ΔRMS {s['delta_rms']:+.4f} m/s [{s['delta_rms_ci'][0]:+.4f}, "
             f"{s['delta_rms_ci'][1]:+.4f}] (RMS {s['rms']:.4f} vs {s['law_rms']:.4f}); falls {s['fall_rate']:.1%} vs "
             f"{s['law_fall_rate']:.1%}")
+
+
+def row_report(label: str, runs: Sequence[str], scores: EpisodeScores, law: EpisodeScores,
+               reference: tuple[str, EpisodeScores] | None = None) -> tuple[dict[str, Any], list[str]]:
+    """One benchmark row: the pooled :func:`summarise` result and its verdict, each run's :func:`run_summary` when
+    the row pools several, and the paired comparison with ``reference`` ((label, scores) of another contender on the
+    same episodes) when given. Returns (the row's report dict, its text lines)."""
+    summary = summarise(scores, law)
+    verdict = benchmark_verdict(summary)
+    row: dict[str, Any] = {"runs": list(runs), "summary": summary, "passed": verdict.passed, "checks": verdict.checks}
+    lines = [format_summary(label, summary)]
+    if len(runs) > 1:
+        per_run = [run_summary(scores.run(i), law) for i in range(len(runs))]
+        row["per_run"] = dict(zip(runs, per_run, strict=True))
+        lines += [format_run(str(r).rstrip("/").rsplit("/", 1)[-1], s) for r, s in zip(runs, per_run, strict=True)]
+    if reference is not None:
+        row["against_reference"] = summarise(scores, reference[1])
+        lines.append(format_reference(reference[0], row["against_reference"]))
+    return row, lines + [str(verdict)]
