@@ -7,10 +7,6 @@ a running gait use "paper" (``GAIT``).
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering when this file runs alone (make test sets it too)
-
 import json
 import math
 import pickle
@@ -19,6 +15,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from env_helpers import FAST, GAIT, GAIT_FID, HAS_GL, quiet_fidelity_warning  # noqa: F401
 from gymnasium.utils.env_checker import check_env
 
 import coman_run_env  # noqa: F401  (registers ComanRun-v0)
@@ -38,36 +35,7 @@ from coman_run_env.observation import task_layout
 from coman_run_env.params import ControllerParams
 from coman_run_env.simulation import simulate
 
-FID = "fast"
-# the former defaults (constant command, 0.05 s steps): these tests check the env's mechanics, not the benchmark task
-FAST = dict(fidelity=FID, duration=0.5, speed_profile="constant", control_dt=0.05)
-# Tests that need the robot to keep running for a while (several steps, a command change, a non-trivial fitness) use
-# the reference fidelity: its gait is the one the project validates against the paper; "fast" may fall early.
-GAIT_FID = "paper"
-GAIT = dict(fidelity=GAIT_FID, duration=0.5, speed_profile="constant", control_dt=0.05)
-
-
-@pytest.fixture(autouse=True)
-def _quiet_fidelity_warning():
-    # paper.json loaded under "fast" warns (no fast.json ships yet); that warning is tested on its own below
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="parameter set was made for fidelity")
-        yield
-
-
-def _gl_available() -> bool:
-    try:
-        import mujoco
-
-        m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom type='sphere' size='.1'/></worldbody></mujoco>")
-        r = mujoco.Renderer(m, 16, 16)
-        r.close()
-        return True
-    except Exception:
-        return False
-
-
-HAS_GL = _gl_available()
+FID = FAST["fidelity"]
 
 
 def _run_episode(env: gym.Env, seed: int | None, actions=None, max_steps: int = 10_000):

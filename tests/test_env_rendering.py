@@ -5,43 +5,14 @@ Episodes are a few 0.05 s steps; the frame tests skip where no OpenGL backend lo
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering when this file runs alone (make test sets it too)
-
 import sys
 import warnings
 
 import numpy as np
 import pytest
+from env_helpers import FAST, GAIT, GAIT_FID, HAS_GL, quiet_fidelity_warning  # noqa: F401
 
 from coman_run_env.env import ComanRunEnv
-
-FAST = dict(fidelity="fast", duration=0.5, speed_profile="constant", control_dt=0.05)
-GAIT_FID = "paper"  # frames of a running gait need the reference fidelity ("fast" may fall early)
-GAIT = dict(fidelity=GAIT_FID, duration=0.5, speed_profile="constant", control_dt=0.05)
-
-
-def _gl_available() -> bool:
-    try:
-        import mujoco
-
-        m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom type='sphere' size='.1'/></worldbody></mujoco>")
-        r = mujoco.Renderer(m, 16, 16)
-        r.close()
-        return True
-    except Exception:
-        return False
-
-
-HAS_GL = _gl_available()
-
-
-@pytest.fixture(autouse=True)
-def _quiet_fidelity_warning():
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="parameter set was made for fidelity")
-        yield
 
 
 @pytest.mark.skipif(not HAS_GL, reason="no OpenGL backend (set MUJOCO_GL=egl)")
