@@ -89,6 +89,9 @@ def test_ppo_smoke_training_writes_model_budget_evaluations_and_fitness_scalars(
     assert sum(t.startswith("episode/fitness_") for t in tags) == 7
     config = json.loads((ppo_run / "config.json").read_text())
     assert config["eval_seeds"] == list(PROTOCOL.eval_seeds[:2]) and "sb3_contrib" in config["versions"]
+    # the command that made the run, as a user would type it (not this process's argv or a checkout's path)
+    command = config["commands"][-1]
+    assert command.startswith("python -m train.rl --out ") and "--algo ppo" in command and str(ppo_run) in command
 
 
 def test_resume_continues_the_run_and_its_budget(tmp_path):

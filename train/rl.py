@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import signal
 import sys
 import time
@@ -237,8 +238,9 @@ def _versions() -> dict[str, str]:
             "python": sys.version.split()[0]}
 
 
-def write_config(run: Run, args: Args) -> None:
-    """``config.json``: what ``--resume`` and ``eval.compare`` rebuild the run from (commands of every session)."""
+def write_config(run: Run, args: Args, command: str) -> None:
+    """``config.json``: what ``--resume`` and ``eval.compare`` rebuild the run from, and ``command``, this session's
+    command line, after those of the earlier sessions."""
     config = {"algo": run.algo, "seed": run.seed, "n_envs": run.n_envs, "timesteps": run.total,
               "task": run.task.to_dict(), "hyperparams": run.raw_hp, "normalize": run.hp.normalize,
               "eval_freq": args.eval_freq, "eval_episodes": args.eval_episodes,
@@ -247,7 +249,7 @@ def write_config(run: Run, args: Args) -> None:
               "frame_stack": run.hp.frame_stack,
               "versions": _versions(),
               "created": run.stored["created"] if run.stored else time.strftime("%Y-%m-%dT%H:%M:%S"),
-              "commands": (run.stored.get("commands", []) if run.stored else []) + [" ".join(sys.argv)]}
+              "commands": (run.stored.get("commands", []) if run.stored else []) + [command]}
     (run.out / "config.json").write_text(json.dumps(config, indent=1, default=str))
 
 
@@ -360,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{run.out}: finished ({args.budget_sim_s:g} simulated s of training spent); nothing to resume",
               flush=True)
         return 0
-    write_config(run, args)
+    write_config(run, args, "python -m train.rl " + shlex.join(sys.argv[1:] if argv is None else argv))
     if args.resume and ck is None:
         print(f"--resume: no checkpoint in {run.out / 'checkpoints'}; starting from scratch", flush=True)
     venv, eval_env = make_envs(run, args, ck)
