@@ -17,13 +17,14 @@ Units follow the env: speeds in m/s (+ = forward), parameters in their physical 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.wrappers import RescaleAction, TimeLimit
+from gymnasium.wrappers import RescaleAction, TimeLimit, TransformAction
 
 from .seeding import derive_seed
 
@@ -298,5 +299,26 @@ def wrap_protocol(env: gym.Env, *, residual: bool = False, schedule: bool = True
         env = ResidualAction(env)
     if training_reward:
         env = TrainingReward(env)
+    return _unit_box(env, zero_is_law=residual or env.unwrapped.action_mode in ("speed_residual", "params_residual"))
+
+
+def _shifted(action: np.ndarray, by: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    return np.clip(action - by, low, high)
+
+
+def _unit_box(env: gym.Env, zero_is_law: bool) -> gym.Env:
+    """``RescaleAction`` to [-1, 1]; where the zero action is the law (a residual), it maps 0 to exactly 0.
+
+    RescaleAction keeps its affine map in the box's float32: on a symmetric box it can send 0 to a few 1e-8 (the
+    params_residual box sends it to 2.8e-8 on one law), so the "zero" residual was not the law bit for bit. The
+    map's value at 0 is subtracted below it; where it is already 0 (speed_residual) nothing changes.
+    """
     shape = env.action_space.shape
-    return RescaleAction(env, min_action=np.full(shape, -1.0, np.float32), max_action=np.full(shape, 1.0, np.float32))
+    lo, hi = np.full(shape, -1.0, np.float32), np.full(shape, 1.0, np.float32)
+    scaled = RescaleAction(env, min_action=lo, max_action=hi)
+    at_zero = np.asarray(scaled.action(np.zeros(shape, np.float32)))
+    if not zero_is_law or not np.any(at_zero):
+        return scaled
+    box = env.action_space
+    centred = TransformAction(env, functools.partial(_shifted, by=at_zero, low=box.low, high=box.high), box)
+    return RescaleAction(centred, min_action=lo, max_action=hi)

@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import coman_run_env  # noqa: F401 - registers ComanRun-v0
+from coman_run_env.env import ComanRunEnv
 from coman_run_env.wrappers import (
     DEFAULT_RESIDUAL_SCALE,
     ResidualAction,
@@ -177,3 +178,18 @@ def test_residual_params_mode_passes_the_gymnasium_env_checker():
         check_env(env, skip_render_check=True)
     finally:
         env.close()
+
+
+@pytest.mark.parametrize("mode", ["speed_residual", "params_residual"])
+def test_the_protocols_zero_action_reaches_the_env_as_exactly_zero_and_its_edges_stay_in_the_box(mode):
+    env = wrap_protocol(ComanRunEnv(action_mode=mode, fidelity="paper", duration=1.0), schedule=False)  # tracking.json
+    box = env.unwrapped.action_space
+    for a, check in ((0.0, lambda x: np.all(x == 0.0)), (1.0, lambda x: np.all(x <= box.high)),
+                     (-1.0, lambda x: np.all(x >= box.low))):
+        x = np.full(env.action_space.shape, a, np.float32)
+        w = env
+        while w is not env.unwrapped:
+            if isinstance(w, gym.ActionWrapper):
+                x = w.action(x)
+            w = w.env
+        assert check(np.asarray(x)), (mode, a, x)
