@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.wrappers import RescaleAction, TimeLimit, TransformAction
 
+from .env_config import RESIDUAL_MODES
 from .seeding import derive_seed
 
 __all__ = ["DEFAULT_RESIDUAL_SCALE", "SeedSchedule", "ResidualAction", "TrainingReward", "TrainingRewardWeights",
@@ -299,7 +300,7 @@ def wrap_protocol(env: gym.Env, *, residual: bool = False, schedule: bool = True
         env = ResidualAction(env)
     if training_reward:
         env = TrainingReward(env)
-    return _unit_box(env, zero_is_law=residual or env.unwrapped.action_mode in ("speed_residual", "params_residual"))
+    return _unit_box(env, zero_is_law=residual or env.unwrapped.action_mode in RESIDUAL_MODES)
 
 
 def _shifted(action: np.ndarray, by: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
