@@ -382,8 +382,12 @@ def main(argv: list[str] | None = None) -> int:
         eval_cb.init_callback(model)
         eval_cb.evaluate_now()
     info = run.budget.write(model.num_timesteps)
-    venv.close()
-    eval_env.close()
+    for env in (venv, eval_env):
+        try:
+            env.close()
+        except (EOFError, BrokenPipeError, ConnectionResetError):
+            if not interrupted:       # a signal to the whole process group has already ended the env workers
+                raise
     print(f"{run.out}: {model.num_timesteps} steps, {info['train_sim_seconds']:.0f} simulated s of training, "
           f"{info['wall_hours']:.3f} wall h in total ({time.time() - t0:.1f} s this session)", flush=True)
     return 130 if interrupted else 0
