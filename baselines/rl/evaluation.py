@@ -175,15 +175,13 @@ def summarise(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_RE
 
 def run_summary(agent: EpisodeScores, law: EpisodeScores, reps: int = BOOTSTRAP_REPS,
                 seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
-    """One run's paired differences against the law (bootstrap over episodes) and its falls: how the runs that a row
-    pools differ from each other. ``agent`` holds that one run."""
-    if agent.fitness.shape[0] != 1 or agent.fitness.shape != law.fitness.shape:
-        raise ValueError("one run of the agent and the law, over the same episodes")
-    d_fit = paired_bootstrap(agent.fitness - law.fitness, reps, seed)
-    d_rms = paired_bootstrap(agent.rms - law.rms, reps, seed)
-    return {"delta_fitness": d_fit[0], "delta_fitness_ci": [d_fit[1], d_fit[2]], "delta_rms": d_rms[0],
-            "delta_rms_ci": [d_rms[1], d_rms[2]], "rms": finite_mean(agent.rms), "falls": int(agent.fell.sum()),
-            "episodes": int(agent.fell.size)}
+    """One run's paired differences against the law (bootstrap over episodes) and its falls, taken from
+    :func:`summarise`: how the runs that a row pools differ from each other. ``agent`` holds that one run."""
+    if agent.fitness.shape[0] != 1:
+        raise ValueError("one run of the agent")
+    s = summarise(agent, law, reps, seed)
+    return {**{k: s[k] for k in ("delta_fitness", "delta_fitness_ci", "delta_rms", "delta_rms_ci", "rms")},
+            "falls": int(agent.fell.sum()), "episodes": s["episodes"]}
 
 
 @dataclass
