@@ -409,6 +409,21 @@ def plot_curves(curves: Sequence[dict], rows: Sequence[dict], path: Path) -> boo
 
 
 # ---------------------------------------------------------------------------------------------- driver
+def drop_failed(agents: list, per_agent: list[list[dict]], skipped: list[str]) -> tuple[list, list[list[dict]]]:
+    """The agents whose every episode ran, with their results; each other agent is added to ``skipped`` (and
+    printed) with its first error."""
+    ok_agents, ok_results = [], []
+    for agent, res in zip(agents, per_agent, strict=True):
+        errors = sorted({r["error"] for r in res if "error" in r})
+        if errors:
+            skipped.append(f"{agent.row} ({agent.run_dir or agent.params or 'env default'}): failed: {errors[0]}")
+            print(f"skipped: {skipped[-1]}", flush=True)
+            continue
+        ok_agents.append(agent)
+        ok_results.append(res)
+    return ok_agents, ok_results
+
+
 def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: int = 10, duration: float = 70.0,
                 timestep: float | None = None, workers: int = 2, which: str = "final",
                 out: str | Path = Path("runs") / "compare",
@@ -442,16 +457,7 @@ def run_compare(run_dirs: Sequence[str], *, fidelity: str = "paper", n_seeds: in
     flat = [{"error": r.reason} if isinstance(r, JobFailure) else r for r in flat]
     wall = time.perf_counter() - t0
     per_agent = [flat[i * len(seeds):(i + 1) * len(seeds)] for i in range(len(agents))]
-    ok_agents, ok_results = [], []
-    for agent, res in zip(agents, per_agent, strict=True):
-        errors = sorted({r["error"] for r in res if "error" in r})
-        if errors:
-            skipped.append(f"{agent.row} ({agent.run_dir or agent.params or 'env default'}): failed: {errors[0]}")
-            print(f"skipped: {skipped[-1]}", flush=True)
-            continue
-        ok_agents.append(agent)
-        ok_results.append(res)
-    agents = ok_agents
+    agents, ok_results = drop_failed(agents, per_agent, skipped)
     rows = summarise(agents, ok_results, budgets)
     protocol = {"seeds": list(seeds), "n_seeds": len(seeds), "duration": duration, "fidelity": fidelity,
                 "timestep": timestep,

@@ -210,16 +210,8 @@ def agent_params(run_dir: str, fidelity: str) -> str | None:
     return None if path is None else str(path)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = build_parser()
-    a = ap.parse_args(argv)
-    agent = check_agent(ap, a)
-    params = agent_params(agent, a.fidelity) if agent else check_params(ap, a.params, a.fidelity)
-    out_dir = Path(a.out)
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        ap.error(f"--out: cannot create {out_dir}: {e}")
+def plan(a: argparse.Namespace, agent: str | None, params: str | None) -> tuple[list, list[dict], dict]:
+    """The commands, one job per (command, seed), and the run's recorded configuration."""
     base = {"params": params, "duration": a.duration, "fidelity": a.fidelity, "timestep": a.timestep,
             "contact_state": a.contact_state, "lead": a.lead,
             "lead_window": a.lead_window, "ref_min": a.ref_min, "ref_max": a.ref_max, "stim_noise": a.stim_noise,
@@ -232,6 +224,45 @@ def main(argv: list[str] | None = None) -> int:
               "run_seeds": [a.seed_base + k for k in range(a.seeds)],
               "command_seeds": {name: cs for name, cs in commands}, "analysis": ANALYSIS._asdict(),
               "paper": PAPER_TRACKING._asdict(), "torque_noise": True}
+    return commands, jobs, config
+
+
+def conclude(runs: list[dict], commands: list, duration: float, fig3_traces: dict[int, dict],
+             out_dir: Path) -> dict:
+    """Print the per-command table and the bar count, plot the best ``fig3`` run; the report's summary fields."""
+    runs.sort(key=lambda r: (r["command"], r["seed"]))
+    summary = {name: summarise([r for r in runs if r["command"] == name], duration) for name, _ in commands}
+    overall = summarise(runs, duration)
+    random = summarise([r for r in runs if r["command"].startswith("rand")], duration)
+    print_table(summary, overall, random)
+    at_bar = commands_at_bar(summary)
+    n_rand = len(at_bar["passed"]) + len(at_bar["below"])
+    if n_rand:
+        below = ", ".join(f"{k} {v}" for k, v in at_bar["below"].items())
+        print(f"random commands with >= {at_bar['bar']:.0%} of their seeds surviving: {len(at_bar['passed'])} of "
+              f"{n_rand}" + (f" (below: {below})" if below else ""))
+    best = None
+    if fig3_traces:
+        fig3_runs = [r for r in runs if r["command"] == "fig3"]
+        best = max(fig3_runs, key=lambda r: (r["t_end"], -r["seed"]))
+        tr = fig3_traces[best["seed"]]
+        np.savez_compressed(out_dir / "track_fig3_trace.npz", **tr)
+        plot_fig3(tr, best, out_dir / "track_fig3.png")
+    return {"summary": summary, "overall": overall, "random_commands": random, "random_commands_at_bar": at_bar,
+            "fig3_plotted_seed": best["seed"] if best else None}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    agent = check_agent(ap, a)
+    params = agent_params(agent, a.fidelity) if agent else check_params(ap, a.params, a.fidelity)
+    out_dir = Path(a.out)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        ap.error(f"--out: cannot create {out_dir}: {e}")
+    commands, jobs, config = plan(a, agent, params)
     runs: list[dict] = []
     failed: list[dict] = []
     fig3_traces: dict[int, dict] = {}
@@ -264,27 +295,10 @@ def main(argv: list[str] | None = None) -> int:
     save(False)
     announce_compilation()
     run_jobs(_run, jobs, a.workers, lambda job, r: on_result(r), on_failure)
-    runs.sort(key=lambda r: (r["command"], r["seed"]))
-    summary = {name: summarise([r for r in runs if r["command"] == name], a.duration) for name, _ in commands}
-    overall = summarise(runs, a.duration)
-    random = summarise([r for r in runs if r["command"].startswith("rand")], a.duration)
-    print_table(summary, overall, random)
-    at_bar = commands_at_bar(summary)
-    n_rand = len(at_bar["passed"]) + len(at_bar["below"])
-    if n_rand:
-        below = ", ".join(f"{k} {v}" for k, v in at_bar["below"].items())
-        print(f"random commands with >= {at_bar['bar']:.0%} of their seeds surviving: {len(at_bar['passed'])} of "
-              f"{n_rand}" + (f" (below: {below})" if below else ""))
-    best = None
-    if fig3_traces:
-        fig3_runs = [r for r in runs if r["command"] == "fig3"]
-        best = max(fig3_runs, key=lambda r: (r["t_end"], -r["seed"]))
-        tr = fig3_traces[best["seed"]]
-        np.savez_compressed(out_dir / "track_fig3_trace.npz", **tr)
-        plot_fig3(tr, best, out_dir / "track_fig3.png")
-    save(True, {"summary": summary, "overall": overall, "random_commands": random, "random_commands_at_bar": at_bar,
-                "fig3_plotted_seed": best["seed"] if best else None})
-    print(f"wrote {json_path}" + (f" and {out_dir / 'track_fig3.png'}" if best else "")
+    extra = conclude(runs, commands, a.duration, fig3_traces, out_dir)
+    save(True, extra)
+    plotted = extra["fig3_plotted_seed"] is not None
+    print(f"wrote {json_path}" + (f" and {out_dir / 'track_fig3.png'}" if plotted else "")
           + f" in {time.perf_counter() - t0:.0f} s ({len(failed)} failed runs)")
     return 0 if not failed else 1
 

@@ -1,6 +1,6 @@
 """The code-shape bars of the project: short files, short functions, compiled kernels with few positional arguments.
 
-- no Python file in ``coman_run_env/``, ``baselines/`` or ``train/`` over 600 lines;
+- no Python file in ``coman_run_env/``, ``baselines/``, ``train/`` or ``eval/`` over 600 lines;
 - no function (or method) over 60 lines, except the numba-compiled kernels (decorated with ``njit`` / ``jit``),
   whose length follows from keeping the 1 ms tick in one compiled loop;
 - no compiled kernel with more than 12 positional arguments (related arrays travel grouped, as tuples or blocks);
@@ -20,7 +20,7 @@ import pytest
 from coman_run_env.compiled import KERNEL_DECORATORS
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("coman_run_env", "baselines", "train")
+PACKAGES = ("coman_run_env", "baselines", "train", "eval")
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 60
 MAX_KERNEL_POSITIONAL = 12
