@@ -249,3 +249,46 @@ def test_resuming_a_finished_run_kept_without_checkpoints_does_nothing(tmp_path,
     assert "nothing to resume" in capsys.readouterr().out
     assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before
     assert not (run / "checkpoints").exists()
+
+
+def test_a_sigterm_during_training_saves_a_checkpoint_exits_130_and_the_run_resumes_from_it(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import train.rl
+
+    class TermAt(BaseCallback):
+        """Sends this process a SIGTERM at the 48th agent step, as ``timeout`` or a scheduler would."""
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 48:
+                os.kill(os.getpid(), signal.SIGTERM)
+            return True
+
+    make_callbacks = train.rl.make_callbacks
+
+    def with_term(*a, **k):
+        eval_cb, ckpt_cb, callbacks = make_callbacks(*a, **k)
+        return eval_cb, ckpt_cb, callbacks + [TermAt()]
+
+    monkeypatch.setattr(train.rl, "make_callbacks", with_term)
+    previous = signal.getsignal(signal.SIGTERM)
+    out = tmp_path / "ppo-run"
+    argv = ["--out", str(out), "--timesteps", "128", "--eval-freq", "64", "--save-freq", "64", "--eval-episodes", "1",
+            "--vec", "dummy", "--algo", "ppo", "--action-mode", "speed", "--fidelity", SMOKE_FID, "--duration",
+            str(DURATION), "--start", "reset", "--control-dt", "0.05", "--no-training-reward", "--seed", "1",
+            "--n-envs", "1", *(x for item in SMALL_HP["ppo"] for x in ("--hp", item))]
+    try:
+        assert train.rl.main(argv) == 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    ck = latest_checkpoint(out / "checkpoints")
+    assert ck is not None and ck["steps"] == 48
+    assert json.loads((out / "budget.json").read_text())["timesteps"] == 48
+    monkeypatch.setattr(train.rl, "make_callbacks", make_callbacks)
+    assert train.rl.main(["--out", str(out), "--resume"]) == 0
+    budget = json.loads((out / "budget.json").read_text())
+    # the resumed session starts at the checkpoint's 48 steps and collects whole 32-step rollouts: 48 + 3 × 32
+    assert [s["from_timesteps"] for s in budget["sessions"]] == [0, 48] and budget["timesteps"] == 144
