@@ -292,3 +292,25 @@ def test_a_sigterm_during_training_saves_a_checkpoint_exits_130_and_the_run_resu
     budget = json.loads((out / "budget.json").read_text())
     # the resumed session starts at the checkpoint's 48 steps and collects whole 32-step rollouts: 48 + 3 × 32
     assert [s["from_timesteps"] for s in budget["sessions"]] == [0, 48] and budget["timesteps"] == 144
+
+
+def test_a_run_stopped_between_a_marks_checkpoint_and_its_evaluation_evaluates_it_on_resume_with_its_own_schedule(
+        tmp_path):
+    from train.rl import main
+
+    out = tmp_path / "marks"
+    argv = ["--out", str(out), "--algo", "ppo", "--action-mode", "speed_residual", "--fidelity", SMOKE_FID,
+            "--duration", "3", "--budget-sim-s", "12", "--checkpoint-sim-s", "6", "--eval-episodes", "1",
+            "--keep-checkpoints", "0", "--vec", "dummy", "--no-final-eval", "--hp", "n_steps=8", "--hp",
+            "batch_size=8", "--hp", "n_epochs=1"]
+    assert main(argv) == 0
+    history = out / "evaluations.jsonl"
+    rows = history.read_text().splitlines()
+    marks = [json.loads(r)["train_sim_seconds"] for r in rows]
+    assert len(marks) == 2 and 6.0 <= marks[0] < 12.0 <= marks[1]
+    history.write_text(rows[0] + "\n")          # the stop came after the 12 s checkpoint, before its evaluation
+    assert main(["--out", str(out), "--resume", "--budget-sim-s", "18"]) == 0
+    resumed = [json.loads(r) for r in history.read_text().splitlines()]
+    assert [r["train_sim_seconds"] for r in resumed][:2] == marks and len(resumed) == 3
+    assert resumed[2]["train_sim_seconds"] >= 18.0
+    assert all(len(r["fitness"]) == 1 for r in resumed)     # the run's own --eval-episodes, not the default 5

@@ -83,9 +83,9 @@ class Args:
     speed_profile: str | None = None
     params: str | None = None
     residual: bool | None = None
-    eval_freq: int = 25_000
-    eval_episodes: int = len(PROTOCOL.eval_seeds)
-    save_freq: int = 100_000
+    eval_freq: int | None = None                  # None (these four): the resumed run's own, else SCHEDULE
+    eval_episodes: int | None = None
+    save_freq: int | None = None
     keep_checkpoints: int = 3
     hyperparams: str | None = None
     hp: list[str] = field(default_factory=list)
@@ -96,7 +96,7 @@ class Args:
     no_final_eval: bool = False
     progress: bool | None = None
     budget_sim_s: float | None = None
-    checkpoint_sim_s: float = 5000.0
+    checkpoint_sim_s: float | None = None
     start: str | None = None
     training_reward: bool | None = None
     command_preview: bool | None = None
@@ -138,16 +138,18 @@ def build_parser() -> argparse.ArgumentParser:
                     help="observe the command 0.5 s and 1 s ahead (default: off)")
     ap.add_argument("--budget-sim-s", type=float, help="training budget in simulated seconds (stops there; "
                     "replaces --timesteps; checkpoints and evaluations at --checkpoint-sim-s marks)")
-    ap.add_argument("--checkpoint-sim-s", type=float, default=5000.0,
-                    help="with --budget-sim-s: checkpoint + evaluation every this many simulated seconds")
+    ap.add_argument("--checkpoint-sim-s", type=float,
+                    help="with --budget-sim-s: checkpoint + evaluation every this many simulated seconds (default "
+                         "5000)")
     ap.add_argument("--reward-mode", choices=("dense", "episodic"), help="default: dense")
     ap.add_argument("--speed-profile", help="env speed_profile (default: random)")
     ap.add_argument("--params", help="controller parameter JSON or 'paper' (default: env default)")
     ap.add_argument("--residual", action="store_true", default=None,
                     help="opt-in: act as a correction around the paper's law driven by the command")
-    ap.add_argument("--eval-freq", type=int, default=25_000, help="agent steps between evaluations (0: none)")
-    ap.add_argument("--eval-episodes", type=int, default=len(PROTOCOL.eval_seeds))
-    ap.add_argument("--save-freq", type=int, default=100_000, help="agent steps between checkpoints")
+    ap.add_argument("--eval-freq", type=int, help="agent steps between evaluations (0: none; default 25000; "
+                    "--resume: the run's own, as for the next three)")
+    ap.add_argument("--eval-episodes", type=int, help=f"model-selection episodes (default {len(PROTOCOL.eval_seeds)})")
+    ap.add_argument("--save-freq", type=int, help="agent steps between checkpoints (default 100000)")
     ap.add_argument("--keep-checkpoints", type=int, default=3)
     ap.add_argument("--hyperparams", help="yml file (default: train/hyperparams/<algo>.yml)")
     ap.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", help="override a yml entry")
@@ -164,6 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def parse_args(argv: list[str] | None = None) -> Args:
     return Args(**vars(build_parser().parse_args(argv)))
+
+
+SCHEDULE = {"eval_freq": 25_000, "eval_episodes": len(PROTOCOL.eval_seeds), "save_freq": 100_000,
+            "checkpoint_sim_s": 5000.0}
+"""The evaluation and checkpoint schedule's defaults, used where neither the command line nor the resumed run's
+``config.json`` names a value."""
 
 
 @dataclass
@@ -195,8 +203,11 @@ def open_run(args: Args) -> Run:
     opts = resolve_options(args.frozen(), stored["flat"] if stored else None)
     full = stored["full"] if stored else None
     if full is not None and args.budget_sim_s is None and full.get("budget_sim_s") is not None:
-        args.budget_sim_s = float(full["budget_sim_s"])                 # --resume keeps the run's budget and marks
-        args.checkpoint_sim_s = float(full.get("checkpoint_sim_s", args.checkpoint_sim_s))
+        args.budget_sim_s = float(full["budget_sim_s"])                 # --resume keeps the run's budget
+    for name, default in SCHEDULE.items():             # ... and its evaluation and checkpoint schedule, even when
+        if getattr(args, name) is None:                 # it is given a new budget
+            stored_value = (full or {}).get(name)
+            setattr(args, name, type(default)(stored_value if stored_value is not None else default))
     if full is not None:
         raw = dict(full["hyperparams"])
     else:

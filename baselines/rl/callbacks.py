@@ -298,7 +298,8 @@ class SimSecondMarks(BaseCallback):
     :class:`EpisodeFitnessLogger`, which must run before this callback). At a mark: a checkpoint
     (:meth:`RollingCheckpoint.save_now`, whose sidecar records the simulated seconds) then, if given, an evaluation.
     A checkpoint lands on the first step at or past the mark (within one step of n_envs × control_dt), and a
-    ``--resume`` restarts from the newest one: at most one interval is lost.
+    ``--resume`` restarts from the newest one: at most one interval is lost. A run resumed from a mark's checkpoint
+    whose evaluation a stop cut off evaluates first (:meth:`missing_mark`), so its learning curve keeps every mark.
     """
 
     def __init__(self, budget: BudgetTracker, every_s: float, budget_s: float, checkpoint: RollingCheckpoint,
@@ -313,6 +314,25 @@ class SimSecondMarks(BaseCallback):
         self.evaluation = evaluation
         self.mark = next_mark(budget.train_sim_s, self.every_s)
         self.reached = budget.train_sim_s >= self.budget_s
+
+    def missing_mark(self) -> float | None:
+        """The last mark passed [simulated s] if the evaluation has no row at or after it, else None."""
+        if self.evaluation is None:
+            return None
+        passed = min(next_mark(self.budget.train_sim_s, self.every_s) - self.every_s, self.budget_s)
+        if passed <= 0:
+            return None
+        last = max((r["train_sim_seconds"] for r in self.evaluation.history), default=-math.inf)
+        return passed if last < passed - 1e-6 else None
+
+    def _on_training_start(self) -> None:
+        mark = self.missing_mark()
+        if mark is not None:
+            print(f"mark {mark:.0f} sim-s has no evaluation (the run stopped between its checkpoint and its "
+                  "evaluation): evaluating now", flush=True)
+            self.evaluation.init_callback(self.model)
+            self.evaluation.num_timesteps = self.model.num_timesteps
+            self.evaluation.evaluate_now()
 
     def _on_step(self) -> bool:
         done = self.budget.train_sim_s
