@@ -49,6 +49,10 @@ docs/rl.md) instead: it drives ``ComanRun-v0`` on the same commands, each run se
 seed, so every run sees the noise of the law's run with that seed; the controller under it is the env's default
 set (``tracking.json``, the benchmark's law: compare with ``--params tracking``).
 
+``--pair AGENT_JSON BASE_JSON`` runs nothing: it compares two finished reports of the same commands and seeds, run by
+run (survival with Fisher's exact p, and the paired RMS differences over the random commands with bootstrap 95 %
+CIs), e.g. an agent's against the law's ``eval/results/tracking/track.json``.
+
 Usage: ``python -m eval.track [--params NAME|PATH | --agent RUN_DIR] [--seeds 20] [--commands 20] [--duration 70]
 [--workers auto] [--fidelity paper] [--out runs/track]``. Exit status 0, 1 if any run failed (recorded in the JSON),
 2 for bad arguments.
@@ -182,8 +186,78 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--agent", default=None, metavar="RUN_DIR",
                     help="drive the env with this benchmark run (train.rl, train.linear_policy or train.preview_lead "
                          "directory) instead of running the law of --params")
+    ap.add_argument("--pair", nargs=2, metavar=("AGENT_JSON", "BASE_JSON"), default=None,
+                    help="run nothing: compare two track.json reports of the same commands and seeds (e.g. an "
+                         "--agent run against eval/results/tracking/track.json), paired by (command, seed); writes "
+                         "paired.json to --out")
     add_run_arguments(ap, "track")
     return ap
+
+
+def _keyed(report: dict) -> dict[tuple[str, int], dict]:
+    return {(r["command"], int(r["seed"])): r for r in report["runs"]}
+
+
+def paired_tracking(agent: dict, base: dict) -> dict[str, Any]:
+    """Two ``track.json`` reports of the same commands and seeds, compared run by run: survival (with Fisher's exact
+    p on the random commands' falls) and, over the random commands, the paired differences agent − base of the
+    tracking RMS and of ``rms_centred`` [m/s], with a bootstrap 95 % CI resampling commands, then seeds
+    (``baselines.rl.evaluation.paired_bootstrap``). Raises ValueError if the two reports hold different runs."""
+    from scipy.stats import fisher_exact
+
+    from baselines.rl.evaluation import paired_bootstrap
+
+    a, b = _keyed(agent), _keyed(base)
+    if set(a) != set(b):
+        only = sorted(set(a) ^ set(b))[:3]
+        raise ValueError(f"the reports hold different (command, seed) runs, e.g. {only}")
+    commands = sorted({c for c, _ in a if c.startswith("rand")})
+    seeds = sorted({s for _, s in a})
+    out: dict[str, Any] = {"commands": len(commands), "seeds": len(seeds)}
+    falls = []
+    for name, runs in (("agent", a), ("base", b)):
+        fell = sum(runs[(c, s)]["fell"] for c in commands for s in seeds)
+        falls.append(fell)
+        out[name] = {"random_survived": len(commands) * len(seeds) - fell,
+                     "fig3_survived": sum(not r["fell"] for (c, _), r in runs.items() if c == "fig3")}
+    n = len(commands) * len(seeds)
+    out["random_falls_fisher_p"] = float(fisher_exact([[falls[0], n - falls[0]], [falls[1], n - falls[1]]])[1])
+    for key in ("rms", "rms_centred"):
+        ma, mb = (np.array([[runs[(c, s)][key] for s in seeds] for c in commands], dtype=np.float64)
+                  for runs in (a, b))
+        mean, lo, hi = paired_bootstrap(ma - mb)
+        out[key] = {"agent": float(np.nanmean(ma)), "base": float(np.nanmean(mb)), "paired": mean, "ci": [lo, hi]}
+    return out
+
+
+def print_pairing(p: dict[str, Any], agent_name: str, base_name: str) -> None:
+    a, b = p["agent"], p["base"]
+    print(f"{agent_name} against {base_name}, {p['commands']} random commands × {p['seeds']} seeds:")
+    print(f"  random commands survived {a['random_survived']} vs {b['random_survived']} (falls: Fisher p "
+          f"{p['random_falls_fisher_p']:.2f}); fig3 {a['fig3_survived']} vs {b['fig3_survived']}")
+    for key, label in (("rms", "RMS against the command"), ("rms_centred", "the same, centred 1 s mean")):
+        r = p[key]
+        print(f"  {label}: {r['agent']:.4f} vs {r['base']:.4f} m/s, paired {r['paired']:+.4f} "
+              f"[{r['ci'][0]:+.4f}, {r['ci'][1]:+.4f}]")
+
+
+def run_pairing(ap: argparse.ArgumentParser, a: argparse.Namespace) -> int:
+    """``--pair AGENT_JSON BASE_JSON``: the paired comparison, printed and written to ``--out``/paired.json."""
+    reports = []
+    for path in a.pair:
+        try:
+            reports.append(json.loads(Path(path).read_text()))
+        except (OSError, ValueError) as e:
+            ap.error(f"--pair: cannot read {path}: {e}")
+    try:
+        pairing = paired_tracking(*reports)
+    except ValueError as e:
+        ap.error(f"--pair: {e}")
+    print_pairing(pairing, a.pair[0], a.pair[1])
+    out_dir = Path(a.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "paired.json", {"agent": a.pair[0], "base": a.pair[1], **pairing})
+    return 0
 
 
 def check_agent(ap: argparse.ArgumentParser, a: argparse.Namespace) -> str | None:
@@ -255,6 +329,8 @@ def conclude(runs: list[dict], commands: list, duration: float, fig3_traces: dic
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    if a.pair is not None:
+        return run_pairing(ap, a)
     agent = check_agent(ap, a)
     params = agent_params(agent, a.fidelity) if agent else check_params(ap, a.params, a.fidelity)
     out_dir = Path(a.out)

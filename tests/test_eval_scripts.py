@@ -401,3 +401,43 @@ def test_track_agent_refuses_options_the_env_does_not_take(extra, tmp_path):
     with pytest.raises(SystemExit) as e:
         track.main(["--agent", str(tmp_path / "run"), *extra, "--out", str(tmp_path / "out")])
     assert e.value.code == 2
+
+
+def _track_report(rms_shift: float = 0.0, fall: tuple[str, int] | None = None) -> dict:
+    runs = []
+    for c in ("fig3", "rand00", "rand01"):
+        for s in (70000, 70001, 70002):
+            base = 0.05 + 0.001 * (s % 7) + (0.01 if c == "rand01" else 0.0)
+            runs.append({"command": c, "seed": s, "fell": (c, s) == fall, "rms": base + rms_shift,
+                         "rms_centred": base / 2 + rms_shift})
+    return {"runs": runs}
+
+
+def test_pairing_two_track_reports_gives_the_exact_shift_and_counts_the_falls():
+    from eval.track import paired_tracking
+
+    p = paired_tracking(_track_report(-0.004, fall=("rand01", 70001)), _track_report())
+    assert p["commands"] == 2 and p["seeds"] == 3
+    assert p["agent"]["random_survived"] == 5 and p["base"]["random_survived"] == 6
+    assert p["agent"]["fig3_survived"] == p["base"]["fig3_survived"] == 3
+    for key in ("rms", "rms_centred"):
+        assert p[key]["paired"] == pytest.approx(-0.004) and p[key]["ci"] == pytest.approx([-0.004, -0.004])
+    assert 0.0 < p["random_falls_fisher_p"] <= 1.0
+
+
+def test_pairing_refuses_reports_of_different_runs_and_the_command_line_exits_2(tmp_path):
+    from eval.track import main, paired_tracking
+
+    other = _track_report()
+    other["runs"] = other["runs"][:-1]
+    with pytest.raises(ValueError, match="different"):
+        paired_tracking(_track_report(), other)
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(_track_report()))
+    b.write_text(json.dumps(other))
+    with pytest.raises(SystemExit) as e:
+        main(["--pair", str(a), str(b), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
+    b.write_text(json.dumps(_track_report(0.002)))
+    assert main(["--pair", str(a), str(b), "--out", str(tmp_path / "out")]) == 0
+    assert json.loads((tmp_path / "out" / "paired.json").read_text())["rms"]["paired"] == pytest.approx(-0.002)
