@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 import numpy as np
 import pytest
 
 from baselines.rl.linear import SIGMA_FLOOR_SHARE, Z_CLIP, LinearPolicy, observation_scale
+from baselines.rl.protocol import PROTOCOL
 from coman_run_env.observation import observation_structure
 
 STRUCTURE = observation_structure(1, False)
@@ -105,3 +107,32 @@ def test_all_candidates_of_a_generation_share_its_episodes(monkeypatch):
     assert second == lp.generation_seeds(7, 1, 2) * 5
     assert len(set(first)) == 2 and not set(first) & set(second)
     assert lp.generation_seeds(8, 0, 2) != lp.generation_seeds(7, 0, 2)
+
+
+def test_linear_policy_training_checkpoints_resumes_with_its_own_options_and_refuses_a_change(tmp_path, capsys):
+    from train import linear_policy as lp
+
+    out = tmp_path / "cma"
+    argv = ["--fidelity", "fast", "--duration", "1", "--budget-sim-s", "6", "--checkpoint-sim-s", "3", "--popsize",
+            "4", "--normalise-episodes", "1", "--eval-episodes", "1", "--seed", "3", "--out", str(out)]
+    assert lp.main(argv) == 0
+    first = [json.loads(x) for x in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert len(first) == 2 and (out / "linear.npz").is_file()
+    with pytest.raises(SystemExit) as e:
+        lp.main(["--out", str(out), "--resume", "--seed", "4"])
+    assert e.value.code == 2 and "--seed 4 (the run has 3)" in capsys.readouterr().err
+    assert lp.main(["--out", str(out), "--resume", "--budget-sim-s", "15"]) == 0
+    config = json.loads((out / "config.json").read_text())["args"]
+    assert config["seed"] == 3 and config["fidelity"] == "fast" and config["budget_sim_s"] == 15
+    rows = [json.loads(x) for x in (out / "evaluations.jsonl").read_text().splitlines()]
+    assert rows[:2] == first and len(rows) > 2 and rows[-1]["train_sim_seconds"] >= 15
+    assert json.loads((out / "budget.json").read_text())["train_sim_seconds"] >= 15
+    from baselines.rl.envs import make_env
+    from baselines.rl.episodes import run_episode
+    from baselines.rl.linear import load_linear_policy
+
+    policy = load_linear_policy(out)
+    env = make_env(policy.task, schedule=False, monitor=False, training_reward=False)
+    seed, sim_seed = PROTOCOL.heldout_episodes(1, 1)[0]
+    scores = [run_episode(policy, env, seed=seed, sim_seed=sim_seed).fitness for _ in range(2)]
+    assert np.isfinite(scores[0]) and scores[0] == scores[1]

@@ -20,7 +20,8 @@ Usage::
 The run directory: ``config.json``, ``checkpoints/cma_<sim s>.pkl`` (the whole CMA-ES state, the budget) and
 ``linear_<sim s>.npz`` (its mean policy) at every ``--checkpoint-sim-s`` mark, ``evaluations.jsonl`` (the mean policy
 on the protocol's model-selection seeds at every mark), ``budget.json`` and, at the end, ``linear.npz``.
-``--resume`` restarts from the newest checkpoint (at most one mark interval is lost).
+``--resume`` restarts from the newest checkpoint (at most one mark interval is lost) with the run's stored options:
+``--out DIR --resume`` is enough, and an option that would change what is searched (:data:`FROZEN`) is refused.
 """
 
 from __future__ import annotations
@@ -80,7 +81,33 @@ def _run(jobs: list[dict], workers: int) -> list[dict]:
     return res
 
 
+FROZEN = ("action_mode", "fidelity", "duration", "episodes", "sigma0", "popsize", "objective", "normalise_episodes",
+          "eval_episodes", "seed")
+"""What defines the search: ``--resume`` takes these from the run's ``config.json`` and refuses a different value."""
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The command line; with ``--resume`` of an existing run, its stored arguments fill every option not given, and
+    a given option of :data:`FROZEN` that differs from the stored one is refused."""
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    config = Path(args.out) / "config.json"
+    if not args.resume or not config.is_file():
+        return args
+    explicit_parser = build_parser()
+    explicit_parser.set_defaults(**{k: None for k in vars(args)})
+    given = {k: v for k, v in vars(explicit_parser.parse_args(argv)).items() if v is not None}
+    stored = json.loads(config.read_text())["args"]
+    changed = [f"--{k.replace('_', '-')} {given[k]} (the run has {stored[k]})" for k in FROZEN
+               if k in given and k in stored and given[k] != stored[k]]
+    if changed:
+        ap.error("--resume cannot change what is searched: " + ", ".join(changed))
+    kept = {k: v for k, v in stored.items() if k in vars(args) and k not in ("out", "resume")}
+    merged = {**vars(args), **kept, **given}
+    return argparse.Namespace(**merged)
+
+
+def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m train.linear_policy", description=__doc__.splitlines()[0])
     ap.add_argument("--action-mode", choices=("speed_residual", "params_residual"), default="speed_residual")
     ap.add_argument("--fidelity", choices=("paper", "fast"), default="paper")
@@ -96,8 +123,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=0, help="worker processes (0: this one)")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--resume", action="store_true")
-    return ap.parse_args(argv)
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the run in --out from its newest checkpoint, with its stored options")
+    return ap
 
 
 def _normalisation(task: TaskSpec, n_obs: int, n_act: int, args: argparse.Namespace) -> tuple[Any, float]:
