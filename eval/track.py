@@ -243,6 +243,8 @@ def print_pairing(p: dict[str, Any], agent_name: str, base_name: str) -> None:
 
 def run_pairing(ap: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     """``--pair AGENT_JSON BASE_JSON``: the paired comparison, printed and written to ``--out``/paired.json."""
+    if a.agent is not None:
+        ap.error("--pair compares two finished reports and runs nothing: it takes no --agent")
     reports = []
     for path in a.pair:
         try:

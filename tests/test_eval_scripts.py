@@ -438,6 +438,9 @@ def test_pairing_refuses_reports_of_different_runs_and_the_command_line_exits_2(
     with pytest.raises(SystemExit) as e:
         main(["--pair", str(a), str(b), "--out", str(tmp_path / "out")])
     assert e.value.code == 2
+    with pytest.raises(SystemExit) as e:
+        main(["--pair", str(a), str(a), "--agent", str(tmp_path), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2
     b.write_text(json.dumps(_track_report(0.002)))
     assert main(["--pair", str(a), str(b), "--out", str(tmp_path / "out")]) == 0
     assert json.loads((tmp_path / "out" / "paired.json").read_text())["rms"]["paired"] == pytest.approx(-0.002)
