@@ -330,9 +330,13 @@ class SimSecondMarks(BaseCallback):
         if mark is not None:
             print(f"mark {mark:.0f} sim-s has no evaluation (the run stopped between its checkpoint and its "
                   "evaluation): evaluating now", flush=True)
-            self.evaluation.init_callback(self.model)
-            self.evaluation.num_timesteps = self.model.num_timesteps
-            self.evaluation.evaluate_now()
+            self._evaluate()
+
+    def _evaluate(self) -> None:
+        assert self.evaluation is not None
+        self.evaluation.init_callback(self.model)
+        self.evaluation.num_timesteps = self.model.num_timesteps
+        self.evaluation.evaluate_now()
 
     def _on_step(self) -> bool:
         done = self.budget.train_sim_s
@@ -341,9 +345,7 @@ class SimSecondMarks(BaseCallback):
                   f"({self.num_timesteps} steps): checkpoint", flush=True)
             self.checkpoint.save_now(self.model)
             if self.evaluation is not None:
-                self.evaluation.init_callback(self.model)
-                self.evaluation.num_timesteps = self.model.num_timesteps
-                self.evaluation.evaluate_now()
+                self._evaluate()
             self.mark = next_mark(done, self.every_s)
         self.reached = done >= self.budget_s
         return not self.reached
